@@ -1,0 +1,36 @@
+"""pamix — optimal mix of passive and active control in structures.
+
+Given a structure (M, D, K) and a feedback controller u = G H x that gives the desired
+closed loop, pamix redesigns the structure's springs, dampers and masses so that the closed
+loop stays exactly the same while the active controller needs the least power
+(Lu & Skelton, *Optimal mix of passive and active control in structures*).
+"""
+
+from __future__ import annotations
+
+from . import _core
+from .errors import (
+    ConvergenceError,
+    DegenerateSolutionError,
+    InfeasibleError,
+    InputError,
+    NumericalError,
+    PamixError,
+    SingularProblemError,
+)
+from .lyapunov import lyap, lyap_residual
+
+__version__: str = _core.__version__
+
+__all__ = [
+    "lyap",
+    "lyap_residual",
+    "PamixError",
+    "InputError",
+    "SingularProblemError",
+    "InfeasibleError",
+    "ConvergenceError",
+    "NumericalError",
+    "DegenerateSolutionError",
+    "__version__",
+]

@@ -1,0 +1,64 @@
+"""Continuous Lyapunov equation on the Rust core."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import _core
+from ._validate import as_matrix
+
+__all__ = ["lyap", "lyap_residual"]
+
+
+def lyap(A: object, Q: object) -> np.ndarray:
+    r"""Solve the continuous Lyapunov equation :math:`A X + X A^T + Q = 0`.
+
+    This is python-control's ``lyap(A, Q)`` convention and the paper's Eq. (30)
+    with :math:`A \leftarrow A + B G H`, :math:`Q \leftarrow X_0`.
+
+    Parameters
+    ----------
+    A : (n, n) array_like
+        Real square matrix. The solution is unique iff :math:`\lambda_i + \lambda_j \ne 0`
+        for all eigenvalues of ``A`` (always true when ``A`` is stable).
+    Q : (n, n) array_like
+        Real symmetric matrix (relative asymmetry at most 1e-10).
+
+    Returns
+    -------
+    X : (n, n) ndarray
+        The symmetric solution.
+
+    Raises
+    ------
+    InputError
+        Wrong shapes, non-finite entries, non-symmetric ``Q``.
+    SingularProblemError
+        ``A`` has eigenvalues with :math:`\lambda_i + \lambda_j = 0`.
+
+    Examples
+    --------
+    >>> import numpy as np, pamix
+    >>> A = np.array([[-1.0, 2.0], [0.0, -3.0]])
+    >>> X = pamix.lyap(A, np.eye(2))
+    >>> bool(np.allclose(A @ X + X @ A.T + np.eye(2), 0))
+    True
+    """
+    a = as_matrix("A", A)
+    if a.shape[0] != a.shape[1]:
+        raise_square("A", a)
+    q = as_matrix("Q", Q, (a.shape[0], a.shape[0]))
+    return _core.lyap(a, q)
+
+
+def lyap_residual(A: object, X: object, Q: object) -> float:
+    r"""Relative residual :math:`\|AX + XA^T + Q\|_F / (2\|A\|_F\|X\|_F + \|Q\|_F)`."""
+    a = as_matrix("A", A)
+    n = a.shape[0]
+    return _core.lyap_residual(a, as_matrix("X", X, (n, n)), as_matrix("Q", Q, (n, n)))
+
+
+def raise_square(name: str, a: np.ndarray) -> None:
+    from .errors import InputError
+
+    raise InputError(f"{name}: must be square, found shape {a.shape}")

@@ -1,0 +1,13 @@
+//! pamix core: optimal mix of passive and active control in structures.
+//!
+//! Pure Rust (no Python): `cargo test` exercises everything here. The Python
+//! binding lives in `python.rs` behind the `python` feature.
+
+pub mod check;
+pub mod error;
+pub mod lyapunov;
+
+#[cfg(feature = "python")]
+mod python;
+
+pub use error::{Error, ErrorKind, Result};
