@@ -7,7 +7,9 @@ import numpy as np
 from .errors import InputError
 
 
-def as_matrix(name: str, a: object, shape: tuple[int | None, int | None] | None = None) -> np.ndarray:
+def as_matrix(
+    name: str, a: object, shape: tuple[int | None, int | None] | None = None
+) -> np.ndarray:
     """Return ``a`` as a C-contiguous float64 2-D array, or raise :class:`InputError`.
 
     A 1-D input is not silently promoted: matrices must be 2-D.
