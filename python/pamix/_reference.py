@@ -1,0 +1,201 @@
+"""A plain numpy + scipy + Clarabel implementation of the redesign (oracle and benchmark peer).
+
+This is the paper's method written the obvious way, independently of the Rust core, from
+DESIGN.md §1: X by ``scipy.linalg.solve_continuous_lyapunov``, the QP matrices by numpy
+GEMMs and Hadamard products (paper Lemma 3, Eqs. 42–43), the feasible subspace by
+``numpy.linalg.eigh`` of the constraint Gram matrix EᵀE, and the bound-constrained QP on
+that subspace by the Clarabel interior-point solver. Tests use it as an oracle; the
+scaling benchmark (issue 5) uses it as the peer. It needs the test extras (scipy, clarabel).
+
+Notation: terms t = 1..n_t, each a vector a_t over the n_q coordinates and a kind
+(0 stiffness, 1 damping, 2 mass); design variables g (n_v) move the terms by ``T @ g``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+STIFFNESS, DAMPING, MASS = 0, 1, 2
+
+
+@dataclass
+class ReferenceResult:
+    """Outcome of :func:`reference_redesign` (all values in the design variables)."""
+
+    g: np.ndarray
+    U0: float
+    U: float
+    Ga: np.ndarray
+    null_dim: int
+    timings: dict[str, float]
+
+
+def qp_matrices(
+    M: np.ndarray,
+    D: np.ndarray,
+    K: np.ndarray,
+    B: np.ndarray,
+    H: np.ndarray,
+    G: np.ndarray,
+    terms: np.ndarray,
+    kinds: np.ndarray,
+    X: np.ndarray,
+    R: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """P, q, EᵀE over the terms, plus Â = B⁺A and the rows l_t (as the matrix Lr, n_t × 2n_q).
+
+    U(g) = U0 + gᵀ P g + 2 qᵀ g for g over the terms; ‖E g‖² = gᵀ (EᵀE) g.
+    """
+    nq = M.shape[0]
+    Bp = np.linalg.pinv(B)
+    Hp = np.linalg.pinv(H)
+    acc = np.linalg.solve(M, B @ G @ H - np.hstack([K, D]))  # q'' = acc @ x
+    Lr = np.empty((terms.shape[1], 2 * nq))
+    for kind in (STIFFNESS, DAMPING, MASS):
+        sel = kinds == kind
+        a = terms[:, sel]
+        if kind == STIFFNESS:
+            Lr[sel] = np.hstack([a.T, np.zeros_like(a.T)])
+        elif kind == DAMPING:
+            Lr[sel] = np.hstack([np.zeros_like(a.T), a.T])
+        else:
+            Lr[sel] = a.T @ acc
+    Ahat = Bp @ terms  # n_u × n_t
+    Lam = Lr @ Hp  # n_t × n_z : rows λ_tᵀ = l_tᵀ H⁺
+    Z = H @ X @ H.T
+    LZ = Lam @ Z
+    P = (Ahat.T @ R @ Ahat) * (LZ @ Lam.T)
+    q = np.einsum("ij,ij->i", (Ahat.T @ R @ G), LZ)
+    BBp = B @ Bp
+    Ph = np.eye(H.shape[1]) - Hp @ H
+    LPh = Lr @ Ph
+    EtE = (terms.T @ terms - terms.T @ BBp @ terms) * (Lr @ Lr.T) + (terms.T @ BBp @ terms) * (
+        LPh @ LPh.T
+    )
+    return P, q, EtE, Ahat, Lam
+
+
+def reference_redesign(
+    M: np.ndarray,
+    D: np.ndarray,
+    K: np.ndarray,
+    B: np.ndarray,
+    H: np.ndarray,
+    G: np.ndarray,
+    terms: np.ndarray,
+    kinds: np.ndarray,
+    s: np.ndarray,
+    lower: np.ndarray,
+    upper: np.ndarray | None = None,
+    T: np.ndarray | None = None,
+    R: np.ndarray | None = None,
+    X0: np.ndarray | None = None,
+    rank_rtol: float = 1e-10,
+) -> ReferenceResult:
+    """Minimum active power redesign, the numpy/scipy/Clarabel way (see module docstring).
+
+    ``s``, ``lower``, ``upper`` are over the design variables (``T`` maps them to terms;
+    identity when None). The feasible subspace is spanned by the eigenvectors of EᵀE
+    with eigenvalue ≤ ``rank_rtol`` × the largest one.
+    """
+    import time
+
+    import clarabel
+    import scipy.linalg as sla
+    import scipy.sparse as sp
+
+    t: dict[str, float] = {}
+    t0 = time.perf_counter()
+    nq = M.shape[0]
+    Minv = np.linalg.inv(M)
+    A = np.block([[np.zeros((nq, nq)), np.eye(nq)], [-Minv @ K, -Minv @ D]])
+    Bs = np.vstack([np.zeros((nq, B.shape[1])), Minv @ B])
+    Acl = A + Bs @ G @ H
+    if X0 is None:
+        W = np.vstack([np.zeros((nq, nq)), Minv])
+        X0 = W @ W.T
+    R = np.eye(B.shape[1]) if R is None else R
+    X = sla.solve_continuous_lyapunov(Acl, -X0)
+    X = 0.5 * (X + X.T)
+    t["lyapunov"] = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    P, q, EtE, _, _ = qp_matrices(M, D, K, B, H, G, terms, kinds, X, R)
+    if T is not None:
+        P, q, EtE = T.T @ P @ T, T.T @ q, T.T @ EtE @ T
+    t["assembly"] = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    w, V = np.linalg.eigh(EtE)
+    tol = rank_rtol * max(w[-1], 0.0)
+    N = V[:, w <= tol]
+    t["null_space"] = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    nv = P.shape[0]
+    U0 = float(np.trace(R @ G @ H @ X @ H.T @ G.T))
+    if N.shape[1] == 0:
+        y = np.zeros(0)
+    else:
+        Pr = N.T @ P @ N
+        Pr = 0.5 * (Pr + Pr.T)
+        qr = N.T @ q
+        rows = [-N]
+        rhs = [s - lower]
+        if upper is not None:
+            rows.append(N)
+            rhs.append(upper - s)
+        Acon = np.vstack(rows)
+        bcon = np.concatenate(rhs)
+        settings = clarabel.DefaultSettings()
+        settings.verbose = False
+        settings.tol_gap_abs = settings.tol_gap_rel = 1e-12
+        settings.tol_feas = 1e-12
+        solver = clarabel.DefaultSolver(
+            sp.csc_matrix(np.triu(2.0 * Pr)),
+            2.0 * qr,
+            sp.csc_matrix(Acon),
+            bcon,
+            [clarabel.NonnegativeConeT(Acon.shape[0])],
+            settings,
+        )
+        sol = solver.solve()
+        y = np.asarray(sol.x)
+    g = N @ y if N.shape[1] else np.zeros(nv)
+    t["qp"] = time.perf_counter() - t0
+    U = U0 + float(g @ P @ g + 2.0 * q @ g)
+    # Ga on the terms
+    g_terms = g if T is None else T @ g
+    F = (terms * g_terms) @ _rows(M, D, K, B, H, G, terms, kinds)
+    Ga = G + np.linalg.pinv(B) @ F @ np.linalg.pinv(H)
+    return ReferenceResult(g=g, U0=U0, U=U, Ga=Ga, null_dim=N.shape[1], timings=t)
+
+
+def _rows(M, D, K, B, H, G, terms, kinds) -> np.ndarray:  # noqa: ANN001
+    nq = M.shape[0]
+    acc = np.linalg.solve(M, B @ G @ H - np.hstack([K, D]))
+    Lr = np.empty((terms.shape[1], 2 * nq))
+    for i, kind in enumerate(kinds):
+        a = terms[:, i]
+        if kind == STIFFNESS:
+            Lr[i] = np.concatenate([a, np.zeros(nq)])
+        elif kind == DAMPING:
+            Lr[i] = np.concatenate([np.zeros(nq), a])
+        else:
+            Lr[i] = a @ acc
+    return Lr
+
+
+def lumped_terms(Bk: np.ndarray, Bd: np.ndarray, Bm: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Terms and kinds of a lumped structure, ordered (k, d, m) as the columns of Bk, Bd, Bm."""
+    terms = np.hstack([Bk, Bd, Bm])
+    kinds = np.concatenate(
+        [
+            np.full(Bk.shape[1], STIFFNESS),
+            np.full(Bd.shape[1], DAMPING),
+            np.full(Bm.shape[1], MASS),
+        ]
+    )
+    return terms, kinds
