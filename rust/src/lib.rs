@@ -6,6 +6,8 @@
 pub mod check;
 pub mod error;
 pub mod lyapunov;
+pub mod schur;
+pub mod sylvester;
 
 #[cfg(feature = "python")]
 mod python;

@@ -1,20 +1,84 @@
 //! Continuous Lyapunov equation  A X + X Aᵀ + Q = 0  (python-control's `lyap`, paper Eq. 30).
 //!
-//! PLACEHOLDER: a dense Kronecker solve, only for small n, until the Bartels–Stewart
-//! solver lands. The public signatures below are the contract other modules use.
+//! Bartels–Stewart with a recursive (level-3) quasi-triangular solve:
+//! 1. real Schur form A = U T Uᵀ (faer's Hessenberg reduction + multishift QR, `schur.rs`);
+//! 2. C = Uᵀ Q U (two matrix products, the second one only its upper triangle);
+//! 3. T Y + Y Tᵀ + C = 0 by the recursive kernel of `sylvester.rs` (RECSY-style: the work
+//!    is in matrix products, 1×1/2×2 diagonal blocks are never split);
+//! 4. X = U Y Uᵀ (the second product only its upper triangle, mirrored: X is exactly symmetric);
+//! 5. the relative residual ‖A X + X Aᵀ + Q‖_F / (2‖A‖_F‖X‖_F + ‖Q‖_F), one more product.
+//!
+//! Tolerances: λi + λj is treated as zero (no unique solution, `Singular`) when a pivot of a
+//! 1×1/2×2/4×4 diagonal-block system is at most 10·n·ε·‖A‖_F; an answer whose relative
+//! residual exceeds [`RESIDUAL_TOL`] (default 1e-10) is refused (`Numerical`).
 
 use crate::check;
 use crate::error::{Error, Result};
-use faer::prelude::*;
-use faer::{Mat, MatRef};
+use crate::schur::real_schur;
+use crate::sylvester::{trlyap, Ctx};
+use faer::linalg::matmul::matmul;
+use faer::linalg::matmul::triangular::{self, BlockStructure};
+use faer::{Mat, MatMut, MatRef, Parallelism};
+use std::time::Instant;
 
-/// Largest n the placeholder Kronecker solver accepts.
-const KRON_MAX_N: usize = 80;
+/// Default largest accepted relative residual of the computed X.
+pub const RESIDUAL_TOL: f64 = 1e-10;
 
-/// Relative residual ‖A X + X Aᵀ + Q‖_F / (2‖A‖_F‖X‖_F + ‖Q‖_F).
+/// Both cores (or however many rayon has) when there is more than one, else sequential.
+pub fn default_parallelism() -> Parallelism<'static> {
+    let n = std::thread::available_parallelism().map_or(1, |n| n.get());
+    if n > 1 {
+        Parallelism::Rayon(0)
+    } else {
+        Parallelism::None
+    }
+}
+
+/// Options of [`lyap_with`].
+#[derive(Clone, Copy)]
+pub struct LyapOptions {
+    /// Parallelism of the matrix products and of the Schur factorisation.
+    pub parallelism: Parallelism<'static>,
+    /// Refuse (error `Numerical`) an X whose relative residual exceeds this; `f64::INFINITY`
+    /// accepts any finite X (the residual is still computed and reported).
+    pub residual_tol: f64,
+}
+
+impl Default for LyapOptions {
+    fn default() -> Self {
+        Self {
+            parallelism: default_parallelism(),
+            residual_tol: RESIDUAL_TOL,
+        }
+    }
+}
+
+/// What [`lyap_with`] measured: the relative residual and the seconds spent in each phase.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct LyapInfo {
+    /// ‖A X + X Aᵀ + Q‖_F / (2‖A‖_F‖X‖_F + ‖Q‖_F) of the returned X.
+    pub residual: f64,
+    /// Real Schur factorisation A = U T Uᵀ.
+    pub t_schur: f64,
+    /// C = Uᵀ Q U.
+    pub t_transform: f64,
+    /// Quasi-triangular solve T Y + Y Tᵀ + C = 0.
+    pub t_solve: f64,
+    /// X = U Y Uᵀ.
+    pub t_back: f64,
+    /// Residual check.
+    pub t_residual: f64,
+}
+
+/// Relative residual ‖A X + X Aᵀ + Q‖_F / (2‖A‖_F‖X‖_F + ‖Q‖_F) (any square X).
 pub fn residual(a: MatRef<'_, f64>, x: MatRef<'_, f64>, q: MatRef<'_, f64>) -> f64 {
-    let r = a * x + x * a.transpose() + q;
+    let n = a.nrows();
+    let par = default_parallelism();
+    let mut r = q.to_owned();
+    matmul(r.as_mut(), a, x, Some(1.0), 1.0, par);
+    matmul(r.as_mut(), x, a.transpose(), Some(1.0), 1.0, par);
     let den = 2.0 * a.norm_l2() * x.norm_l2() + q.norm_l2();
+    let _ = n;
     if den == 0.0 {
         0.0
     } else {
@@ -22,49 +86,380 @@ pub fn residual(a: MatRef<'_, f64>, x: MatRef<'_, f64>, q: MatRef<'_, f64>) -> f
     }
 }
 
+/// The same residual for a symmetric X, with one product: A X + X Aᵀ = W + Wᵀ, W = A X.
+fn residual_sym(
+    a: MatRef<'_, f64>,
+    x: MatRef<'_, f64>,
+    q: MatRef<'_, f64>,
+    par: Parallelism,
+) -> f64 {
+    let n = a.nrows();
+    let mut w = Mat::<f64>::zeros(n, n);
+    matmul(w.as_mut(), a, x, None, 1.0, par);
+    let mut s = 0.0;
+    for j in 0..n {
+        for i in 0..n {
+            let v = w.read(i, j) + w.read(j, i) + q.read(i, j);
+            s += v * v;
+        }
+    }
+    let den = 2.0 * a.norm_l2() * x.norm_l2() + q.norm_l2();
+    if den == 0.0 {
+        0.0
+    } else {
+        s.sqrt() / den
+    }
+}
+
+fn mirror_upper(y: MatMut<'_, f64>) {
+    crate::sylvester::mirror_upper(y)
+}
+
 /// Solve A X + X Aᵀ + Q = 0 for square real A and symmetric Q; returns symmetric X.
 ///
-/// Errors: shapes, non-finite entries, non-symmetric Q (`Input`); λi(A) + λj(A) = 0 (`Singular`).
+/// Errors: shapes, non-finite entries, non-symmetric Q (`Input`); λi(A) + λj(A) ≈ 0
+/// (`Singular`); residual above [`RESIDUAL_TOL`] (`Numerical`); QR non-convergence
+/// (`Convergence`).
 pub fn lyap(a: MatRef<'_, f64>, q: MatRef<'_, f64>) -> Result<Mat<f64>> {
+    lyap_with(a, q, &LyapOptions::default()).map(|(x, _)| x)
+}
+
+/// [`lyap`] with options, also returning the residual and the time of each phase.
+pub fn lyap_with(
+    a: MatRef<'_, f64>,
+    q: MatRef<'_, f64>,
+    opts: &LyapOptions,
+) -> Result<(Mat<f64>, LyapInfo)> {
     let n = check::square("A", a)?;
     check::finite("A", a)?;
     check::shape("Q", q, Some(n), Some(n))?;
     check::symmetric("Q", q)?;
+    let mut info = LyapInfo::default();
     if n == 0 {
-        return Ok(Mat::zeros(0, 0));
+        return Ok((Mat::zeros(0, 0), info));
     }
-    if n > KRON_MAX_N {
-        return Err(Error::input(format!(
-            "A: placeholder Lyapunov solver handles n <= {KRON_MAX_N}, got {n}"
-        )));
-    }
-    let nn = n * n;
-    let mut kmat = Mat::<f64>::zeros(nn, nn);
-    for j in 0..n {
-        for i in 0..n {
-            let row = i + j * n;
-            for k in 0..n {
-                // (A X)_{ij} = Σ_k A_ik X_kj ; (X Aᵀ)_{ij} = Σ_k X_ik A_jk
-                kmat[(row, k + j * n)] += a.read(i, k);
-                kmat[(row, i + k * n)] += a.read(j, k);
-            }
-        }
-    }
-    let mut rhs = Mat::<f64>::zeros(nn, 1);
-    for j in 0..n {
-        for i in 0..n {
-            rhs[(i + j * n, 0)] = -q.read(i, j);
-        }
-    }
-    let lu = kmat.full_piv_lu();
-    let sol = lu.solve(&rhs);
-    let mut x = Mat::<f64>::from_fn(n, n, |i, j| sol.read(i + j * n, 0));
-    let xt = x.transpose().to_owned();
-    x = (&x + &xt) * faer::scale(0.5);
-    if !x.norm_l2().is_finite() || residual(a, x.as_ref(), q) > 1e-8 {
-        return Err(Error::singular(
-            "A: the Lyapunov equation has no unique solution (λi(A) + λj(A) ≈ 0)",
+    let par = opts.parallelism;
+
+    let t0 = Instant::now();
+    let schur = real_schur(a, par)?;
+    info.t_schur = t0.elapsed().as_secs_f64();
+    let (t, u) = (schur.t.as_ref(), schur.z.as_ref());
+
+    // C = −Uᵀ Q U, upper triangle (the kernel reads only that).
+    let t0 = Instant::now();
+    let mut w = Mat::<f64>::zeros(n, n);
+    matmul(w.as_mut(), q, u, None, 1.0, par);
+    let mut y = Mat::<f64>::zeros(n, n);
+    triangular::matmul(
+        y.as_mut(),
+        BlockStructure::TriangularUpper,
+        u.transpose(),
+        BlockStructure::Rectangular,
+        w.as_ref(),
+        BlockStructure::Rectangular,
+        None,
+        -1.0,
+        par,
+    );
+    info.t_transform = t0.elapsed().as_secs_f64();
+
+    let t0 = Instant::now();
+    let ctx = Ctx {
+        smin: 10.0 * n as f64 * f64::EPSILON * a.norm_l2(),
+        par,
+        what: "A",
+    };
+    trlyap(t, y.as_mut(), &ctx)?;
+    info.t_solve = t0.elapsed().as_secs_f64();
+
+    // X = U Y Uᵀ, upper triangle, mirrored.
+    let t0 = Instant::now();
+    matmul(w.as_mut(), u, y.as_ref(), None, 1.0, par);
+    let mut x = y; // reuse the storage
+    triangular::matmul(
+        x.as_mut(),
+        BlockStructure::TriangularUpper,
+        w.as_ref(),
+        BlockStructure::Rectangular,
+        u.transpose(),
+        BlockStructure::Rectangular,
+        None,
+        1.0,
+        par,
+    );
+    mirror_upper(x.as_mut());
+    info.t_back = t0.elapsed().as_secs_f64();
+
+    let t0 = Instant::now();
+    if !x.norm_l2().is_finite() {
+        return Err(Error::numerical(
+            "A: the Lyapunov solution overflowed (λi + λj nearly zero relative to ‖Q‖?)",
         ));
     }
-    Ok(x)
+    info.residual = residual_sym(a, x.as_ref(), q, par);
+    info.t_residual = t0.elapsed().as_secs_f64();
+    if !(info.residual <= opts.residual_tol) {
+        return Err(Error::numerical(format!(
+            "A: Lyapunov solution rejected: relative residual {:.3e} > tolerance {:.1e} (A badly conditioned: λi + λj nearly zero?)",
+            info.residual, opts.residual_tol
+        )));
+    }
+    Ok((x, info))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ErrorKind;
+    use rand::{Rng, SeedableRng};
+
+    fn rng(seed: u64) -> rand::rngs::StdRng {
+        rand::rngs::StdRng::seed_from_u64(seed)
+    }
+
+    /// Gaussian-ish non-normal matrix shifted to be stable (max Re λ < 0 by Gershgorin-free
+    /// shift: −(‖A‖_F + 0.5)).
+    fn random_stable(n: usize, seed: u64) -> Mat<f64> {
+        let mut r = rng(seed);
+        let s = 1.0 / (n as f64).sqrt();
+        let mut a = Mat::from_fn(n, n, |_, _| (r.gen::<f64>() - 0.5) * 3.4 * s);
+        for i in 0..n {
+            a.write(i, i, a.read(i, i) - 2.5);
+        }
+        a
+    }
+
+    fn spd(n: usize, seed: u64) -> Mat<f64> {
+        let mut r = rng(seed);
+        let c = Mat::from_fn(n, n, |_, _| r.gen::<f64>() - 0.5);
+        &c * c.transpose()
+    }
+
+    /// A = S diag(blocks) S⁻¹-free construction: a block-diagonal matrix of 2×2 rotations
+    /// (complex pairs −σ ± iω) rotated by a random orthogonal matrix: all 2×2 Schur blocks.
+    fn complex_heavy(n: usize, seed: u64) -> Mat<f64> {
+        let mut r = rng(seed);
+        let mut d = Mat::<f64>::zeros(n, n);
+        let mut k = 0;
+        while k + 1 < n {
+            let sig = 0.01 + r.gen::<f64>();
+            let om = 0.5 + 3.0 * r.gen::<f64>();
+            d.write(k, k, -sig);
+            d.write(k + 1, k + 1, -sig);
+            d.write(k, k + 1, om);
+            d.write(k + 1, k, -om);
+            // a little upper coupling for non-normality
+            if k + 2 < n {
+                d.write(k, k + 2, r.gen::<f64>());
+            }
+            k += 2;
+        }
+        if k < n {
+            d.write(k, k, -1.0);
+        }
+        let g = Mat::from_fn(n, n, |_, _| r.gen::<f64>() - 0.5);
+        let qr = g.qr();
+        let qm = qr.compute_q();
+        &qm * &d * qm.transpose()
+    }
+
+    fn check_solution(a: &Mat<f64>, q: &Mat<f64>, tol: f64) {
+        let n = a.nrows();
+        let (x, info) = lyap_with(a.as_ref(), q.as_ref(), &LyapOptions::default()).unwrap();
+        let res = residual(a.as_ref(), x.as_ref(), q.as_ref());
+        assert!(res <= tol, "n={n} residual {res:e} > {tol:e}");
+        assert!((info.residual - res).abs() <= 1e-3 * res + 1e-17);
+        let asym = (&x - x.transpose()).norm_l2();
+        assert!(asym <= 1e-14 * x.norm_l2(), "n={n} asym {asym:e}");
+    }
+
+    #[test]
+    fn random_nonnormal_sizes() {
+        for (k, n) in [2usize, 3, 5, 17, 48, 49, 50, 97, 150, 260]
+            .iter()
+            .enumerate()
+        {
+            let a = random_stable(*n, k as u64);
+            let q = spd(*n, 100 + k as u64);
+            check_solution(&a, &q, 1e-15 * (*n as f64).max(10.0));
+        }
+    }
+
+    #[test]
+    fn two_by_two_block_heavy() {
+        for (k, n) in [2usize, 4, 7, 49, 96, 131].iter().enumerate() {
+            let a = complex_heavy(*n, 40 + k as u64);
+            let q = spd(*n, 200 + k as u64);
+            check_solution(&a, &q, 1e-15 * (*n as f64).max(10.0));
+        }
+    }
+
+    #[test]
+    fn lightly_damped_chain() {
+        // fixed–free chain, unit masses and springs, modal-like damping D = 2ζ√K approx via
+        // D = c K (Rayleigh) with c chosen for ζ = 0.5 % at the first mode.
+        for m in [3usize, 30, 120] {
+            let n = 2 * m;
+            let mut kmat = Mat::<f64>::zeros(m, m);
+            for i in 0..m {
+                kmat.write(i, i, if i + 1 < m { 2.0 } else { 1.0 });
+                if i + 1 < m {
+                    kmat.write(i, i + 1, -1.0);
+                    kmat.write(i + 1, i, -1.0);
+                }
+            }
+            let w1 = std::f64::consts::PI / (2.0 * m as f64 + 1.0); // ≈ first frequency
+            let c = 2.0 * 0.005 / w1;
+            let mut a = Mat::<f64>::zeros(n, n);
+            for i in 0..m {
+                a.write(i, m + i, 1.0);
+                for j in 0..m {
+                    a.write(m + i, j, -kmat.read(i, j));
+                    a.write(m + i, m + j, -c * kmat.read(i, j));
+                }
+            }
+            let mut q = Mat::<f64>::zeros(n, n);
+            for i in m..n {
+                q.write(i, i, 1.0);
+            }
+            check_solution(&a, &q, 1e-14);
+        }
+    }
+
+    #[test]
+    fn unstable_but_unique() {
+        let a = Mat::<f64>::from_fn(3, 3, |i, j| match (i, j) {
+            (0, 0) => 1.0,
+            (1, 1) => 2.0,
+            (2, 2) => -4.0,
+            (0, 2) => 3.0,
+            _ => 0.0,
+        });
+        let q = Mat::<f64>::from_fn(3, 3, |i, j| if i == j { 1.0 } else { 0.5 });
+        check_solution(&a, &q, 1e-15);
+    }
+
+    #[test]
+    fn n0_and_n1() {
+        let z = Mat::<f64>::zeros(0, 0);
+        assert_eq!(lyap(z.as_ref(), z.as_ref()).unwrap().nrows(), 0);
+        let a = Mat::<f64>::from_fn(1, 1, |_, _| -2.0);
+        let q = Mat::<f64>::from_fn(1, 1, |_, _| 3.0);
+        let x = lyap(a.as_ref(), q.as_ref()).unwrap();
+        assert!((x.read(0, 0) - 0.75).abs() < 1e-15);
+        let a0 = Mat::<f64>::zeros(1, 1);
+        assert_eq!(
+            lyap(a0.as_ref(), q.as_ref()).unwrap_err().kind,
+            ErrorKind::Singular
+        );
+    }
+
+    #[test]
+    fn singular_cases() {
+        // eigenvalues ±1 (λ1 + λ2 = 0)
+        let a = Mat::<f64>::from_fn(2, 2, |i, j| match (i, j) {
+            (0, 0) => 1.0,
+            (1, 1) => -1.0,
+            _ => 0.0,
+        });
+        let q = Mat::<f64>::identity(2, 2);
+        let e = lyap(a.as_ref(), q.as_ref()).unwrap_err();
+        assert_eq!(e.kind, ErrorKind::Singular, "{}", e.msg);
+        assert!(e.msg.starts_with("A:"));
+        // eigenvalues ±i
+        let a = Mat::<f64>::from_fn(2, 2, |i, j| match (i, j) {
+            (0, 1) => 1.0,
+            (1, 0) => -1.0,
+            _ => 0.0,
+        });
+        assert_eq!(
+            lyap(a.as_ref(), q.as_ref()).unwrap_err().kind,
+            ErrorKind::Singular
+        );
+        // a random orthogonal similarity of diag(−1, 1, −2, 3) ⊕ rotation(±2i): still singular
+        let n = 6;
+        let mut d = Mat::<f64>::zeros(n, n);
+        for (i, v) in [-1.0, 1.0, -2.0, 3.0].iter().enumerate() {
+            d.write(i, i, *v);
+        }
+        d.write(4, 5, 2.0);
+        d.write(5, 4, -2.0);
+        let mut r = rng(9);
+        let g = Mat::from_fn(n, n, |_, _| r.gen::<f64>() - 0.5);
+        let qm = g.qr().compute_q();
+        let a = &qm * &d * qm.transpose();
+        let q = spd(n, 3);
+        assert_eq!(
+            lyap(a.as_ref(), q.as_ref()).unwrap_err().kind,
+            ErrorKind::Singular
+        );
+    }
+
+    #[test]
+    fn input_errors() {
+        let a = Mat::<f64>::zeros(2, 3);
+        let q = Mat::<f64>::identity(2, 2);
+        let e = lyap(a.as_ref(), q.as_ref()).unwrap_err();
+        assert!(
+            e.kind == ErrorKind::Input && e.msg.starts_with("A:"),
+            "{}",
+            e.msg
+        );
+        let a = Mat::<f64>::identity(3, 3) * faer::scale(-1.0);
+        let e = lyap(a.as_ref(), q.as_ref()).unwrap_err();
+        assert!(
+            e.kind == ErrorKind::Input && e.msg.starts_with("Q:"),
+            "{}",
+            e.msg
+        );
+        let mut a = Mat::<f64>::identity(2, 2) * faer::scale(-1.0);
+        a.write(0, 1, f64::NAN);
+        let e = lyap(a.as_ref(), q.as_ref()).unwrap_err();
+        assert!(
+            e.kind == ErrorKind::Input && e.msg.starts_with("A:"),
+            "{}",
+            e.msg
+        );
+        let a = Mat::<f64>::identity(2, 2) * faer::scale(-1.0);
+        let mut q2 = q.clone();
+        q2.write(0, 1, 1.0);
+        let e = lyap(a.as_ref(), q2.as_ref()).unwrap_err();
+        assert!(
+            e.kind == ErrorKind::Input && e.msg.starts_with("Q:"),
+            "{}",
+            e.msg
+        );
+    }
+
+    #[test]
+    fn matches_kronecker_reference() {
+        // small dense reference: (I ⊗ A + A ⊗ I) vec X = −vec Q
+        let n = 9;
+        let a = random_stable(n, 77);
+        let q = spd(n, 78);
+        let x = lyap(a.as_ref(), q.as_ref()).unwrap();
+        let nn = n * n;
+        let mut k = Mat::<f64>::zeros(nn, nn);
+        for j in 0..n {
+            for i in 0..n {
+                for l in 0..n {
+                    k.write(
+                        i + j * n,
+                        l + j * n,
+                        k.read(i + j * n, l + j * n) + a.read(i, l),
+                    );
+                    k.write(
+                        i + j * n,
+                        i + l * n,
+                        k.read(i + j * n, i + l * n) + a.read(j, l),
+                    );
+                }
+            }
+        }
+        let rhs = Mat::<f64>::from_fn(nn, 1, |r, _| -q.read(r % n, r / n));
+        use faer::prelude::*;
+        let sol = k.full_piv_lu().solve(&rhs);
+        let xr = Mat::<f64>::from_fn(n, n, |i, j| sol.read(i + j * n, 0));
+        assert!((&x - &xr).norm_l2() <= 1e-12 * xr.norm_l2());
+    }
 }

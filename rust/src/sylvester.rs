@@ -1,0 +1,388 @@
+//! Quasi-triangular Sylvester and Lyapunov kernels (recursive, RECSY-style), and a dense
+//! Sylvester solver  A X + X B + C = 0  built on them.
+//!
+//! With `S`, `T` upper quasi-triangular (real Schur forms) the kernels solve
+//! `S Y + Y Tᵀ = R` and `T Y + Y Tᵀ = R` in place of `R`. The recursion halves the larger
+//! dimension (never inside a 2×2 block) and does all off-diagonal work in faer matrix
+//! products (level 3); blocks of at most `BASE` rows and columns are solved by the
+//! unblocked Bartels–Stewart sweep with 1×1, 2×2 or 4×4 dense solves per pair of
+//! diagonal blocks.
+
+use crate::check;
+use crate::error::{Error, Result};
+use crate::schur::{quasi_blocks, real_schur};
+use faer::linalg::matmul::matmul;
+use faer::linalg::matmul::triangular::{self, BlockStructure};
+use faer::{Mat, MatMut, MatRef, Parallelism};
+
+/// Largest block dimension solved by the unblocked base case.
+pub const BASE: usize = 48;
+
+/// Settings shared by the recursive kernels.
+#[derive(Clone, Copy)]
+pub(crate) struct Ctx<'a> {
+    /// A pivot of a 1×1/2×2/4×4 base system with |pivot| ≤ `smin` means λi + λj ≈ 0.
+    pub smin: f64,
+    pub par: Parallelism<'static>,
+    /// Start of the error message on a singular system (names the arguments).
+    pub what: &'a str,
+}
+
+/// Split point near the middle of a quasi-triangular `t` (n ≥ 2) that does not cut a 2×2 block.
+fn split_point(t: MatRef<'_, f64>) -> usize {
+    let n = t.nrows();
+    let mut k = n / 2;
+    if k > 0 && k < n && t.read(k, k - 1) != 0.0 {
+        k += 1;
+    }
+    k
+}
+
+/// Gaussian elimination with complete pivoting on a k×k system (k ≤ 4, row-major `m`).
+/// Returns the smallest pivot magnitude; `Err` if a pivot is at most `smin`.
+fn solve_small(k: usize, m: &mut [f64; 16], r: &mut [f64; 4], ctx: &Ctx<'_>) -> Result<()> {
+    let mut colp = [0usize, 1, 2, 3];
+    for s in 0..k {
+        // complete pivoting
+        let (mut pi, mut pj, mut best) = (s, s, -1.0);
+        for i in s..k {
+            for j in s..k {
+                let v = m[i * 4 + j].abs();
+                if v > best {
+                    best = v;
+                    pi = i;
+                    pj = j;
+                }
+            }
+        }
+        if best <= ctx.smin || !best.is_finite() {
+            return Err(Error::singular(format!(
+                "{}: no unique solution — eigenvalues with λi + λj ≈ 0 (pivot {best:.3e} <= tolerance {:.3e} = 10·n·ε·‖A‖_F)",
+                ctx.what, ctx.smin
+            )));
+        }
+        if pi != s {
+            for j in 0..k {
+                m.swap(s * 4 + j, pi * 4 + j);
+            }
+            r.swap(s, pi);
+        }
+        if pj != s {
+            for i in 0..k {
+                m.swap(i * 4 + s, i * 4 + pj);
+            }
+            colp.swap(s, pj);
+        }
+        let p = m[s * 4 + s];
+        for i in s + 1..k {
+            let f = m[i * 4 + s] / p;
+            if f != 0.0 {
+                for j in s + 1..k {
+                    m[i * 4 + j] -= f * m[s * 4 + j];
+                }
+                r[i] -= f * r[s];
+            }
+        }
+    }
+    let mut x = [0.0f64; 4];
+    for s in (0..k).rev() {
+        let mut v = r[s];
+        for j in s + 1..k {
+            v -= m[s * 4 + j] * x[j];
+        }
+        x[s] = v / m[s * 4 + s];
+    }
+    for s in 0..k {
+        r[colp[s]] = x[s];
+    }
+    Ok(())
+}
+
+/// Column-major copy of a view.
+fn to_local(a: MatRef<'_, f64>) -> Vec<f64> {
+    let (m, n) = (a.nrows(), a.ncols());
+    let mut v = Vec::with_capacity(m * n);
+    for j in 0..n {
+        for i in 0..m {
+            v.push(a.read(i, j));
+        }
+    }
+    v
+}
+
+/// Unblocked solve of `a y + y bᵀ = y` (in place) on column-major buffers.
+#[allow(clippy::too_many_arguments)]
+fn base_sylv(
+    a: &[f64],
+    m: usize,
+    ablk: &[(usize, usize)],
+    b: &[f64],
+    p: usize,
+    bblk: &[(usize, usize)],
+    y: &mut [f64],
+    ctx: &Ctx<'_>,
+) -> Result<()> {
+    for &(l0, ls) in bblk.iter().rev() {
+        for &(i0, is) in ablk.iter().rev() {
+            let k = is * ls;
+            let mut sys = [0.0f64; 16];
+            let mut rhs = [0.0f64; 4];
+            for c in 0..ls {
+                for r in 0..is {
+                    let row = r + c * is;
+                    rhs[row] = y[(i0 + r) + (l0 + c) * m];
+                    for r2 in 0..is {
+                        sys[row * 4 + r2 + c * is] += a[(i0 + r) + (i0 + r2) * m];
+                    }
+                    for c2 in 0..ls {
+                        sys[row * 4 + r + c2 * is] += b[(l0 + c) + (l0 + c2) * p];
+                    }
+                }
+            }
+            solve_small(k, &mut sys, &mut rhs, ctx)?;
+            for c in 0..ls {
+                let col = (l0 + c) * m;
+                for r in 0..is {
+                    y[i0 + r + col] = rhs[r + c * is];
+                }
+                // rows above in this column: y[i, ·] -= a[i, i0..] y[i0.., ·]
+                for r2 in 0..is {
+                    let v = rhs[r2 + c * is];
+                    if v != 0.0 {
+                        let acol = (i0 + r2) * m;
+                        for i in 0..i0 {
+                            y[i + col] -= a[i + acol] * v;
+                        }
+                    }
+                }
+            }
+        }
+        // columns to the left: y[:, j] -= y[:, l0 + c] b[j, l0 + c]
+        for c in 0..ls {
+            let src = (l0 + c) * m;
+            for j in 0..l0 {
+                let f = b[j + (l0 + c) * p];
+                if f != 0.0 {
+                    for i in 0..m {
+                        let v = y[i + src];
+                        y[i + j * m] -= f * v;
+                    }
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
+fn base_sylv_view(
+    a: MatRef<'_, f64>,
+    b: MatRef<'_, f64>,
+    mut y: MatMut<'_, f64>,
+    ctx: &Ctx<'_>,
+) -> Result<()> {
+    let (m, p) = (a.nrows(), b.nrows());
+    let al = to_local(a);
+    let bl = to_local(b);
+    let mut yl = to_local(y.rb());
+    let ab = quasi_blocks(a)?;
+    let bb = quasi_blocks(b)?;
+    base_sylv(&al, m, &ab, &bl, p, &bb, &mut yl, ctx)?;
+    for j in 0..p {
+        for i in 0..m {
+            y.write(i, j, yl[i + j * m]);
+        }
+    }
+    Ok(())
+}
+
+use faer::reborrow::*;
+
+/// Solve `S Y + Y Tᵀ = R` in place of `R` (`y`), `S` m×m and `T` p×p upper quasi-triangular.
+pub(crate) fn trsyl(
+    s: MatRef<'_, f64>,
+    t: MatRef<'_, f64>,
+    mut y: MatMut<'_, f64>,
+    ctx: &Ctx<'_>,
+) -> Result<()> {
+    let (m, p) = (s.nrows(), t.nrows());
+    if m == 0 || p == 0 {
+        return Ok(());
+    }
+    if m <= BASE && p <= BASE {
+        return base_sylv_view(s, t, y, ctx);
+    }
+    if m >= p {
+        let k = split_point(s);
+        let (s11, s12, _, s22) = s.split_at(k, k);
+        let (mut y1, mut y2) = y.rb_mut().split_at_row_mut(k);
+        trsyl(s22, t, y2.rb_mut(), ctx)?;
+        matmul(y1.rb_mut(), s12, y2.rb(), Some(1.0), -1.0, ctx.par);
+        trsyl(s11, t, y1, ctx)
+    } else {
+        let k = split_point(t);
+        let (t11, t12, _, t22) = t.split_at(k, k);
+        let (mut y1, mut y2) = y.rb_mut().split_at_col_mut(k);
+        trsyl(s, t22, y2.rb_mut(), ctx)?;
+        matmul(
+            y1.rb_mut(),
+            y2.rb(),
+            t12.transpose(),
+            Some(1.0),
+            -1.0,
+            ctx.par,
+        );
+        trsyl(s, t11, y1, ctx)
+    }
+}
+
+/// Solve `T Y + Y Tᵀ = R` in place of `R` (`y`), `T` upper quasi-triangular, `R` symmetric.
+///
+/// On entry only the upper triangle of `y` is read; on exit `y` holds the full symmetric `Y`.
+pub(crate) fn trlyap(t: MatRef<'_, f64>, mut y: MatMut<'_, f64>, ctx: &Ctx<'_>) -> Result<()> {
+    let n = t.nrows();
+    if n == 0 {
+        return Ok(());
+    }
+    if n <= BASE {
+        mirror_upper(y.rb_mut());
+        let tl = to_local(t);
+        let mut yl = to_local(y.rb());
+        let tb = quasi_blocks(t)?;
+        base_sylv(&tl, n, &tb, &tl, n, &tb, &mut yl, ctx)?;
+        for j in 0..n {
+            for i in 0..=j {
+                let v = 0.5 * (yl[i + j * n] + yl[j + i * n]);
+                y.write(i, j, v);
+                y.write(j, i, v);
+            }
+        }
+        return Ok(());
+    }
+    let k = split_point(t);
+    let (t11, t12, _, t22) = t.split_at(k, k);
+    let (mut y11, mut y12, mut y21, mut y22) = y.rb_mut().split_at_mut(k, k);
+    // (2,2): T22 Y22 + Y22 T22ᵀ = R22
+    trlyap(t22, y22.rb_mut(), ctx)?;
+    // (1,2): T11 Y12 + Y12 T22ᵀ = R12 − T12 Y22
+    matmul(y12.rb_mut(), t12, y22.rb(), Some(1.0), -1.0, ctx.par);
+    trsyl(t11, t22, y12.rb_mut(), ctx)?;
+    // (1,1): T11 Y11 + Y11 T11ᵀ = R11 − T12 Y12ᵀ − Y12 T12ᵀ (upper triangle only)
+    triangular::matmul(
+        y11.rb_mut(),
+        BlockStructure::TriangularUpper,
+        t12,
+        BlockStructure::Rectangular,
+        y12.rb().transpose(),
+        BlockStructure::Rectangular,
+        Some(1.0),
+        -1.0,
+        ctx.par,
+    );
+    triangular::matmul(
+        y11.rb_mut(),
+        BlockStructure::TriangularUpper,
+        y12.rb(),
+        BlockStructure::Rectangular,
+        t12.transpose(),
+        BlockStructure::Rectangular,
+        Some(1.0),
+        -1.0,
+        ctx.par,
+    );
+    trlyap(t11, y11, ctx)?;
+    y21.copy_from(y12.rb().transpose());
+    Ok(())
+}
+
+/// Copy the strict upper triangle of a square matrix onto its lower triangle.
+pub(crate) fn mirror_upper(mut y: MatMut<'_, f64>) {
+    let n = y.nrows();
+    for j in 0..n {
+        for i in j + 1..n {
+            let v = y.read(j, i);
+            y.write(i, j, v);
+        }
+    }
+}
+
+/// Solve the Sylvester equation `A X + X B + C = 0` (A m×m, B p×p, C m×p).
+///
+/// Bartels–Stewart: real Schur forms `A = U S Uᵀ`, `Bᵀ = V T Vᵀ`, then the recursive
+/// quasi-triangular solve of `S Y + Y Tᵀ = −Uᵀ C V`, and `X = U Y Vᵀ`.
+/// Unique iff λi(A) + λj(B) ≠ 0 for all eigenvalue pairs.
+///
+/// Errors: shapes or non-finite entries (`Input`); λi(A) + λj(B) ≈ 0, i.e. a base pivot
+/// below 10·max(m, p)·ε·(‖A‖_F + ‖B‖_F) (`Singular`).
+pub fn sylvester(a: MatRef<'_, f64>, b: MatRef<'_, f64>, c: MatRef<'_, f64>) -> Result<Mat<f64>> {
+    let m = check::square("A", a)?;
+    let p = check::square("B", b)?;
+    check::finite("A", a)?;
+    check::finite("B", b)?;
+    check::shape("C", c, Some(m), Some(p))?;
+    check::finite("C", c)?;
+    if m == 0 || p == 0 {
+        return Ok(Mat::zeros(m, p));
+    }
+    let par = crate::lyapunov::default_parallelism();
+    let sa = real_schur(a, par)?;
+    let sb = real_schur(b.transpose(), par)?;
+    let mut w = Mat::<f64>::zeros(m, p);
+    matmul(w.as_mut(), c, sb.z.as_ref(), None, 1.0, par);
+    let mut y = Mat::<f64>::zeros(m, p);
+    matmul(y.as_mut(), sa.z.transpose(), w.as_ref(), None, -1.0, par);
+    let ctx = Ctx {
+        smin: 10.0 * (m.max(p) as f64) * f64::EPSILON * (a.norm_l2() + b.norm_l2()),
+        par,
+        what: "A, B",
+    };
+    trsyl(sa.t.as_ref(), sb.t.as_ref(), y.as_mut(), &ctx)?;
+    matmul(w.as_mut(), sa.z.as_ref(), y.as_ref(), None, 1.0, par);
+    let mut x = Mat::<f64>::zeros(m, p);
+    matmul(x.as_mut(), w.as_ref(), sb.z.transpose(), None, 1.0, par);
+    if !x.norm_l2().is_finite() {
+        return Err(Error::numerical("A, B: the Sylvester solution overflowed"));
+    }
+    Ok(x)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+
+    fn rand_mat(m: usize, n: usize, rng: &mut rand::rngs::StdRng) -> Mat<f64> {
+        Mat::from_fn(m, n, |_, _| rng.gen::<f64>() - 0.5)
+    }
+
+    #[test]
+    fn sylvester_random_sizes() {
+        let mut rng = rand::rngs::StdRng::seed_from_u64(7);
+        for (m, p) in [(1, 1), (1, 5), (7, 3), (60, 130), (130, 60), (101, 99)] {
+            let a = rand_mat(m, m, &mut rng) - Mat::<f64>::identity(m, m) * faer::scale(3.0);
+            let b = rand_mat(p, p, &mut rng) - Mat::<f64>::identity(p, p) * faer::scale(3.0);
+            let c = rand_mat(m, p, &mut rng);
+            let x = sylvester(a.as_ref(), b.as_ref(), c.as_ref()).unwrap();
+            let r = &a * &x + &x * &b + &c;
+            let rel = r.norm_l2() / ((a.norm_l2() + b.norm_l2()) * x.norm_l2() + c.norm_l2());
+            assert!(rel < 1e-14 * (m + p) as f64, "m={m} p={p} rel={rel}");
+        }
+    }
+
+    #[test]
+    fn sylvester_singular() {
+        let a = Mat::<f64>::from_fn(2, 2, |i, j| if i == j { 1.0 } else { 0.0 });
+        let b = a.clone() * faer::scale(-1.0);
+        let c = Mat::<f64>::identity(2, 2);
+        let e = sylvester(a.as_ref(), b.as_ref(), c.as_ref()).unwrap_err();
+        assert_eq!(e.kind, crate::ErrorKind::Singular);
+    }
+
+    #[test]
+    fn sylvester_shapes() {
+        let a = Mat::<f64>::identity(2, 2);
+        let b = Mat::<f64>::identity(3, 3);
+        let c = Mat::<f64>::zeros(3, 2);
+        let e = sylvester(a.as_ref(), b.as_ref(), c.as_ref()).unwrap_err();
+        assert!(e.msg.starts_with("C:"), "{}", e.msg);
+    }
+}
