@@ -1,21 +1,60 @@
-//! Criterion benches of the Lyapunov solver (placeholder sizes until Bartels–Stewart lands).
-use criterion::{criterion_group, criterion_main, Criterion};
+//! Criterion benches of `pamix::lyapunov::lyap` on lightly damped chains (ζ = 0.5 %) of
+//! 100 … 2,000 states, and a phase breakdown (Schur, C = UᵀQU, quasi-triangular solve,
+//! X = UYUᵀ) at 1,000 states.
+//!
+//!     cargo bench --bench lyapunov                 # all sizes (2,000 states: 10 samples)
+//!     cargo bench --bench lyapunov -- lyap/500     # one size
+use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
+use faer::linalg::matmul::matmul;
 use faer::Mat;
+use std::time::Duration;
 
-fn bench(c: &mut Criterion) {
-    let n = 20;
-    let a = Mat::<f64>::from_fn(n, n, |i, j| {
-        if i == j {
-            -2.0
+mod common;
+
+fn bench_sizes(c: &mut Criterion) {
+    let mut g = c.benchmark_group("lyap");
+    for n in [100usize, 200, 500, 1000, 2000] {
+        let (a, q) = common::chain(n / 2, 0.005, 0);
+        if n >= 1000 {
+            g.sample_size(10);
+            g.measurement_time(Duration::from_secs(if n >= 2000 { 60 } else { 20 }));
         } else {
-            1.0 / (1.0 + (i + 2 * j) as f64)
+            g.sample_size(20);
+            g.measurement_time(Duration::from_secs(5));
         }
-    });
-    let q = Mat::<f64>::identity(n, n);
-    c.bench_function("lyap_kron_20", |b| {
-        b.iter(|| pamix::lyapunov::lyap(a.as_ref(), q.as_ref()))
-    });
+        g.bench_with_input(BenchmarkId::from_parameter(n), &n, |b, _| {
+            b.iter(|| pamix::lyapunov::lyap(a.as_ref(), q.as_ref()).expect("lyap"))
+        });
+    }
+    g.finish();
 }
 
-criterion_group!(benches, bench);
+fn bench_phases(c: &mut Criterion) {
+    let n = 1000;
+    let (a, q) = common::chain(n / 2, 0.005, 0);
+    let par = pamix::lyapunov::default_parallelism();
+    let mut g = c.benchmark_group("lyap_phases_1000");
+    g.sample_size(10);
+    g.measurement_time(Duration::from_secs(15));
+    g.bench_function("schur", |b| {
+        b.iter(|| pamix::schur::real_schur(a.as_ref(), par).expect("schur"))
+    });
+    let s = pamix::schur::real_schur(a.as_ref(), par).expect("schur");
+    g.bench_function("gemm_nxn", |b| {
+        let mut w = Mat::<f64>::zeros(n, n);
+        b.iter(|| matmul(w.as_mut(), q.as_ref(), s.z.as_ref(), None, 1.0, par))
+    });
+    let mut w = Mat::<f64>::zeros(n, n);
+    matmul(w.as_mut(), q.as_ref(), s.z.as_ref(), None, 1.0, par);
+    let mut rhs = Mat::<f64>::zeros(n, n);
+    matmul(rhs.as_mut(), s.z.transpose(), w.as_ref(), None, -1.0, par);
+    g.bench_function("triangular_solve", |b| {
+        b.iter(|| {
+            pamix::sylvester::lyap_quasi_triangular(s.t.as_ref(), rhs.as_ref()).expect("solve")
+        })
+    });
+    g.finish();
+}
+
+criterion_group!(benches, bench_sizes, bench_phases);
 criterion_main!(benches);

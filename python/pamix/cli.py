@@ -13,7 +13,7 @@ def _lyap_demo() -> int:
     from . import lyap, lyap_residual
     from .models import chain_system
 
-    for n in (3, 20):
+    for n in (3, 20, 250):
         A, Q = chain_system(n, zeta=0.005)
         t0 = time.perf_counter()
         X = lyap(A, Q)

@@ -9,8 +9,10 @@
 //! 5. the relative residual ‖A X + X Aᵀ + Q‖_F / (2‖A‖_F‖X‖_F + ‖Q‖_F), one more product.
 //!
 //! Tolerances: λi + λj is treated as zero (no unique solution, `Singular`) when a pivot of a
-//! 1×1/2×2/4×4 diagonal-block system is at most 10·n·ε·‖A‖_F; an answer whose relative
-//! residual exceeds [`RESIDUAL_TOL`] (default 1e-10) is refused (`Numerical`).
+//! 1×1/2×2/4×4 diagonal-block system is at most 10·ε·‖A‖_F, or when the computed X has
+//! 2‖A‖_F‖X‖_F/‖Q‖_F > 0.1/ε (a lower bound of the condition number: singular to working
+//! precision); an answer whose relative residual exceeds [`RESIDUAL_TOL`] (default 1e-10)
+//! is refused (`Numerical`).
 
 use crate::check;
 use crate::error::{Error, Result};
@@ -23,6 +25,15 @@ use std::time::Instant;
 
 /// Default largest accepted relative residual of the computed X.
 pub const RESIDUAL_TOL: f64 = 1e-10;
+
+/// A pivot of a diagonal-block system (the discrete analogue of λi + λj) at most
+/// `SINGULAR_PIVOT · ε · ‖A‖_F` means λi + λj = 0 to working precision.
+pub const SINGULAR_PIVOT: f64 = 10.0;
+
+/// Largest accepted lower bound 2‖A‖_F‖X‖_F / ‖Q‖_F of the condition number of
+/// X ↦ A X + X Aᵀ: beyond 0.1/ε the equation is singular to working precision
+/// (λi + λj = 0 perturbed by rounding), and X is noise.
+pub const CONDITION_MAX: f64 = 0.1 / f64::EPSILON;
 
 /// Both cores (or however many rayon has) when there is more than one, else sequential.
 pub fn default_parallelism() -> Parallelism<'static> {
@@ -58,6 +69,9 @@ impl Default for LyapOptions {
 pub struct LyapInfo {
     /// ‖A X + X Aᵀ + Q‖_F / (2‖A‖_F‖X‖_F + ‖Q‖_F) of the returned X.
     pub residual: f64,
+    /// 2‖A‖_F‖X‖_F / ‖Q‖_F, a lower bound of the condition number of X ↦ A X + X Aᵀ
+    /// (0 when Q = 0).
+    pub cond_lower: f64,
     /// Real Schur factorisation A = U T Uᵀ.
     pub t_schur: f64,
     /// C = Uᵀ Q U.
@@ -165,7 +179,7 @@ pub fn lyap_with(
 
     let t0 = Instant::now();
     let ctx = Ctx {
-        smin: 10.0 * n as f64 * f64::EPSILON * a.norm_l2(),
+        smin: SINGULAR_PIVOT * f64::EPSILON * a.norm_l2(),
         par,
         what: "A",
     };
@@ -195,6 +209,14 @@ pub fn lyap_with(
         return Err(Error::numerical(
             "A: the Lyapunov solution overflowed (λi + λj nearly zero relative to ‖Q‖?)",
         ));
+    }
+    let (na, nx, nq) = (a.norm_l2(), x.norm_l2(), q.norm_l2());
+    info.cond_lower = if nq > 0.0 { 2.0 * na * nx / nq } else { 0.0 };
+    if info.cond_lower > CONDITION_MAX {
+        return Err(Error::singular(format!(
+            "A: the Lyapunov equation is singular to working precision: its condition number is at least 2‖A‖‖X‖/‖Q‖ = {:.2e} > {:.1e} = 0.1/ε (eigenvalues with λi + λj ≈ 0, or extreme non-normality)",
+            info.cond_lower, CONDITION_MAX
+        )));
     }
     info.residual = residual_sym(a, x.as_ref(), q, par);
     info.t_residual = t0.elapsed().as_secs_f64();

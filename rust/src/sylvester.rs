@@ -57,7 +57,7 @@ fn solve_small(k: usize, m: &mut [f64; 16], r: &mut [f64; 4], ctx: &Ctx<'_>) -> 
         }
         if best <= ctx.smin || !best.is_finite() {
             return Err(Error::singular(format!(
-                "{}: no unique solution — eigenvalues with λi + λj ≈ 0 (pivot {best:.3e} <= tolerance {:.3e} = 10·n·ε·‖A‖_F)",
+                "{}: no unique solution — eigenvalues with λi + λj ≈ 0 (pivot {best:.3e} <= tolerance {:.3e})",
                 ctx.what, ctx.smin
             )));
         }
@@ -294,6 +294,25 @@ pub(crate) fn trlyap(t: MatRef<'_, f64>, mut y: MatMut<'_, f64>, ctx: &Ctx<'_>) 
     Ok(())
 }
 
+/// Solve `T Y + Y Tᵀ = R` for upper quasi-triangular `T` (a real Schur form, see
+/// [`crate::schur::real_schur`]) and symmetric `R`; returns the symmetric `Y`.
+///
+/// Entries below the first subdiagonal are not read. Errors: `Singular` if λi + λj ≈ 0 (a
+/// base pivot ≤ 10·ε·‖T‖_F); `Numerical` if two 2×2 blocks overlap.
+pub fn lyap_quasi_triangular(t: MatRef<'_, f64>, r: MatRef<'_, f64>) -> Result<Mat<f64>> {
+    let n = check::square("T", t)?;
+    check::shape("R", r, Some(n), Some(n))?;
+    quasi_blocks(t)?;
+    let ctx = Ctx {
+        smin: crate::lyapunov::SINGULAR_PIVOT * f64::EPSILON * t.norm_l2(),
+        par: crate::lyapunov::default_parallelism(),
+        what: "T",
+    };
+    let mut y = r.to_owned();
+    trlyap(t, y.as_mut(), &ctx)?;
+    Ok(y)
+}
+
 /// Copy the strict upper triangle of a square matrix onto its lower triangle.
 pub(crate) fn mirror_upper(mut y: MatMut<'_, f64>) {
     let n = y.nrows();
@@ -312,7 +331,7 @@ pub(crate) fn mirror_upper(mut y: MatMut<'_, f64>) {
 /// Unique iff λi(A) + λj(B) ≠ 0 for all eigenvalue pairs.
 ///
 /// Errors: shapes or non-finite entries (`Input`); λi(A) + λj(B) ≈ 0, i.e. a base pivot
-/// below 10·max(m, p)·ε·(‖A‖_F + ‖B‖_F) (`Singular`).
+/// at most 10·ε·(‖A‖_F + ‖B‖_F) (`Singular`).
 pub fn sylvester(a: MatRef<'_, f64>, b: MatRef<'_, f64>, c: MatRef<'_, f64>) -> Result<Mat<f64>> {
     let m = check::square("A", a)?;
     let p = check::square("B", b)?;
@@ -331,7 +350,7 @@ pub fn sylvester(a: MatRef<'_, f64>, b: MatRef<'_, f64>, c: MatRef<'_, f64>) -> 
     let mut y = Mat::<f64>::zeros(m, p);
     matmul(y.as_mut(), sa.z.transpose(), w.as_ref(), None, -1.0, par);
     let ctx = Ctx {
-        smin: 10.0 * (m.max(p) as f64) * f64::EPSILON * (a.norm_l2() + b.norm_l2()),
+        smin: crate::lyapunov::SINGULAR_PIVOT * f64::EPSILON * (a.norm_l2() + b.norm_l2()),
         par,
         what: "A, B",
     };
