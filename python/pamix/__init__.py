@@ -8,7 +8,10 @@ loop stays exactly the same while the active controller needs the least power
 
 from __future__ import annotations
 
-from . import _core
+from . import (
+    _core,
+    examples,  # noqa: E402  (after redesign: examples uses it)
+)
 from .errors import (
     ConvergenceError,
     DegenerateSolutionError,
@@ -19,12 +22,27 @@ from .errors import (
     SingularProblemError,
 )
 from .lyapunov import lyap, lyap_residual
+from .redesign import (
+    CheckReport,
+    LumpedStructure,
+    RedesignResult,
+    redesign,
+    redesign_defaults,
+    redesign_terms,
+)
 
 __version__: str = _core.__version__
 
 __all__ = [
     "lyap",
     "lyap_residual",
+    "LumpedStructure",
+    "RedesignResult",
+    "CheckReport",
+    "redesign",
+    "redesign_terms",
+    "redesign_defaults",
+    "examples",
     "PamixError",
     "InputError",
     "SingularProblemError",

@@ -9,33 +9,75 @@ import time
 import numpy as np
 
 
-def _lyap_demo() -> int:
-    from . import lyap, lyap_residual
-    from .models import chain_system
-
-    for n in (3, 20):
-        A, Q = chain_system(n, zeta=0.005)
-        t0 = time.perf_counter()
-        X = lyap(A, Q)
-        dt = time.perf_counter() - t0
-        res = lyap_residual(A, X, Q)
-        print(f"lyap: {2 * n:5d} states  {dt * 1e3:8.2f} ms  relative residual {res:.2e}")
-        if not res < 1e-12:
-            print("error: residual above 1e-12", file=sys.stderr)
-            return 1
-    return 0
+def _vec(v: object) -> str:
+    return np.array2string(
+        np.asarray(v, dtype=float), precision=4, suppress_small=True, floatmode="fixed", sign=" "
+    )
 
 
 def cmd_examples(args: argparse.Namespace) -> int:
-    """Run the paper's examples (until they exist: a Lyapunov demo)."""
-    print("pamix examples: Lyapunov demo (the paper's examples are not built yet)")
-    return _lyap_demo()
+    """Run the paper's Examples 1–3 with every method; print paper vs pamix; check each."""
+    from .examples import METHODS, paper_example
+
+    methods = METHODS if args.method == "all" else (args.method,)
+    failed = []
+    for n in (1, 2, 3):
+        ex = paper_example(n)
+        p = ex.paper
+        print(f"=== Example {n} " + "=" * 60)
+        if not ex.reproducible:
+            print("note: " + ex.note)
+        for method in methods:
+            t0 = time.perf_counter()
+            res = ex.run(method)
+            dt = time.perf_counter() - t0
+            rep = res.check(raise_on_failure=False)
+            printed = np.concatenate([p["dk"], p["dd"], p["dm"]])
+            err = float(np.max(np.abs(res.delta - printed)))
+            u0_note = f"  (Example 1 prints {p['U0_printed']})" if "U0_printed" in p else ""
+            print(
+                f"--- method {method}: {res.status}, {res.iterations} iterations, "
+                f"{dt * 1e3:.1f} ms — {res.message}"
+            )
+            print(f"    {'':10s}{'paper':>14s}{'pamix':>16s}")
+            print(f"    {'U0':10s}{p['U0']:>14.4f}{res.U0:>16.6f}{u0_note}")
+            print(f"    {'U':10s}{p['U']:>14.4e}{res.U:>16.6e}")
+            print(
+                f"    {'reduction':10s}{100 * p['reduction']:>13.1f}%{100 * res.reduction:>15.2f}%"
+            )
+            for name, pv, cv in (
+                ("dk", p["dk"], res.dk),
+                ("dd", p["dd"], res.dd),
+                ("dm", p["dm"], res.dm),
+            ):
+                print(f"    {name} paper {_vec(pv)}")
+                print(f"    {name} pamix {_vec(cv)}")
+            print(
+                f"    max |Δ − Δ_paper| = {err:.1e}   closed-loop residual "
+                f"{res.closed_loop_residual:.1e}   KKT stationarity "
+                f"{res.kkt['stationarity']:.1e}, min multiplier {res.kkt['min_multiplier']:.1e}"
+            )
+            print(f"    check: {'ok' if rep.ok else 'FAILED'}")
+            if not rep.ok:
+                print(str(rep))
+                failed.append(f"Example {n} / {method}")
+    if failed:
+        print("error: checks failed for " + ", ".join(failed), file=sys.stderr)
+        return 1
+    print("all checks passed")
+    return 0
 
 
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="pamix", description=__doc__)
     sub = p.add_subparsers(dest="command", required=True)
     ex = sub.add_parser("examples", help="run the paper's examples and compare with its numbers")
+    ex.add_argument(
+        "--method",
+        default="all",
+        choices=["all", "exact", "algorithm1", "algorithm2"],
+        help="which solver (default: all three)",
+    )
     ex.set_defaults(func=cmd_examples)
     return p
 

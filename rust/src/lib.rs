@@ -3,9 +3,12 @@
 //! Pure Rust (no Python): `cargo test` exercises everything here. The Python
 //! binding lives in `python.rs` behind the `python` feature.
 
+pub mod assembly;
 pub mod check;
 pub mod error;
 pub mod lyapunov;
+pub mod redesign;
+pub mod structure;
 
 #[cfg(feature = "python")]
 mod python;

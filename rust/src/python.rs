@@ -88,10 +88,256 @@ fn py_lyap_residual(
     ))
 }
 
+// ---------------------------------------------------------------------------------------
+// redesign: the paper's method over elementary terms (helper "redesign")
+// ---------------------------------------------------------------------------------------
+
+fn to_vec(name: &str, a: &numpy::PyReadonlyArray1<'_, f64>, allow_inf: bool) -> PyResult<Vec<f64>> {
+    let v: Vec<f64> = a.as_array().iter().cloned().collect();
+    for (i, x) in v.iter().enumerate() {
+        if x.is_nan() || (!allow_inf && !x.is_finite()) {
+            return Err(PyValueError::new_err(format!(
+                "{name}: entry {i} is not finite ({x})"
+            )));
+        }
+    }
+    Ok(v)
+}
+
+fn vec_to_numpy<'py>(py: Python<'py>, v: &[f64]) -> Bound<'py, numpy::PyArray1<f64>> {
+    numpy::PyArray1::from_slice(py, v)
+}
+
+/// The defaults of the redesign options (defined once, in Rust).
+#[pyfunction]
+fn redesign_defaults(py: Python<'_>) -> PyResult<Bound<'_, pyo3::types::PyDict>> {
+    let o = crate::redesign::Options::default();
+    let d = pyo3::types::PyDict::new(py);
+    d.set_item("method", o.method.name())?;
+    d.set_item("rank_tol", o.rank_tol)?;
+    d.set_item("max_iter", o.max_iter)?;
+    d.set_item("alpha", o.alpha)?;
+    d.set_item("eps", o.eps)?;
+    d.set_item("printed", o.printed)?;
+    d.set_item("rho0", o.rho0)?;
+    d.set_item("rho_max", o.rho_max)?;
+    d.set_item("check_stability", o.check_stability)?;
+    Ok(d)
+}
+
+/// redesign_terms(...) -> dict. See python/pamix/redesign.py for the documented API.
+#[pyfunction]
+#[pyo3(signature = (m, d, k, b, h, g, terms, kinds, t_rows, t_cols, t_vals, n_vars, identity,
+    s, lower, upper, r=None, x0=None, names=None, method="exact", rank_tol=None, max_iter=None,
+    alpha=None, eps=None, printed=None, rho0=None, rho_max=None, check_stability=None))]
+#[allow(clippy::too_many_arguments)]
+fn redesign_terms<'py>(
+    py: Python<'py>,
+    m: PyReadonlyArray2<'py, f64>,
+    d: PyReadonlyArray2<'py, f64>,
+    k: PyReadonlyArray2<'py, f64>,
+    b: PyReadonlyArray2<'py, f64>,
+    h: PyReadonlyArray2<'py, f64>,
+    g: PyReadonlyArray2<'py, f64>,
+    terms: PyReadonlyArray2<'py, f64>,
+    kinds: numpy::PyReadonlyArray1<'py, i64>,
+    t_rows: numpy::PyReadonlyArray1<'py, i64>,
+    t_cols: numpy::PyReadonlyArray1<'py, i64>,
+    t_vals: numpy::PyReadonlyArray1<'py, f64>,
+    n_vars: usize,
+    identity: bool,
+    s: numpy::PyReadonlyArray1<'py, f64>,
+    lower: numpy::PyReadonlyArray1<'py, f64>,
+    upper: numpy::PyReadonlyArray1<'py, f64>,
+    r: Option<PyReadonlyArray2<'py, f64>>,
+    x0: Option<PyReadonlyArray2<'py, f64>>,
+    names: Option<Vec<String>>,
+    method: &str,
+    rank_tol: Option<f64>,
+    max_iter: Option<usize>,
+    alpha: Option<f64>,
+    eps: Option<f64>,
+    printed: Option<bool>,
+    rho0: Option<f64>,
+    rho_max: Option<f64>,
+    check_stability: Option<bool>,
+) -> PyResult<Bound<'py, pyo3::types::PyDict>> {
+    use crate::assembly::Linking;
+    use crate::redesign::{Method, Options, Problem};
+    use crate::structure::Kind;
+    let mm = to_mat("M", &m)?;
+    let dd = to_mat("D", &d)?;
+    let kk = to_mat("K", &k)?;
+    let bb = to_mat("B", &b)?;
+    let hh = to_mat("H", &h)?;
+    let gg = to_mat("G", &g)?;
+    let tt = to_mat("terms", &terms)?;
+    let kinds: Vec<Kind> = kinds
+        .as_array()
+        .iter()
+        .enumerate()
+        .map(|(i, &c)| {
+            Kind::from_code(c).ok_or_else(|| {
+                PyValueError::new_err(format!(
+                    "kinds: entry {i} is {c}; expected 0 (stiffness), 1 (damping) or 2 (mass)"
+                ))
+            })
+        })
+        .collect::<PyResult<_>>()?;
+    let nt = tt.ncols();
+    let link = if identity {
+        Linking::identity(nt)
+    } else {
+        let rows = t_rows.as_array();
+        let cols = t_cols.as_array();
+        let vals = t_vals.as_array();
+        if rows.len() != cols.len() || rows.len() != vals.len() {
+            return Err(PyValueError::new_err("T: triplet arrays differ in length"));
+        }
+        let mut e = Vec::with_capacity(rows.len());
+        for i in 0..rows.len() {
+            if rows[i] < 0 || cols[i] < 0 {
+                return Err(PyValueError::new_err("T: negative index"));
+            }
+            e.push((rows[i] as usize, cols[i] as usize, vals[i]));
+        }
+        Linking::from_triplets(nt, n_vars, e)
+    };
+    let s = to_vec("s", &s, false)?;
+    let lower = to_vec("lower", &lower, true)?;
+    let upper = to_vec("upper", &upper, true)?;
+    let rr = match &r {
+        Some(a) => Some(to_mat("R", a)?),
+        None => None,
+    };
+    let xx0 = match &x0 {
+        Some(a) => Some(to_mat("X0", a)?),
+        None => None,
+    };
+    let def = Options::default();
+    let opts = Options {
+        method: Method::parse(method).map_err(|e| to_py(py, e))?,
+        rank_tol: rank_tol.unwrap_or(def.rank_tol),
+        max_iter: max_iter.unwrap_or(def.max_iter),
+        alpha: alpha.unwrap_or(def.alpha),
+        eps: eps.unwrap_or(def.eps),
+        printed: printed.unwrap_or(def.printed),
+        rho0: rho0.unwrap_or(def.rho0),
+        rho_max: rho_max.unwrap_or(def.rho_max),
+        check_stability: check_stability.unwrap_or(def.check_stability),
+    };
+    let out = py
+        .allow_threads(|| {
+            let p = Problem {
+                m: mm.as_ref(),
+                d: dd.as_ref(),
+                k: kk.as_ref(),
+                b: bb.as_ref(),
+                h: hh.as_ref(),
+                g: gg.as_ref(),
+                terms: tt.as_ref(),
+                kinds,
+                link,
+                s,
+                lower,
+                upper,
+                r: rr.as_ref().map(|x| x.as_ref()),
+                x0: xx0.as_ref().map(|x| x.as_ref()),
+                names,
+            };
+            crate::redesign::redesign(&p, &opts)
+        })
+        .map_err(|e| to_py(py, e))?;
+    let dct = pyo3::types::PyDict::new(py);
+    dct.set_item("method", out.method.name())?;
+    dct.set_item("g", vec_to_numpy(py, &out.g))?;
+    dct.set_item("w", vec_to_numpy(py, &out.w))?;
+    dct.set_item("U0", out.u0)?;
+    dct.set_item("U", out.u)?;
+    dct.set_item("U_qp", out.u_qp)?;
+    dct.set_item("Ga", to_numpy(py, out.ga.as_ref()))?;
+    dct.set_item("iterations", out.iterations)?;
+    dct.set_item("converged", out.converged)?;
+    dct.set_item("message", out.message)?;
+    dct.set_item("history", vec_to_numpy(py, &out.history))?;
+    dct.set_item("null_dim", out.null_dim)?;
+    dct.set_item("largest_null", out.largest_null)?;
+    dct.set_item("smallest_kept", out.smallest_kept)?;
+    let kkt = pyo3::types::PyDict::new(py);
+    kkt.set_item("stationarity", out.kkt.stationarity)?;
+    kkt.set_item("bound_violation", out.kkt.bound_violation)?;
+    kkt.set_item("equality", out.kkt.equality)?;
+    kkt.set_item("complementarity", out.kkt.complementarity)?;
+    kkt.set_item("min_multiplier", out.kkt.min_multiplier)?;
+    kkt.set_item("lambda_lower", vec_to_numpy(py, &out.kkt.lambda_lower))?;
+    kkt.set_item("lambda_upper", vec_to_numpy(py, &out.kkt.lambda_upper))?;
+    dct.set_item("kkt", kkt)?;
+    dct.set_item("closed_loop_residual", out.closed_loop_residual)?;
+    dct.set_item("mass_min_eig", out.mass_min_eig)?;
+    dct.set_item("degenerate", out.degenerate)?;
+    dct.set_item("degenerate_reason", out.degenerate_reason)?;
+    dct.set_item("X", to_numpy(py, out.x.as_ref()))?;
+    dct.set_item("P", to_numpy(py, out.p.as_ref()))?;
+    dct.set_item("q", vec_to_numpy(py, &out.q))?;
+    dct.set_item("EtE", to_numpy(py, out.ete.as_ref()))?;
+    Ok(dct)
+}
+
+/// assemble_power_qp(Ahat, Lam, Y, R, G) -> (P, q, U0): the Hadamard assembly kernel
+/// P = (ÂᵀRÂ) ∘ (Λ Y Λᵀ), q_t = (ÂᵀRG Y Λᵀ)_tt (for benchmarks and tests).
+#[pyfunction]
+#[allow(clippy::type_complexity)]
+fn assemble_power_qp<'py>(
+    py: Python<'py>,
+    ahat: PyReadonlyArray2<'py, f64>,
+    lam: PyReadonlyArray2<'py, f64>,
+    y: PyReadonlyArray2<'py, f64>,
+    r: PyReadonlyArray2<'py, f64>,
+    g: PyReadonlyArray2<'py, f64>,
+) -> PyResult<(
+    Bound<'py, PyArray2<f64>>,
+    Bound<'py, numpy::PyArray1<f64>>,
+    f64,
+)> {
+    let ahat = to_mat("Ahat", &ahat)?;
+    let lam = to_mat("Lam", &lam)?;
+    let y = to_mat("Y", &y)?;
+    let r = to_mat("R", &r)?;
+    let g = to_mat("G", &g)?;
+    let (nu, nt, nz) = (ahat.nrows(), ahat.ncols(), y.nrows());
+    let shapes = [
+        ("Lam", lam.nrows(), lam.ncols(), nt, nz),
+        ("Y", y.nrows(), y.ncols(), nz, nz),
+        ("R", r.nrows(), r.ncols(), nu, nu),
+        ("G", g.nrows(), g.ncols(), nu, nz),
+    ];
+    for (name, a, b, ea, eb) in shapes {
+        if a != ea || b != eb {
+            return Err(PyValueError::new_err(format!(
+                "{name}: expected shape ({ea}, {eb}), found ({a}, {b})"
+            )));
+        }
+    }
+    let qp = py.allow_threads(|| {
+        crate::assembly::power_qp(
+            ahat.as_ref(),
+            lam.as_ref(),
+            y.as_ref(),
+            r.as_ref(),
+            g.as_ref(),
+        )
+    });
+    Ok((to_numpy(py, qp.p.as_ref()), vec_to_numpy(py, &qp.q), qp.u0))
+}
+
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add_function(wrap_pyfunction!(py_lyap, m)?)?;
     m.add_function(wrap_pyfunction!(py_lyap_residual, m)?)?;
+    // redesign
+    m.add_function(wrap_pyfunction!(redesign_terms, m)?)?;
+    m.add_function(wrap_pyfunction!(redesign_defaults, m)?)?;
+    m.add_function(wrap_pyfunction!(assemble_power_qp, m)?)?;
     Ok(())
 }

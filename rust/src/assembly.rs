@@ -1,0 +1,340 @@
+//! Hadamard assembly of the redesign QP (paper Lemma 3, Eqs. 42–43, 49–50; DESIGN.md §1).
+//!
+//!   U(w) = U0 + 2 qᵀ w + wᵀ P w,   P = (ÂᵀRÂ) ∘ (Λ Y Λᵀ),   q_t = (ÂᵀRG Y Λᵀ)_tt,
+//!   ‖E w‖² = wᵀ (EᵀE) w,  EᵀE = (A⊥ᵀA⊥) ∘ (Lr Lrᵀ) + (A_BᵀA_B) ∘ (Lr⊥ Lr⊥ᵀ),
+//!
+//! with Â = B⁺A, Λ = Lr H⁺ (rows l_tᵀH⁺), Y = H X Hᵀ, A⊥ = (I − BB⁺)A, A_B = U_Bᵀ A and
+//! Lr⊥ = Lr (I − H⁺H). Cost: GEMMs of size n_t × n_z × n_z and n_t × n_t × n_z (the second
+//! one only its lower triangle) plus n_t² work; no n_t × n_t × n_q tensor is ever formed.
+
+use crate::structure::symmetrize;
+use faer::linalg::matmul::matmul;
+use faer::linalg::matmul::triangular::{matmul as tri_matmul, BlockStructure};
+use faer::{Mat, MatRef, Parallelism};
+
+/// Parallelism used by the big products.
+pub fn par() -> Parallelism<'static> {
+    Parallelism::Rayon(0)
+}
+
+/// out = lhs · rhs (dense).
+pub fn mm(lhs: MatRef<'_, f64>, rhs: MatRef<'_, f64>) -> Mat<f64> {
+    let mut out = Mat::<f64>::zeros(lhs.nrows(), rhs.ncols());
+    matmul(out.as_mut(), lhs, rhs, None, 1.0, par());
+    out
+}
+
+/// a · aᵀ computed on its lower triangle and mirrored (symmetric by construction).
+pub fn gram_rows(a: MatRef<'_, f64>) -> Mat<f64> {
+    let n = a.nrows();
+    let mut out = Mat::<f64>::zeros(n, n);
+    tri_matmul(
+        out.as_mut(),
+        BlockStructure::TriangularLower,
+        a,
+        BlockStructure::Rectangular,
+        a.transpose(),
+        BlockStructure::Rectangular,
+        None,
+        1.0,
+        par(),
+    );
+    for j in 0..n {
+        for i in 0..j {
+            out[(i, j)] = out.read(j, i);
+        }
+    }
+    out
+}
+
+/// lhs · rhsᵀ where the result is known to be symmetric (lower triangle computed, mirrored).
+pub fn sym_product(lhs: MatRef<'_, f64>, rhs: MatRef<'_, f64>) -> Mat<f64> {
+    let n = lhs.nrows();
+    let mut out = Mat::<f64>::zeros(n, n);
+    tri_matmul(
+        out.as_mut(),
+        BlockStructure::TriangularLower,
+        lhs,
+        BlockStructure::Rectangular,
+        rhs.transpose(),
+        BlockStructure::Rectangular,
+        None,
+        1.0,
+        par(),
+    );
+    for j in 0..n {
+        for i in 0..j {
+            out[(i, j)] = out.read(j, i);
+        }
+    }
+    out
+}
+
+/// P, q and U0 of the power (paper Eqs. 42–43 with the multipliers removed).
+#[derive(Debug, Clone)]
+pub struct PowerQp {
+    /// n_t × n_t, symmetric positive semidefinite.
+    pub p: Mat<f64>,
+    /// n_t.
+    pub q: Vec<f64>,
+    /// U0 = trace(R G Y Gᵀ), the power before redesign.
+    pub u0: f64,
+}
+
+/// Assemble P, q, U0 from Â = B⁺A (n_u × n_t), Λ = Lr H⁺ (n_t × n_z), Y = H X Hᵀ, R, G.
+pub fn power_qp(
+    ahat: MatRef<'_, f64>,
+    lam: MatRef<'_, f64>,
+    y: MatRef<'_, f64>,
+    r: MatRef<'_, f64>,
+    g: MatRef<'_, f64>,
+) -> PowerQp {
+    let nt = ahat.ncols();
+    // GEMM 1: Λ Y (n_t × n_z)
+    let ly = mm(lam, y);
+    // GEMM 2 (lower triangle): Λ Y Λᵀ
+    let mut p = sym_product(ly.as_ref(), lam);
+    // ÂᵀRÂ (inner dimension n_u, cheap)
+    let ra = mm(r, ahat); // n_u × n_t
+    let ar = ahat.transpose().to_owned();
+    let p1 = mm(ar.as_ref(), ra.as_ref());
+    for j in 0..nt {
+        for i in j..nt {
+            let v = p.read(i, j) * 0.5 * (p1.read(i, j) + p1.read(j, i));
+            p[(i, j)] = v;
+            p[(j, i)] = v;
+        }
+    }
+    // q_t = Σ_z (ÂᵀRG)_{tz} (ΛY)_{tz}
+    let rg = mm(r, g); // n_u × n_z
+    let w = mm(ar.as_ref(), rg.as_ref()); // n_t × n_z
+    let nz = lam.ncols();
+    let q: Vec<f64> = (0..nt)
+        .map(|t| (0..nz).map(|z| w.read(t, z) * ly.read(t, z)).sum())
+        .collect();
+    // U0 = trace(R G Y Gᵀ) = Σ (RG) ∘ (G Y)
+    let gy = mm(g, y);
+    let mut u0 = 0.0;
+    for j in 0..gy.ncols() {
+        for i in 0..gy.nrows() {
+            u0 += rg.read(i, j) * gy.read(i, j);
+        }
+    }
+    PowerQp { p, q, u0 }
+}
+
+/// Columns (or rows) whose norm is at most this fraction of the original's are exact zeros
+/// after a projection (cancellation noise), so the Gram matrices skip them.
+pub const PROJECTION_ZERO_RTOL: f64 = 1e-13;
+
+/// EᵀE, the Gram matrix of the closed-loop constraint (Lemma 1, Eq. 23) over the terms.
+///
+/// `a`: n_q × n_t terms; `lr`: n_t × 2n_q rows l_tᵀ; `ub`: orthonormal basis of range(B);
+/// `vh`: orthonormal basis of the row space of H (2n_q × n_z). Only the terms whose
+/// projections are nonzero enter the big products (actuated terms drop out of the first
+/// part; with H invertible the second part vanishes).
+pub fn constraint_gram(
+    a: MatRef<'_, f64>,
+    lr: MatRef<'_, f64>,
+    ub: MatRef<'_, f64>,
+    vh: MatRef<'_, f64>,
+) -> Mat<f64> {
+    let nt = a.ncols();
+    let nq = a.nrows();
+    let nx = lr.ncols();
+    let mut ete = Mat::<f64>::zeros(nt, nt);
+    // A_B = U_Bᵀ A, A⊥ = A − U_B A_B
+    let ab = mm(ub.transpose(), a);
+    let aperp = a - ub * &ab;
+    let anorm: Vec<f64> = (0..nt).map(|t| a.col(t).norm_l2()).collect();
+    // Part 1: (A⊥ᵀA⊥) ∘ (Lr Lrᵀ) on the terms with A⊥ e_t ≠ 0.
+    let idx1: Vec<usize> = (0..nt)
+        .filter(|&t| aperp.col(t).norm_l2() > PROJECTION_ZERO_RTOL * anorm[t])
+        .collect();
+    if !idx1.is_empty() {
+        let ap = Mat::<f64>::from_fn(nq, idx1.len(), |i, c| aperp.read(i, idx1[c]));
+        let l1 = Mat::<f64>::from_fn(idx1.len(), nx, |r, j| lr.read(idx1[r], j));
+        let g_a = gram_rows(ap.transpose());
+        let g_l = gram_rows(l1.as_ref());
+        for (cj, &j) in idx1.iter().enumerate() {
+            for (ci, &i) in idx1.iter().enumerate() {
+                ete[(i, j)] += g_a.read(ci, cj) * g_l.read(ci, cj);
+            }
+        }
+    }
+    // Part 2: (A_BᵀA_B) ∘ (Lr⊥ Lr⊥ᵀ), Lr⊥ = Lr − (Lr V_H) V_Hᵀ, when H is not invertible.
+    if vh.ncols() < nx {
+        let lv = mm(lr, vh);
+        let lperp = lr - &lv * vh.transpose();
+        let idx2: Vec<usize> = (0..nt)
+            .filter(|&t| {
+                let ln = lr.row(t).norm_l2();
+                ab.col(t).norm_l2() > PROJECTION_ZERO_RTOL * anorm[t]
+                    && lperp.row(t).norm_l2() > PROJECTION_ZERO_RTOL * ln
+            })
+            .collect();
+        if !idx2.is_empty() {
+            let a2 = Mat::<f64>::from_fn(ab.nrows(), idx2.len(), |i, c| ab.read(i, idx2[c]));
+            let l2 = Mat::<f64>::from_fn(idx2.len(), nx, |r, j| lperp.read(idx2[r], j));
+            let g_a = gram_rows(a2.transpose());
+            let g_l = gram_rows(l2.as_ref());
+            for (cj, &j) in idx2.iter().enumerate() {
+                for (ci, &i) in idx2.iter().enumerate() {
+                    ete[(i, j)] += g_a.read(ci, cj) * g_l.read(ci, cj);
+                }
+            }
+        }
+    }
+    symmetrize(&mut ete);
+    ete
+}
+
+/// Sparse linking matrix T (n_terms × n_vars) from design variables to term changes: w = T g.
+#[derive(Debug, Clone)]
+pub struct Linking {
+    pub n_terms: usize,
+    pub n_vars: usize,
+    /// (term, variable, weight) triplets; duplicates add up.
+    pub entries: Vec<(usize, usize, f64)>,
+    identity: bool,
+}
+
+impl Linking {
+    /// T = I (lumped structures: one design variable per term).
+    pub fn identity(n: usize) -> Linking {
+        Linking {
+            n_terms: n,
+            n_vars: n,
+            entries: (0..n).map(|i| (i, i, 1.0)).collect(),
+            identity: true,
+        }
+    }
+    /// From triplets (checked by the caller: indices in range, weights finite).
+    pub fn from_triplets(
+        n_terms: usize,
+        n_vars: usize,
+        entries: Vec<(usize, usize, f64)>,
+    ) -> Linking {
+        Linking {
+            n_terms,
+            n_vars,
+            entries,
+            identity: false,
+        }
+    }
+    pub fn is_identity(&self) -> bool {
+        self.identity
+    }
+    /// w = T g.
+    pub fn apply(&self, g: &[f64]) -> Vec<f64> {
+        if self.identity {
+            return g.to_vec();
+        }
+        let mut w = vec![0.0; self.n_terms];
+        for &(t, v, x) in &self.entries {
+            w[t] += x * g[v];
+        }
+        w
+    }
+    /// Tᵀ w.
+    pub fn apply_t(&self, w: &[f64]) -> Vec<f64> {
+        if self.identity {
+            return w.to_vec();
+        }
+        let mut g = vec![0.0; self.n_vars];
+        for &(t, v, x) in &self.entries {
+            g[v] += x * w[t];
+        }
+        g
+    }
+    /// Tᵀ S T for a symmetric n_t × n_t matrix S (sparse T: cost nnz·(n_t + n_v)).
+    pub fn congruence(&self, s: MatRef<'_, f64>) -> Mat<f64> {
+        if self.identity {
+            return s.to_owned();
+        }
+        let nt = self.n_terms;
+        // S T: n_t × n_v
+        let mut st = Mat::<f64>::zeros(nt, self.n_vars);
+        for &(t, v, x) in &self.entries {
+            for i in 0..nt {
+                st[(i, v)] += x * s.read(i, t);
+            }
+        }
+        let mut out = Mat::<f64>::zeros(self.n_vars, self.n_vars);
+        for &(t, v, x) in &self.entries {
+            for j in 0..self.n_vars {
+                out[(v, j)] += x * st.read(t, j);
+            }
+        }
+        symmetrize(&mut out);
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn det_mat(r: usize, c: usize, seed: u64) -> Mat<f64> {
+        let mut x = seed;
+        Mat::from_fn(r, c, |_, _| {
+            x = x
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((x >> 11) as f64 / (1u64 << 53) as f64) - 0.5
+        })
+    }
+
+    #[test]
+    fn power_qp_matches_dense_formula() {
+        // U(w) = trace(R Ga Y Gaᵀ) with Ga = G + Â diag(w) Λ
+        let (nu, nz, nt) = (2, 4, 5);
+        let ahat = det_mat(nu, nt, 1);
+        let lam = det_mat(nt, nz, 2);
+        let c = det_mat(nz, nz, 3);
+        let y = &c * c.transpose();
+        let r = Mat::<f64>::identity(nu, nu);
+        let g = det_mat(nu, nz, 4);
+        let qp = power_qp(
+            ahat.as_ref(),
+            lam.as_ref(),
+            y.as_ref(),
+            r.as_ref(),
+            g.as_ref(),
+        );
+        let w = [0.3, -0.2, 0.5, 0.1, -0.4];
+        let mut ga = g.clone();
+        for t in 0..nt {
+            for i in 0..nu {
+                for j in 0..nz {
+                    ga[(i, j)] += w[t] * ahat.read(i, t) * lam.read(t, j);
+                }
+            }
+        }
+        let m = &r * &ga * &y * ga.transpose();
+        let u_direct: f64 = (0..nu).map(|i| m.read(i, i)).sum();
+        let mut u = qp.u0;
+        for i in 0..nt {
+            u += 2.0 * qp.q[i] * w[i];
+            for j in 0..nt {
+                u += w[i] * qp.p.read(i, j) * w[j];
+            }
+        }
+        assert!((u - u_direct).abs() < 1e-12 * u_direct.abs().max(1.0));
+    }
+
+    #[test]
+    fn linking_congruence() {
+        let s = det_mat(3, 3, 9);
+        let s = &s * s.transpose();
+        let t = Linking::from_triplets(3, 2, vec![(0, 0, 1.0), (1, 0, 2.0), (2, 1, -1.0)]);
+        let td = Mat::<f64>::from_fn(3, 2, |i, j| match (i, j) {
+            (0, 0) => 1.0,
+            (1, 0) => 2.0,
+            (2, 1) => -1.0,
+            _ => 0.0,
+        });
+        let want = td.transpose() * &s * &td;
+        assert!((t.congruence(s.as_ref()) - want).norm_l2() < 1e-12);
+    }
+}
