@@ -5,7 +5,9 @@
 
 pub mod check;
 pub mod error;
+pub mod fem;
 pub mod lyapunov;
+pub mod riccati;
 
 #[cfg(feature = "python")]
 mod python;

@@ -1,0 +1,246 @@
+r"""Controller design for structures: LQR (Newton–Kleinman on the Rust core) and the
+output-variance-constrained (OVC) controller of Hsieh, Skelton & Damra (1989).
+
+Conventions: state :math:`x = (q, \dot q)`, :math:`\dot x = A x + B u`, full-state feedback
+:math:`u = -K x` (scipy / python-control's sign). In the paper's notation :math:`u = G H x`,
+so :math:`G H = -K`. The disturbance convention for covariances is DESIGN.md §2:
+:math:`X_0 = B_w B_w^T` with :math:`B_w = [0; M^{-1}]` (a unit impulse at each coordinate).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from . import _core
+from ._validate import as_matrix, as_vector
+from .errors import ConvergenceError, InputError
+from .lyapunov import lyap
+
+__all__ = ["lqr", "ovc", "state_space", "LQRResult", "OVCResult", "impulse_covariance_input"]
+
+#: Default Newton–Kleinman stopping tolerance on the relative step ‖P_k − P_{k−1}‖/‖P_k‖.
+NK_TOL = 1e-13
+#: The Riccati residual every LQR result must meet (relative, see :class:`LQRResult`).
+CARE_RESIDUAL_MAX = 1e-9
+
+
+def state_space(M: Any, D: Any, K: Any, B: Any | None = None) -> tuple[np.ndarray, np.ndarray]:
+    r"""First-order form of :math:`M\ddot q + D\dot q + Kq = B u` (paper Eq. 29):
+    :math:`A = [0, I; -M^{-1}K, -M^{-1}D]`, :math:`B_s = [0; M^{-1}B]`.
+
+    ``B`` defaults to the identity (a force at every coordinate)."""
+    Mm = as_matrix("M", M)
+    n = Mm.shape[0]
+    Dm = as_matrix("D", D, (n, n))
+    Km = as_matrix("K", K, (n, n))
+    Bm = np.eye(n) if B is None else as_matrix("B", B, (n, None))
+    try:
+        L = np.linalg.cholesky(0.5 * (Mm + Mm.T))
+    except np.linalg.LinAlgError:
+        raise InputError("M: must be symmetric positive definite") from None
+    Minv = np.linalg.solve(L.T, np.linalg.solve(L, np.eye(n)))
+    A = np.block([[np.zeros((n, n)), np.eye(n)], [-Minv @ Km, -Minv @ Dm]])
+    Bs = np.vstack([np.zeros((n, Bm.shape[1])), Minv @ Bm])
+    return A, Bs
+
+
+def impulse_covariance_input(M: Any) -> np.ndarray:
+    r""":math:`X_0 = [0; M^{-1}][0; M^{-1}]^T` — the disturbance convention of DESIGN.md §2."""
+    Mm = as_matrix("M", M)
+    n = Mm.shape[0]
+    Bw = np.vstack([np.zeros((n, n)), np.linalg.inv(Mm)])
+    X0 = Bw @ Bw.T
+    return 0.5 * (X0 + X0.T)
+
+
+@dataclass(frozen=True)
+class LQRResult:
+    r"""Solution of the LQR problem :math:`\min \int x^TQx + u^TRu\,dt`, :math:`u = -Kx`.
+
+    Attributes
+    ----------
+    K : (m, n) gain; P : (n, n) stabilising CARE solution; eigenvalues : closed-loop
+    eigenvalues of A − BK; iterations : Newton–Kleinman steps; residual : relative CARE
+    residual ‖AᵀP+PA−PBR⁻¹BᵀP+Q‖_F / (2‖A‖_F‖P‖_F + ‖PBR⁻¹BᵀP‖_F + ‖Q‖_F); step : last
+    relative change of P.
+    """
+
+    K: np.ndarray
+    P: np.ndarray
+    eigenvalues: np.ndarray
+    iterations: int
+    residual: float
+    step: float
+
+    @property
+    def converged(self) -> bool:
+        return bool(self.residual <= CARE_RESIDUAL_MAX)
+
+    def __repr__(self) -> str:
+        return (f"LQRResult(K: {self.K.shape}, iterations={self.iterations}, "
+                f"residual={self.residual:.2e}, max Re λ={np.max(self.eigenvalues.real):.4g})")
+
+
+def lqr(A: Any, B: Any, Q: Any, R: Any | None = None, *, K0: Any | None = None,
+        tol: float = NK_TOL, max_iter: int = 60) -> LQRResult:
+    r"""Full-state LQR by Newton–Kleinman iterations on :func:`pamix.lyap`.
+
+    Solves :math:`A^TP + PA - PBR^{-1}B^TP + Q = 0` and returns :math:`K = R^{-1}B^TP`.
+    Each step solves :math:`(A-BK_k)^TP_k + P_k(A-BK_k) + Q + K_k^TRK_k = 0`; the start
+    :math:`K_0 = 0` is used when A is stable (every damped structure is); for an unstable A
+    pass a stabilising ``K0`` or an :class:`InputError` says so. Stops when the relative
+    step of P is below ``tol`` and checks the relative CARE residual (≤ 1e-9, else
+    :class:`ConvergenceError`).
+
+    Parameters
+    ----------
+    A : (n, n) array_like, or a model with ``.M`` and ``.K`` (see below)
+    B : (n, m) array_like
+        Input matrix. If ``A`` is a structural model (``pamix.fem`` model), ``A`` is built
+        with :func:`state_space` from its M, its K and ``A.D`` if set (pass the damping via
+        ``model.D = model.damping(...)``), and ``B`` is the *force* input over the DOFs (n_q × m).
+    Q : (n, n) array_like, symmetric ⪰ 0
+    R : (m, m) array_like, symmetric ≻ 0 (default I)
+
+    Examples
+    --------
+    >>> import numpy as np, pamix.control as pc
+    >>> r = pc.lqr(np.array([[-1.0]]), np.array([[1.0]]), np.array([[3.0]]))
+    >>> round(float(r.P[0, 0]), 12)
+    1.0
+    """
+    if hasattr(A, "M") and hasattr(A, "K"):
+        D = getattr(A, "D", None)
+        if D is None:
+            raise InputError("A: structural model has no damping D "
+                             "(set model.D = model.damping(...))")
+        A, B = state_space(A.M, D, A.K, B)
+    a = as_matrix("A", A)
+    n = a.shape[0]
+    if a.shape[1] != n:
+        raise InputError(f"A: must be square, found shape {a.shape}")
+    b = as_matrix("B", B, (n, None))
+    m = b.shape[1]
+    q = as_matrix("Q", Q, (n, n))
+    r = np.eye(m) if R is None else as_matrix("R", R, (m, m))
+    k0 = None if K0 is None else as_matrix("K0", K0, (m, n))
+    if not (tol > 0 and np.isfinite(tol)):
+        raise InputError(f"tol: must be a positive number, got {tol}")
+    P, K, it, res, step = _core.care(a, b, q, r, k0, float(tol), int(max_iter))
+    if not res <= CARE_RESIDUAL_MAX:
+        raise ConvergenceError(
+            f"lqr: Riccati residual {res:.2e} > {CARE_RESIDUAL_MAX:.0e} after {it} Newton steps")
+    ev = np.linalg.eigvals(a - b @ K)
+    return LQRResult(K=K, P=P, eigenvalues=ev, iterations=it, residual=res, step=step)
+
+
+@dataclass
+class OVCResult:
+    r"""Output-variance-constrained controller.
+
+    Attributes
+    ----------
+    K : (m, n) gain (u = −K x; the paper's G H = −K); q : output weights
+    (Q = Cᵀ diag(q) C); variances : final output variances diag(C X Cᵀ); bounds : σ²;
+    active : constraints with q_i > 0 that bind; power : trace(R K X Kᵀ); X : closed-loop
+    covariance; iterations; converged; history : (q, variances) per iteration.
+    """
+
+    K: np.ndarray
+    q: np.ndarray
+    variances: np.ndarray
+    bounds: np.ndarray
+    active: np.ndarray
+    power: float
+    X: np.ndarray
+    iterations: int
+    converged: bool
+    violation: float
+    complementarity: float
+    history: list[tuple[np.ndarray, np.ndarray]] = field(default_factory=list, repr=False)
+
+    def __repr__(self) -> str:
+        ratio = np.array2string(self.variances / self.bounds, precision=4)
+        return (f"OVCResult(power={self.power:.5g}, variance/bound={ratio}, "
+                f"iterations={self.iterations}, converged={self.converged})")
+
+
+def ovc(A: Any, B: Any, C: Any, sigma2: Any, R: Any | None = None, *, X0: Any | None = None,
+        M: Any | None = None, q0: Any | None = None, beta: float = 1.0, tol: float = 1e-6,
+        max_iter: int = 500, lqr_tol: float = NK_TOL) -> OVCResult:
+    r"""Output-variance-constrained (OVC) controller, Hsieh, Skelton & Damra (1989).
+
+    Minimise the control power :math:`U = \mathrm{tr}(R K X K^T)` subject to
+    :math:`(C X C^T)_{ii} \le \sigma_i^2`, where X solves
+    :math:`(A-BK)X + X(A-BK)^T + X_0 = 0`. The solution is an LQR gain with output weight
+    :math:`Q = C^T \mathrm{diag}(q) C` whose multipliers q are found by the iteration
+
+    .. math:: q_i \leftarrow q_i\,(\mathrm{var}_i/\sigma_i^2)^{\beta},
+
+    started at :math:`q_i = 1/\sigma_i^2` (or ``q0``). It stops when every output meets its
+    bound to relative ``tol`` and every constraint with a non-negligible weight is active to
+    ``tol`` (complementarity :math:`\max_i (q_i/\max q)\,|1-\mathrm{var}_i/\sigma_i^2|`);
+    inactive constraints see their q_i shrink geometrically.
+
+    Parameters
+    ----------
+    A, B : state-space matrices (n × n, n × m)
+    C : (n_y, n) output matrix
+    sigma2 : (n_y,) variance bounds σᵢ² > 0
+    R : control weight (default I)
+    X0 : disturbance covariance input; default DESIGN.md §2, :math:`[0;M^{-1}][0;M^{-1}]^T`
+        (needs ``M``)
+    M : mass matrix, used only to build the default X0
+    beta : exponent of the update (1 is HSD's; smaller is more cautious)
+    """
+    a = as_matrix("A", A)
+    n = a.shape[0]
+    b = as_matrix("B", B, (n, None))
+    m = b.shape[1]
+    c = as_matrix("C", C, (None, n))
+    ny = c.shape[0]
+    s2 = as_vector("sigma2", sigma2, ny)
+    if np.any(s2 <= 0):
+        raise InputError(f"sigma2: every bound must be > 0, got {s2}")
+    r = np.eye(m) if R is None else as_matrix("R", R, (m, m))
+    if X0 is None:
+        if M is None:
+            raise InputError("X0: give X0, or M to use the default X0 = [0; M⁻¹][0; M⁻¹]ᵀ")
+        X0m = impulse_covariance_input(M)
+        if X0m.shape[0] != n:
+            raise InputError(f"M: expected shape ({n // 2}, {n // 2}) for {n} states, "
+                             f"found {np.shape(M)}")
+    else:
+        X0m = as_matrix("X0", X0, (n, n))
+    q = 1.0 / s2 if q0 is None else as_vector("q0", q0, ny).copy()
+    if np.any(q < 0):
+        raise InputError("q0: weights must be >= 0")
+    if not (0 < beta <= 4):
+        raise InputError(f"beta: must be in (0, 4], got {beta}")
+    history: list[tuple[np.ndarray, np.ndarray]] = []
+    K_prev = None
+    viol = comp = np.inf
+    for it in range(1, max_iter + 1):
+        Q = c.T @ (q[:, None] * c)
+        res = lqr(a, b, 0.5 * (Q + Q.T), r, K0=K_prev, tol=lqr_tol)
+        K = res.K
+        X = lyap(a - b @ K, X0m)
+        var = np.einsum("ij,jk,ik->i", c, X, c)
+        history.append((q.copy(), var.copy()))
+        ratio = var / s2
+        viol = float(np.max(ratio - 1.0))
+        weight = q / np.max(q) if np.max(q) > 0 else q
+        comp = float(np.max(weight * np.abs(1.0 - ratio)))
+        if viol <= tol and comp <= tol:
+            power = float(np.trace(r @ K @ X @ K.T))
+            return OVCResult(K=K, q=q, variances=var, bounds=s2, active=weight > 1e-6,
+                             power=power, X=X, iterations=it, converged=True,
+                             violation=viol, complementarity=comp, history=history)
+        q = q * ratio**beta
+        K_prev = K
+    raise ConvergenceError(
+        f"ovc: no convergence in {max_iter} iterations (max violation {viol:.2e}, "
+        f"complementarity {comp:.2e} > tol {tol:.0e}); try beta < 1 or more iterations")

@@ -1,0 +1,425 @@
+r"""Finite-element trusses and plane frames (element matrices and assembly in Rust).
+
+Models expose the mass and stiffness matrices over the free DOFs, the DOF list, natural
+frequencies, Rayleigh damping, and the split of every member's stiffness and mass into
+*elementary rank-one terms* :math:`w_t a_t a_t^T` that the redesign uses as its parameters
+(DESIGN.md §4):
+
+.. math:: K = \sum_{t \in \text{stiffness}} w_t a_t a_t^T, \qquad
+          M = \sum_{t \in \text{mass}} w_t a_t a_t^T .
+
+Elements
+--------
+* Truss bar (2-D or 3-D): :math:`K_e = (EA/L)\, c c^T`, :math:`c = [-e; e]`; lumped mass
+  :math:`\rho A L/2` per translational DOF, or consistent mass
+  :math:`\rho A L/6\,[2\;1;1\;2]\otimes I`.
+* Plane beam-column (x, y, θz per node): axial bar + Euler–Bernoulli beam, consistent mass
+  (cubic Hermite bending, linear axial). Stiffness has rank 3 (axial, symmetric and
+  antisymmetric bending); mass has rank 6.
+
+Units are the caller's: any consistent set (the paper's Example 4 uses lbf, in, s).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from . import _core
+from ._validate import as_vector
+from .errors import InputError
+
+__all__ = ["Truss", "Frame2D", "ElementaryTerms", "rayleigh_coefficients"]
+
+_DIRS_TRUSS = {"x": 0, "y": 1, "z": 2}
+_DIRS_FRAME = {"x": 0, "y": 1, "rz": 2, "theta": 2}
+
+
+def _parse_fixed(fixed: Any, nnodes: int, dpn: int, names: dict[str, int]) -> np.ndarray:
+    """``fixed`` items: an int (node fully fixed) or a pair (node, direction)."""
+    out: list[tuple[int, int]] = []
+    if fixed is None:
+        fixed = ()
+    if isinstance(fixed, (int, np.integer)):
+        fixed = (fixed,)
+    for item in fixed:
+        if isinstance(item, (int, np.integer)):
+            node = int(item)
+            if not 0 <= node < nnodes:
+                raise InputError(f"fixed: node {node} does not exist ({nnodes} nodes, 0-based)")
+            out.extend((node, d) for d in range(dpn))
+            continue
+        try:
+            node, d = item
+        except (TypeError, ValueError):
+            raise InputError(
+                f"fixed: each item must be a node index or a (node, direction) pair, got {item!r}"
+            ) from None
+        if isinstance(d, str):
+            if d not in names:
+                raise InputError(f"fixed: unknown direction {d!r} (use one of {sorted(names)})")
+            d = names[d]
+        if not 0 <= int(node) < nnodes:
+            raise InputError(f"fixed: node {int(node)} does not exist ({nnodes} nodes, 0-based)")
+        if not 0 <= int(d) < dpn:
+            raise InputError(
+                f"fixed: node {int(node)} direction {d} does not exist ({dpn} per node)")
+        out.append((int(node), int(d)))
+    out = sorted(set(out))
+    return np.array(out, dtype=np.int64).reshape(-1, 2)
+
+
+def _parse_nodes(nodes: Any) -> np.ndarray:
+    try:
+        arr = np.asarray(nodes, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"nodes: cannot be converted to a float array ({exc})") from None
+    if arr.ndim != 2 or arr.shape[0] == 0:
+        raise InputError(f"nodes: expected shape (n_nodes, dim), found {arr.shape}")
+    return np.ascontiguousarray(arr)
+
+
+def _parse_members(members: Any, nnodes: int) -> np.ndarray:
+    try:
+        arr = np.asarray(members)
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"members: cannot be converted to an array ({exc})") from None
+    if arr.ndim != 2 or arr.shape[1] != 2 or arr.shape[0] == 0:
+        raise InputError(f"members: expected shape (n_members, 2), found {arr.shape}")
+    if not np.issubdtype(arr.dtype, np.integer):
+        if not np.all(np.isfinite(arr.astype(float))) or np.any(arr != np.round(arr)):
+            raise InputError("members: node indices must be integers")
+    arr = arr.astype(np.int64)
+    bad = np.argwhere((arr < 0) | (arr >= nnodes))
+    if bad.size:
+        e, k = (int(v) for v in bad[0])
+        raise InputError(
+            f"members: member {e} names node {int(arr[e, k])}, but there are only {nnodes} "
+            "nodes (0-based)"
+        )
+    return np.ascontiguousarray(arr)
+
+
+def rayleigh_coefficients(omega_i: float, omega_j: float, zeta_i: float,
+                          zeta_j: float | None = None) -> tuple[float, float]:
+    r"""Coefficients of Rayleigh damping :math:`D = \alpha M + \beta K`.
+
+    Solves :math:`\zeta_k = \alpha/(2\omega_k) + \beta\omega_k/2` for the two modes
+    :math:`k = i, j` (rad/s). With :math:`\zeta_i = \zeta_j = \zeta`:
+    :math:`\alpha = 2\zeta\omega_i\omega_j/(\omega_i+\omega_j)`,
+    :math:`\beta = 2\zeta/(\omega_i+\omega_j)`.
+    """
+    zj = zeta_i if zeta_j is None else zeta_j
+    if not (omega_i > 0 and omega_j > 0) or np.isclose(omega_i, omega_j, rtol=1e-12, atol=0):
+        raise InputError(f"modes: need two distinct positive frequencies, got {omega_i}, {omega_j}")
+    a = np.array([[1.0 / (2 * omega_i), omega_i / 2], [1.0 / (2 * omega_j), omega_j / 2]])
+    alpha, beta = np.linalg.solve(a, np.array([zeta_i, zj]))
+    return float(alpha), float(beta)
+
+
+@dataclass(frozen=True)
+class ElementaryTerms:
+    r"""Rank-one split of a model: :math:`K = \sum w_t a_t a_t^T` (stiffness terms),
+    :math:`M = \sum w_t a_t a_t^T` (mass terms).
+
+    Attributes
+    ----------
+    vectors : (n_q, n_t) ndarray
+        Column t is :math:`a_t` over the free DOFs.
+    weights : (n_t,) ndarray
+        Current coefficient :math:`w_t > 0`.
+    kind : (n_t,) ndarray of str
+        ``"stiffness"`` or ``"mass"``.
+    member : (n_t,) ndarray of int
+        The member the term belongs to.
+    prop : (n_t,) ndarray of str
+        ``"A"`` (weight ∝ area: axial stiffness, mass) or ``"I"`` (∝ second moment: bending).
+    """
+
+    vectors: np.ndarray
+    weights: np.ndarray
+    kind: np.ndarray
+    member: np.ndarray
+    prop: np.ndarray
+
+    @property
+    def n_terms(self) -> int:
+        return int(self.weights.shape[0])
+
+    def matrix(self, kind: str) -> np.ndarray:
+        """Rebuild ``K`` (kind="stiffness") or ``M`` (kind="mass") from the terms."""
+        sel = self.kind == kind
+        a = self.vectors[:, sel]
+        return (a * self.weights[sel]) @ a.T
+
+    def __repr__(self) -> str:
+        ns = int(np.sum(self.kind == "stiffness"))
+        return (f"ElementaryTerms({self.n_terms} terms: {ns} stiffness, "
+                f"{self.n_terms - ns} mass, over {self.vectors.shape[0]} DOFs)")
+
+
+class _Model:
+    _dir_names: tuple[str, ...] = ()
+
+    def __init__(self, raw: dict[str, Any], nodes: np.ndarray, members: np.ndarray,
+                 E: np.ndarray, rho: np.ndarray, A: np.ndarray, fixed: np.ndarray) -> None:
+        self._raw = raw
+        self.nodes = nodes
+        self.members = members
+        self.E, self.rho, self.A = E, rho, A
+        self.fixed = fixed
+        self._freq: np.ndarray | None = None
+        self._modes: np.ndarray | None = None
+
+    # -- matrices -------------------------------------------------------------------------
+    @property
+    def M(self) -> np.ndarray:
+        """Mass matrix over the free DOFs (symmetric positive definite)."""
+        return self._raw["M"]
+
+    @property
+    def K(self) -> np.ndarray:
+        """Stiffness matrix over the free DOFs (symmetric positive definite)."""
+        return self._raw["K"]
+
+    @property
+    def dofs(self) -> list[tuple[int, str]]:
+        """(node, direction) of each free DOF, in the order of the rows of M and K."""
+        return [(int(n), self._dir_names[int(d)]) for n, d in self._raw["dofs"]]
+
+    @property
+    def n_dofs(self) -> int:
+        return int(self.M.shape[0])
+
+    @property
+    def lengths(self) -> np.ndarray:
+        """Member lengths."""
+        return self._raw["lengths"]
+
+    def dof_index(self, node: int, direction: str | int) -> int:
+        """Row of M and K of the free DOF (node, direction)."""
+        d = self._dir_names[direction] if isinstance(direction, int) else direction
+        try:
+            return self.dofs.index((int(node), d))
+        except ValueError:
+            raise InputError(
+                f"dof: node {node} direction {d!r} is fixed or does not exist") from None
+
+    # -- modal quantities -----------------------------------------------------------------
+    def _eig(self) -> tuple[np.ndarray, np.ndarray]:
+        if self._freq is None:
+            L = np.linalg.cholesky(self.M)
+            Li = np.linalg.inv(L)
+            w2, V = np.linalg.eigh(Li @ self.K @ Li.T)
+            self._freq = np.sqrt(np.maximum(w2, 0.0))
+            self._modes = Li.T @ V  # mass-normalised: Φᵀ M Φ = I
+        assert self._modes is not None
+        return self._freq, self._modes
+
+    def natural_frequencies(self, hz: bool = False) -> np.ndarray:
+        r"""Undamped natural frequencies, ascending: :math:`K\phi = \omega^2 M\phi`.
+
+        Returns rad/s, or Hz with ``hz=True``.
+        """
+        w = self._eig()[0]
+        return w / (2 * np.pi) if hz else w.copy()
+
+    def mode_shapes(self) -> np.ndarray:
+        r"""Mass-normalised mode shapes Φ (columns), :math:`\Phi^T M \Phi = I`."""
+        return self._eig()[1].copy()
+
+    def damping(self, zeta: float | Sequence[float] = 0.01, modes: tuple[int, int] = (0, 1),
+                method: str = "rayleigh") -> np.ndarray:
+        r"""Proportional damping matrix D from a target damping ratio.
+
+        ``method="rayleigh"``: :math:`D = \alpha M + \beta K` with damping ratio ``zeta`` (or a
+        pair) in the two modes ``modes`` (0-based; negative counts from the highest), see
+        :func:`rayleigh_coefficients`. Between the two modes the ratio is below the target,
+        outside above it; choosing ``modes=(0, -1)`` makes ``zeta`` the *maximum* ratio of all
+        modes. ``method="modal"``: :math:`D = M\Phi\,\mathrm{diag}(2\zeta\omega_k)\Phi^T M`,
+        ratio ``zeta`` in every mode.
+
+        D does not depend on the member sizes (the paper's assumption in Example 4): pass it
+        to the redesign as a fixed matrix.
+        """
+        w, phi = self._eig()
+        if method == "modal":
+            z = as_vector("zeta", zeta, w.shape[0])
+            Mphi = self.M @ phi
+            D = (Mphi * (2 * z * w)) @ Mphi.T
+            return 0.5 * (D + D.T)
+        if method != "rayleigh":
+            raise InputError(f"method: expected 'rayleigh' or 'modal', got {method!r}")
+        z = np.atleast_1d(np.asarray(zeta, dtype=float))
+        if z.size not in (1, 2) or not np.all(np.isfinite(z)) or np.any(z < 0):
+            raise InputError(f"zeta: expected one or two non-negative ratios, got {zeta!r}")
+        n = w.shape[0]
+        i, j = modes
+        if not (-n <= i < n and -n <= j < n):
+            raise InputError(f"modes: indices {modes} out of range for {n} modes")
+        alpha, beta = rayleigh_coefficients(w[i], w[j], float(z[0]), float(z[-1]))
+        return alpha * self.M + beta * self.K
+
+    def damping_ratios(self, D: np.ndarray) -> np.ndarray:
+        r"""Modal damping ratios :math:`\phi_k^T D \phi_k / (2\omega_k)` of a damping matrix."""
+        w, phi = self._eig()
+        return np.einsum("ik,ij,jk->k", phi, D, phi) / (2 * w)
+
+    # -- elementary terms -----------------------------------------------------------------
+    def terms(self) -> ElementaryTerms:
+        """The rank-one split of K and M (see :class:`ElementaryTerms`)."""
+        r = self._raw
+        return ElementaryTerms(
+            vectors=r["term_vectors"],
+            weights=r["term_weight"],
+            kind=np.where(r["term_is_mass"] == 1, "mass", "stiffness"),
+            member=r["term_member"],
+            prop=np.where(r["term_is_inertia"] == 1, "I", "A"),
+        )
+
+    # -- drawing --------------------------------------------------------------------------
+    def plot(self, ax: Any = None, values: Sequence[float] | None = None, label: str = "",
+             numbers: bool = True, cmap: str = "coolwarm") -> Any:
+        """Draw the members (numbered from 1, as in the paper's figures), optionally coloured
+        by ``values`` (one per member, e.g. the redesign's changes). Needs matplotlib."""
+        import matplotlib.pyplot as plt
+        from matplotlib import colors
+
+        if self.nodes.shape[1] != 2:
+            raise InputError("plot: only 2-D models can be drawn")
+        if ax is None:
+            _, ax = plt.subplots(figsize=(7, 5))
+        nm = self.members.shape[0]
+        vals = None if values is None else as_vector("values", values, nm)
+        if vals is not None:
+            vmax = float(np.max(np.abs(vals))) or 1.0
+            norm = colors.TwoSlopeNorm(vmin=-vmax, vcenter=0.0, vmax=vmax)
+            cm = plt.get_cmap(cmap)
+        for e, (i, j) in enumerate(self.members):
+            p, q = self.nodes[i], self.nodes[j]
+            col = "k" if vals is None else cm(norm(vals[e]))
+            ax.plot([p[0], q[0]], [p[1], q[1]], "-", color=col, lw=4 if vals is not None else 2)
+            if numbers:
+                mid = 0.5 * (p + q)
+                txt = f"{e + 1}" if vals is None else f"{e + 1}\n{vals[e]:+.3g}"
+                ax.text(mid[0], mid[1], txt, ha="center", va="center", fontsize=8,
+                        bbox={"boxstyle": "round", "fc": "w", "alpha": 0.8})
+        fixed_nodes = sorted({int(n) for n, _ in self.fixed})
+        ax.plot(self.nodes[:, 0], self.nodes[:, 1], "o", color="0.3", ms=5)
+        if fixed_nodes:
+            ax.plot(self.nodes[fixed_nodes, 0], self.nodes[fixed_nodes, 1], "s", color="k", ms=9)
+        for k, p in enumerate(self.nodes):
+            ax.annotate(f"n{k + 1}", p, textcoords="offset points", xytext=(6, 6), fontsize=8,
+                        color="0.3")
+        if vals is not None:
+            sm = plt.cm.ScalarMappable(norm=norm, cmap=cm)
+            ax.figure.colorbar(sm, ax=ax, label=label or "change")
+        ax.set_aspect("equal")
+        ax.margins(0.1)
+        return ax
+
+    def __repr__(self) -> str:
+        return (f"{type(self).__name__}({self.nodes.shape[0]} nodes, {self.members.shape[0]} "
+                f"members, {self.n_dofs} free DOFs)")
+
+
+class Truss(_Model):
+    r"""Bar elements in 2-D or 3-D (the dimension is taken from the node coordinates).
+
+    Parameters
+    ----------
+    nodes : (n_nodes, 2 or 3) array_like
+        Node coordinates.
+    members : (n_members, 2) array_like of int
+        0-based node index pairs.
+    E, rho, A : float or (n_members,) array_like
+        Young's modulus, mass density and cross-section area (> 0); a scalar broadcasts.
+    fixed : sequence
+        Supports: a node index fixes the node fully; a pair (node, direction) fixes one DOF
+        (direction 0/1/2 or "x"/"y"/"z").
+    mass : {"lumped", "consistent"}
+        Lumped: ρAL/2 per translational DOF at each end. Consistent: ρAL/6 [2 1; 1 2] ⊗ I.
+
+    Examples
+    --------
+    >>> import pamix.fem as fem
+    >>> t = fem.Truss([[0, 0], [4, 0], [0, 3]], [[0, 1], [1, 2], [0, 2]], E=1.0, rho=1.0,
+    ...               A=1.0, fixed=[0, 2])
+    >>> t.dofs
+    [(1, 'x'), (1, 'y')]
+    """
+
+    def __init__(self, nodes: Any, members: Any, E: Any, rho: Any, A: Any, fixed: Any = (),
+                 mass: str = "lumped") -> None:
+        nd = _parse_nodes(nodes)
+        dim = nd.shape[1]
+        if dim not in (2, 3):
+            raise InputError(f"nodes: a truss needs 2 or 3 coordinates per node, found {dim}")
+        self._dir_names = ("x", "y", "z")[:dim]
+        mem = _parse_members(members, nd.shape[0])
+        nm = mem.shape[0]
+        E_, rho_, A_ = (as_vector(n, v, nm) for n, v in (("E", E), ("rho", rho), ("A", A)))
+        if mass not in ("lumped", "consistent"):
+            raise InputError(f"mass: expected 'lumped' or 'consistent', got {mass!r}")
+        names = {k: v for k, v in _DIRS_TRUSS.items() if v < dim}
+        fx = _parse_fixed(fixed, nd.shape[0], dim, names)
+        raw = _core.fem_truss(nd, mem, E_, rho_, A_, fx, mass == "consistent")
+        super().__init__(raw, nd, mem, E_, rho_, A_, fx)
+        self.mass = mass
+
+    def member_forces(self, u: Any) -> np.ndarray:
+        r"""Axial force of each member (tension > 0) for free-DOF displacements ``u``:
+        :math:`N = (EA/L)\, e^T (u_j - u_i)`."""
+        uv = as_vector("u", u, self.n_dofs)
+        dim = self.nodes.shape[1]
+        full = np.zeros(self.nodes.shape[0] * dim)
+        for k, (n, d) in enumerate(self._raw["dofs"]):
+            full[n * dim + d] = uv[k]
+        full = full.reshape(-1, dim)
+        i, j = self.members[:, 0], self.members[:, 1]
+        e = (self.nodes[j] - self.nodes[i]) / self.lengths[:, None]
+        return self.E * self.A / self.lengths * np.einsum("ij,ij->i", e, full[j] - full[i])
+
+
+class Frame2D(_Model):
+    r"""Plane beam-column elements: axial bar + Euler–Bernoulli beam, consistent mass,
+    DOFs (x, y, θz) per node (the paper's Example 4 model).
+
+    Parameters
+    ----------
+    nodes : (n_nodes, 2) array_like
+    members : (n_members, 2) array_like of int
+        0-based node index pairs.
+    E, rho, A, I : float or (n_members,) array_like
+        Young's modulus, density, area and second moment of area (> 0); scalars broadcast.
+    fixed : sequence
+        A node index (clamped: x, y and θz fixed) or (node, direction) pairs with direction
+        0/1/2 or "x"/"y"/"rz" (a pin is ``(n, "x"), (n, "y")``).
+
+    Examples
+    --------
+    >>> import pamix.fem as fem
+    >>> f = fem.Frame2D([[0, 0], [0, 10]], [[0, 1]], E=1e7, rho=2.591e-4, A=1, I=1/12, fixed=[0])
+    >>> f.dofs
+    [(1, 'x'), (1, 'y'), (1, 'rz')]
+    """
+
+    _dir_names = ("x", "y", "rz")
+
+    def __init__(self, nodes: Any, members: Any, E: Any, rho: Any, A: Any, I: Any,  # noqa: E741
+                 fixed: Any = ()) -> None:
+        nd = _parse_nodes(nodes)
+        if nd.shape[1] != 2:
+            raise InputError(
+                f"nodes: a plane frame needs 2 coordinates per node, found {nd.shape[1]}")
+        mem = _parse_members(members, nd.shape[0])
+        nm = mem.shape[0]
+        E_, rho_, A_, I_ = (as_vector(n, v, nm)
+                            for n, v in (("E", E), ("rho", rho), ("A", A), ("I", I)))
+        fx = _parse_fixed(fixed, nd.shape[0], 3, _DIRS_FRAME)
+        raw = _core.fem_frame2d(nd, mem, E_, rho_, A_, I_, fx)
+        super().__init__(raw, nd, mem, E_, rho_, A_, fx)
+        self.I = I_
