@@ -8,6 +8,8 @@ pub mod error;
 pub mod fem;
 pub mod lyapunov;
 pub mod riccati;
+pub mod schur;
+pub mod sylvester;
 
 #[cfg(feature = "python")]
 mod python;
