@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 import numpy as np
-import pamix
-import pamix.fem as fem
 import pytest
 from scipy.optimize import brentq
+
+import pamix
+import pamix.fem as fem
 
 # Cantilever roots βₙL of 1 + cos βL cosh βL = 0.
 BETA_L = [1.875104068711961, 4.694091132974175, 7.854757438237613]
@@ -158,7 +159,8 @@ def test_space_truss_tripod() -> None:
     base = [[r * np.cos(a), r * np.sin(a), 0.0] for a in 2 * np.pi * np.arange(3) / 3]
     t = fem.Truss(base + [[0, 0, h]], [[0, 3], [1, 3], [2, 3]], E=1.0, rho=1.0, A=1.0,
                   fixed=[0, 1, 2], mass="consistent")
-    assert t.dofs == [(3, "x"), (3, "y"), (3, "z")]
+    assert t.dofs == [(3, 0), (3, 1), (3, 2)]
+    assert t.dof_labels == [(3, "x"), (3, "y"), (3, "z")]
     u = np.linalg.solve(t.K, [0.0, 0.0, -P])
     cos_a = h / 5.0
     assert np.allclose(t.member_forces(u), -P / (3 * cos_a), rtol=1e-12)
@@ -200,8 +202,8 @@ def test_fixed_single_dofs_and_dof_index() -> None:
     nodes = [[L * k / n, 0.0] for k in range(n + 1)]
     f = fem.Frame2D(nodes, [[k, k + 1] for k in range(n)], E=E, rho=RHO, A=1.0, I=1 / 12,
                     fixed=[(0, "x"), (0, "y"), (n, "y")])
-    assert (0, "rz") in f.dofs and (0, "x") not in f.dofs
-    assert f.dof_index(n, "x") == f.dofs.index((n, "x"))
+    assert (0, "rz") in f.dof_labels and (0, "x") not in f.dof_labels
+    assert f.dof_index(n, "x") == f.dofs.index((n, 0)) == f.dof_index(n, 0)
     w1 = np.pi**2 * np.sqrt(E / 12 / (RHO * L**4))
     assert abs(f.natural_frequencies()[0] / w1 - 1) < 3e-5
 

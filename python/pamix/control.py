@@ -17,9 +17,16 @@ import numpy as np
 from . import _core
 from ._validate import as_matrix, as_vector
 from .errors import ConvergenceError, InputError
-from .lyapunov import lyap
 
-__all__ = ["lqr", "ovc", "state_space", "LQRResult", "OVCResult", "impulse_covariance_input"]
+__all__ = [
+    "lqr",
+    "ovc",
+    "state_space",
+    "covariance",
+    "LQRResult",
+    "OVCResult",
+    "impulse_covariance_input",
+]
 
 #: Default Newton–Kleinman stopping tolerance on the relative step ‖P_k − P_{k−1}‖/‖P_k‖.
 NK_TOL = 1e-13
@@ -45,6 +52,18 @@ def state_space(M: Any, D: Any, K: Any, B: Any | None = None) -> tuple[np.ndarra
     A = np.block([[np.zeros((n, n)), np.eye(n)], [-Minv @ Km, -Minv @ Dm]])
     Bs = np.vstack([np.zeros((n, Bm.shape[1])), Minv @ Bm])
     return A, Bs
+
+
+def covariance(A: Any, X0: Any) -> np.ndarray:
+    r"""Closed-loop covariance X of :math:`AX + XA^T + X_0 = 0` (paper Eq. 30), solved by
+    :func:`pamix.lyap` after diagonal balancing of A (exact powers of 2): structural state
+    matrices have :math:`\|A\| \sim \omega_{max}^2` but eigenvalues of modulus
+    :math:`\omega_{max}`, and balancing closes that gap."""
+    a = as_matrix("A", A)
+    n = a.shape[0]
+    if a.shape[1] != n:
+        raise InputError(f"A: must be square, found shape {a.shape}")
+    return _core.lyap_balanced(a, as_matrix("X0", X0, (n, n)))
 
 
 def impulse_covariance_input(M: Any) -> np.ndarray:
@@ -227,7 +246,7 @@ def ovc(A: Any, B: Any, C: Any, sigma2: Any, R: Any | None = None, *, X0: Any | 
         Q = c.T @ (q[:, None] * c)
         res = lqr(a, b, 0.5 * (Q + Q.T), r, K0=K_prev, tol=lqr_tol)
         K = res.K
-        X = lyap(a - b @ K, X0m)
+        X = _core.lyap_balanced(a - b @ K, X0m)
         var = np.einsum("ij,jk,ik->i", c, X, c)
         history.append((q.copy(), var.copy()))
         ratio = var / s2

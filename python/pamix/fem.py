@@ -186,8 +186,16 @@ class _Model:
         return self._raw["K"]
 
     @property
-    def dofs(self) -> list[tuple[int, str]]:
-        """(node, direction) of each free DOF, in the order of the rows of M and K."""
+    def dofs(self) -> list[tuple[int, int]]:
+        """(node, direction) of each free DOF, in the order of the rows of M and K.
+
+        Directions are integers as in ``fixed``: 0 = x, 1 = y, 2 = z (truss) or θz (frame);
+        :attr:`dof_labels` gives them as names."""
+        return [(int(n), int(d)) for n, d in self._raw["dofs"]]
+
+    @property
+    def dof_labels(self) -> list[tuple[int, str]]:
+        """(node, direction name) of each free DOF, e.g. ``(3, "rz")``."""
         return [(int(n), self._dir_names[int(d)]) for n, d in self._raw["dofs"]]
 
     @property
@@ -201,7 +209,9 @@ class _Model:
 
     def dof_index(self, node: int, direction: str | int) -> int:
         """Row of M and K of the free DOF (node, direction)."""
-        d = self._dir_names[direction] if isinstance(direction, int) else direction
+        names = {n: k for k, n in enumerate(self._dir_names)}
+        names.update({"theta": 2} if len(self._dir_names) == 3 else {})
+        d = names.get(direction, -1) if isinstance(direction, str) else int(direction)
         try:
             return self.dofs.index((int(node), d))
         except ValueError:
@@ -348,8 +358,8 @@ class Truss(_Model):
     >>> import pamix.fem as fem
     >>> t = fem.Truss([[0, 0], [4, 0], [0, 3]], [[0, 1], [1, 2], [0, 2]], E=1.0, rho=1.0,
     ...               A=1.0, fixed=[0, 2])
-    >>> t.dofs
-    [(1, 'x'), (1, 'y')]
+    >>> t.dofs, t.dof_labels
+    ([(1, 0), (1, 1)], [(1, 'x'), (1, 'y')])
     """
 
     def __init__(self, nodes: Any, members: Any, E: Any, rho: Any, A: Any, fixed: Any = (),
@@ -403,7 +413,7 @@ class Frame2D(_Model):
     --------
     >>> import pamix.fem as fem
     >>> f = fem.Frame2D([[0, 0], [0, 10]], [[0, 1]], E=1e7, rho=2.591e-4, A=1, I=1/12, fixed=[0])
-    >>> f.dofs
+    >>> f.dof_labels
     [(1, 'x'), (1, 'y'), (1, 'rz')]
     """
 

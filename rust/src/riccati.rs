@@ -29,12 +29,68 @@ pub struct Care {
     pub step: f64,
 }
 
+/// A relative step below this that no longer shrinks by 4× is rounding noise: stop.
+pub const STAGNATION: f64 = 1e-9;
+
 /// Largest real part of the eigenvalues of `a`.
 pub fn spectral_abscissa(a: MatRef<'_, f64>) -> f64 {
     a.eigenvalues::<c64>()
         .iter()
         .map(|z| z.re)
         .fold(f64::NEG_INFINITY, f64::max)
+}
+
+/// Diagonal balancing (Parlett–Reinsch, powers of 2, no permutation): returns d such that
+/// D⁻¹ A D, D = diag(d), has rows and columns of comparable 1-norms. Exact in floating point.
+///
+/// Structural state matrices A = [0 I; −M⁻¹K −M⁻¹D] have ‖A‖ ~ ω_max² while their spectrum
+/// has modulus ≤ ω_max; balancing removes that gap, which keeps the Lyapunov solves' relative
+/// tolerances meaningful.
+pub fn balance(a: MatRef<'_, f64>) -> Vec<f64> {
+    let n = a.nrows();
+    let mut m = a.to_owned();
+    let mut d = vec![1.0; n];
+    for _sweep in 0..200 {
+        let mut changed = false;
+        for i in 0..n {
+            let (mut c, mut r) = (0.0, 0.0);
+            for j in 0..n {
+                if j != i {
+                    c += m[(j, i)].abs();
+                    r += m[(i, j)].abs();
+                }
+            }
+            if c == 0.0 || r == 0.0 || !c.is_finite() || !r.is_finite() {
+                continue;
+            }
+            let f = (0.5 * (r / c).log2()).round().exp2();
+            if f != 1.0 && c * f + r / f < 0.95 * (c + r) {
+                for j in 0..n {
+                    m[(j, i)] *= f;
+                    m[(i, j)] /= f;
+                }
+                d[i] *= f;
+                changed = true;
+            }
+        }
+        if !changed {
+            break;
+        }
+    }
+    d
+}
+
+/// Solve the Lyapunov equation A X + X Aᵀ + Q = 0 after diagonal balancing of A
+/// (X = D X̃ D with D⁻¹AD X̃ + X̃ (D⁻¹AD)ᵀ + D⁻¹QD⁻¹ = 0).
+pub fn lyap_balanced(a: MatRef<'_, f64>, q: MatRef<'_, f64>) -> Result<Mat<f64>> {
+    check::square("A", a)?;
+    check::shape("Q", q, Some(a.nrows()), Some(a.nrows()))?;
+    let d = balance(a);
+    let n = a.nrows();
+    let ab = Mat::from_fn(n, n, |i, j| a.read(i, j) * d[j] / d[i]);
+    let qb = Mat::from_fn(n, n, |i, j| q.read(i, j) / (d[i] * d[j]));
+    let xb = lyap(ab.as_ref(), qb.as_ref())?;
+    Ok(Mat::from_fn(n, n, |i, j| xb[(i, j)] * d[i] * d[j]))
 }
 
 fn sym(m: &Mat<f64>) -> Mat<f64> {
@@ -59,14 +115,14 @@ pub fn care_residual(
     Ok(if den == 0.0 { 0.0 } else { res.norm_l2() / den })
 }
 
-/// Solve the CARE by Newton–Kleinman.
+/// Solve the CARE by Newton–Kleinman on the unbalanced problem (see [`care`]).
 ///
 /// `tol`: stop when the relative step ‖P_k − P_{k−1}‖_F / ‖P_k‖_F ≤ tol (1e-13 is a good
 /// default: the iteration is quadratic, so the step after that is at rounding level).
 /// Errors: shapes/finiteness/symmetry (`Input`); R not positive definite (`Input`); A unstable
 /// with no `k0`, or `k0` not stabilising (`Input`); no convergence in `max_iter` steps
 /// (`Convergence`).
-pub fn care(
+fn care_plain(
     a: MatRef<'_, f64>,
     b: MatRef<'_, f64>,
     q: MatRef<'_, f64>,
@@ -113,6 +169,7 @@ pub fn care(
     };
     let mut p_old: Option<Mat<f64>> = None;
     let mut step = f64::INFINITY;
+    let mut prev_step = f64::INFINITY;
     for it in 1..=max_iter {
         let acl = a - b * &k;
         let rhs = sym(&(q.to_owned() + k.transpose() * r * &k));
@@ -126,7 +183,10 @@ pub fn care(
             };
         }
         k = ch.solve(&(b.transpose() * &p));
-        let done = step <= tol;
+        // Quadratic convergence ends at rounding level: stop at `tol`, or when the step has
+        // stopped shrinking below STAGNATION (the caller checks the Riccati residual).
+        let done = step <= tol || (step <= STAGNATION && step > 0.25 * prev_step);
+        prev_step = step;
         p_old = Some(p);
         if done {
             let p = p_old.take().unwrap_or_else(|| Mat::zeros(n, n));
@@ -143,6 +203,62 @@ pub fn care(
     Err(Error::convergence(format!(
         "Newton–Kleinman: no convergence in {max_iter} iterations (last relative step {step:.2e} > {tol:.0e})"
     )))
+}
+
+/// Solve the CARE by Newton–Kleinman, after diagonal balancing of A ([`balance`]).
+///
+/// With x̃ = D⁻¹x: Ã = D⁻¹AD, B̃ = D⁻¹B, Q̃ = DQD, K̃0 = K0·D; then P = D⁻¹P̃D⁻¹, K = K̃D⁻¹.
+/// `tol`: stop when the relative step ‖P̃_k − P̃_{k−1}‖_F / ‖P̃_k‖_F ≤ tol (1e-13 is a good
+/// default: the iteration is quadratic, so the step after that is at rounding level), or
+/// when a step below [`STAGNATION`] no longer shrinks by 4× (rounding floor of an
+/// ill-conditioned problem; the Python layer then requires a residual ≤ 1e-9).
+/// The residual reported is that of the original (unbalanced) equation.
+/// Errors: shapes/finiteness/symmetry (`Input`); R not positive definite (`Input`); A unstable
+/// with no `k0`, or `k0` not stabilising (`Input`); no convergence in `max_iter` steps
+/// (`Convergence`).
+pub fn care(
+    a: MatRef<'_, f64>,
+    b: MatRef<'_, f64>,
+    q: MatRef<'_, f64>,
+    r: MatRef<'_, f64>,
+    k0: Option<MatRef<'_, f64>>,
+    tol: f64,
+    max_iter: usize,
+) -> Result<Care> {
+    let n = check::square("A", a)?;
+    check::finite("A", a)?;
+    check::shape("B", b, Some(n), None)?;
+    check::shape("Q", q, Some(n), Some(n))?;
+    let m = b.ncols();
+    let d = balance(a);
+    let ab = Mat::from_fn(n, n, |i, j| a.read(i, j) * d[j] / d[i]);
+    let bb = Mat::from_fn(n, m, |i, j| b.read(i, j) / d[i]);
+    let qb = Mat::from_fn(n, n, |i, j| q.read(i, j) * d[i] * d[j]);
+    let k0b = match k0 {
+        Some(k) => {
+            check::shape("K0", k, Some(m), Some(n))?;
+            Some(Mat::from_fn(m, n, |i, j| k.read(i, j) * d[j]))
+        }
+        None => None,
+    };
+    let s = care_plain(
+        ab.as_ref(),
+        bb.as_ref(),
+        qb.as_ref(),
+        r,
+        k0b.as_ref().map(|k| k.as_ref()),
+        tol,
+        max_iter,
+    )?;
+    let p = Mat::from_fn(n, n, |i, j| s.p[(i, j)] / (d[i] * d[j]));
+    let k = Mat::from_fn(m, n, |i, j| s.k[(i, j)] / d[j]);
+    let residual = care_residual(a, b, q, r, p.as_ref())?;
+    Ok(Care {
+        p,
+        k,
+        residual,
+        ..s
+    })
 }
 
 #[cfg(test)]

@@ -1,0 +1,127 @@
+"""pamix.control: LQR against scipy's CARE solver, OVC meets its variance bounds, bad input."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.linalg as sla
+
+import pamix
+import pamix.control as pc
+import pamix.fem as fem
+from pamix.models import random_stable
+
+
+def _rel(a: np.ndarray, b: np.ndarray) -> float:
+    return float(np.linalg.norm(a - b) / np.linalg.norm(b))
+
+
+@pytest.mark.parametrize("n", [2, 6, 15, 30])
+def test_lqr_matches_scipy_random(n: int) -> None:
+    rng = np.random.default_rng(n)
+    A = random_stable(n, seed=n, shift=0.1)
+    B = rng.standard_normal((n, max(1, n // 3)))
+    C = rng.standard_normal((n, n))
+    Q = C @ C.T / n
+    Rh = rng.standard_normal((B.shape[1], B.shape[1]))
+    R = Rh @ Rh.T + np.eye(B.shape[1])
+    r = pc.lqr(A, B, Q, R)
+    P = sla.solve_continuous_are(A, B, Q, R)
+    K = np.linalg.solve(R, B.T @ P)
+    assert _rel(r.P, P) <= 1e-8
+    assert _rel(r.K, K) <= 1e-8
+    assert r.residual <= 1e-12 and r.converged
+    assert np.max(r.eigenvalues.real) < 0
+    assert np.allclose(np.sort_complex(r.eigenvalues), np.sort_complex(np.linalg.eigvals(A - B @ K)))
+
+
+def small_frame() -> tuple[fem.Frame2D, np.ndarray]:
+    f = fem.Frame2D([[0, 0], [0, 40], [0, 80], [0, 120]], [[0, 1], [1, 2], [2, 3]],
+                    E=1e7, rho=2.591e-4, A=1.0, I=1 / 12, fixed=[0])
+    f.D = f.damping(0.01, modes=(0, -1))
+    B = np.zeros((f.n_dofs, 2))
+    B[f.dof_index(3, "x"), 0] = 1.0
+    B[f.dof_index(3, "rz"), 1] = 1.0
+    return f, B
+
+
+def test_lqr_of_a_lightly_damped_frame() -> None:
+    f, B = small_frame()
+    A, Bs = pc.state_space(f.M, f.D, f.K, B)
+    n = A.shape[0]
+    Q = np.diag(np.concatenate([np.diag(f.K), np.diag(f.M)]))  # energy-like, well scaled
+    r = pc.lqr(f, B, Q)  # the structure form
+    P = sla.solve_continuous_are(A, Bs, Q, np.eye(2))
+    assert _rel(r.P, P) <= 1e-8
+    assert r.P.shape == (n, n) and r.K.shape == (2, n)
+
+
+def test_lqr_unstable_needs_a_stabilising_start() -> None:
+    A = np.array([[0.0, 1.0], [2.0, -1.0]])  # eigenvalues 1, −2
+    B = np.array([[0.0], [1.0]])
+    Q = np.eye(2)
+    with pytest.raises(pamix.InputError, match="K0"):
+        pc.lqr(A, B, Q)
+    with pytest.raises(pamix.InputError, match="K0: A − B·K0 is not stable"):
+        pc.lqr(A, B, Q, K0=np.zeros((1, 2)))
+    r = pc.lqr(A, B, Q, K0=np.array([[5.0, 2.0]]))
+    assert _rel(r.P, sla.solve_continuous_are(A, B, Q, np.eye(1))) <= 1e-10
+
+
+def test_lqr_bad_input() -> None:
+    A = -np.eye(3)
+    B = np.ones((3, 1))
+    with pytest.raises(pamix.InputError, match="R: must be symmetric positive definite"):
+        pc.lqr(A, B, np.eye(3), R=np.array([[-1.0]]))
+    with pytest.raises(pamix.InputError, match="B: expected shape"):
+        pc.lqr(A, np.ones((2, 1)), np.eye(3))
+    with pytest.raises(pamix.InputError, match="Q: must be symmetric"):
+        pc.lqr(A, B, np.triu(np.ones((3, 3))))
+    with pytest.raises(pamix.InputError, match="Q: entry"):
+        pc.lqr(A, B, np.full((3, 3), np.nan))
+
+
+def test_ovc_meets_variance_bounds() -> None:
+    f, B = small_frame()
+    A, Bs = pc.state_space(f.M, f.D, f.K, B)
+    nq = f.n_dofs
+    tip_x, tip_y = f.dof_index(3, "x"), f.dof_index(3, "y")
+    C = np.zeros((3, 2 * nq))
+    C[0, tip_x] = 1.0  # displacement x
+    C[1, nq + tip_x] = 1.0  # velocity x
+    C[2, tip_y] = 1.0  # displacement y (barely excited: its bound stays inactive)
+    X0 = pc.impulse_covariance_input(f.M)
+    Xol = pc.covariance(A, X0)
+    var_ol = np.einsum("ij,jk,ik->i", C, Xol, C)
+    s2 = var_ol * np.array([0.3, 0.5, 10.0])
+    res = pc.ovc(A, Bs, C, s2, M=f.M, tol=1e-6)
+    assert res.converged
+    assert np.all(res.variances <= s2 * (1 + 1e-6))
+    assert res.active[0] and not res.active[2]
+    assert abs(res.variances[0] / s2[0] - 1) <= 1e-6
+    # the controller's covariance is its own closed loop's
+    Xc = pc.covariance(A - Bs @ res.K, X0)
+    assert _rel(Xc, res.X) <= 1e-9
+    assert np.isclose(res.power, np.trace(res.K @ Xc @ res.K.T))
+    # less weight → the active bound is violated (the weights are not larger than needed)
+    q = res.q * 0.9
+    r2 = pc.lqr(A, Bs, C.T @ np.diag(q) @ C)
+    X2 = pc.covariance(A - Bs @ r2.K, X0)
+    var2 = np.einsum("ij,jk,ik->i", C, X2, C)
+    assert np.any(var2[res.active] > s2[res.active])
+    assert np.trace(r2.K @ X2 @ r2.K.T) < res.power
+    assert "OVCResult" in repr(res)
+
+
+def test_ovc_bad_input() -> None:
+    f, B = small_frame()
+    A, Bs = pc.state_space(f.M, f.D, f.K, B)
+    C = np.eye(A.shape[0])[:2]
+    with pytest.raises(pamix.InputError, match="sigma2: every bound must be > 0"):
+        pc.ovc(A, Bs, C, [1.0, 0.0], M=f.M)
+    with pytest.raises(pamix.InputError, match="X0: give X0, or M"):
+        pc.ovc(A, Bs, C, [1.0, 1.0])
+    with pytest.raises(pamix.InputError, match="C: expected shape"):
+        pc.ovc(A, Bs, np.eye(3), [1.0, 1.0], M=f.M)
+    with pytest.raises(pamix.ConvergenceError, match="ovc: no convergence"):
+        pc.ovc(A, Bs, C, [1e-3, 1e-3], M=f.M, max_iter=2)
