@@ -29,7 +29,15 @@ def _lyap_demo() -> int:
 def cmd_examples(args: argparse.Namespace) -> int:
     """Run the paper's examples (until they exist: a Lyapunov demo)."""
     print("pamix examples: Lyapunov demo (the paper's examples are not built yet)")
-    return _lyap_demo()
+    rc = _lyap_demo()
+    return rc | _example4()
+
+
+def _example4() -> int:
+    """Example 4 (finite-element frame; helper "fem"): runs after Examples 1-3."""
+    from .example4 import run_example4
+
+    return run_example4()
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -290,6 +290,47 @@ class _Model:
             prop=np.where(r["term_is_inertia"] == 1, "I", "A"),
         )
 
+    # -- design variables ---------------------------------------------------------------
+    def _law(self, variable: str) -> tuple[np.ndarray, np.ndarray]:
+        """(x0, p): current design-variable values per member and the exponent per term,
+        so that every term weight follows w_t(x) = w_t0 · (x_m / x_m0)^p_t."""
+        tr = self.terms()
+        if variable == "area":
+            return self.A.copy(), np.ones(tr.n_terms)
+        if variable == "depth":
+            if not isinstance(self, Frame2D):
+                raise InputError("variable: 'depth' needs a Frame2D (a truss has no I)")
+            # rectangular section of fixed width w: A = w b, I = w b³/12
+            b0 = np.sqrt(12.0 * self.I / self.A)
+            return b0, np.where(tr.prop == "I", 3.0, 1.0)
+        raise InputError(f"variable: expected 'area' or 'depth', got {variable!r}")
+
+    def design_values(self, variable: str = "depth") -> np.ndarray:
+        """Current values of the member design variables (area A, or depth b = √(12 I/A))."""
+        return self._law(variable)[0]
+
+    def term_weights(self, x: Any, variable: str = "depth") -> np.ndarray:
+        r"""Exact term weights for member variables ``x``: area (truss or frame with I ∝ A
+        is not offered) :math:`w_t \propto A`; depth of a rectangular section of fixed width
+        (:math:`A = w b`, :math:`I = w b^3/12`): axial and mass terms :math:`\propto b`, bending
+        terms :math:`\propto b^3`."""
+        x0, p = self._law(variable)
+        xv = as_vector("x", x, x0.shape[0])
+        tr = self.terms()
+        return tr.weights * (xv[tr.member] / x0[tr.member]) ** p
+
+    def linking(self, x: Any | None = None, variable: str = "depth") -> np.ndarray:
+        r"""Linking matrix :math:`T = \partial w / \partial x` (n_terms × n_members) at ``x``
+        (default: the current design): a change Δx of the member variables changes the term
+        weights by :math:`T\,\Delta x` to first order (the paper's treatment; DESIGN.md §4)."""
+        x0, p = self._law(variable)
+        xv = x0 if x is None else as_vector("x", x, x0.shape[0])
+        tr = self.terms()
+        m = tr.member
+        T = np.zeros((tr.n_terms, x0.shape[0]))
+        T[np.arange(tr.n_terms), m] = tr.weights * p * xv[m] ** (p - 1) / x0[m] ** p
+        return T
+
     # -- drawing --------------------------------------------------------------------------
     def plot(self, ax: Any = None, values: Sequence[float] | None = None, label: str = "",
              numbers: bool = True, cmap: str = "coolwarm") -> Any:
