@@ -89,3 +89,11 @@ def test_example4_redesign(ex4: object, law: str) -> None:
     if law == "exact":
         assert rel <= 1e-9
         assert np.isclose(U, r.U, rtol=1e-9)
+
+
+def test_example4_braced_variant_changes_members_1_and_7() -> None:
+    ex = build(geometry="braced")
+    r = redesign_frame(ex, "exact")
+    assert r.mismatch <= 1e-9 and r.U < r.U0
+    changed = np.flatnonzero(np.abs(r.db) > 1e-6) + 1
+    assert changed.tolist() == [1, 7]

@@ -52,6 +52,11 @@ E, RHO = 1e7, 2.591e-4
 _NODES = [[0, 100], [100, 100], [200, 100], [0, 200], [100, 200], [200, 200],
           [0, 0], [100, 0], [200, 0]]
 _MEMBERS = [[7, 1], [6, 0], [8, 2], [0, 3], [1, 4], [2, 5], [0, 1], [1, 2], [3, 4], [4, 5]]
+#: Variant "braced": member 7 is a diagonal brace from the base (node 7) to node 2 instead of
+#: the floor beam 1–2, so that two members (1 and 7) join node 2 to the ground, as the
+#: paper's result suggests (DESIGN.md §2).
+_MEMBERS_BRACED = [[7, 1], [6, 0], [8, 2], [0, 3], [1, 4], [2, 5], [6, 1], [1, 2], [3, 4],
+                   [4, 5]]
 
 
 @dataclass
@@ -70,13 +75,19 @@ class Example4:
     X0: np.ndarray
 
 
-def build(bay: float = 100.0, story: float = 100.0) -> Example4:
+def build(bay: float = 100.0, story: float = 100.0, geometry: str = "frame") -> Example4:
     """Model, damping, actuators, outputs and the OVC controller of Example 4.
+
+    ``geometry="frame"`` (default): the unbraced two-storey frame described in the module
+    docstring; ``"braced"``: member 7 is a brace from node 7 (base, left) to node 2.
 
     The σ² bounds are the paper's times one factor: 1 if some bound binds for this geometry,
     else half the largest ratio open-loop variance / σ² (so that the tightest one binds)."""
     nodes = np.array(_NODES, dtype=float) * np.array([bay / 100.0, story / 100.0])
-    f = Frame2D(nodes, _MEMBERS, E=E, rho=RHO, A=1.0, I=1.0 / 12.0, fixed=[6, 7, 8])
+    if geometry not in ("frame", "braced"):
+        raise ValueError(f"geometry: expected 'frame' or 'braced', got {geometry!r}")
+    mem = _MEMBERS if geometry == "frame" else _MEMBERS_BRACED
+    f = Frame2D(nodes, mem, E=E, rho=RHO, A=1.0, I=1.0 / 12.0, fixed=[6, 7, 8])
     D = f.damping(0.01, modes=(0, -1))
     f.D = D
     nq = f.n_dofs
@@ -219,42 +230,52 @@ def run_example4(png: str | None = "example4.png", out: Any = None) -> int:
     """Build, design the OVC controller, redesign (first order and exact law), print beside
     the paper, draw the frame. Returns 0 on success."""
     out = out or sys.stdout
-    ex = build()
-    o = ex.ovc
     p = lambda *a: print(*a, file=out)  # noqa: E731
-    p("\n=== Example 4: two-bay portal frame (geometry: see pamix/example4.py) ===")
-    p(f"model: {ex.model}; natural frequencies (rad/s) "
-      f"{np.array2string(ex.model.natural_frequencies()[:4], precision=4)} ...")
-    p(f"OVC: sigma^2 = paper x {ex.factor:.4g}; {o.iterations} iterations, converged={o.converged}")
-    p(f"     variance/bound = {np.array2string(o.variances / o.bounds, precision=4)}, "
-      f"active = {o.active.astype(int)}")
-    rows = []
-    for law in ("first-order", "exact"):
-        r = redesign_frame(ex, law)
-        rows.append(r)
-        p(f"redesign ({law}, {r.engine}): U0 = {r.U0:.5g}, U = {r.U:.5g}, reduction = "
-          f"{100 * r.reduction:.2f} %  (paper 9.07 %), iterations {r.iterations}, "
-          f"closed-loop mismatch {r.mismatch:.2e}")
-    p("member   Δb first-order   Δb exact law   paper")
-    for i in range(10):
-        p(f"{i + 1:6d}   {rows[0].db[i]:+14.4f}   {rows[1].db[i]:+12.4f}   {PAPER['db'][i]:+.4f}")
-    p(f"paper: U0 = {PAPER['U0']:.5g}, U = {PAPER['U']:.5g}; the power differs because the "
-      "geometry (Fig. 3) is not in the paper; member 7 cannot change here (only member 1 joins "
-      "node 2 to the ground, Lemma 1).")
-    ok = rows[1].mismatch <= 1e-9 and o.converged
-    if png:
-        try:
-            import matplotlib
-
-            matplotlib.use("Agg")
-            import matplotlib.pyplot as plt
-
-            ax = ex.model.plot(values=rows[1].db, label="Δb (in), exact section law")
-            ax.set_title(f"Example 4: member depth changes, {100 * rows[1].reduction:.2f} % "
-                         "less control power")
-            ax.figure.savefig(png, dpi=120, bbox_inches="tight")
-            plt.close(ax.figure)
-            p(f"figure: {png}")
-        except ImportError:
-            p("figure: matplotlib not installed, skipped")
+    ok = True
+    for geometry in ("frame", "braced"):
+        ex = build(geometry=geometry)
+        o = ex.ovc
+        title = ("two-bay two-storey frame (pamix/example4.py)" if geometry == "frame" else
+                 "variant: member 7 = brace from the base to node 2")
+        p(f"\n=== Example 4: {title} ===")
+        p(f"model: {ex.model}; natural frequencies (rad/s) "
+          f"{np.array2string(ex.model.natural_frequencies()[:4], precision=4)} ...")
+        p(f"OVC: sigma^2 = paper x {ex.factor:.4g}; {o.iterations} iterations, "
+          f"converged={o.converged}, power {o.power:.5g}")
+        p(f"     variance/bound = {np.array2string(o.variances / o.bounds, precision=4)}, "
+          f"active = {o.active.astype(int)}")
+        rows = []
+        for law in ("first-order", "exact"):
+            r = redesign_frame(ex, law)
+            rows.append(r)
+            p(f"redesign ({law}, {r.engine}): U0 = {r.U0:.5g}, U = {r.U:.5g}, reduction = "
+              f"{100 * r.reduction:.2f} %  (paper 9.07 %), QP solves {r.iterations}, "
+              f"closed-loop mismatch {r.mismatch:.2e}")
+        p("member   Δb first-order   Δb exact law   paper")
+        for i in range(10):
+            p(f"{i + 1:6d}   {rows[0].db[i]:+14.4f}   {rows[1].db[i]:+12.4f}   "
+              f"{PAPER['db'][i]:+.4f}")
+        if geometry == "frame":
+            p(f"paper: U0 = {PAPER['U0']:.5g}, U = {PAPER['U']:.5g}. Differences: Fig. 3 "
+              "(lengths, numbering) is not in the paper, and the power scale depends on it; "
+              "member 7 cannot change here (only member 1 joins node 2 to the ground, Lemma 1).")
+        ok = ok and rows[1].mismatch <= 1e-9 and o.converged
+        if png and geometry == "frame":
+            _draw(ex, rows[1], png, p)
     return 0 if ok else 1
+
+
+def _draw(ex: Example4, r: FrameRedesign, png: str, p: Any) -> None:
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        p("figure: matplotlib not installed, skipped")
+        return
+    ax = ex.model.plot(values=r.db, label="Δb (in), exact section law")
+    ax.set_title(f"Example 4: member depth changes, {100 * r.reduction:.2f} % less control power")
+    ax.figure.savefig(png, dpi=120, bbox_inches="tight")
+    plt.close(ax.figure)
+    p(f"figure: {png}")
