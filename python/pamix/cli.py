@@ -61,11 +61,20 @@ def cmd_examples(args: argparse.Namespace) -> int:
             if not rep.ok:
                 print(str(rep))
                 failed.append(f"Example {n} / {method}")
+    if _example4() != 0:
+        failed.append("Example 4")
     if failed:
         print("error: checks failed for " + ", ".join(failed), file=sys.stderr)
         return 1
     print("all checks passed")
     return 0
+
+
+def _example4() -> int:
+    """Example 4 (finite-element two-bay frame): runs after Examples 1-3."""
+    from .example4 import run_example4
+
+    return run_example4()
 
 
 def build_parser() -> argparse.ArgumentParser:

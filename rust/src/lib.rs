@@ -6,7 +6,9 @@
 pub mod assembly;
 pub mod check;
 pub mod error;
+pub mod fem;
 pub mod lyapunov;
+pub mod riccati;
 pub mod schur;
 pub mod sylvester;
 pub mod redesign;
