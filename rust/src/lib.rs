@@ -8,11 +8,11 @@ pub mod check;
 pub mod error;
 pub mod fem;
 pub mod lyapunov;
+pub mod redesign;
 pub mod riccati;
 pub mod schur;
-pub mod sylvester;
-pub mod redesign;
 pub mod structure;
+pub mod sylvester;
 
 #[cfg(feature = "python")]
 mod python;

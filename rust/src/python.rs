@@ -329,6 +329,8 @@ fn assemble_power_qp<'py>(
         )
     });
     Ok((to_numpy(py, qp.p.as_ref()), vec_to_numpy(py, &qp.q), qp.u0))
+}
+
 // ───────────────────────────── finite elements (helper "fem") ─────────────────────────────
 
 fn fem_nodes(nodes: &PyReadonlyArray2<'_, f64>) -> Vec<Vec<f64>> {
