@@ -6,6 +6,7 @@
 pub mod check;
 pub mod error;
 pub mod lyapunov;
+pub mod scale;
 pub mod schur;
 pub mod sylvester;
 

@@ -88,10 +88,128 @@ fn py_lyap_residual(
     ))
 }
 
+// ---- scale: the exact redesign at scale (helper "scale"; rust/src/scale/) ----------------
+
+fn vec1(name: &str, a: &numpy::PyReadonlyArray1<'_, f64>) -> PyResult<Vec<f64>> {
+    let v: Vec<f64> = a.as_array().iter().copied().collect();
+    if let Some(i) = v.iter().position(|x| !x.is_finite()) {
+        return Err(PyValueError::new_err(format!("{name}: entry {i} is not finite")));
+    }
+    Ok(v)
+}
+
+/// scale_redesign(terms, kinds, s, lower, B, H, G, upper=None, R=None, X0=None,
+/// rank_rtol=1e-10, nullspace="auto") -> dict (see rust/src/scale/mod.rs).
+#[pyfunction]
+#[pyo3(name = "scale_redesign", signature = (terms, kinds, s, lower, b, h, g, upper=None, r=None, x0=None, rank_rtol=1e-10, nullspace="auto"))]
+#[allow(clippy::too_many_arguments)]
+fn py_scale_redesign<'py>(
+    py: Python<'py>,
+    terms: PyReadonlyArray2<'py, f64>,
+    kinds: numpy::PyReadonlyArray1<'py, i64>,
+    s: numpy::PyReadonlyArray1<'py, f64>,
+    lower: numpy::PyReadonlyArray1<'py, f64>,
+    b: PyReadonlyArray2<'py, f64>,
+    h: PyReadonlyArray2<'py, f64>,
+    g: PyReadonlyArray2<'py, f64>,
+    upper: Option<numpy::PyReadonlyArray1<'py, f64>>,
+    r: Option<PyReadonlyArray2<'py, f64>>,
+    x0: Option<PyReadonlyArray2<'py, f64>>,
+    rank_rtol: f64,
+    nullspace: &str,
+) -> PyResult<Bound<'py, pyo3::types::PyDict>> {
+    use crate::scale;
+    use pyo3::types::PyDict;
+    let terms = to_mat("terms", &terms)?;
+    let kinds: Vec<u8> = kinds
+        .as_array()
+        .iter()
+        .enumerate()
+        .map(|(i, &k)| {
+            u8::try_from(k)
+                .ok()
+                .filter(|&k| k <= 2)
+                .ok_or_else(|| PyValueError::new_err(format!("kinds: entry {i} is not 0, 1 or 2")))
+        })
+        .collect::<PyResult<_>>()?;
+    let s = vec1("s", &s)?;
+    let lower = vec1("lower", &lower)?;
+    let upper = upper.map(|u| vec1("upper", &u)).transpose()?;
+    let b = to_mat("B", &b)?;
+    let h = to_mat("H", &h)?;
+    let g = to_mat("G", &g)?;
+    let r = r.map(|r| to_mat("R", &r)).transpose()?;
+    let x0 = x0.map(|x| to_mat("X0", &x)).transpose()?;
+    let opts = scale::Options {
+        rank_rtol,
+        nullspace: scale::NullMethod::parse(nullspace).map_err(|e| to_py(py, e))?,
+        ..Default::default()
+    };
+    let out = py
+        .allow_threads(|| {
+            let prob = scale::Problem {
+                terms: terms.as_ref(),
+                kinds: &kinds,
+                s: &s,
+                lower: &lower,
+                upper: upper.as_deref(),
+                b: b.as_ref(),
+                h: h.as_ref(),
+                g: g.as_ref(),
+                r: r.as_ref().map(|m| m.as_ref()),
+                x0: x0.as_ref().map(|m| m.as_ref()),
+            };
+            scale::solve(&prob, &opts)
+        })
+        .map_err(|e| to_py(py, e))?;
+    let d = PyDict::new(py);
+    d.set_item("g", numpy::PyArray1::from_vec(py, out.g))?;
+    d.set_item("U0", out.u0)?;
+    d.set_item("U", out.u)?;
+    d.set_item("U_direct", out.u_direct)?;
+    d.set_item("Ga", to_numpy(py, out.ga.as_ref()))?;
+    d.set_item("N", to_numpy(py, out.basis.as_ref()))?;
+    let n = PyDict::new(py);
+    n.set_item("method", out.null.method)?;
+    n.set_item("dim", out.null.dim)?;
+    n.set_item("lambda_max", out.null.lambda_max)?;
+    n.set_item("threshold", out.null.threshold)?;
+    n.set_item("largest_null", out.null.largest_null)?;
+    n.set_item("smallest_kept", out.null.smallest_kept)?;
+    n.set_item("iterations", out.null.iterations)?;
+    n.set_item("residual", out.null.residual)?;
+    n.set_item("nnz", out.null.nnz)?;
+    d.set_item("null", n)?;
+    let q = PyDict::new(py);
+    q.set_item("iterations", out.qp.iterations)?;
+    q.set_item("active", out.qp.active)?;
+    q.set_item("stationarity", out.qp.stationarity)?;
+    q.set_item("primal_infeasibility", out.qp.primal_infeasibility)?;
+    q.set_item("complementarity", out.qp.complementarity)?;
+    q.set_item("min_multiplier", out.qp.min_multiplier)?;
+    q.set_item("active_rows", out.qp.active_rows)?;
+    q.set_item("multipliers", out.qp.multipliers)?;
+    d.set_item("qp", q)?;
+    let c = PyDict::new(py);
+    c.set_item("constraint_residual", out.checks.constraint_residual)?;
+    c.set_item("closed_loop_residual", out.checks.closed_loop_residual)?;
+    c.set_item("power_mismatch", out.checks.power_mismatch)?;
+    c.set_item("bound_violation", out.checks.bound_violation)?;
+    c.set_item("mass_pd", out.checks.mass_pd)?;
+    d.set_item("checks", c)?;
+    let t = PyDict::new(py);
+    for (name, secs) in out.timings {
+        t.set_item(name, secs)?;
+    }
+    d.set_item("timings", t)?;
+    Ok(d)
+}
+
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add_function(wrap_pyfunction!(py_lyap, m)?)?;
     m.add_function(wrap_pyfunction!(py_lyap_residual, m)?)?;
+    m.add_function(wrap_pyfunction!(py_scale_redesign, m)?)?;
     Ok(())
 }
