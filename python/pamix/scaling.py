@@ -255,6 +255,7 @@ def truss_problem(
     n_act: int = 3,
     gain: float = 0.5,
     lower_frac: float = 0.5,
+    mass_frac: float = 0.9,
     zeta: float = 0.005,
 ) -> dict[str, Any]:
     """A generated scaling problem: a planar truss tower as a lumped model with point actuators.
@@ -263,8 +264,9 @@ def truss_problem(
     and one damper per bar, one mass per DOF: 2·n_bars + n_dofs terms); ``n_act`` horizontal
     point actuators at the top nodes (left to right, then vertical); full-state measurement
     H = I and the ideal loop u = −gain·(q_act + q'_act) (collocated, hence stable); bounds
-    ``lower = lower_frac · s`` on every element. Returns the keyword arguments of
-    :func:`redesign_large` (and ``'geometry'`` info under ``'meta'`` is not included).
+    ``lower = lower_frac · s`` on springs and dampers and ``mass_frac · m`` on masses (the
+    masses bound the trivial uniform-scaling direction, DESIGN.md §3, so the optimum is not
+    just that corner). Returns the keyword arguments of :func:`redesign_large`.
     """
     from .generators import planar_truss, truss_as_lumped
 
@@ -284,8 +286,10 @@ def truss_problem(
         B[2 * col[nd] + dr, j] = 1.0
     H = np.eye(2 * nq)
     G = -gain * np.hstack([B.T, B.T])
-    s = np.concatenate([parts["k"], parts["d"], parts["m"]])
-    return {**parts, "B": B, "H": H, "G": G, "lower": lower_frac * s}
+    lower = np.concatenate(
+        [lower_frac * parts["k"], lower_frac * parts["d"], mass_frac * parts["m"]]
+    )
+    return {**parts, "B": B, "H": H, "G": G, "lower": lower}
 
 
 def fit_exponents(sizes: list[float], times: list[float]) -> float:

@@ -549,7 +549,25 @@ fn run_checks(
     let mp = add(m, &assemble(nq, &prep.nz_terms, &prep.kinds, g, MASS));
     let gah = if prep.hp.is_none() { ga.to_owned() } else { mm(ga, p.h, par) };
     let bgah = mm(p.b, gah.as_ref(), par);
-    let macc = mm(mp.as_ref(), prep.acc.as_ref(), par);
+    // M' acc: M' from the terms is usually sparse (diagonal for lumped masses): use its non-zeros.
+    let mnz: Vec<(usize, usize, f64)> = (0..nq)
+        .flat_map(|j| (0..nq).map(move |i| (i, j)))
+        .filter_map(|(i, j)| {
+            let v = mp.read(i, j);
+            (v != 0.0).then_some((i, j, v))
+        })
+        .collect();
+    let macc = if mnz.len() * 10 < nq * nq {
+        let mut out = Mat::<f64>::zeros(nq, nx);
+        for &(i, j, v) in &mnz {
+            for c in 0..nx {
+                out.write(i, c, out.read(i, c) + v * prep.acc.read(j, c));
+            }
+        }
+        out
+    } else {
+        mm(mp.as_ref(), prep.acc.as_ref(), par)
+    };
     let mut num = 0.0;
     for j in 0..nx {
         for i in 0..nq {

@@ -8,6 +8,8 @@
 //! satisfy the bounds. Each step solves the equality-constrained problem on the null space
 //! of the working rows (a d × d eigenproblem: zero-curvature directions are followed until a
 //! bound blocks), adds the blocking row, or drops the row with the most negative multiplier.
+//! Degenerate vertices (many bounds active at once, e.g. the uniform-scaling corner) are
+//! handled by admitting only rows independent of the working set.
 //! Tolerances: a step is zero when ‖p‖ ≤ 1e-13 (1 + ‖y‖); multipliers count as
 //! non-negative above −1e-10 · (‖Q‖‖y‖ + ‖c‖) / ‖c_j‖.
 
@@ -200,7 +202,17 @@ pub fn solve_bounded(
                 continue;
             }
             let cp: f64 = (0..d).map(|a| crow(j, a) * p[a]).sum();
-            if cp > 1e-14 * cnorm[j] * norm(&p) {
+            if cp <= 1e-14 * cnorm[j] * norm(&p) {
+                continue;
+            }
+            // A row (numerically) in the span of the working rows cannot block: it keeps its
+            // value along p. Only rows with ‖Zᵀc_j‖ > 1e-9 ‖c_j‖ enter the working set, which
+            // therefore stays linearly independent (≤ d rows) at degenerate vertices.
+            let zc = (0..z.ncols())
+                .map(|a| (0..d).map(|i| z.read(i, a) * crow(j, i)).sum::<f64>().powi(2))
+                .sum::<f64>()
+                .sqrt();
+            if zc > 1e-9 * cnorm[j] {
                 let cyj: f64 = (0..d).map(|a| crow(j, a) * y[a]).sum();
                 let aj = ((e[j] - cyj) / cp).max(0.0);
                 if aj < alpha {
