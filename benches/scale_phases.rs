@@ -2,7 +2,7 @@
 //! null_space, reduction, qp, checks) and end to end, on planar truss towers as lumped
 //! models (the same construction as `pamix.scaling.truss_problem`: one spring and one damper
 //! per bar, one mass per DOF, 3 point actuators at the top, H = I, u = −0.5 (q + q') at the
-//! actuated coordinates, lower bounds at half the current values).
+//! actuated coordinates, lower bounds at half the current values, 0.9 m on masses).
 //!
 //! Each phase is timed with `iter_custom` from the phase timings the solver reports, so the
 //! numbers are the phases inside one real solve.
@@ -78,11 +78,24 @@ pub fn truss(bays: usize, stories: usize, zeta: f64) -> Truss {
         }
     });
     let kinds: Vec<u8> = (0..nt)
-        .map(|t| if t < nm { STIFFNESS } else if t < 2 * nm { DAMPING } else { MASS })
+        .map(|t| {
+            if t < nm {
+                STIFFNESS
+            } else if t < 2 * nm {
+                DAMPING
+            } else {
+                MASS
+            }
+        })
         .collect();
     let s: Vec<f64> = k.iter().chain(d.iter()).chain(m.iter()).copied().collect();
     let top: Vec<usize> = (0..=bays).map(|i| free(nid(i, stories)).unwrap()).collect();
-    let act: Vec<usize> = top.iter().map(|c| 2 * c).chain(top.iter().map(|c| 2 * c + 1)).take(3).collect();
+    let act: Vec<usize> = top
+        .iter()
+        .map(|c| 2 * c)
+        .chain(top.iter().map(|c| 2 * c + 1))
+        .take(3)
+        .collect();
     let b = Mat::from_fn(nq, act.len(), |i, j| if act[j] == i { 1.0 } else { 0.0 });
     let g = Mat::from_fn(act.len(), 2 * nq, |u, j| {
         if j == act[u] || j == nq + act[u] {
@@ -91,8 +104,20 @@ pub fn truss(bays: usize, stories: usize, zeta: f64) -> Truss {
             0.0
         }
     });
-    let lower = s.iter().map(|v| 0.5 * v).collect();
-    Truss { terms, kinds, s, b, h: Mat::identity(2 * nq, 2 * nq), g, lower }
+    let lower = s
+        .iter()
+        .zip(&kinds)
+        .map(|(v, &kd)| if kd == MASS { 0.9 * v } else { 0.5 * v })
+        .collect();
+    Truss {
+        terms,
+        kinds,
+        s,
+        b,
+        h: Mat::identity(2 * nq, 2 * nq),
+        g,
+        lower,
+    }
 }
 
 fn bench(c: &mut Criterion) {
@@ -114,7 +139,15 @@ fn bench(c: &mut Criterion) {
             x0: None,
         };
         let o = Options::default();
-        for phase in ["lyapunov", "assembly", "null_space", "reduction", "qp", "checks", "total"] {
+        for phase in [
+            "lyapunov",
+            "assembly",
+            "null_space",
+            "reduction",
+            "qp",
+            "checks",
+            "total",
+        ] {
             grp.bench_with_input(BenchmarkId::new(phase, n), &n, |bch, _| {
                 bch.iter_custom(|iters| {
                     let mut tot = Duration::ZERO;

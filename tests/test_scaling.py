@@ -139,6 +139,20 @@ def test_member_actuators_use_dense_fallback():
         redesign_large(**prob, upper=upper, nullspace="structured")
 
 
+def test_degenerate_start_all_bounds_active():
+    """lower = s: every bound is active at the start (a heavily degenerate vertex)."""
+    prob = truss_problem(3, 4)
+    terms, kinds, s = _terms(prob)
+    prob = {**prob, "lower": s.copy()}
+    res = redesign_large(**prob)
+    ref = _reference(prob)
+    assert res.qp["active"] <= res.null["dim"]
+    assert np.isfinite(res.qp["stationarity"]) and res.qp["stationarity"] < 1e-9
+    assert res.qp["min_multiplier"] >= -1e-9
+    assert abs(res.U - ref.U) <= 1e-7 * ref.U
+    assert np.all(res.delta >= -1e-12)
+
+
 def test_deterministic_bits():
     prob = truss_problem(4, 6)
     a = redesign_large(**prob)

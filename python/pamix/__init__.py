@@ -19,12 +19,14 @@ from .errors import (
     SingularProblemError,
 )
 from .lyapunov import lyap, lyap_residual
+from .scaling import redesign_large
 
 __version__: str = _core.__version__
 
 __all__ = [
     "lyap",
     "lyap_residual",
+    "redesign_large",
     "PamixError",
     "InputError",
     "SingularProblemError",

@@ -93,7 +93,9 @@ fn py_lyap_residual(
 fn vec1(name: &str, a: &numpy::PyReadonlyArray1<'_, f64>) -> PyResult<Vec<f64>> {
     let v: Vec<f64> = a.as_array().iter().copied().collect();
     if let Some(i) = v.iter().position(|x| !x.is_finite()) {
-        return Err(PyValueError::new_err(format!("{name}: entry {i} is not finite")));
+        return Err(PyValueError::new_err(format!(
+            "{name}: entry {i} is not finite"
+        )));
     }
     Ok(v)
 }

@@ -226,7 +226,9 @@ fn pinv_cols(name: &str, b: MatRef<'_, f64>, par: Parallelism<'_>) -> Result<Mat
         .cholesky(Side::Lower)
         .map_err(|_| Error::input(format!("{name}: does not have full column rank")))?;
     let l = chol.compute_l();
-    let minpiv = (0..l.nrows()).map(|i| l.read(i, i).powi(2)).fold(f64::INFINITY, f64::min);
+    let minpiv = (0..l.nrows())
+        .map(|i| l.read(i, i).powi(2))
+        .fold(f64::INFINITY, f64::min);
     if !(minpiv > 1e-12 * scale) {
         return Err(Error::input(format!(
             "{name}: does not have full column rank (Gram pivot {minpiv:.3e} vs {scale:.3e})"
@@ -237,7 +239,10 @@ fn pinv_cols(name: &str, b: MatRef<'_, f64>, par: Parallelism<'_>) -> Result<Mat
 
 fn check_vec(name: &str, v: &[f64], n: usize) -> Result<()> {
     if v.len() != n {
-        return Err(Error::input(format!("{name}: expected length {n}, found {}", v.len())));
+        return Err(Error::input(format!(
+            "{name}: expected length {n}, found {}",
+            v.len()
+        )));
     }
     if let Some(i) = v.iter().position(|x| !x.is_finite()) {
         return Err(Error::input(format!("{name}: entry {i} is not finite")));
@@ -265,7 +270,10 @@ pub fn solve(p: &Problem<'_>, o: &Options) -> Result<Outcome> {
     check_vec("s", p.s, nt)?;
     check_vec("lower", p.lower, nt)?;
     if let Some(t) = p.s.iter().position(|&v| v < 0.0) {
-        return Err(Error::input(format!("s: element value {t} is negative ({})", p.s[t])));
+        return Err(Error::input(format!(
+            "s: element value {t} is negative ({})",
+            p.s[t]
+        )));
     }
     if let Some(u) = p.upper {
         check_vec("upper", u, nt)?;
@@ -277,7 +285,10 @@ pub fn solve(p: &Problem<'_>, o: &Options) -> Result<Outcome> {
         }
     }
     if !(o.rank_rtol > 0.0 && o.rank_rtol < 1.0) {
-        return Err(Error::input(format!("rank_rtol: must be in (0, 1), got {}", o.rank_rtol)));
+        return Err(Error::input(format!(
+            "rank_rtol: must be in (0, 1), got {}",
+            o.rank_rtol
+        )));
     }
     check::shape("B", p.b, Some(nq), None)?;
     check::finite("B", p.b)?;
@@ -312,12 +323,19 @@ pub fn solve(p: &Problem<'_>, o: &Options) -> Result<Outcome> {
     let hp = if h_id {
         None
     } else {
-        Some(pinv_cols("H", p.h.transpose(), par).map_err(|_| {
-            Error::input("H: does not have full row rank")
-        })?.transpose().to_owned())
+        Some(
+            pinv_cols("H", p.h.transpose(), par)
+                .map_err(|_| Error::input("H: does not have full row rank"))?
+                .transpose()
+                .to_owned(),
+        )
     };
     // acc = M⁻¹(B G H − [K D])
-    let gh = if h_id { p.g.to_owned() } else { mm(p.g, p.h, par) };
+    let gh = if h_id {
+        p.g.to_owned()
+    } else {
+        mm(p.g, p.h, par)
+    };
     let mut rhs = mm(p.b, gh.as_ref(), par);
     for j in 0..nq {
         for i in 0..nq {
@@ -522,7 +540,11 @@ fn run_checks(
         if g[t] == 0.0 {
             continue;
         }
-        let an: f64 = prep.nz_terms[t].iter().map(|x| x.1 * x.1).sum::<f64>().sqrt();
+        let an: f64 = prep.nz_terms[t]
+            .iter()
+            .map(|x| x.1 * x.1)
+            .sum::<f64>()
+            .sqrt();
         let ln = prep.lr.as_ref().row(t).norm_l2();
         fscale += g[t].abs() * an * ln;
         for &(i, v) in &prep.nz_terms[t] {
@@ -547,7 +569,11 @@ fn run_checks(
     let kp = add(k, &assemble(nq, &prep.nz_terms, &prep.kinds, g, STIFFNESS));
     let dp = add(d, &assemble(nq, &prep.nz_terms, &prep.kinds, g, DAMPING));
     let mp = add(m, &assemble(nq, &prep.nz_terms, &prep.kinds, g, MASS));
-    let gah = if prep.hp.is_none() { ga.to_owned() } else { mm(ga, p.h, par) };
+    let gah = if prep.hp.is_none() {
+        ga.to_owned()
+    } else {
+        mm(ga, p.h, par)
+    };
     let bgah = mm(p.b, gah.as_ref(), par);
     // M' acc: M' from the terms is usually sparse (diagonal for lumped masses): use its non-zeros.
     let mnz: Vec<(usize, usize, f64)> = (0..nq)
@@ -571,7 +597,11 @@ fn run_checks(
     let mut num = 0.0;
     for j in 0..nx {
         for i in 0..nq {
-            let kd = if j < nq { kp.read(i, j) } else { dp.read(i, j - nq) };
+            let kd = if j < nq {
+                kp.read(i, j)
+            } else {
+                dp.read(i, j - nq)
+            };
             let e = bgah.read(i, j) - kd - macc.read(i, j);
             num += e * e;
         }
@@ -599,4 +629,119 @@ fn run_checks(
 
 fn add(a: &Mat<f64>, b: &Mat<f64>) -> Mat<f64> {
     Mat::from_fn(a.nrows(), a.ncols(), |i, j| a.read(i, j) + b.read(i, j))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A chain of `n` masses tied to the ground and to each other (springs + dampers).
+    fn chain(n: usize) -> (Mat<f64>, Vec<u8>, Vec<f64>) {
+        let nt = 3 * n;
+        let terms = Mat::from_fn(n, nt, |i, t| {
+            let e = t % n; // element index within its kind
+            if t < 2 * n {
+                if i == e {
+                    1.0
+                } else if e > 0 && i == e - 1 {
+                    -1.0
+                } else {
+                    0.0
+                }
+            } else if i == e {
+                1.0
+            } else {
+                0.0
+            }
+        });
+        let kinds = (0..nt).map(|t| (t / n) as u8).collect();
+        let s = (0..nt)
+            .map(|t| match t / n {
+                0 => 1.0 + 0.1 * (t % n) as f64,
+                1 => 0.02,
+                _ => 1.0 + 0.05 * (t % n) as f64,
+            })
+            .collect();
+        (terms, kinds, s)
+    }
+
+    fn problem_solve(n: usize, method: NullMethod) -> Outcome {
+        let (terms, kinds, s) = chain(n);
+        let b = Mat::from_fn(n, 1, |i, _| if i == n - 1 { 1.0 } else { 0.0 });
+        let h = Mat::<f64>::identity(2 * n, 2 * n);
+        let g = Mat::from_fn(1, 2 * n, |_, j| {
+            if j == n - 1 || j == 2 * n - 1 {
+                -0.5
+            } else {
+                0.0
+            }
+        });
+        let lower: Vec<f64> = s
+            .iter()
+            .zip(&kinds)
+            .map(|(v, &k)| if k == MASS { 0.9 * v } else { 0.3 * v })
+            .collect();
+        let p = Problem {
+            terms: terms.as_ref(),
+            kinds: &kinds,
+            s: &s,
+            lower: &lower,
+            upper: None,
+            b: b.as_ref(),
+            h: h.as_ref(),
+            g: g.as_ref(),
+            r: None,
+            x0: None,
+        };
+        solve(
+            &p,
+            &Options {
+                nullspace: method,
+                ..Default::default()
+            },
+        )
+        .expect("solve")
+    }
+
+    #[test]
+    fn structured_and_dense_agree_and_checks_pass() {
+        let a = problem_solve(6, NullMethod::Structured);
+        let b = problem_solve(6, NullMethod::Dense);
+        assert_eq!(a.null.dim, b.null.dim);
+        assert!(a.null.dim > 0);
+        assert!((a.u - b.u).abs() <= 1e-10 * a.u0);
+        assert!(a.u < a.u0);
+        assert!(a.checks.closed_loop_residual < 1e-12);
+        assert!(a.checks.constraint_residual < 1e-12);
+        assert!(a.checks.power_mismatch < 1e-10);
+        assert!(a.checks.mass_pd);
+        assert!(a.qp.stationarity < 1e-10 && a.qp.min_multiplier >= -1e-10);
+    }
+
+    #[test]
+    fn bad_inputs_are_errors_not_panics() {
+        let (terms, kinds, s) = chain(3);
+        let b = Mat::<f64>::zeros(3, 1); // rank deficient
+        let h = Mat::<f64>::identity(6, 6);
+        let g = Mat::<f64>::zeros(1, 6);
+        let lower = vec![0.0; 9];
+        let p = Problem {
+            terms: terms.as_ref(),
+            kinds: &kinds,
+            s: &s,
+            lower: &lower,
+            upper: None,
+            b: b.as_ref(),
+            h: h.as_ref(),
+            g: g.as_ref(),
+            r: None,
+            x0: None,
+        };
+        let e = solve(&p, &Options::default()).err().expect("error");
+        assert!(e.msg.starts_with("B:"), "{}", e.msg);
+        let short = vec![0.0; 8];
+        let p2 = Problem { lower: &short, ..p };
+        let e = solve(&p2, &Options::default()).err().expect("error");
+        assert!(e.msg.starts_with("lower:"), "{}", e.msg);
+    }
 }

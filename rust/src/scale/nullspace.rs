@@ -211,8 +211,17 @@ fn structured(
                 let mut hl = Mat::<f64>::zeros(h.nrows(), 1);
                 matmul(hl.as_mut(), h, l.as_ref(), None, 1.0, Parallelism::None);
                 let mut phl = Mat::<f64>::zeros(nx, 1);
-                matmul(phl.as_mut(), hp.as_ref(), hl.as_ref(), None, 1.0, Parallelism::None);
-                prow[t] = Some(Row::Dense((0..nx).map(|j| l.read(j, 0) - phl.read(j, 0)).collect()));
+                matmul(
+                    phl.as_mut(),
+                    hp.as_ref(),
+                    hl.as_ref(),
+                    None,
+                    1.0,
+                    Parallelism::None,
+                );
+                prow[t] = Some(Row::Dense(
+                    (0..nx).map(|j| l.read(j, 0) - phl.read(j, 0)).collect(),
+                ));
             }
         }
     }
@@ -226,9 +235,17 @@ fn structured(
         }
         let list = &touching[i];
         for (x, &(t, at)) in list.iter().enumerate() {
-            let rt = if act[i] { prow[t].as_ref().unwrap_or(&rows[t]) } else { &rows[t] };
+            let rt = if act[i] {
+                prow[t].as_ref().unwrap_or(&rows[t])
+            } else {
+                &rows[t]
+            };
             for &(s, as_) in &list[..=x] {
-                let rs = if act[i] { prow[s].as_ref().unwrap_or(&rows[s]) } else { &rows[s] };
+                let rs = if act[i] {
+                    prow[s].as_ref().unwrap_or(&rows[s])
+                } else {
+                    &rows[s]
+                };
                 let v = at * as_ * dot(rt, rs);
                 if v != 0.0 || s == t {
                     trip.push((t, s, v));
@@ -285,9 +302,10 @@ fn structured(
         .collect();
     let smat = SparseColMat::<usize, f64>::try_new_from_triplets(nt, nt, &shifted)
         .map_err(|e| Error::numerical(format!("null space: sparse EᵀE assembly failed: {e:?}")))?;
-    let chol = smat.as_ref().sp_cholesky(Side::Lower).map_err(|e| {
-        Error::numerical(format!("null space: Cholesky of EᵀE + τI failed: {e:?}"))
-    })?;
+    let chol = smat
+        .as_ref()
+        .sp_cholesky(Side::Lower)
+        .map_err(|e| Error::numerical(format!("null space: Cholesky of EᵀE + τI failed: {e:?}")))?;
 
     let mut bsz = nt.min(12);
     let mut vb = orthonormalize(Mat::from_fn(nt, bsz, |_, _| rng.next()));
@@ -298,7 +316,14 @@ fn structured(
         let q = orthonormalize(y);
         let ay = ete.mul(q.as_ref());
         let mut tm = Mat::<f64>::zeros(bsz, bsz);
-        matmul(tm.as_mut(), q.transpose(), ay.as_ref(), None, 1.0, Parallelism::None);
+        matmul(
+            tm.as_mut(),
+            q.transpose(),
+            ay.as_ref(),
+            None,
+            1.0,
+            Parallelism::None,
+        );
         let tm = Mat::from_fn(bsz, bsz, |i, j| 0.5 * (tm.read(i, j) + tm.read(j, i)));
         let evd = tm.selfadjoint_eigendecomposition(Side::Lower);
         let mut order: Vec<usize> = (0..bsz).collect();
@@ -373,11 +398,17 @@ fn dense(
         out
     };
     let a = Mat::from_fn(nq, nt, |i, t| {
-        prep.nz_terms[t].iter().find(|x| x.0 == i).map_or(0.0, |x| x.1)
+        prep.nz_terms[t]
+            .iter()
+            .find(|x| x.0 == i)
+            .map_or(0.0, |x| x.1)
     });
     let ata = mm(a.transpose(), a.as_ref());
     let btb = mm(b.transpose(), b);
-    let c2 = mm(prep.ahat.transpose(), mm(btb.as_ref(), prep.ahat.as_ref()).as_ref());
+    let c2 = mm(
+        prep.ahat.transpose(),
+        mm(btb.as_ref(), prep.ahat.as_ref()).as_ref(),
+    );
     let llt = mm(prep.lr.as_ref(), prep.lr.transpose());
     let pp = match (&prep.hp, prep.nz < nx) {
         (Some(hp), true) => {

@@ -53,7 +53,9 @@ fn null_of_rows(c: &dyn Fn(usize, usize) -> f64, w: &[usize], d: usize) -> Mat<f
     if w.is_empty() {
         return Mat::identity(d, d);
     }
-    let g = Mat::from_fn(d, d, |a, b| w.iter().map(|&j| c(j, a) * c(j, b)).sum::<f64>());
+    let g = Mat::from_fn(d, d, |a, b| {
+        w.iter().map(|&j| c(j, a) * c(j, b)).sum::<f64>()
+    });
     let evd = g.selfadjoint_eigendecomposition(Side::Lower);
     let s: Vec<f64> = (0..d).map(|i| evd.s().column_vector().read(i)).collect();
     let smax = s.iter().fold(0.0, |a: f64, &b| a.max(b));
@@ -87,11 +89,21 @@ pub fn solve_bounded(
         }
     };
     let e: Vec<f64> = (0..nrow)
-        .map(|j| if j < nt { s[j] - lower[j] } else { upper.map_or(0.0, |u| u[j - nt] - s[j - nt]) })
+        .map(|j| {
+            if j < nt {
+                s[j] - lower[j]
+            } else {
+                upper.map_or(0.0, |u| u[j - nt] - s[j - nt])
+            }
+        })
         .collect();
     let emax = e.iter().fold(0.0, |a: f64, &b| a.max(b.abs()));
     if let Some(j) = (0..nrow).find(|&j| e[j] < -1e-12 * (1.0 + emax)) {
-        let (t, side) = if j < nt { (j, "lower") } else { (j - nt, "upper") };
+        let (t, side) = if j < nt {
+            (j, "lower")
+        } else {
+            (j - nt, "upper")
+        };
         return Err(Error::input(format!(
             "lower, upper: the current value s[{t}] = {} violates its {side} bound; the scale path starts from the current structure",
             s[t]
@@ -125,7 +137,9 @@ pub fn solve_bounded(
                 }
                 v
             });
-            let gz: Vec<f64> = (0..nz).map(|a| (0..d).map(|i| z.read(i, a) * grad[i]).sum()).collect();
+            let gz: Vec<f64> = (0..nz)
+                .map(|a| (0..d).map(|i| z.read(i, a) * grad[i]).sum())
+                .collect();
             let evd = zq.selfadjoint_eigendecomposition(Side::Lower);
             let th: Vec<f64> = (0..nz).map(|i| evd.s().column_vector().read(i)).collect();
             let thmax = th.iter().fold(0.0, |a: f64, &b| a.max(b)).max(qn * 1e-300);
@@ -153,7 +167,10 @@ pub fn solve_bounded(
         if !unbounded_dir && norm(&p) <= 1e-13 * (1.0 + norm(&y)) {
             // Multipliers: C_Wᵀ μ = −grad (least squares over the working rows).
             let mu = multipliers(&crow, &work, &grad, d);
-            let tolmu: Vec<f64> = work.iter().map(|&j| -1e-10 * scale / cnorm[j].max(f64::MIN_POSITIVE)).collect();
+            let tolmu: Vec<f64> = work
+                .iter()
+                .map(|&j| -1e-10 * scale / cnorm[j].max(f64::MIN_POSITIVE))
+                .collect();
             let worst = (0..work.len())
                 .filter(|&k| mu[k] < tolmu[k])
                 .min_by(|&a, &b| (mu[a] * cnorm[work[a]]).total_cmp(&(mu[b] * cnorm[work[b]])));
@@ -209,7 +226,12 @@ pub fn solve_bounded(
             // value along p. Only rows with ‖Zᵀc_j‖ > 1e-9 ‖c_j‖ enter the working set, which
             // therefore stays linearly independent (≤ d rows) at degenerate vertices.
             let zc = (0..z.ncols())
-                .map(|a| (0..d).map(|i| z.read(i, a) * crow(j, i)).sum::<f64>().powi(2))
+                .map(|a| {
+                    (0..d)
+                        .map(|i| z.read(i, a) * crow(j, i))
+                        .sum::<f64>()
+                        .powi(2)
+                })
                 .sum::<f64>()
                 .sqrt();
             if zc > 1e-9 * cnorm[j] {
@@ -233,7 +255,9 @@ pub fn solve_bounded(
             work.push(j);
         }
     }
-    Err(Error::convergence(format!("qp: active set did not converge in {max_iter} iterations")))
+    Err(Error::convergence(format!(
+        "qp: active set did not converge in {max_iter} iterations"
+    )))
 }
 
 fn multipliers(c: &dyn Fn(usize, usize) -> f64, w: &[usize], grad: &[f64], d: usize) -> Vec<f64> {
@@ -243,8 +267,12 @@ fn multipliers(c: &dyn Fn(usize, usize) -> f64, w: &[usize], grad: &[f64], d: us
     }
     // Normal equations of C_Wᵀ μ = −grad (C_W has full row rank: rows are added only when
     // independent of the working set).
-    let g = Mat::from_fn(k, k, |a, b| (0..d).map(|i| c(w[a], i) * c(w[b], i)).sum::<f64>());
-    let rhs = Mat::from_fn(k, 1, |a, _| -(0..d).map(|i| c(w[a], i) * grad[i]).sum::<f64>());
+    let g = Mat::from_fn(k, k, |a, b| {
+        (0..d).map(|i| c(w[a], i) * c(w[b], i)).sum::<f64>()
+    });
+    let rhs = Mat::from_fn(k, 1, |a, _| {
+        -(0..d).map(|i| c(w[a], i) * grad[i]).sum::<f64>()
+    });
     let sol = g.full_piv_lu().solve(rhs.as_ref());
     (0..k).map(|a| sol.read(a, 0)).collect()
 }
