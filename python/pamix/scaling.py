@@ -356,9 +356,20 @@ def write_outputs(rows: list[dict[str, Any]], stem: str, plot: bool = True) -> d
         w.writeheader()
         w.writerows(rows)
     n = [r["n_states"] for r in rows]
-    expo = {p: fit_exponents(n, [r[p] for r in rows]) for p in (*PHASES, "total")}
+    # Exponents from the upper sizes only (n ≥ n_max / 8, at least 3 points): small sizes
+    # measure fixed overheads, not growth.
+    big = [i for i, v in enumerate(n) if v >= max(n) / 8] or list(range(len(n)))
+    if len(big) < 3:
+        big = list(range(max(0, len(n) - 3), len(n)))
+    expo = {
+        p: fit_exponents([n[i] for i in big], [rows[i][p] for i in big]) for p in (*PHASES, "total")
+    }
     with open(files["json"], "w") as fh:
-        json.dump({"rows": rows, "exponents_vs_states": expo}, fh, indent=1)
+        json.dump(
+            {"rows": rows, "exponents_vs_states": expo, "fit_states": [n[i] for i in big]},
+            fh,
+            indent=1,
+        )
     if plot:
         import matplotlib
 
@@ -368,7 +379,7 @@ def write_outputs(rows: list[dict[str, Any]], stem: str, plot: bool = True) -> d
         fig, ax = plt.subplots(figsize=(7, 4.5))
         for p in (*PHASES, "total"):
             ax.loglog(n, [max(r[p], 1e-6) for r in rows], "o-", label=f"{p} (~n^{expo[p]:.2f})")
-        ax.set_xlabel("states n = 2 n_q")
+        ax.set_xlabel(f"states n = 2 n_q  (exponents fitted on n ≥ {n[big[0]]})")
         ax.set_ylabel("seconds")
         ax.set_title("pamix exact redesign at scale (planar truss towers, 3 point actuators)")
         ax.grid(True, which="both", alpha=0.3)
