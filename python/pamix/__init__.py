@@ -34,3 +34,6 @@ __all__ = [
     "DegenerateSolutionError",
     "__version__",
 ]
+
+# finite elements and controllers (helper "fem"): `pamix.fem.Truss`, `pamix.control.lqr`, ...
+from . import control, fem  # noqa: E402
