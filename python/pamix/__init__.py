@@ -36,4 +36,4 @@ __all__ = [
 ]
 
 # finite elements and controllers (helper "fem"): `pamix.fem.Truss`, `pamix.control.lqr`, ...
-from . import control, fem  # noqa: E402
+from . import control, fem  # noqa: E402, F401
