@@ -247,3 +247,26 @@ def test_truss_mechanisms_name_a_node() -> None:
         fem.Truss(sq, [[0, 1]], E=1, rho=1, A=1, fixed=[0], mass="diagonal")
     with pytest.raises(pamix.InputError, match="members: expected shape"):
         fem.Truss(sq, [0, 1], E=1, rho=1, A=1, fixed=[0])
+
+
+@pytest.mark.parametrize("mass", ["lumped", "consistent"])
+def test_truss_terms_rebuild_matrices_3d(mass: str) -> None:
+    nodes = [[0, 0, 0], [2, 0, 0], [0, 2, 0], [0, 0, 2], [1, 1, 1.5]]
+    members = [[0, 4], [1, 4], [2, 4], [3, 4], [1, 2], [2, 3], [1, 3]]
+    t = fem.Truss(nodes, members, E=[1, 2, 3, 4, 5, 6, 7], rho=1.5, A=0.3, fixed=[0, 1, 2, 3],
+                  mass=mass)
+    tr = t.terms()
+    assert np.allclose(tr.matrix("stiffness"), t.K, atol=1e-14)
+    assert np.allclose(tr.matrix("mass"), t.M, atol=1e-14)
+    # total translational mass of node 4: Σ over its 4 bars of ρAL/2 (lumped) or ρAL/3 (consistent)
+    L = np.linalg.norm(np.array(nodes)[4] - np.array(nodes)[:4], axis=1)
+    share = 2.0 if mass == "lumped" else 3.0
+    assert np.allclose(np.diag(t.M), np.sum(1.5 * 0.3 * L) / share)
+
+
+def test_lqr_structure_form_needs_damping() -> None:
+    import pamix.control as pc
+
+    f = cantilever(2)
+    with pytest.raises(pamix.InputError, match="no damping D"):
+        pc.lqr(f, np.eye(f.n_dofs)[:, :1], np.eye(2 * f.n_dofs))
