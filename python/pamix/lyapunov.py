@@ -34,7 +34,21 @@ def lyap(A: object, Q: object) -> np.ndarray:
     InputError
         Wrong shapes, non-finite entries, non-symmetric ``Q``.
     SingularProblemError
-        ``A`` has eigenvalues with :math:`\lambda_i + \lambda_j = 0`.
+        ``A`` has eigenvalues with :math:`\lambda_i + \lambda_j = 0` to working precision:
+        a pivot of a 1×1/2×2/4×4 diagonal-block system at most :math:`10\,\varepsilon\|A\|_F`,
+        or a computed ``X`` with :math:`2\|A\|_F\|X\|_F/\|Q\|_F > 0.1/\varepsilon`
+        (a lower bound of the condition number).
+    NumericalError
+        The relative residual of the computed ``X`` exceeds 1e-10 (it is checked on every call).
+
+    Notes
+    -----
+    Bartels–Stewart on the Rust core (faer): real Schur form :math:`A = U T U^T`
+    (Hessenberg reduction + multishift QR), :math:`C = U^T Q U`, a recursive quasi-triangular
+    solve of :math:`T Y + Y T^T + C = 0` whose work is matrix products (level 3),
+    :math:`X = U Y U^T` (exactly symmetric), then the relative residual
+    :math:`\|AX + XA^T + Q\|_F / (2\|A\|_F\|X\|_F + \|Q\|_F)`. The GIL is released and both
+    cores are used for the products.
 
     Examples
     --------

@@ -220,7 +220,7 @@ pub fn lyap_with(
     }
     info.residual = residual_sym(a, x.as_ref(), q, par);
     info.t_residual = t0.elapsed().as_secs_f64();
-    if !(info.residual <= opts.residual_tol) {
+    if info.residual.is_nan() || info.residual > opts.residual_tol {
         return Err(Error::numerical(format!(
             "A: Lyapunov solution rejected: relative residual {:.3e} > tolerance {:.1e} (A badly conditioned: λi + λj nearly zero?)",
             info.residual, opts.residual_tol
