@@ -27,6 +27,7 @@ import csv
 import datetime as dt
 import os
 import platform
+import sys
 import time
 from pathlib import Path
 from typing import Callable
@@ -55,7 +56,9 @@ def machine() -> str:
         blas = f"{b.get('name', '?')} {b.get('version', '')}".strip()
     except Exception:  # noqa: BLE001 - informational only
         pass
-    return f"{cpu}, {os.cpu_count()} cores, numpy {np.__version__} ({blas}), scipy {scipy.__version__}"
+    return (
+        f"{cpu}, {os.cpu_count()} cores, numpy {np.__version__} ({blas}), scipy {scipy.__version__}"
+    )
 
 
 def load() -> str:
@@ -77,18 +80,53 @@ def best_of(f: Callable[[], np.ndarray], repeat: int) -> tuple[float, np.ndarray
 
 def rel_residual(A: np.ndarray, X: np.ndarray, Q: np.ndarray) -> float:
     R = A @ X + X @ A.T + Q
-    return float(np.linalg.norm(R) / (2 * np.linalg.norm(A) * np.linalg.norm(X) + np.linalg.norm(Q)))
+    return float(
+        np.linalg.norm(R) / (2 * np.linalg.norm(A) * np.linalg.norm(X) + np.linalg.norm(Q))
+    )
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--sizes", type=int, nargs="+", default=[100, 500, 1000, 2000], help="numbers of states (even)")
+    p = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    p.add_argument(
+        "--sizes",
+        type=int,
+        nargs="+",
+        default=[100, 500, 1000, 2000],
+        help="numbers of states (even)",
+    )
     p.add_argument("--repeat", type=int, default=3, help="runs per solver and size (best is kept)")
     p.add_argument("--repeat-slow", type=int, default=1, help="runs of the peers at sizes >= 1000")
-    p.add_argument("--skip-slow", action="store_true", help="skip scipy and SLICOT above 1000 states")
-    p.add_argument("--model", choices=["chain", "random"], default="chain", help="lightly damped chain or random_stable")
+    p.add_argument(
+        "--skip-slow", action="store_true", help="skip scipy and SLICOT above 1000 states"
+    )
+    p.add_argument(
+        "--model",
+        choices=["chain", "random"],
+        default="chain",
+        help="lightly damped chain or random_stable",
+    )
+    p.add_argument(
+        "--threads",
+        type=int,
+        default=0,
+        help="threads for every solver (sets OPENBLAS_NUM_THREADS, OMP_NUM_THREADS and "
+        "RAYON_NUM_THREADS before numpy loads; 0 = library defaults, i.e. all cores)",
+    )
     p.add_argument("--csv", default="bench-results/lyapunov_vs_peers.csv", help="CSV output path")
     args = p.parse_args(argv)
+    if args.threads > 0 and os.environ.get("RAYON_NUM_THREADS") != str(args.threads):
+        # thread counts are read when the libraries load: set them and start again
+        for var in (
+            "OPENBLAS_NUM_THREADS",
+            "OMP_NUM_THREADS",
+            "MKL_NUM_THREADS",
+            "RAYON_NUM_THREADS",
+        ):
+            os.environ[var] = str(args.threads)
+        os.execv(sys.executable, [sys.executable, *sys.argv])
+    threads = args.threads if args.threads > 0 else os.cpu_count()
 
     try:
         import control  # python-control; SLICOT SB03MD via slycot
@@ -98,7 +136,10 @@ def main(argv: list[str] | None = None) -> int:
         have_slicot = False
 
     print(f"machine: {machine()}")
-    print(f"date: {dt.datetime.now(dt.timezone.utc):%Y-%m-%d %H:%M} UTC, model: {args.model}")
+    print(
+        f"date: {dt.datetime.now(dt.timezone.utc):%Y-%m-%d %H:%M} UTC, model: {args.model}, "
+        f"threads per solver: {threads}"
+    )
     head = (
         f"{'n':>5} {'pamix s':>9} {'scipy s':>9} {'SLICOT s':>9} {'schur s':>9} "
         f"{'scipy/pm':>8} {'SLICOT/pm':>9} {'pm/schur':>8} {'res pamix':>9} {'res scipy':>9} {'res SLICOT':>10} {'load':>14}"
@@ -118,15 +159,15 @@ def main(argv: list[str] | None = None) -> int:
         else:
             rp = args.repeat_slow if slow else args.repeat
         ld0 = load()
-        t_pm, X_pm = best_of(lambda: pamix.lyap(A, Q), args.repeat)
+        t_pm, X_pm = best_of(lambda A=A, Q=Q: pamix.lyap(A, Q), args.repeat)
         t_sc = t_sl = t_schur = float("nan")
         r_sc = r_sl = float("nan")
         if rp is not None:
-            t_schur, _ = best_of(lambda: sla.schur(A, output="real")[0], rp)
-            t_sc, X_sc = best_of(lambda: sla.solve_continuous_lyapunov(A, -Q), rp)
+            t_schur, _ = best_of(lambda A=A: sla.schur(A, output="real")[0], rp)
+            t_sc, X_sc = best_of(lambda A=A, Q=Q: sla.solve_continuous_lyapunov(A, -Q), rp)
             r_sc = rel_residual(A, X_sc, Q)
             if have_slicot:
-                t_sl, X_sl = best_of(lambda: control.lyap(A, Q), rp)
+                t_sl, X_sl = best_of(lambda A=A, Q=Q: control.lyap(A, Q), rp)
                 r_sl = rel_residual(A, X_sl, Q)
         r_pm = rel_residual(A, X_pm, Q)
         ld = f"{ld0}->{load().split()[0]}"
@@ -154,7 +195,9 @@ def main(argv: list[str] | None = None) -> int:
     out = Path(args.csv)
     out.parent.mkdir(parents=True, exist_ok=True)
     with out.open("w", newline="") as f:
-        f.write(f"# machine: {machine()}\n# date: {dt.datetime.now(dt.timezone.utc):%Y-%m-%d %H:%M} UTC, model: {args.model}\n")
+        f.write(
+            f"# machine: {machine()}\n# date: {dt.datetime.now(dt.timezone.utc):%Y-%m-%d %H:%M} UTC, model: {args.model}, threads: {threads}\n"
+        )
         w = csv.DictWriter(f, fieldnames=list(rows[0].keys()))
         w.writeheader()
         w.writerows(rows)

@@ -133,7 +133,9 @@ def test_errors() -> None:
         np.array([[1.0, 0.0], [0.0, -1.0]]),  # λ = ±1
         np.zeros((1, 1)),  # λ = 0
         np.diag([-1.0, -2.0, 2.0, -3.0]),  # λ2 + λ3 = 0 among stable ones
-        np.block([[-np.eye(3), np.ones((3, 2))], [np.zeros((2, 3)), np.array([[0.0, 3.0], [-3.0, 0.0]])]]),
+        np.block(
+            [[-np.eye(3), np.ones((3, 2))], [np.zeros((2, 3)), np.array([[0.0, 3.0], [-3.0, 0.0]])]]
+        ),
     ],
     ids=["pm_i", "pm_1", "zero", "pair_in_diag", "pm_3i_in_block"],
 )

@@ -34,16 +34,16 @@ pub fn chain(m: usize, zeta: f64, seed: u64) -> (Mat<f64>, Mat<f64>) {
     let d = Mat::<f64>::from_fn(m, m, |i, j| mass[i] * d.read(i, j));
     let n = 2 * m;
     let mut a = Mat::<f64>::zeros(n, n);
-    for i in 0..m {
+    for (i, mi) in mass.iter().enumerate() {
         a.write(i, m + i, 1.0);
         for j in 0..m {
-            a.write(m + i, j, -kk.read(i, j) / mass[i]);
-            a.write(m + i, m + j, -0.5 * (d.read(i, j) + d.read(j, i)) / mass[i]);
+            a.write(m + i, j, -kk.read(i, j) / mi);
+            a.write(m + i, m + j, -0.5 * (d.read(i, j) + d.read(j, i)) / mi);
         }
     }
     let mut q = Mat::<f64>::zeros(n, n);
-    for i in 0..m {
-        q.write(m + i, m + i, 1.0 / (mass[i] * mass[i]));
+    for (i, mi) in mass.iter().enumerate() {
+        q.write(m + i, m + i, 1.0 / (mi * mi));
     }
     (a, q)
 }
