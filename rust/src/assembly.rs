@@ -7,6 +7,8 @@
 //! Lr⊥ = Lr (I − H⁺H). Cost: GEMMs of size n_t × n_z × n_z and n_t × n_t × n_z (the second
 //! one only its lower triangle) plus n_t² work; no n_t × n_t × n_q tensor is ever formed.
 
+#![allow(clippy::neg_cmp_op_on_partial_ord, clippy::needless_range_loop)] // NaN-aware `!(x > t)` tests and index loops over matrix rows are intentional
+
 use crate::structure::symmetrize;
 use faer::linalg::matmul::matmul;
 use faer::linalg::matmul::triangular::{matmul as tri_matmul, BlockStructure};

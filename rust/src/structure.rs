@@ -6,6 +6,8 @@
 //! The passive force of the changes is F x with F = Σ_t w_t a_t l_tᵀ, where
 //! l_tᵀ = a_tᵀ L_κ picks q, q' or the ideal q'' = M⁻¹(BGH − [K D]) x (paper Eq. 21).
 
+#![allow(clippy::neg_cmp_op_on_partial_ord, clippy::needless_range_loop)] // NaN-aware `!(x > t)` tests and index loops over matrix rows are intentional
+
 use crate::check;
 use crate::error::{Error, Result};
 use faer::linalg::matmul::matmul;

@@ -1,10 +1,10 @@
 //! Structure Redesign Algorithm 1 (paper Sec. IV): a Lagrange-multiplier iteration.
 //!
 //! 1) λ_i(0) = 1/s_i.  2) Solve the stationarity conditions (Eq. 44) with the closed-loop
-//! constraint for g (here: on the feasible subspace, H y + c = Aᵀλ, g = Z y).
+//!    constraint for g (here: on the feasible subspace, H y + c = Aᵀλ, g = Z y).
 //! 3) λ_i ← λ_i r_i^α with, for the lower bound s_i + g_i ≥ c_i (δ_i = s_i − c_i > 0),
 //!    r_i = |g_i|/δ_i if |g_i| ≤ δ_i,  δ_i/g_i if g_i > δ_i,  −g_i/δ_i if g_i < −δ_i;
-//! stop when max_i |g_i(n+1) − g_i(n)| < ε. (Upper bounds, an extension, mirror the rule.)
+//!    stop when max_i |g_i(n+1) − g_i(n)| < ε. (Upper bounds, an extension, mirror the rule.)
 //!
 //! As printed the rule is undefined when a bound equals the current value (δ_i = 0: 0/0 and
 //! x/0, e.g. the masses of Example 2), and with a fixed α it may oscillate (Example 1 with
@@ -13,6 +13,8 @@
 //! δ̃_i/(δ̃_i + σ_i) (same fixed point σ_i = 0, same direction of change), and each bound
 //! has its own exponent α_i ≤ α, halved when log r_i changes sign and grown by 1.2 otherwise.
 //! `Options::printed` selects the rule exactly as printed.
+
+#![allow(clippy::neg_cmp_op_on_partial_ord, clippy::needless_range_loop)] // NaN-aware `!(x > t)` tests and index loops over matrix rows are intentional
 
 use super::{Options, Reduced, Solve};
 use crate::error::Result;
@@ -98,14 +100,24 @@ pub fn solve(red: &Reduced<'_>, o: &Options) -> Result<Solve> {
                 .fold(0.0f64, |a, (x, y)| a.max((x - y).abs()));
             if dg < tol {
                 let viol = max_violation(red, &g);
-                if viol <= 1e-8 {
+                // KKT: stationarity holds by construction and λ ≥ 0; require feasibility
+                // and complementarity max λ_i·slack_i ≤ 1e-10·U0 before calling it optimal.
+                let comp = (0..m)
+                    .map(|i| {
+                        let bd = list[i];
+                        let mv = if bd.upper { -g[bd.var] } else { g[bd.var] };
+                        (lam[i] * (mv + dist[i])).abs()
+                    })
+                    .fold(0.0f64, f64::max);
+                let comp_tol = 1e-10 * red.u0.abs().max(f64::MIN_POSITIVE);
+                if viol <= 1e-8 && comp <= comp_tol {
                     converged = true;
                     message = format!(
                         "converged: max |Δg| = {dg:.2e} < {tol:.2e} after {iterations} iterations"
                     );
                 } else {
                     message = format!(
-                        "stalled: max |Δg| = {dg:.2e} < {tol:.2e} after {iterations} iterations but a bound is violated by {viol:.2e} (relative)"
+                        "stalled: max |Δg| = {dg:.2e} < {tol:.2e} after {iterations} iterations, but not at a KKT point (bound violation {viol:.2e}, complementarity {comp:.2e} > {comp_tol:.2e})"
                     );
                 }
                 break;

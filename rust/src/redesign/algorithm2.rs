@@ -14,6 +14,8 @@
 //! limit is feasible with multipliers ≥ 0 (then it is the global optimum), else ρ grows ×10.
 //! Upper bounds (an extension) get the mirrored rule.
 
+#![allow(clippy::neg_cmp_op_on_partial_ord, clippy::needless_range_loop)] // NaN-aware `!(x > t)` tests and index loops over matrix rows are intentional
+
 use super::exact::eqp;
 use super::{Options, Reduced, Solve};
 use crate::error::{Error, Result};

@@ -14,6 +14,8 @@
 //! (minimize ½t² s.t. a_iᵀy + ‖a_i‖ t ≥ b_i, t ≥ 0) finds a feasible start when y = 0
 //! is not one; if t stays positive the bounds conflict and the active rows name them.
 
+#![allow(clippy::neg_cmp_op_on_partial_ord, clippy::needless_range_loop)] // NaN-aware `!(x > t)` tests and index loops over matrix rows are intentional
+
 use crate::error::{Error, Result};
 use faer::linalg::triangular_solve::solve_upper_triangular_in_place;
 use faer::{Mat, MatRef, Parallelism, Side};
@@ -268,7 +270,7 @@ pub fn active_set(
         let mut worst: Option<(usize, f64)> = None;
         for c_i in 0..k {
             let v = lam.read(c_i, 0) * rn[w[c_i]];
-            if v < -lam_tol && worst.is_none_or(|(_, wv)| v < wv) {
+            if v < -lam_tol && worst.map_or(true, |(_, wv)| v < wv) {
                 worst = Some((c_i, v));
             }
         }
@@ -339,50 +341,6 @@ pub fn phase1(
         .collect();
     conflict.sort_unstable();
     Ok(Err(conflict))
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn box_qp_against_closed_form() {
-        // min ½‖y − (2, −3)‖² s.t. −1 ≤ y ≤ 1 → y = (1, −1), λ = (1, 2)
-        let h = Mat::<f64>::identity(2, 2);
-        let c = vec![-2.0, 3.0];
-        let a = Mat::<f64>::from_fn(4, 2, |i, j| match (i, j) {
-            (0, 0) | (1, 1) => 1.0,
-            (2, 0) | (3, 1) => -1.0,
-            _ => 0.0,
-        });
-        let b = vec![-1.0, -1.0, -1.0, -1.0];
-        let s = active_set(h.as_ref(), &c, a.as_ref(), &b, vec![0.0, 0.0], 100).unwrap();
-        assert!((s.y[0] - 1.0).abs() < 1e-14 && (s.y[1] + 1.0).abs() < 1e-14);
-        assert!((s.lambda[2] - 1.0).abs() < 1e-14 && (s.lambda[1] - 2.0).abs() < 1e-14);
-    }
-
-    #[test]
-    fn singular_hessian() {
-        // min ½ y0² − y1... bounded by y1 ≤ 2: H singular along y1 with slope → moves to bound
-        let mut h = Mat::<f64>::zeros(2, 2);
-        h[(0, 0)] = 1.0;
-        let c = vec![-1.0, -1.0];
-        let a = Mat::<f64>::from_fn(1, 2, |_, j| if j == 1 { -1.0 } else { 0.0 });
-        let s = active_set(h.as_ref(), &c, a.as_ref(), &[-2.0], vec![0.0, 0.0], 100).unwrap();
-        assert!((s.y[0] - 1.0).abs() < 1e-14 && (s.y[1] - 2.0).abs() < 1e-14);
-    }
-
-    #[test]
-    fn phase1_conflict() {
-        // y ≥ 1 and y ≤ 0 conflict; y ≥ −5 does not
-        let a = Mat::<f64>::from_fn(3, 1, |i, _| [1.0, -1.0, 1.0][i]);
-        let r = phase1(a.as_ref(), &[1.0, 0.0, -5.0], 100).unwrap();
-        assert_eq!(r.unwrap_err(), vec![0, 1]);
-        let r = phase1(a.as_ref(), &[1.0, -3.0, -5.0], 100)
-            .unwrap()
-            .unwrap();
-        assert!(r[0] >= 1.0 - 1e-12 && r[0] <= 3.0 + 1e-12);
-    }
 }
 
 /// Equality-constrained QP on a working set: min ½yᵀHy + cᵀy s.t. a_iᵀy = b_i (i ∈ w).
@@ -492,4 +450,48 @@ pub fn solve(red: &super::Reduced<'_>, o: &super::Options) -> Result<super::Solv
         ),
         history: vec![u],
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn box_qp_against_closed_form() {
+        // min ½‖y − (2, −3)‖² s.t. −1 ≤ y ≤ 1 → y = (1, −1), λ = (1, 2)
+        let h = Mat::<f64>::identity(2, 2);
+        let c = vec![-2.0, 3.0];
+        let a = Mat::<f64>::from_fn(4, 2, |i, j| match (i, j) {
+            (0, 0) | (1, 1) => 1.0,
+            (2, 0) | (3, 1) => -1.0,
+            _ => 0.0,
+        });
+        let b = vec![-1.0, -1.0, -1.0, -1.0];
+        let s = active_set(h.as_ref(), &c, a.as_ref(), &b, vec![0.0, 0.0], 100).unwrap();
+        assert!((s.y[0] - 1.0).abs() < 1e-14 && (s.y[1] + 1.0).abs() < 1e-14);
+        assert!((s.lambda[2] - 1.0).abs() < 1e-14 && (s.lambda[1] - 2.0).abs() < 1e-14);
+    }
+
+    #[test]
+    fn singular_hessian() {
+        // min ½ y0² − y1... bounded by y1 ≤ 2: H singular along y1 with slope → moves to bound
+        let mut h = Mat::<f64>::zeros(2, 2);
+        h[(0, 0)] = 1.0;
+        let c = vec![-1.0, -1.0];
+        let a = Mat::<f64>::from_fn(1, 2, |_, j| if j == 1 { -1.0 } else { 0.0 });
+        let s = active_set(h.as_ref(), &c, a.as_ref(), &[-2.0], vec![0.0, 0.0], 100).unwrap();
+        assert!((s.y[0] - 1.0).abs() < 1e-14 && (s.y[1] - 2.0).abs() < 1e-14);
+    }
+
+    #[test]
+    fn phase1_conflict() {
+        // y ≥ 1 and y ≤ 0 conflict; y ≥ −5 does not
+        let a = Mat::<f64>::from_fn(3, 1, |i, _| [1.0, -1.0, 1.0][i]);
+        let r = phase1(a.as_ref(), &[1.0, 0.0, -5.0], 100).unwrap();
+        assert_eq!(r.unwrap_err(), vec![0, 1]);
+        let r = phase1(a.as_ref(), &[1.0, -3.0, -5.0], 100)
+            .unwrap()
+            .unwrap();
+        assert!(r[0] >= 1.0 - 1e-12 && r[0] <= 3.0 + 1e-12);
+    }
 }

@@ -7,6 +7,8 @@
 //! Algorithm 2 ([`algorithm2`]). Every outcome carries a KKT certificate and the
 //! closed-loop residual of the redesigned structure.
 
+#![allow(clippy::neg_cmp_op_on_partial_ord, clippy::needless_range_loop)] // NaN-aware `!(x > t)` tests and index loops over matrix rows are intentional
+
 pub mod algorithm1;
 pub mod algorithm2;
 pub mod exact;
