@@ -8,7 +8,9 @@ pub mod check;
 pub mod error;
 pub mod lyapunov;
 pub mod redesign;
+pub mod schur;
 pub mod structure;
+pub mod sylvester;
 
 #[cfg(feature = "python")]
 mod python;
