@@ -115,12 +115,12 @@ pub fn solve(red: &Reduced<'_>, o: &Options) -> Result<Solve> {
                     message = format!(
                         "converged: max |Δg| = {dg:.2e} < {tol:.2e} after {iterations} iterations"
                     );
-                } else {
-                    message = format!(
-                        "stalled: max |Δg| = {dg:.2e} < {tol:.2e} after {iterations} iterations, but not at a KKT point (bound violation {viol:.2e}, complementarity {comp:.2e} > {comp_tol:.2e})"
-                    );
+                    break;
                 }
-                break;
+                // |Δg| is small but the point is not yet a KKT point: keep iterating.
+                message = format!(
+                    "not converged in {max_iter} iterations: |Δg| small but not at a KKT point (bound violation {viol:.2e}, complementarity {comp:.2e} > {comp_tol:.2e})"
+                );
             }
         }
         g_old = Some(g.clone());
