@@ -8,7 +8,10 @@ loop stays exactly the same while the active controller needs the least power
 
 from __future__ import annotations
 
-from . import _core
+from . import (
+    _core,
+    examples,  # noqa: E402  (after redesign: examples uses it)
+)
 from .errors import (
     ConvergenceError,
     DegenerateSolutionError,
@@ -19,6 +22,14 @@ from .errors import (
     SingularProblemError,
 )
 from .lyapunov import lyap, lyap_residual
+from .redesign import (
+    CheckReport,
+    LumpedStructure,
+    RedesignResult,
+    redesign,
+    redesign_defaults,
+    redesign_terms,
+)
 from .scaling import redesign_large
 
 __version__: str = _core.__version__
@@ -27,6 +38,13 @@ __all__ = [
     "lyap",
     "lyap_residual",
     "redesign_large",
+    "LumpedStructure",
+    "RedesignResult",
+    "CheckReport",
+    "redesign",
+    "redesign_terms",
+    "redesign_defaults",
+    "examples",
     "PamixError",
     "InputError",
     "SingularProblemError",
