@@ -188,3 +188,15 @@ def test_repr_and_summary():
     assert "ScaleResult(optimal" in repr(res)
     assert "null space: structured" in res.summary()
     assert isinstance(pamix.__version__, str)
+
+
+@pytest.mark.parametrize("size", [(2, 2), (3, 5)])
+def test_same_optimum_as_dense_exact_redesign(size):
+    """The scale path against pamix.redesign(method="exact") (dense Hadamard assembly + its QP)."""
+    prob = truss_problem(*size)
+    st = pamix.LumpedStructure(**{k: prob[k] for k in ("Bk", "k", "Bd", "d", "Bm", "m")})
+    dense = pamix.redesign(st, B=prob["B"], H=prob["H"], G=prob["G"], lower=prob["lower"])
+    res = redesign_large(st, B=prob["B"], H=prob["H"], G=prob["G"], lower=prob["lower"])
+    assert abs(res.U0 - dense.U0) <= 1e-10 * dense.U0
+    assert abs(res.U - dense.U) <= 1e-9 * dense.U
+    assert np.abs(res.delta - dense.delta).max() <= 1e-7 * np.abs(dense.delta).max()
