@@ -17,9 +17,7 @@ pytest.importorskip("clarabel")
 
 def _terms(prob):
     terms = np.hstack([prob["Bk"], prob["Bd"], prob["Bm"]])
-    kinds = np.concatenate(
-        [np.full(prob[b].shape[1], i) for i, b in enumerate(("Bk", "Bd", "Bm"))]
-    )
+    kinds = np.concatenate([np.full(prob[b].shape[1], i) for i, b in enumerate(("Bk", "Bd", "Bm"))])
     s = np.concatenate([prob["k"], prob["d"], prob["m"]])
     return terms, kinds, s
 
@@ -58,7 +56,9 @@ def test_structured_null_space_matches_dense_eigh(size):
     from scipy.linalg import solve_continuous_lyapunov  # noqa: F401  (X is irrelevant for EᵀE)
 
     X = np.eye(M.shape[0] * 2)
-    _, _, EtE, _, _ = qp_matrices(M, D, K, prob["B"], prob["H"], prob["G"], terms, kinds, X, np.eye(3))
+    _, _, EtE, _, _ = qp_matrices(
+        M, D, K, prob["B"], prob["H"], prob["G"], terms, kinds, X, np.eye(3)
+    )
     w, V = np.linalg.eigh(EtE)
     Nr = V[:, w <= 1e-10 * w[-1]]
     assert Nr.shape[1] == a.null["dim"]
@@ -174,7 +174,13 @@ def test_bad_input_names_the_argument():
     with pytest.raises(InputError, match="k: "):
         redesign_large(**bad)
     with pytest.raises(InputError, match="B"):
-        redesign_large(**{**prob, "B": np.hstack([prob["B"], prob["B"][:, :1]]), "G": np.vstack([prob["G"], prob["G"][:1]])})
+        redesign_large(
+            **{
+                **prob,
+                "B": np.hstack([prob["B"], prob["B"][:, :1]]),
+                "G": np.vstack([prob["G"], prob["G"][:1]]),
+            }
+        )
     with pytest.raises(InputError, match="G"):
         redesign_large(**{**prob, "G": prob["G"][:, :-1]})
     with pytest.raises(InputError, match="nullspace"):
@@ -200,3 +206,17 @@ def test_same_optimum_as_dense_exact_redesign(size):
     assert abs(res.U0 - dense.U0) <= 1e-10 * dense.U0
     assert abs(res.U - dense.U) <= 1e-9 * dense.U
     assert np.abs(res.delta - dense.delta).max() <= 1e-7 * np.abs(dense.delta).max()
+
+
+def test_result_parts_and_dispatch():
+    prob = truss_problem(3, 5)
+    st = pamix.LumpedStructure(**{k: prob[k] for k in ("Bk", "k", "Bd", "d", "Bm", "m")})
+    res = redesign_large(st, B=prob["B"], H=prob["H"], G=prob["G"], lower=prob["lower"])
+    assert np.array_equal(np.concatenate([res.dk, res.dd, res.dm]), res.delta)
+    assert np.allclose(res.structure.K, st.K + prob["Bk"] @ np.diag(res.dk) @ prob["Bk"].T)
+    from pamix.scaling import redesign_exact
+
+    small = redesign_exact(st, prob["B"], prob["H"], prob["G"], prob["lower"])
+    big = redesign_exact(st, prob["B"], prob["H"], prob["G"], prob["lower"], threshold=10)
+    assert isinstance(big, type(res)) and not isinstance(small, type(res))
+    assert abs(small.U - big.U) <= 1e-9 * small.U

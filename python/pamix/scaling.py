@@ -45,6 +45,8 @@ from .errors import DegenerateSolutionError, InputError
 __all__ = [
     "ScaleResult",
     "redesign_large",
+    "redesign_exact",
+    "DISPATCH_TERMS",
     "truss_problem",
     "sweep",
     "fit_exponents",
@@ -93,7 +95,44 @@ class ScaleResult:
     n_terms: int = 0
     n_states: int = 0
     method: str = "exact-scale"
+    counts: tuple[int, int, int] = (0, 0, 0)
+    parts: dict[str, Any] = field(default_factory=dict)
     extra: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def dk(self) -> np.ndarray:
+        """Changes of the springs (columns of Bk)."""
+        return self.delta[: self.counts[0]]
+
+    @property
+    def dd(self) -> np.ndarray:
+        """Changes of the dampers (columns of Bd)."""
+        return self.delta[self.counts[0] : self.counts[0] + self.counts[1]]
+
+    @property
+    def dm(self) -> np.ndarray:
+        """Changes of the masses (columns of Bm)."""
+        return self.delta[self.counts[0] + self.counts[1] :]
+
+    @property
+    def iterations(self) -> int:
+        """Active-set iterations of the reduced QP."""
+        return int(self.qp["iterations"])
+
+    @property
+    def structure(self) -> Any:
+        """The redesigned ``pamix.LumpedStructure`` (values s + g)."""
+        from . import LumpedStructure
+
+        p = self.parts
+        return LumpedStructure(
+            Bk=p["Bk"],
+            k=p["k"] + self.dk,
+            Bd=p["Bd"],
+            d=p["d"] + self.dd,
+            Bm=p["Bm"],
+            m=p["m"] + self.dm,
+        )
 
     @property
     def reduction(self) -> float:
@@ -137,8 +176,14 @@ class ScaleResult:
         return "\n".join(lines)
 
 
-def _terms(structure: Any | None, kw: dict[str, Any]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    src = kw if structure is None else {k: getattr(structure, k) for k in ("Bk", "k", "Bd", "d", "Bm", "m")}
+def _terms(
+    structure: Any | None, kw: dict[str, Any]
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+    src = (
+        kw
+        if structure is None
+        else {k: getattr(structure, k) for k in ("Bk", "k", "Bd", "d", "Bm", "m")}
+    )
     missing = [k for k in ("Bk", "k", "Bd", "d", "Bm", "m") if src.get(k) is None]
     if missing:
         raise InputError(f"{missing[0]}: required (give a structure or Bk, k, Bd, d, Bm, m)")
@@ -158,7 +203,8 @@ def _terms(structure: Any | None, kw: dict[str, Any]) -> tuple[np.ndarray, np.nd
             raise InputError(f"{name}: element value {j} is negative ({v[j]})")
     terms = np.hstack(mats)
     kinds = np.concatenate([np.full(a.shape[1], i, dtype=np.int64) for i, a in enumerate(mats)])
-    return terms, kinds, np.concatenate(vals)
+    parts = dict(zip(("Bk", "Bd", "Bm", "k", "d", "m"), (*mats, *vals)))
+    return terms, kinds, np.concatenate(vals), parts
 
 
 def _bound(name: str, v: Any, n: int) -> np.ndarray:
@@ -209,7 +255,7 @@ def redesign_large(
     allow_degenerate : bool
         Return (instead of raising :class:`DegenerateSolutionError`) when M' is not positive definite.
     """
-    terms, kinds, s = _terms(structure, parts)
+    terms, kinds, s, pp = _terms(structure, parts)
     n = s.size
     lo = _bound("lower", lower, n)
     up = None if upper is None else _bound("upper", upper, n)
@@ -240,6 +286,8 @@ def redesign_large(
         timings=out["timings"],
         n_terms=n,
         n_states=2 * terms.shape[0],
+        counts=(pp["Bk"].shape[1], pp["Bd"].shape[1], pp["Bm"].shape[1]),
+        parts=pp,
     )
     if not res.checks["mass_pd"] and not allow_degenerate:
         raise DegenerateSolutionError(
@@ -247,6 +295,48 @@ def redesign_large(
             "(DESIGN.md §3, the uniform-scaling direction); raise the lower bounds on the masses"
         )
     return res
+
+
+#: Above this many terms :func:`redesign_exact` takes the scale path (below it the dense
+#: exact method of ``pamix.redesign`` is fast enough: ~0.1 s at 1,000 terms).
+DISPATCH_TERMS = 1000
+
+
+def redesign_exact(
+    structure: Any,
+    B: np.ndarray,
+    H: np.ndarray,
+    G: np.ndarray,
+    lower: Any = None,
+    upper: Any = None,
+    R: np.ndarray | None = None,
+    X0: np.ndarray | None = None,
+    *,
+    threshold: int = DISPATCH_TERMS,
+    **options: Any,
+) -> Any:
+    """The exact optimum by the path that suits the size (the dispatch hook for the lead).
+
+    ``pamix.redesign(structure, B, H, G, lower, upper, R, X0, method="exact")`` when the
+    structure has fewer than ``threshold`` terms, :func:`redesign_large` otherwise (same
+    optimum: the tests compare both to ≤ 1e-9 relative in U). ``lower=None`` means 0.
+    """
+    from . import redesign
+
+    n = sum(np.atleast_1d(np.asarray(getattr(structure, k))).size for k in ("k", "d", "m"))
+    if n < threshold:
+        return redesign(structure, B, H, G, lower, upper, R, X0, method="exact", **options)
+    return redesign_large(
+        structure,
+        B=B,
+        H=H,
+        G=G,
+        lower=0.0 if lower is None else lower,
+        upper=upper,
+        R=R,
+        X0=X0,
+        **options,
+    )
 
 
 def truss_problem(
