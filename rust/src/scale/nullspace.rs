@@ -4,7 +4,9 @@
 //! in distinct rows). Then BB⁺ = diag(1 on actuated coordinates) and the constraint
 //! (I − BB⁺)F = 0, BB⁺F(I − H⁺H) = 0 splits by coordinate i:
 //!
-//!     Σ_{t : a_{t,i} ≠ 0} g_t a_{t,i} r_tᵀ = 0,   r_t = l_t (i unactuated), (I − H⁺H) l_t (i actuated)
+//! ```text
+//! Σ_{t : a_{t,i} ≠ 0} g_t a_{t,i} r_tᵀ = 0,   r_t = l_t (i unactuated), (I − H⁺H) l_t (i actuated)
+//! ```
 //!
 //! Each block couples only the few terms touching coordinate i, so
 //! EᵀE = Σ_i E_iᵀE_i is sparse (a term couples to the terms sharing a coordinate). We

@@ -1,7 +1,9 @@
 //! The small bound-constrained QP on the feasible subspace, solved exactly by a primal
 //! active-set method (Nocedal & Wright, Algorithm 16.3) with a KKT certificate.
 //!
-//!     min_y  yᵀ P_r y + 2 q_rᵀ y    subject to   lower − s ≤ N y ≤ upper − s
+//! ```text
+//! min_y  yᵀ P_r y + 2 q_rᵀ y    subject to   lower − s ≤ N y ≤ upper − s
+//! ```
 //!
 //! y has d entries (the dimension of the feasible subspace, small); there are n_t (or 2 n_t)
 //! inequality rows c_jᵀ y ≤ e_j. The start is y = 0 (the current structure), which must
