@@ -17,6 +17,8 @@
 //! 6. `checks`: U recomputed from Ga directly, constraint residual, closed-loop residual
 //!    of the rebuilt M', D', K' with Ga, bounds, M' ≻ 0.
 
+#![allow(clippy::needless_range_loop)] // dense numerical loops read best with indices
+
 pub mod nullspace;
 pub mod qp;
 
@@ -229,7 +231,7 @@ fn pinv_cols(name: &str, b: MatRef<'_, f64>, par: Parallelism<'_>) -> Result<Mat
     let minpiv = (0..l.nrows())
         .map(|i| l.read(i, i).powi(2))
         .fold(f64::INFINITY, f64::min);
-    if !(minpiv > 1e-12 * scale) {
+    if minpiv.is_nan() || minpiv <= 1e-12 * scale {
         return Err(Error::input(format!(
             "{name}: does not have full column rank (Gram pivot {minpiv:.3e} vs {scale:.3e})"
         )));
@@ -284,7 +286,7 @@ pub fn solve(p: &Problem<'_>, o: &Options) -> Result<Outcome> {
             )));
         }
     }
-    if !(o.rank_rtol > 0.0 && o.rank_rtol < 1.0) {
+    if o.rank_rtol.is_nan() || o.rank_rtol <= 0.0 || o.rank_rtol >= 1.0 {
         return Err(Error::input(format!(
             "rank_rtol: must be in (0, 1), got {}",
             o.rank_rtol

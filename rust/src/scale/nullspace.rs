@@ -257,7 +257,7 @@ fn structured(
         }
     }
     // Sort by (col, row) and merge duplicates: deterministic summation order.
-    trip.sort_by(|a, b| (a.1, a.0).cmp(&(b.1, b.0)));
+    trip.sort_by_key(|a| (a.1, a.0));
     let mut merged: Vec<(usize, usize, f64)> = Vec::with_capacity(trip.len());
     for (r, c, v) in trip {
         match merged.last_mut() {
@@ -288,7 +288,7 @@ fn structured(
         lambda_max: lmax,
         ..Default::default()
     };
-    if !(lmax > 0.0) {
+    if lmax.is_nan() || lmax <= 0.0 {
         // No constraint at all: every direction is feasible.
         info.dim = nt;
         info.threshold = 0.0;
