@@ -220,3 +220,17 @@ def test_result_parts_and_dispatch():
     big = redesign_exact(st, prob["B"], prob["H"], prob["G"], prob["lower"], threshold=10)
     assert isinstance(big, type(res)) and not isinstance(small, type(res))
     assert abs(small.U - big.U) <= 1e-9 * small.U
+
+
+def test_cli_scaling_writes_csv_json_png(tmp_path, capsys):
+    import json
+
+    from pamix.cli import main
+
+    stem = tmp_path / "sc"
+    assert main(["scaling", "--sizes", "2x2,3x3,3x5", "--out", str(stem)]) == 0
+    data = json.loads((tmp_path / "sc.json").read_text())
+    assert len(data["rows"]) == 3 and "lyapunov" in data["exponents_vs_states"]
+    assert (tmp_path / "sc.csv").read_text().startswith("bays,stories,n_states")
+    assert (tmp_path / "sc.png").stat().st_size > 1000
+    assert main(["scaling", "--sizes", "2y2", "--out", str(stem)]) == 2
