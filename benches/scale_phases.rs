@@ -9,7 +9,7 @@
 //!
 //!     cargo bench --bench scale_phases
 
-use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
+use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, SamplingMode};
 use faer::Mat;
 use pamix::scale::{solve, Options, Problem, DAMPING, MASS, STIFFNESS};
 use std::time::Duration;
@@ -122,8 +122,13 @@ pub fn truss(bays: usize, stories: usize, zeta: f64) -> Truss {
 
 fn bench(c: &mut Criterion) {
     let mut grp = c.benchmark_group("scale_phases");
-    grp.sample_size(10).measurement_time(Duration::from_secs(5));
-    for &(bays, stories) in &[(3usize, 5usize), (6, 12), (10, 20)] {
+    // Each iteration is a whole solve of which one phase is measured (`iter_custom`), so use
+    // flat sampling with a tiny time target: criterion then runs one solve per sample.
+    grp.sample_size(10)
+        .sampling_mode(SamplingMode::Flat)
+        .warm_up_time(Duration::from_millis(1))
+        .measurement_time(Duration::from_millis(10));
+    for &(bays, stories, all) in &[(3usize, 5usize, true), (6, 12, true), (10, 20, false)] {
         let t = truss(bays, stories, 0.005);
         let n = 2 * t.terms.nrows();
         let p = Problem {
@@ -139,15 +144,20 @@ fn bench(c: &mut Criterion) {
             x0: None,
         };
         let o = Options::default();
-        for phase in [
-            "lyapunov",
-            "assembly",
-            "null_space",
-            "reduction",
-            "qp",
-            "checks",
-            "total",
-        ] {
+        let phases: &[&str] = if all {
+            &[
+                "lyapunov",
+                "assembly",
+                "null_space",
+                "reduction",
+                "qp",
+                "checks",
+                "total",
+            ]
+        } else {
+            &["total"]
+        };
+        for &phase in phases {
             grp.bench_with_input(BenchmarkId::new(phase, n), &n, |bch, _| {
                 bch.iter_custom(|iters| {
                     let mut tot = Duration::ZERO;
