@@ -340,3 +340,49 @@ mod tests {
         assert!((t.congruence(s.as_ref()) - want).norm_l2() < 1e-12);
     }
 }
+
+#[cfg(test)]
+mod timing {
+    use super::*;
+    use std::time::Instant;
+
+    /// `cargo test --release --lib assembly::timing -- --ignored --nocapture`
+    #[test]
+    #[ignore]
+    fn assembly_phases_3000_2000() {
+        let (nt, nz, nu) = (3000, 2000, 6);
+        let mut x = 1u64;
+        let mut rnd = |r: usize, c: usize| {
+            Mat::<f64>::from_fn(r, c, |_, _| {
+                x = x
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                ((x >> 11) as f64 / (1u64 << 53) as f64) - 0.5
+            })
+        };
+        let ahat = rnd(nu, nt);
+        let lam = rnd(nt, nz);
+        let w = rnd(nz, nz);
+        let y = &w * w.transpose();
+        let r = Mat::<f64>::identity(nu, nu);
+        let g = rnd(nu, nz);
+        let t = Instant::now();
+        let ly = mm(lam.as_ref(), y.as_ref());
+        eprintln!("GEMM1 {:?}", t.elapsed());
+        let t = Instant::now();
+        let _p = sym_product(ly.as_ref(), lam.as_ref());
+        eprintln!("tri GEMM2 + mirror {:?}", t.elapsed());
+        let t = Instant::now();
+        let _p2 = mm(ly.as_ref(), lam.transpose());
+        eprintln!("full GEMM2 {:?}", t.elapsed());
+        let t = Instant::now();
+        let _qp = power_qp(
+            ahat.as_ref(),
+            lam.as_ref(),
+            y.as_ref(),
+            r.as_ref(),
+            g.as_ref(),
+        );
+        eprintln!("power_qp total {:?}", t.elapsed());
+    }
+}
