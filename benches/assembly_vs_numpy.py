@@ -8,6 +8,12 @@ states (H = I, so n_z = 2,000), n_u = 6 actuators. numpy does it the obvious way
 a random SPD matrix (no Lyapunov solve at this size). Both run in this process, on the same
 arrays, best of ``--repeat`` runs each; pamix's time includes copying the arrays in and out.
 
+Two inputs: "dense" (every row of Λ random dense) and "structured" (a chain: one third
+stiffness terms, one third damping terms — each row of Λ = l_tᵀ H⁺ has two nonzeros, as for
+springs and dampers between neighbouring coordinates — and one third mass terms, whose rows
+a_tᵀ M⁻¹(BGH − [K D]) are dense). numpy does dense GEMMs on both; pamix skips the zeros of
+the sparse rows.
+
     python benches/assembly_vs_numpy.py [--nt 3000] [--nx 2000] [--repeat 3]
 """
 
@@ -40,12 +46,20 @@ def main() -> None:
     a = ap.parse_args()
     rng = np.random.default_rng(0)
     nt, nz, nu = a.nt, a.nx, a.nu
+    nq = nz // 2
     Ahat = rng.standard_normal((nu, nt))
-    Lam = rng.standard_normal((nt, nz)) / np.sqrt(nz)
     W = rng.standard_normal((nz, nz)) / np.sqrt(nz)
     Y = W @ W.T + 0.1 * np.eye(nz)
     R = np.eye(nu)
     G = rng.standard_normal((nu, nz))
+    dense = rng.standard_normal((nt, nz)) / np.sqrt(nz)
+    structured = dense.copy()
+    third = nt // 3
+    structured[: 2 * third] = 0.0
+    for t in range(2 * third):
+        i = t % (nq - 1)
+        off = 0 if t < third else nq  # stiffness acts on q, damping on q'
+        structured[t, off + i], structured[t, off + i + 1] = 1.0, -1.0
 
     def best(f):  # noqa: ANN001, ANN202
         ts, out = [], None
@@ -55,24 +69,21 @@ def main() -> None:
             ts.append(time.perf_counter() - t0)
         return min(ts), out
 
-    t_np, (P0, q0, u0) = best(lambda: numpy_assembly(Ahat, Lam, Y, R, G))
-    t_rs, (P1, q1, u1) = best(lambda: _core.assemble_power_qp(Ahat, Lam, Y, R, G))
-    err = np.linalg.norm(P1 - P0) / np.linalg.norm(P0)
-    qerr = np.linalg.norm(q1 - q0) / np.linalg.norm(q0)
     print(
         f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
-        f"numpy {np.__version__}"
-    )
-    print(f"n_t = {nt} parameters, n_x = n_z = {nz} states, n_u = {nu}, best of {a.repeat}")
-    print(f"numpy (2 GEMMs + Hadamard): {t_np:8.3f} s")
-    print(
-        f"pamix (Rust/faer):          {t_rs:8.3f} s   ratio pamix/numpy = {t_rs / t_np:.2f}"
-        f"  (target <= 1.5)"
+        f"numpy {np.__version__}; n_t = {nt} parameters, n_x = n_z = {nz} states, "
+        f"n_u = {nu}, best of {a.repeat}"
     )
     print(
-        f"agreement: ‖ΔP‖/‖P‖ = {err:.1e}, ‖Δq‖/‖q‖ = {qerr:.1e}, |ΔU0|/U0 = "
-        f"{abs(u1 - u0) / abs(u0):.1e}"
+        f"{'input':12s}{'numpy [s]':>11s}{'pamix [s]':>11s}{'ratio':>8s}{'dP/P':>10s}{'dq/q':>10s}"
     )
+    for name, Lam in (("dense", dense), ("structured", structured)):
+        t_np, (P0, q0, u0) = best(lambda Lam=Lam: numpy_assembly(Ahat, Lam, Y, R, G))
+        t_rs, (P1, q1, u1) = best(lambda Lam=Lam: _core.assemble_power_qp(Ahat, Lam, Y, R, G))
+        err = np.linalg.norm(P1 - P0) / np.linalg.norm(P0)
+        qerr = np.linalg.norm(q1 - q0) / np.linalg.norm(q0)
+        print(f"{name:12s}{t_np:11.3f}{t_rs:11.3f}{t_rs / t_np:8.2f}{err:10.1e}{qerr:10.1e}")
+    print("target: ratio pamix/numpy <= 1.5")
 
 
 if __name__ == "__main__":

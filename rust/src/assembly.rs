@@ -72,6 +72,81 @@ pub fn sym_product(lhs: MatRef<'_, f64>, rhs: MatRef<'_, f64>) -> Mat<f64> {
     out
 }
 
+/// Rows of Λ with at most this fraction of nonzeros take the sparse path in [`lam_y_lamt`].
+pub const SPARSE_ROW_FRACTION: f64 = 0.125;
+
+/// (Λ Y, Λ Y Λᵀ) for symmetric Y. Dense rows of Λ go through GEMMs (the symmetric product
+/// on its lower triangle); sparse rows (stiffness and damping terms touch a few coordinates)
+/// cost nnz·(n_z + n_t) instead of n_z²  + n_t·n_z each.
+pub fn lam_y_lamt(lam: MatRef<'_, f64>, y: MatRef<'_, f64>) -> (Mat<f64>, Mat<f64>) {
+    let (nt, nz) = (lam.nrows(), lam.ncols());
+    let limit = ((nz as f64) * SPARSE_ROW_FRACTION) as usize;
+    let mut rows: Vec<Vec<(usize, f64)>> = Vec::with_capacity(nt);
+    let mut dense: Vec<usize> = Vec::new();
+    for t in 0..nt {
+        let mut r = Vec::new();
+        for k in 0..nz {
+            let v = lam.read(t, k);
+            if v != 0.0 {
+                r.push((k, v));
+                if r.len() > limit {
+                    break;
+                }
+            }
+        }
+        if r.len() > limit {
+            dense.push(t);
+            rows.push(Vec::new());
+        } else {
+            rows.push(r);
+        }
+    }
+    if dense.len() * 4 > nt * 3 {
+        // mostly dense: two GEMMs
+        let ly = mm(lam, y);
+        let p = sym_product(ly.as_ref(), lam);
+        return (ly, p);
+    }
+    // Λ Y, stored transposed (n_z × n_t) so every sparse row is a sum of contiguous columns
+    let mut lyt = Mat::<f64>::zeros(nz, nt);
+    let lam_d = Mat::<f64>::from_fn(dense.len(), nz, |i, k| lam.read(dense[i], k));
+    if !dense.is_empty() {
+        let ydt = mm(y, lam_d.transpose()); // Y Λ_Dᵀ = (Λ_D Y)ᵀ
+        for (c, &t) in dense.iter().enumerate() {
+            lyt.as_mut().col_mut(t).copy_from(ydt.as_ref().col(c));
+        }
+    }
+    for t in 0..nt {
+        for &(k, v) in &rows[t] {
+            let src = y.col(k);
+            let mut dst = lyt.as_mut().col_mut(t);
+            for i in 0..nz {
+                dst.write(i, dst.read(i) + v * src.read(i));
+            }
+        }
+    }
+    let ly = lyt.transpose().to_owned(); // n_t × n_z
+                                         // P = (ΛY) Λᵀ: column t = Σ_k λ_tk (ΛY)[:, k] for sparse t; GEMM for the dense ones
+    let mut p = Mat::<f64>::zeros(nt, nt);
+    if !dense.is_empty() {
+        let pd = mm(ly.as_ref(), lam_d.transpose()); // n_t × n_D
+        for (c, &t) in dense.iter().enumerate() {
+            p.as_mut().col_mut(t).copy_from(pd.as_ref().col(c));
+        }
+    }
+    for t in 0..nt {
+        for &(k, v) in &rows[t] {
+            let src = ly.col(k);
+            let mut dst = p.as_mut().col_mut(t);
+            for i in 0..nt {
+                dst.write(i, dst.read(i) + v * src.read(i));
+            }
+        }
+    }
+    symmetrize(&mut p);
+    (ly, p)
+}
+
 /// P, q and U0 of the power (paper Eqs. 42–43 with the multipliers removed).
 #[derive(Debug, Clone)]
 pub struct PowerQp {
@@ -92,10 +167,7 @@ pub fn power_qp(
     g: MatRef<'_, f64>,
 ) -> PowerQp {
     let nt = ahat.ncols();
-    // GEMM 1: Λ Y (n_t × n_z)
-    let ly = mm(lam, y);
-    // GEMM 2 (lower triangle): Λ Y Λᵀ
-    let mut p = sym_product(ly.as_ref(), lam);
+    let (ly, mut p) = lam_y_lamt(lam, y);
     // ÂᵀRÂ (inner dimension n_u, cheap)
     let ra = mm(r, ahat); // n_u × n_t
     let ar = ahat.transpose().to_owned();
@@ -323,6 +395,27 @@ mod tests {
             }
         }
         assert!((u - u_direct).abs() < 1e-12 * u_direct.abs().max(1.0));
+    }
+
+    #[test]
+    fn sparse_rows_match_dense_products() {
+        let (nt, nz) = (40, 24);
+        let dense = det_mat(nt, nz, 11);
+        // rows 0..30 sparse (2 nonzeros), the rest dense
+        let lam = Mat::<f64>::from_fn(nt, nz, |t, k| {
+            if t >= 30 || k == t % nz || k == (t * 7 + 3) % nz {
+                dense.read(t, k)
+            } else {
+                0.0
+            }
+        });
+        let c = det_mat(nz, nz, 12);
+        let y = &c * c.transpose();
+        let (ly, p) = lam_y_lamt(lam.as_ref(), y.as_ref());
+        let ly0 = &lam * &y;
+        let p0 = &ly0 * lam.transpose();
+        assert!((ly - &ly0).norm_l2() <= 1e-13 * ly0.norm_l2());
+        assert!((p - &p0).norm_l2() <= 1e-13 * p0.norm_l2());
     }
 
     #[test]
