@@ -80,3 +80,14 @@ def test_cli_examples_exit_zero(capsys) -> None:
     assert main(["examples"]) == 0
     out = capsys.readouterr().out
     assert "Example 3" in out and "check: ok" in out and "FAILED" not in out
+
+
+def test_docstring_examples_run() -> None:
+    import doctest
+
+    import pamix.examples
+    import pamix.redesign
+
+    for mod in (pamix.redesign, pamix.examples):
+        fails, _ = doctest.testmod(mod, optionflags=doctest.NORMALIZE_WHITESPACE)
+        assert fails == 0, mod.__name__

@@ -115,7 +115,7 @@ def paper_example(n: int) -> PaperExample:
     >>> import pamix
     >>> ex = pamix.examples.paper_example(1)
     >>> res = pamix.redesign(ex.structure, **ex.kwargs())
-    >>> abs(res.dk[0] - ex.paper["dk"][0]) < 2e-4
+    >>> bool(abs(res.dk[0] - ex.paper["dk"][0]) < 2e-4)
     True
     """
     if n in (1, 2):
