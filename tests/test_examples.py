@@ -84,10 +84,9 @@ def test_cli_examples_exit_zero(capsys) -> None:
 
 def test_docstring_examples_run() -> None:
     import doctest
+    import importlib
 
-    import pamix.examples
-    import pamix.redesign
-
-    for mod in (pamix.redesign, pamix.examples):
+    for name in ("pamix.redesign", "pamix.examples"):
+        mod = importlib.import_module(name)  # (pamix.redesign the attribute is the function)
         fails, _ = doctest.testmod(mod, optionflags=doctest.NORMALIZE_WHITESPACE)
-        assert fails == 0, mod.__name__
+        assert fails == 0, name
