@@ -30,6 +30,7 @@ from .redesign import (
     redesign_defaults,
     redesign_terms,
 )
+from .scaling import redesign_large
 
 __version__: str = _core.__version__
 
@@ -43,6 +44,7 @@ __all__ = [
     "redesign_terms",
     "redesign_defaults",
     "examples",
+    "redesign_large",
     "PamixError",
     "InputError",
     "SingularProblemError",
@@ -52,3 +54,6 @@ __all__ = [
     "DegenerateSolutionError",
     "__version__",
 ]
+
+# finite elements and controllers (helper "fem"): `pamix.fem.Truss`, `pamix.control.lqr`, ...
+from . import control, fem  # noqa: E402, F401

@@ -6,8 +6,11 @@
 pub mod assembly;
 pub mod check;
 pub mod error;
+pub mod fem;
 pub mod lyapunov;
 pub mod redesign;
+pub mod riccati;
+pub mod scale;
 pub mod schur;
 pub mod structure;
 pub mod sylvester;

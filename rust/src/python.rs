@@ -2,9 +2,10 @@
 
 use crate::error::{Error, ErrorKind};
 use faer::{Mat, MatRef};
-use numpy::{PyArray2, PyReadonlyArray2, ToPyArray};
+use numpy::{PyArray2, PyReadonlyArray1, PyReadonlyArray2, ToPyArray};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
+use pyo3::types::PyDict;
 
 /// Map a core error to the matching class of `pamix.errors`.
 fn to_py(py: Python<'_>, e: Error) -> PyErr {
@@ -330,6 +331,323 @@ fn assemble_power_qp<'py>(
     Ok((to_numpy(py, qp.p.as_ref()), vec_to_numpy(py, &qp.q), qp.u0))
 }
 
+// ───────────────────────────── finite elements (helper "fem") ─────────────────────────────
+
+fn fem_nodes(nodes: &PyReadonlyArray2<'_, f64>) -> Vec<Vec<f64>> {
+    let v = nodes.as_array();
+    v.rows().into_iter().map(|r| r.to_vec()).collect()
+}
+
+fn fem_pairs(name: &str, p: &PyReadonlyArray2<'_, i64>) -> PyResult<Vec<(usize, usize)>> {
+    let v = p.as_array();
+    if v.ncols() != 2 && v.nrows() > 0 {
+        return Err(PyValueError::new_err(format!(
+            "{name}: expected shape (k, 2), found ({}, {})",
+            v.nrows(),
+            v.ncols()
+        )));
+    }
+    let mut out = Vec::with_capacity(v.nrows());
+    for (r, row) in v.rows().into_iter().enumerate() {
+        if row[0] < 0 || row[1] < 0 {
+            return Err(PyValueError::new_err(format!(
+                "{name}: row {r} has a negative index ({}, {})",
+                row[0], row[1]
+            )));
+        }
+        out.push((row[0] as usize, row[1] as usize));
+    }
+    Ok(out)
+}
+
+/// Pack a model into a dict of numpy arrays.
+fn fem_to_dict<'py>(py: Python<'py>, m: crate::fem::Model) -> PyResult<Bound<'py, PyDict>> {
+    use crate::fem::{Prop, TermKind};
+    let d = PyDict::new(py);
+    d.set_item("M", to_numpy(py, m.m.as_ref()))?;
+    d.set_item("K", to_numpy(py, m.k.as_ref()))?;
+    let dofs = numpy::ndarray::Array2::from_shape_fn((m.dofs.len(), 2), |(i, j)| {
+        (if j == 0 { m.dofs[i].0 } else { m.dofs[i].1 }) as i64
+    });
+    d.set_item("dofs", dofs.to_pyarray(py))?;
+    let nq = m.dofs.len();
+    let nt = m.terms.len();
+    let mut a = numpy::ndarray::Array2::<f64>::zeros((nq, nt));
+    for (t, term) in m.terms.iter().enumerate() {
+        for &(i, v) in &term.entries {
+            a[[i, t]] = v;
+        }
+    }
+    d.set_item("term_vectors", a.to_pyarray(py))?;
+    let member: Vec<i64> = m.terms.iter().map(|t| t.member as i64).collect();
+    let kind: Vec<i64> = m
+        .terms
+        .iter()
+        .map(|t| i64::from(t.kind == TermKind::Mass))
+        .collect();
+    let prop: Vec<i64> = m
+        .terms
+        .iter()
+        .map(|t| i64::from(t.prop == Prop::Inertia))
+        .collect();
+    let weight: Vec<f64> = m.terms.iter().map(|t| t.weight).collect();
+    d.set_item("term_member", member.to_pyarray(py))?;
+    d.set_item("term_is_mass", kind.to_pyarray(py))?;
+    d.set_item("term_is_inertia", prop.to_pyarray(py))?;
+    d.set_item("term_weight", weight.to_pyarray(py))?;
+    d.set_item("lengths", m.lengths.to_pyarray(py))?;
+    Ok(d)
+}
+
+/// fem_truss(nodes, members, E, rho, A, fixed, consistent) -> dict (see python/pamix/fem.py).
+#[pyfunction]
+#[pyo3(name = "fem_truss")]
+#[allow(clippy::too_many_arguments)]
+fn py_fem_truss<'py>(
+    py: Python<'py>,
+    nodes: PyReadonlyArray2<'py, f64>,
+    members: PyReadonlyArray2<'py, i64>,
+    e: PyReadonlyArray1<'py, f64>,
+    rho: PyReadonlyArray1<'py, f64>,
+    a: PyReadonlyArray1<'py, f64>,
+    fixed: PyReadonlyArray2<'py, i64>,
+    consistent: bool,
+) -> PyResult<Bound<'py, PyDict>> {
+    let nodes = fem_nodes(&nodes);
+    let members = fem_pairs("members", &members)?;
+    let fixed = fem_pairs("fixed", &fixed)?;
+    let (e, rho, a) = (
+        e.as_array().to_vec(),
+        rho.as_array().to_vec(),
+        a.as_array().to_vec(),
+    );
+    let mass = if consistent {
+        crate::fem::MassKind::Consistent
+    } else {
+        crate::fem::MassKind::Lumped
+    };
+    let m = py
+        .allow_threads(|| crate::fem::truss::truss(&nodes, &members, &e, &rho, &a, &fixed, mass))
+        .map_err(|err| to_py(py, err))?;
+    fem_to_dict(py, m)
+}
+
+/// fem_frame2d(nodes, members, E, rho, A, I, fixed) -> dict (see python/pamix/fem.py).
+#[pyfunction]
+#[pyo3(name = "fem_frame2d")]
+#[allow(clippy::too_many_arguments)]
+fn py_fem_frame2d<'py>(
+    py: Python<'py>,
+    nodes: PyReadonlyArray2<'py, f64>,
+    members: PyReadonlyArray2<'py, i64>,
+    e: PyReadonlyArray1<'py, f64>,
+    rho: PyReadonlyArray1<'py, f64>,
+    a: PyReadonlyArray1<'py, f64>,
+    inertia: PyReadonlyArray1<'py, f64>,
+    fixed: PyReadonlyArray2<'py, i64>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let nodes = fem_nodes(&nodes);
+    let members = fem_pairs("members", &members)?;
+    let fixed = fem_pairs("fixed", &fixed)?;
+    let (e, rho, a, i) = (
+        e.as_array().to_vec(),
+        rho.as_array().to_vec(),
+        a.as_array().to_vec(),
+        inertia.as_array().to_vec(),
+    );
+    let m = py
+        .allow_threads(|| crate::fem::frame::frame2d(&nodes, &members, &e, &rho, &a, &i, &fixed))
+        .map_err(|err| to_py(py, err))?;
+    fem_to_dict(py, m)
+}
+
+// ───────────────────────────── control: Riccati (helper "fem") ─────────────────────────────
+
+/// care(A, B, Q, R, K0, tol, max_iter) -> (P, K, iterations, residual, step); Newton–Kleinman.
+#[pyfunction]
+#[pyo3(name = "care", signature = (a, b, q, r, k0, tol, max_iter))]
+#[allow(clippy::too_many_arguments, clippy::type_complexity)]
+fn py_care<'py>(
+    py: Python<'py>,
+    a: PyReadonlyArray2<'py, f64>,
+    b: PyReadonlyArray2<'py, f64>,
+    q: PyReadonlyArray2<'py, f64>,
+    r: PyReadonlyArray2<'py, f64>,
+    k0: Option<PyReadonlyArray2<'py, f64>>,
+    tol: f64,
+    max_iter: usize,
+) -> PyResult<(
+    Bound<'py, PyArray2<f64>>,
+    Bound<'py, PyArray2<f64>>,
+    usize,
+    f64,
+    f64,
+)> {
+    let a = to_mat("A", &a)?;
+    let b = to_mat("B", &b)?;
+    let q = to_mat("Q", &q)?;
+    let r = to_mat("R", &r)?;
+    let k0 = match k0 {
+        Some(k) => Some(to_mat("K0", &k)?),
+        None => None,
+    };
+    let s = py
+        .allow_threads(|| {
+            crate::riccati::care(
+                a.as_ref(),
+                b.as_ref(),
+                q.as_ref(),
+                r.as_ref(),
+                k0.as_ref().map(|k| k.as_ref()),
+                tol,
+                max_iter,
+            )
+        })
+        .map_err(|e| to_py(py, e))?;
+    Ok((
+        to_numpy(py, s.p.as_ref()),
+        to_numpy(py, s.k.as_ref()),
+        s.iterations,
+        s.residual,
+        s.step,
+    ))
+}
+
+/// lyap_balanced(A, Q) -> X: Lyapunov after diagonal balancing of A (structural models).
+#[pyfunction]
+#[pyo3(name = "lyap_balanced")]
+fn py_lyap_balanced<'py>(
+    py: Python<'py>,
+    a: PyReadonlyArray2<'py, f64>,
+    q: PyReadonlyArray2<'py, f64>,
+) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    let a = to_mat("A", &a)?;
+    let q = to_mat("Q", &q)?;
+    let x = py
+        .allow_threads(|| crate::riccati::lyap_balanced(a.as_ref(), q.as_ref()))
+        .map_err(|e| to_py(py, e))?;
+    Ok(to_numpy(py, x.as_ref()))
+}
+
+// ---- scale: the exact redesign at scale (helper "scale"; rust/src/scale/) ----------------
+
+fn vec1(name: &str, a: &numpy::PyReadonlyArray1<'_, f64>) -> PyResult<Vec<f64>> {
+    let v: Vec<f64> = a.as_array().iter().copied().collect();
+    if let Some(i) = v.iter().position(|x| !x.is_finite()) {
+        return Err(PyValueError::new_err(format!(
+            "{name}: entry {i} is not finite"
+        )));
+    }
+    Ok(v)
+}
+
+/// scale_redesign(terms, kinds, s, lower, B, H, G, upper=None, R=None, X0=None,
+/// rank_rtol=1e-10, nullspace="auto") -> dict (see rust/src/scale/mod.rs).
+#[pyfunction]
+#[pyo3(name = "scale_redesign", signature = (terms, kinds, s, lower, b, h, g, upper=None, r=None, x0=None, rank_rtol=1e-10, nullspace="auto"))]
+#[allow(clippy::too_many_arguments)]
+fn py_scale_redesign<'py>(
+    py: Python<'py>,
+    terms: PyReadonlyArray2<'py, f64>,
+    kinds: numpy::PyReadonlyArray1<'py, i64>,
+    s: numpy::PyReadonlyArray1<'py, f64>,
+    lower: numpy::PyReadonlyArray1<'py, f64>,
+    b: PyReadonlyArray2<'py, f64>,
+    h: PyReadonlyArray2<'py, f64>,
+    g: PyReadonlyArray2<'py, f64>,
+    upper: Option<numpy::PyReadonlyArray1<'py, f64>>,
+    r: Option<PyReadonlyArray2<'py, f64>>,
+    x0: Option<PyReadonlyArray2<'py, f64>>,
+    rank_rtol: f64,
+    nullspace: &str,
+) -> PyResult<Bound<'py, pyo3::types::PyDict>> {
+    use crate::scale;
+    use pyo3::types::PyDict;
+    let terms = to_mat("terms", &terms)?;
+    let kinds: Vec<u8> = kinds
+        .as_array()
+        .iter()
+        .enumerate()
+        .map(|(i, &k)| {
+            u8::try_from(k)
+                .ok()
+                .filter(|&k| k <= 2)
+                .ok_or_else(|| PyValueError::new_err(format!("kinds: entry {i} is not 0, 1 or 2")))
+        })
+        .collect::<PyResult<_>>()?;
+    let s = vec1("s", &s)?;
+    let lower = vec1("lower", &lower)?;
+    let upper = upper.map(|u| vec1("upper", &u)).transpose()?;
+    let b = to_mat("B", &b)?;
+    let h = to_mat("H", &h)?;
+    let g = to_mat("G", &g)?;
+    let r = r.map(|r| to_mat("R", &r)).transpose()?;
+    let x0 = x0.map(|x| to_mat("X0", &x)).transpose()?;
+    let opts = scale::Options {
+        rank_rtol,
+        nullspace: scale::NullMethod::parse(nullspace).map_err(|e| to_py(py, e))?,
+        ..Default::default()
+    };
+    let out = py
+        .allow_threads(|| {
+            let prob = scale::Problem {
+                terms: terms.as_ref(),
+                kinds: &kinds,
+                s: &s,
+                lower: &lower,
+                upper: upper.as_deref(),
+                b: b.as_ref(),
+                h: h.as_ref(),
+                g: g.as_ref(),
+                r: r.as_ref().map(|m| m.as_ref()),
+                x0: x0.as_ref().map(|m| m.as_ref()),
+            };
+            scale::solve(&prob, &opts)
+        })
+        .map_err(|e| to_py(py, e))?;
+    let d = PyDict::new(py);
+    d.set_item("g", numpy::PyArray1::from_vec(py, out.g))?;
+    d.set_item("U0", out.u0)?;
+    d.set_item("U", out.u)?;
+    d.set_item("U_direct", out.u_direct)?;
+    d.set_item("Ga", to_numpy(py, out.ga.as_ref()))?;
+    d.set_item("N", to_numpy(py, out.basis.as_ref()))?;
+    let n = PyDict::new(py);
+    n.set_item("method", out.null.method)?;
+    n.set_item("dim", out.null.dim)?;
+    n.set_item("lambda_max", out.null.lambda_max)?;
+    n.set_item("threshold", out.null.threshold)?;
+    n.set_item("largest_null", out.null.largest_null)?;
+    n.set_item("smallest_kept", out.null.smallest_kept)?;
+    n.set_item("iterations", out.null.iterations)?;
+    n.set_item("residual", out.null.residual)?;
+    n.set_item("nnz", out.null.nnz)?;
+    d.set_item("null", n)?;
+    let q = PyDict::new(py);
+    q.set_item("iterations", out.qp.iterations)?;
+    q.set_item("active", out.qp.active)?;
+    q.set_item("stationarity", out.qp.stationarity)?;
+    q.set_item("primal_infeasibility", out.qp.primal_infeasibility)?;
+    q.set_item("complementarity", out.qp.complementarity)?;
+    q.set_item("min_multiplier", out.qp.min_multiplier)?;
+    q.set_item("active_rows", out.qp.active_rows)?;
+    q.set_item("multipliers", out.qp.multipliers)?;
+    d.set_item("qp", q)?;
+    let c = PyDict::new(py);
+    c.set_item("constraint_residual", out.checks.constraint_residual)?;
+    c.set_item("closed_loop_residual", out.checks.closed_loop_residual)?;
+    c.set_item("power_mismatch", out.checks.power_mismatch)?;
+    c.set_item("bound_violation", out.checks.bound_violation)?;
+    c.set_item("mass_pd", out.checks.mass_pd)?;
+    d.set_item("checks", c)?;
+    let t = PyDict::new(py);
+    for (name, secs) in out.timings {
+        t.set_item(name, secs)?;
+    }
+    d.set_item("timings", t)?;
+    Ok(d)
+}
+
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
@@ -339,5 +657,13 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(redesign_terms, m)?)?;
     m.add_function(wrap_pyfunction!(redesign_defaults, m)?)?;
     m.add_function(wrap_pyfunction!(assemble_power_qp, m)?)?;
+    // finite elements
+    m.add_function(wrap_pyfunction!(py_fem_truss, m)?)?;
+    m.add_function(wrap_pyfunction!(py_fem_frame2d, m)?)?;
+    // control
+    m.add_function(wrap_pyfunction!(py_care, m)?)?;
+    m.add_function(wrap_pyfunction!(py_lyap_balanced, m)?)?;
+    // scale
+    m.add_function(wrap_pyfunction!(py_scale_redesign, m)?)?;
     Ok(())
 }
