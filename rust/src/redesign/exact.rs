@@ -270,7 +270,7 @@ pub fn active_set(
         let mut worst: Option<(usize, f64)> = None;
         for c_i in 0..k {
             let v = lam.read(c_i, 0) * rn[w[c_i]];
-            if v < -lam_tol && worst.map_or(true, |(_, wv)| v < wv) {
+            if v < -lam_tol && worst.is_none_or(|(_, wv)| v < wv) {
                 worst = Some((c_i, v));
             }
         }
