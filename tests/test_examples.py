@@ -80,3 +80,13 @@ def test_cli_examples_exit_zero(capsys) -> None:
     assert main(["examples"]) == 0
     out = capsys.readouterr().out
     assert "Example 3" in out and "check: ok" in out and "FAILED" not in out
+
+
+def test_docstring_examples_run() -> None:
+    import doctest
+    import importlib
+
+    for name in ("pamix.redesign", "pamix.examples"):
+        mod = importlib.import_module(name)  # (pamix.redesign the attribute is the function)
+        fails, _ = doctest.testmod(mod, optionflags=doctest.NORMALIZE_WHITESPACE)
+        assert fails == 0, name
