@@ -10,8 +10,8 @@ pub fn shape(
     nrows: Option<usize>,
     ncols: Option<usize>,
 ) -> Result<()> {
-    let ok_r = nrows.map_or(true, |r| r == a.nrows());
-    let ok_c = ncols.map_or(true, |c| c == a.ncols());
+    let ok_r = nrows.is_none_or(|r| r == a.nrows());
+    let ok_c = ncols.is_none_or(|c| c == a.ncols());
     if ok_r && ok_c {
         return Ok(());
     }
