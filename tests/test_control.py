@@ -32,12 +32,21 @@ def test_lqr_matches_scipy_random(n: int) -> None:
     assert _rel(r.K, K) <= 1e-8
     assert r.residual <= 1e-12 and r.converged
     assert np.max(r.eigenvalues.real) < 0
-    assert np.allclose(np.sort_complex(r.eigenvalues), np.sort_complex(np.linalg.eigvals(A - B @ K)))
+    assert np.allclose(
+        np.sort_complex(r.eigenvalues), np.sort_complex(np.linalg.eigvals(A - B @ K))
+    )
 
 
 def small_frame() -> tuple[fem.Frame2D, np.ndarray]:
-    f = fem.Frame2D([[0, 0], [0, 40], [0, 80], [0, 120]], [[0, 1], [1, 2], [2, 3]],
-                    E=1e7, rho=2.591e-4, A=1.0, I=1 / 12, fixed=[0])
+    f = fem.Frame2D(
+        [[0, 0], [0, 40], [0, 80], [0, 120]],
+        [[0, 1], [1, 2], [2, 3]],
+        E=1e7,
+        rho=2.591e-4,
+        A=1.0,
+        I=1 / 12,
+        fixed=[0],
+    )
     f.D = f.damping(0.01, modes=(0, -1))
     B = np.zeros((f.n_dofs, 2))
     B[f.dof_index(3, "x"), 0] = 1.0

@@ -56,8 +56,9 @@ def _beam_dyn(EI: float, rho_a: float, L: float, w: float) -> np.ndarray:
     return np.array([[F1, F2, -F3, F4], [F2, F5, -F4, F6], [-F3, -F4, F1, -F2], [F4, F6, -F2, F5]])
 
 
-def _exact_dynamic_stiffness(nodes: np.ndarray, members: list, fixed: list, A: float,
-                             I: float, w: float) -> np.ndarray:  # noqa: E741
+def _exact_dynamic_stiffness(
+    nodes: np.ndarray, members: list, fixed: list, A: float, I: float, w: float
+) -> np.ndarray:  # noqa: E741
     nn = len(nodes)
     Kd = np.zeros((3 * nn, 3 * nn))
     for i, j in members:
@@ -81,8 +82,9 @@ def test_exact_dynamic_stiffness_tends_to_fe_stiffness() -> None:
     assert np.allclose(Kd, f.K, rtol=1e-6, atol=1e-6 * np.abs(f.K).max())
 
 
-def portal(n_el: int, h: float = 120.0,
-           span: float = 240.0) -> tuple[fem.Frame2D, np.ndarray, list]:
+def portal(
+    n_el: int, h: float = 120.0, span: float = 240.0
+) -> tuple[fem.Frame2D, np.ndarray, list]:
     """Fixed-base portal frame, each of the 3 members cut into n_el elements."""
     corners = np.array([[0, 0], [0, h], [span, h], [span, 0.0]])
     nodes, members = [corners[0]], []
@@ -128,8 +130,15 @@ def test_axial_bar_frequencies(mass: str) -> None:
     errs = []
     for n in (8, 16, 32):
         nodes = [[L * k / n, 0.0] for k in range(n + 1)]
-        t = fem.Truss(nodes, [[k, k + 1] for k in range(n)], E=E, rho=RHO, A=2.0,
-                      fixed=[0] + [(k, "y") for k in range(1, n + 1)], mass=mass)
+        t = fem.Truss(
+            nodes,
+            [[k, k + 1] for k in range(n)],
+            E=E,
+            rho=RHO,
+            A=2.0,
+            fixed=[0] + [(k, "y") for k in range(1, n + 1)],
+            mass=mass,
+        )
         errs.append((t.natural_frequencies()[:2] - exact) / exact)
     errs = np.array(errs)
     assert np.all(errs > 0) if mass == "consistent" else np.all(errs < 0)
@@ -139,8 +148,9 @@ def test_axial_bar_frequencies(mass: str) -> None:
 
 def test_truss_statics_by_hand() -> None:
     # Node 1 at (4, 0) hangs on a horizontal bar to (0, 0) and a 3-4-5 bar to (0, 3).
-    t = fem.Truss([[0, 0], [4, 0], [0, 3]], [[0, 1], [1, 2]], E=200.0, rho=1.0, A=[1.5, 0.5],
-                  fixed=[0, 2])
+    t = fem.Truss(
+        [[0, 0], [4, 0], [0, 3]], [[0, 1], [1, 2]], E=200.0, rho=1.0, A=[1.5, 0.5], fixed=[0, 2]
+    )
     P = 10.0
     u = np.linalg.solve(t.K, np.array([0.0, -P]))
     N = t.member_forces(u)
@@ -157,8 +167,15 @@ def test_space_truss_tripod() -> None:
     # Apex above three supports on a circle: each leg carries P/(3 cos α) in compression.
     r, h, P = 3.0, 4.0, 9.0
     base = [[r * np.cos(a), r * np.sin(a), 0.0] for a in 2 * np.pi * np.arange(3) / 3]
-    t = fem.Truss(base + [[0, 0, h]], [[0, 3], [1, 3], [2, 3]], E=1.0, rho=1.0, A=1.0,
-                  fixed=[0, 1, 2], mass="consistent")
+    t = fem.Truss(
+        base + [[0, 0, h]],
+        [[0, 3], [1, 3], [2, 3]],
+        E=1.0,
+        rho=1.0,
+        A=1.0,
+        fixed=[0, 1, 2],
+        mass="consistent",
+    )
     assert t.dofs == [(3, 0), (3, 1), (3, 2)]
     assert t.dof_labels == [(3, "x"), (3, "y"), (3, "z")]
     u = np.linalg.solve(t.K, [0.0, 0.0, -P])
@@ -200,8 +217,15 @@ def test_fixed_single_dofs_and_dof_index() -> None:
     # pinned-roller simply supported beam: ω₁ = π² √(EI/(ρA L⁴))
     L, n = 100.0, 8
     nodes = [[L * k / n, 0.0] for k in range(n + 1)]
-    f = fem.Frame2D(nodes, [[k, k + 1] for k in range(n)], E=E, rho=RHO, A=1.0, I=1 / 12,
-                    fixed=[(0, "x"), (0, "y"), (n, "y")])
+    f = fem.Frame2D(
+        nodes,
+        [[k, k + 1] for k in range(n)],
+        E=E,
+        rho=RHO,
+        A=1.0,
+        I=1 / 12,
+        fixed=[(0, "x"), (0, "y"), (n, "y")],
+    )
     assert (0, "rz") in f.dof_labels and (0, "x") not in f.dof_labels
     assert f.dof_index(n, "x") == f.dofs.index((n, 0)) == f.dof_index(n, 0)
     w1 = np.pi**2 * np.sqrt(E / 12 / (RHO * L**4))
@@ -224,8 +248,15 @@ def test_fixed_single_dofs_and_dof_index() -> None:
     ],
 )
 def test_frame_bad_input(kwargs: dict, match: str) -> None:
-    args = {"nodes": [[0, 0], [0, 1], [1, 1]], "members": [[0, 1], [1, 2]], "E": 1.0,
-            "rho": 1.0, "A": 1.0, "I": 1.0, "fixed": [0]}
+    args = {
+        "nodes": [[0, 0], [0, 1], [1, 1]],
+        "members": [[0, 1], [1, 2]],
+        "E": 1.0,
+        "rho": 1.0,
+        "A": 1.0,
+        "I": 1.0,
+        "fixed": [0],
+    }
     args.update(kwargs)
     with pytest.raises(pamix.InputError, match=match):
         fem.Frame2D(**args)
@@ -241,8 +272,14 @@ def test_truss_mechanisms_name_a_node() -> None:
         fem.Truss(sq, [[0, 1], [1, 2], [0, 2]], E=1, rho=1, A=1, fixed=[0, (1, "y")])
     # bracing it works, whatever the units (scale-aware test)
     for s in (1e-6, 1.0, 1e6):
-        fem.Truss(np.array(sq) * s, [[0, 1], [1, 2], [2, 3], [0, 2]], E=1e11, rho=1, A=1e-4,
-                  fixed=[0, (1, "y"), 3])
+        fem.Truss(
+            np.array(sq) * s,
+            [[0, 1], [1, 2], [2, 3], [0, 2]],
+            E=1e11,
+            rho=1,
+            A=1e-4,
+            fixed=[0, (1, "y"), 3],
+        )
     with pytest.raises(pamix.InputError, match="mass"):
         fem.Truss(sq, [[0, 1]], E=1, rho=1, A=1, fixed=[0], mass="diagonal")
     with pytest.raises(pamix.InputError, match="members: expected shape"):
@@ -253,8 +290,9 @@ def test_truss_mechanisms_name_a_node() -> None:
 def test_truss_terms_rebuild_matrices_3d(mass: str) -> None:
     nodes = [[0, 0, 0], [2, 0, 0], [0, 2, 0], [0, 0, 2], [1, 1, 1.5]]
     members = [[0, 4], [1, 4], [2, 4], [3, 4], [1, 2], [2, 3], [1, 3]]
-    t = fem.Truss(nodes, members, E=[1, 2, 3, 4, 5, 6, 7], rho=1.5, A=0.3, fixed=[0, 1, 2, 3],
-                  mass=mass)
+    t = fem.Truss(
+        nodes, members, E=[1, 2, 3, 4, 5, 6, 7], rho=1.5, A=0.3, fixed=[0, 1, 2, 3], mass=mass
+    )
     tr = t.terms()
     assert np.allclose(tr.matrix("stiffness"), t.K, atol=1e-14)
     assert np.allclose(tr.matrix("mass"), t.M, atol=1e-14)

@@ -32,10 +32,12 @@ def test_linking_is_the_derivative_of_the_section_law() -> None:
         e[m] = h
         fd = (f.term_weights(b + e) - f.term_weights(b - e)) / (2 * h)
         assert np.allclose(T[:, m], fd, rtol=1e-7, atol=1e-9 * np.abs(fd).max())
-    t = fem.Truss([[0, 0], [3, 0], [0, 4]], [[0, 1], [1, 2]], E=2.0, rho=1.0, A=[1.0, 2.0],
-                  fixed=[0, 2])
-    assert np.allclose(t.linking(variable="area") @ np.ones(2),
-                       t.terms().weights / t.A[t.terms().member])
+    t = fem.Truss(
+        [[0, 0], [3, 0], [0, 4]], [[0, 1], [1, 2]], E=2.0, rho=1.0, A=[1.0, 2.0], fixed=[0, 2]
+    )
+    assert np.allclose(
+        t.linking(variable="area") @ np.ones(2), t.terms().weights / t.A[t.terms().member]
+    )
     with pytest.raises(pamix.InputError, match="depth"):
         t.linking(variable="depth")
 
@@ -45,8 +47,7 @@ def test_exact_section_law_equals_a_rebuilt_model() -> None:
     b0 = f.design_values("depth")
     w = f.A / b0
     b = b0 * np.array([1.5, 0.5, 1.0, 2.0, 0.1])
-    g = fem.Frame2D(f.nodes, f.members, E=f.E, rho=f.rho, A=w * b, I=w * b**3 / 12,
-                    fixed=[0, 3])
+    g = fem.Frame2D(f.nodes, f.members, E=f.E, rho=f.rho, A=w * b, I=w * b**3 / 12, fixed=[0, 3])
     assert np.allclose(f.term_weights(b), g.terms().weights, rtol=1e-13)
     assert np.allclose(g.terms().vectors, f.terms().vectors, atol=1e-12)
 
@@ -79,8 +80,15 @@ def test_example4_redesign(ex4: object, law: str) -> None:
     f = ex4.model
     b = np.maximum(r.b, 0.0)
     keep = b > 1e-9
-    g = fem.Frame2D(f.nodes, f.members[keep], E=f.E[keep], rho=f.rho[keep], A=b[keep],
-                    I=b[keep] ** 3 / 12, fixed=[6, 7, 8])
+    g = fem.Frame2D(
+        f.nodes,
+        f.members[keep],
+        E=f.E[keep],
+        rho=f.rho[keep],
+        A=b[keep],
+        I=b[keep] ** 3 / 12,
+        fixed=[6, 7, 8],
+    )
     mm, Ga, U = closed_loop_mismatch(ex4, f.term_weights(b) - f.terms().weights)
     A0, B0 = pc.state_space(f.M, ex4.D, f.K, ex4.B)
     A1, B1 = pc.state_space(g.M, ex4.D, g.K, ex4.B)

@@ -48,20 +48,9 @@ def qp_matrices(
 
     U(g) = U0 + gᵀ P g + 2 qᵀ g for g over the terms; ‖E g‖² = gᵀ (EᵀE) g.
     """
-    nq = M.shape[0]
     Bp = np.linalg.pinv(B)
     Hp = np.linalg.pinv(H)
-    acc = np.linalg.solve(M, B @ G @ H - np.hstack([K, D]))  # q'' = acc @ x
-    Lr = np.empty((terms.shape[1], 2 * nq))
-    for kind in (STIFFNESS, DAMPING, MASS):
-        sel = kinds == kind
-        a = terms[:, sel]
-        if kind == STIFFNESS:
-            Lr[sel] = np.hstack([a.T, np.zeros_like(a.T)])
-        elif kind == DAMPING:
-            Lr[sel] = np.hstack([np.zeros_like(a.T), a.T])
-        else:
-            Lr[sel] = a.T @ acc
+    Lr = _rows(M, D, K, B, H, G, terms, kinds)
     Ahat = Bp @ terms  # n_u × n_t
     Lam = Lr @ Hp  # n_t × n_z : rows λ_tᵀ = l_tᵀ H⁺
     Z = H @ X @ H.T
@@ -174,17 +163,18 @@ def reference_redesign(
 
 
 def _rows(M, D, K, B, H, G, terms, kinds) -> np.ndarray:  # noqa: ANN001
-    nq = M.shape[0]
-    acc = np.linalg.solve(M, B @ G @ H - np.hstack([K, D]))
-    Lr = np.empty((terms.shape[1], 2 * nq))
-    for i, kind in enumerate(kinds):
-        a = terms[:, i]
+    """Rows l_tᵀ of Bpᵀ L (n_t × 2n_q): (a_t, 0), (0, a_t) or a_tᵀ M⁻¹(BGH − [K D])."""
+    acc = np.linalg.solve(M, B @ G @ H - np.hstack([K, D]))  # q'' = acc @ x
+    Lr = np.empty((terms.shape[1], 2 * M.shape[0]))
+    for kind in (STIFFNESS, DAMPING, MASS):
+        sel = kinds == kind
+        a = terms[:, sel]
         if kind == STIFFNESS:
-            Lr[i] = np.concatenate([a, np.zeros(nq)])
+            Lr[sel] = np.hstack([a.T, np.zeros_like(a.T)])
         elif kind == DAMPING:
-            Lr[i] = np.concatenate([np.zeros(nq), a])
+            Lr[sel] = np.hstack([np.zeros_like(a.T), a.T])
         else:
-            Lr[i] = a @ acc
+            Lr[sel] = a.T @ acc
     return Lr
 
 

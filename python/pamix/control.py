@@ -99,12 +99,22 @@ class LQRResult:
         return bool(self.residual <= CARE_RESIDUAL_MAX)
 
     def __repr__(self) -> str:
-        return (f"LQRResult(K: {self.K.shape}, iterations={self.iterations}, "
-                f"residual={self.residual:.2e}, max Re λ={np.max(self.eigenvalues.real):.4g})")
+        return (
+            f"LQRResult(K: {self.K.shape}, iterations={self.iterations}, "
+            f"residual={self.residual:.2e}, max Re λ={np.max(self.eigenvalues.real):.4g})"
+        )
 
 
-def lqr(A: Any, B: Any, Q: Any, R: Any | None = None, *, K0: Any | None = None,
-        tol: float = NK_TOL, max_iter: int = 60) -> LQRResult:
+def lqr(
+    A: Any,
+    B: Any,
+    Q: Any,
+    R: Any | None = None,
+    *,
+    K0: Any | None = None,
+    tol: float = NK_TOL,
+    max_iter: int = 60,
+) -> LQRResult:
     r"""Full-state LQR by Newton–Kleinman iterations on :func:`pamix.lyap`.
 
     Solves :math:`A^TP + PA - PBR^{-1}B^TP + Q = 0` and returns :math:`K = R^{-1}B^TP`.
@@ -134,8 +144,9 @@ def lqr(A: Any, B: Any, Q: Any, R: Any | None = None, *, K0: Any | None = None,
     if hasattr(A, "M") and hasattr(A, "K"):
         D = getattr(A, "D", None)
         if D is None:
-            raise InputError("A: structural model has no damping D "
-                             "(set model.D = model.damping(...))")
+            raise InputError(
+                "A: structural model has no damping D (set model.D = model.damping(...))"
+            )
         A, B = state_space(A.M, D, A.K, B)
     a = as_matrix("A", A)
     n = a.shape[0]
@@ -151,7 +162,8 @@ def lqr(A: Any, B: Any, Q: Any, R: Any | None = None, *, K0: Any | None = None,
     P, K, it, res, step = _core.care(a, b, q, r, k0, float(tol), int(max_iter))
     if not res <= CARE_RESIDUAL_MAX:
         raise ConvergenceError(
-            f"lqr: Riccati residual {res:.2e} > {CARE_RESIDUAL_MAX:.0e} after {it} Newton steps")
+            f"lqr: Riccati residual {res:.2e} > {CARE_RESIDUAL_MAX:.0e} after {it} Newton steps"
+        )
     ev = np.linalg.eigvals(a - b @ K)
     return LQRResult(K=K, P=P, eigenvalues=ev, iterations=it, residual=res, step=step)
 
@@ -183,13 +195,27 @@ class OVCResult:
 
     def __repr__(self) -> str:
         ratio = np.array2string(self.variances / self.bounds, precision=4)
-        return (f"OVCResult(power={self.power:.5g}, variance/bound={ratio}, "
-                f"iterations={self.iterations}, converged={self.converged})")
+        return (
+            f"OVCResult(power={self.power:.5g}, variance/bound={ratio}, "
+            f"iterations={self.iterations}, converged={self.converged})"
+        )
 
 
-def ovc(A: Any, B: Any, C: Any, sigma2: Any, R: Any | None = None, *, X0: Any | None = None,
-        M: Any | None = None, q0: Any | None = None, beta: float = 1.0, tol: float = 1e-6,
-        max_iter: int = 500, lqr_tol: float = NK_TOL) -> OVCResult:
+def ovc(
+    A: Any,
+    B: Any,
+    C: Any,
+    sigma2: Any,
+    R: Any | None = None,
+    *,
+    X0: Any | None = None,
+    M: Any | None = None,
+    q0: Any | None = None,
+    beta: float = 1.0,
+    tol: float = 1e-6,
+    max_iter: int = 500,
+    lqr_tol: float = NK_TOL,
+) -> OVCResult:
     r"""Output-variance-constrained (OVC) controller, Hsieh, Skelton & Damra (1989).
 
     Minimise the control power :math:`U = \mathrm{tr}(R K X K^T)` subject to
@@ -230,8 +256,9 @@ def ovc(A: Any, B: Any, C: Any, sigma2: Any, R: Any | None = None, *, X0: Any | 
             raise InputError("X0: give X0, or M to use the default X0 = [0; M⁻¹][0; M⁻¹]ᵀ")
         X0m = impulse_covariance_input(M)
         if X0m.shape[0] != n:
-            raise InputError(f"M: expected shape ({n // 2}, {n // 2}) for {n} states, "
-                             f"found {np.shape(M)}")
+            raise InputError(
+                f"M: expected shape ({n // 2}, {n // 2}) for {n} states, found {np.shape(M)}"
+            )
     else:
         X0m = as_matrix("X0", X0, (n, n))
     q = 1.0 / s2 if q0 is None else as_vector("q0", q0, ny).copy()
@@ -255,11 +282,23 @@ def ovc(A: Any, B: Any, C: Any, sigma2: Any, R: Any | None = None, *, X0: Any | 
         comp = float(np.max(weight * np.abs(1.0 - ratio)))
         if viol <= tol and comp <= tol:
             power = float(np.trace(r @ K @ X @ K.T))
-            return OVCResult(K=K, q=q, variances=var, bounds=s2, active=weight > 1e-6,
-                             power=power, X=X, iterations=it, converged=True,
-                             violation=viol, complementarity=comp, history=history)
+            return OVCResult(
+                K=K,
+                q=q,
+                variances=var,
+                bounds=s2,
+                active=weight > 1e-6,
+                power=power,
+                X=X,
+                iterations=it,
+                converged=True,
+                violation=viol,
+                complementarity=comp,
+                history=history,
+            )
         q = q * ratio**beta
         K_prev = K
     raise ConvergenceError(
         f"ovc: no convergence in {max_iter} iterations (max violation {viol:.2e}, "
-        f"complementarity {comp:.2e} > tol {tol:.0e}); try beta < 1 or more iterations")
+        f"complementarity {comp:.2e} > tol {tol:.0e}); try beta < 1 or more iterations"
+    )

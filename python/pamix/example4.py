@@ -43,20 +43,32 @@ from .fem import Frame2D
 __all__ = ["PAPER", "SIGMA2", "build", "Example4", "redesign_frame", "run_example4"]
 
 #: The paper's printed numbers.
-PAPER = {"U0": 4.2584e4, "U": 3.8721e4, "reduction": 0.0907,
-         "db": np.array([0.7268, 0, 0, 0, 0, 0, -0.8022, 0, 0, 0])}
+PAPER = {
+    "U0": 4.2584e4,
+    "U": 3.8721e4,
+    "reduction": 0.0907,
+    "db": np.array([0.7268, 0, 0, 0, 0, 0, -0.8022, 0, 0, 0]),
+}
 #: The paper's output variance bounds (x, y displacement in², x, y velocity (in/s)²) at node 4.
 SIGMA2 = np.array([0.005, 0.00015, 5000.0, 1000.0])
 E, RHO = 1e7, 2.591e-4
 
-_NODES = [[0, 100], [100, 100], [200, 100], [0, 200], [100, 200], [200, 200],
-          [0, 0], [100, 0], [200, 0]]
+_NODES = [
+    [0, 100],
+    [100, 100],
+    [200, 100],
+    [0, 200],
+    [100, 200],
+    [200, 200],
+    [0, 0],
+    [100, 0],
+    [200, 0],
+]
 _MEMBERS = [[7, 1], [6, 0], [8, 2], [0, 3], [1, 4], [2, 5], [0, 1], [1, 2], [3, 4], [4, 5]]
 #: Variant "braced": member 7 is a diagonal brace from the base (node 7) to node 2 instead of
 #: the floor beam 1–2, so that two members (1 and 7) join node 2 to the ground, as the
 #: paper's result suggests (DESIGN.md §2).
-_MEMBERS_BRACED = [[7, 1], [6, 0], [8, 2], [0, 3], [1, 4], [2, 5], [6, 1], [1, 2], [3, 4],
-                   [4, 5]]
+_MEMBERS_BRACED = [[7, 1], [6, 0], [8, 2], [0, 3], [1, 4], [2, 5], [6, 1], [1, 2], [3, 4], [4, 5]]
 
 
 @dataclass
@@ -105,12 +117,12 @@ def build(bay: float = 100.0, story: float = 100.0, geometry: str = "frame") -> 
     factor = 1.0 if np.max(ratio) > 1.0 else 0.5 * float(np.max(ratio))
     s2 = SIGMA2 * factor
     res = control.ovc(A, Bs, C, s2, X0=X0, tol=1e-6, max_iter=2000)
-    return Example4(model=f, D=D, B=B, H=H, C=C, sigma2=s2, factor=factor, ovc=res,
-                    G=-res.K, X0=X0)
+    return Example4(model=f, D=D, B=B, H=H, C=C, sigma2=s2, factor=factor, ovc=res, G=-res.K, X0=X0)
 
 
-def _solve(ex: Example4, T: np.ndarray, s: np.ndarray, lower: np.ndarray,
-           upper: np.ndarray | None) -> tuple[np.ndarray, float, float, str]:
+def _solve(
+    ex: Example4, T: np.ndarray, s: np.ndarray, lower: np.ndarray, upper: np.ndarray | None
+) -> tuple[np.ndarray, float, float, str]:
     """Call the library's redesign over the frame's terms (pamix.redesign_terms when present,
     else the numpy/scipy/Clarabel reference of the same method). Returns (g, U0, U, engine)."""
     import pamix
@@ -119,14 +131,28 @@ def _solve(ex: Example4, T: np.ndarray, s: np.ndarray, lower: np.ndarray,
     kinds = np.where(tr.kind == "mass", 2, 0)
     f = ex.model
     if hasattr(pamix, "redesign_terms"):
-        r = pamix.redesign_terms(f.M, ex.D, f.K, ex.B, ex.H, ex.G, terms=tr.vectors, kinds=kinds,
-                                 s=s, T=T, lower=lower, upper=upper, X0=ex.X0)
+        r = pamix.redesign_terms(
+            f.M,
+            ex.D,
+            f.K,
+            ex.B,
+            ex.H,
+            ex.G,
+            terms=tr.vectors,
+            kinds=kinds,
+            s=s,
+            T=T,
+            lower=lower,
+            upper=upper,
+            X0=ex.X0,
+        )
         g = np.asarray(getattr(r, "delta", getattr(r, "g", None)))
         return g, float(r.U0), float(r.U), "pamix.redesign_terms"
     from ._reference import reference_redesign
 
-    r = reference_redesign(f.M, ex.D, f.K, ex.B, ex.H, ex.G, tr.vectors, kinds, s, lower,
-                           upper=upper, T=T, X0=ex.X0)
+    r = reference_redesign(
+        f.M, ex.D, f.K, ex.B, ex.H, ex.G, tr.vectors, kinds, s, lower, upper=upper, T=T, X0=ex.X0
+    )
     return r.g, r.U0, r.U, "reference (numpy+scipy+Clarabel)"
 
 
@@ -143,8 +169,9 @@ def closed_loop_mismatch(ex: Example4, dw: np.ndarray) -> tuple[float, np.ndarra
     nq = f.n_dofs
     acc = np.linalg.solve(f.M, ex.B @ ex.G @ ex.H - np.hstack([f.K, ex.D]))
     a = tr.vectors
-    Lr = np.where((tr.kind == "mass")[:, None], a.T @ acc,
-                  np.hstack([a.T, np.zeros((a.shape[1], nq))]))
+    Lr = np.where(
+        (tr.kind == "mass")[:, None], a.T @ acc, np.hstack([a.T, np.zeros((a.shape[1], nq))])
+    )
     F = (a * dw) @ Lr
     Bp, Hp = np.linalg.pinv(ex.B), np.linalg.pinv(ex.H)
     Ga = ex.G + Bp @ F @ Hp
@@ -177,8 +204,9 @@ class FrameRedesign:
         return 1.0 - self.U / self.U0
 
 
-def redesign_frame(ex: Example4, law: str = "first-order", tol: float = 1e-9,
-                   max_iter: int = 30) -> FrameRedesign:
+def redesign_frame(
+    ex: Example4, law: str = "first-order", tol: float = 1e-9, max_iter: int = 30
+) -> FrameRedesign:
     r"""Redesign the member depths b (b >= 0) for the ideal loop of ``ex``.
 
     ``law="first-order"``: the paper's treatment, term weights :math:`w = w_0 + T\Delta b`
@@ -222,8 +250,9 @@ def redesign_frame(ex: Example4, law: str = "first-order", tol: float = 1e-9,
         b = b0 + g[:nm]
     from .errors import ConvergenceError
 
-    raise ConvergenceError(f"exact section law: mismatch {mm:.2e} > {tol:.0e} after {max_iter} "
-                           "re-linearisations")
+    raise ConvergenceError(
+        f"exact section law: mismatch {mm:.2e} > {tol:.0e} after {max_iter} re-linearisations"
+    )
 
 
 def run_example4(png: str | None = "example4.png", out: Any = None) -> int:
@@ -235,30 +264,45 @@ def run_example4(png: str | None = "example4.png", out: Any = None) -> int:
     for geometry in ("frame", "braced"):
         ex = build(geometry=geometry)
         o = ex.ovc
-        title = ("two-bay two-storey frame (pamix/example4.py)" if geometry == "frame" else
-                 "variant: member 7 = brace from the base to node 2")
+        title = (
+            "two-bay two-storey frame (pamix/example4.py)"
+            if geometry == "frame"
+            else "variant: member 7 = brace from the base to node 2"
+        )
         p(f"\n=== Example 4: {title} ===")
-        p(f"model: {ex.model}; natural frequencies (rad/s) "
-          f"{np.array2string(ex.model.natural_frequencies()[:4], precision=4)} ...")
-        p(f"OVC: sigma^2 = paper x {ex.factor:.4g}; {o.iterations} iterations, "
-          f"converged={o.converged}, power {o.power:.5g}")
-        p(f"     variance/bound = {np.array2string(o.variances / o.bounds, precision=4)}, "
-          f"active = {o.active.astype(int)}")
+        p(
+            f"model: {ex.model}; natural frequencies (rad/s) "
+            f"{np.array2string(ex.model.natural_frequencies()[:4], precision=4)} ..."
+        )
+        p(
+            f"OVC: sigma^2 = paper x {ex.factor:.4g}; {o.iterations} iterations, "
+            f"converged={o.converged}, power {o.power:.5g}"
+        )
+        p(
+            f"     variance/bound = {np.array2string(o.variances / o.bounds, precision=4)}, "
+            f"active = {o.active.astype(int)}"
+        )
         rows = []
         for law in ("first-order", "exact"):
             r = redesign_frame(ex, law)
             rows.append(r)
-            p(f"redesign ({law}, {r.engine}): U0 = {r.U0:.5g}, U = {r.U:.5g}, reduction = "
-              f"{100 * r.reduction:.2f} %  (paper 9.07 %), QP solves {r.iterations}, "
-              f"closed-loop mismatch {r.mismatch:.2e}")
+            p(
+                f"redesign ({law}, {r.engine}): U0 = {r.U0:.5g}, U = {r.U:.5g}, reduction = "
+                f"{100 * r.reduction:.2f} %  (paper 9.07 %), QP solves {r.iterations}, "
+                f"closed-loop mismatch {r.mismatch:.2e}"
+            )
         p("member   Δb first-order   Δb exact law   paper")
         for i in range(10):
-            p(f"{i + 1:6d}   {rows[0].db[i]:+14.4f}   {rows[1].db[i]:+12.4f}   "
-              f"{PAPER['db'][i]:+.4f}")
+            p(
+                f"{i + 1:6d}   {rows[0].db[i]:+14.4f}   {rows[1].db[i]:+12.4f}   "
+                f"{PAPER['db'][i]:+.4f}"
+            )
         if geometry == "frame":
-            p(f"paper: U0 = {PAPER['U0']:.5g}, U = {PAPER['U']:.5g}. Differences: Fig. 3 "
-              "(lengths, numbering) is not in the paper, and the power scale depends on it; "
-              "member 7 cannot change here (only member 1 joins node 2 to the ground, Lemma 1).")
+            p(
+                f"paper: U0 = {PAPER['U0']:.5g}, U = {PAPER['U']:.5g}. Differences: Fig. 3 "
+                "(lengths, numbering) is not in the paper, and the power scale depends on it; "
+                "member 7 cannot change here (only member 1 joins node 2 to the ground, Lemma 1)."
+            )
         ok = ok and rows[1].mismatch <= 1e-9 and o.converged
         if png and geometry == "frame":
             _draw(ex, rows[1], png, p)

@@ -66,7 +66,8 @@ def _parse_fixed(fixed: Any, nnodes: int, dpn: int, names: dict[str, int]) -> np
             raise InputError(f"fixed: node {int(node)} does not exist ({nnodes} nodes, 0-based)")
         if not 0 <= int(d) < dpn:
             raise InputError(
-                f"fixed: node {int(node)} direction {d} does not exist ({dpn} per node)")
+                f"fixed: node {int(node)} direction {d} does not exist ({dpn} per node)"
+            )
         out.append((int(node), int(d)))
     out = sorted(set(out))
     return np.array(out, dtype=np.int64).reshape(-1, 2)
@@ -103,8 +104,9 @@ def _parse_members(members: Any, nnodes: int) -> np.ndarray:
     return np.ascontiguousarray(arr)
 
 
-def rayleigh_coefficients(omega_i: float, omega_j: float, zeta_i: float,
-                          zeta_j: float | None = None) -> tuple[float, float]:
+def rayleigh_coefficients(
+    omega_i: float, omega_j: float, zeta_i: float, zeta_j: float | None = None
+) -> tuple[float, float]:
     r"""Coefficients of Rayleigh damping :math:`D = \alpha M + \beta K`.
 
     Solves :math:`\zeta_k = \alpha/(2\omega_k) + \beta\omega_k/2` for the two modes
@@ -157,15 +159,25 @@ class ElementaryTerms:
 
     def __repr__(self) -> str:
         ns = int(np.sum(self.kind == "stiffness"))
-        return (f"ElementaryTerms({self.n_terms} terms: {ns} stiffness, "
-                f"{self.n_terms - ns} mass, over {self.vectors.shape[0]} DOFs)")
+        return (
+            f"ElementaryTerms({self.n_terms} terms: {ns} stiffness, "
+            f"{self.n_terms - ns} mass, over {self.vectors.shape[0]} DOFs)"
+        )
 
 
 class _Model:
     _dir_names: tuple[str, ...] = ()
 
-    def __init__(self, raw: dict[str, Any], nodes: np.ndarray, members: np.ndarray,
-                 E: np.ndarray, rho: np.ndarray, A: np.ndarray, fixed: np.ndarray) -> None:
+    def __init__(
+        self,
+        raw: dict[str, Any],
+        nodes: np.ndarray,
+        members: np.ndarray,
+        E: np.ndarray,
+        rho: np.ndarray,
+        A: np.ndarray,
+        fixed: np.ndarray,
+    ) -> None:
         self._raw = raw
         self.nodes = nodes
         self.members = members
@@ -216,7 +228,8 @@ class _Model:
             return self.dofs.index((int(node), d))
         except ValueError:
             raise InputError(
-                f"dof: node {node} direction {d!r} is fixed or does not exist") from None
+                f"dof: node {node} direction {d!r} is fixed or does not exist"
+            ) from None
 
     # -- modal quantities -----------------------------------------------------------------
     def _eig(self) -> tuple[np.ndarray, np.ndarray]:
@@ -241,8 +254,12 @@ class _Model:
         r"""Mass-normalised mode shapes Φ (columns), :math:`\Phi^T M \Phi = I`."""
         return self._eig()[1].copy()
 
-    def damping(self, zeta: float | Sequence[float] = 0.01, modes: tuple[int, int] = (0, 1),
-                method: str = "rayleigh") -> np.ndarray:
+    def damping(
+        self,
+        zeta: float | Sequence[float] = 0.01,
+        modes: tuple[int, int] = (0, 1),
+        method: str = "rayleigh",
+    ) -> np.ndarray:
         r"""Proportional damping matrix D from a target damping ratio.
 
         ``method="rayleigh"``: :math:`D = \alpha M + \beta K` with damping ratio ``zeta`` (or a
@@ -332,8 +349,14 @@ class _Model:
         return T
 
     # -- drawing --------------------------------------------------------------------------
-    def plot(self, ax: Any = None, values: Sequence[float] | None = None, label: str = "",
-             numbers: bool = True, cmap: str = "coolwarm") -> Any:
+    def plot(
+        self,
+        ax: Any = None,
+        values: Sequence[float] | None = None,
+        label: str = "",
+        numbers: bool = True,
+        cmap: str = "coolwarm",
+    ) -> Any:
         """Draw the members (numbered from 1, as in the paper's figures), optionally coloured
         by ``values`` (one per member, e.g. the redesign's changes). Needs matplotlib."""
         import matplotlib.pyplot as plt
@@ -356,15 +379,23 @@ class _Model:
             if numbers:
                 mid = 0.5 * (p + q)
                 txt = f"{e + 1}" if vals is None else f"{e + 1}\n{vals[e]:+.3g}"
-                ax.text(mid[0], mid[1], txt, ha="center", va="center", fontsize=8,
-                        bbox={"boxstyle": "round", "fc": "w", "alpha": 0.8})
+                ax.text(
+                    mid[0],
+                    mid[1],
+                    txt,
+                    ha="center",
+                    va="center",
+                    fontsize=8,
+                    bbox={"boxstyle": "round", "fc": "w", "alpha": 0.8},
+                )
         fixed_nodes = sorted({int(n) for n, _ in self.fixed})
         ax.plot(self.nodes[:, 0], self.nodes[:, 1], "o", color="0.3", ms=5)
         if fixed_nodes:
             ax.plot(self.nodes[fixed_nodes, 0], self.nodes[fixed_nodes, 1], "s", color="k", ms=9)
         for k, p in enumerate(self.nodes):
-            ax.annotate(f"n{k + 1}", p, textcoords="offset points", xytext=(6, 6), fontsize=8,
-                        color="0.3")
+            ax.annotate(
+                f"n{k + 1}", p, textcoords="offset points", xytext=(6, 6), fontsize=8, color="0.3"
+            )
         if vals is not None:
             sm = plt.cm.ScalarMappable(norm=norm, cmap=cm)
             ax.figure.colorbar(sm, ax=ax, label=label or "change")
@@ -373,8 +404,10 @@ class _Model:
         return ax
 
     def __repr__(self) -> str:
-        return (f"{type(self).__name__}({self.nodes.shape[0]} nodes, {self.members.shape[0]} "
-                f"members, {self.n_dofs} free DOFs)")
+        return (
+            f"{type(self).__name__}({self.nodes.shape[0]} nodes, {self.members.shape[0]} "
+            f"members, {self.n_dofs} free DOFs)"
+        )
 
 
 class Truss(_Model):
@@ -403,8 +436,16 @@ class Truss(_Model):
     ([(1, 0), (1, 1)], [(1, 'x'), (1, 'y')])
     """
 
-    def __init__(self, nodes: Any, members: Any, E: Any, rho: Any, A: Any, fixed: Any = (),
-                 mass: str = "lumped") -> None:
+    def __init__(
+        self,
+        nodes: Any,
+        members: Any,
+        E: Any,
+        rho: Any,
+        A: Any,
+        fixed: Any = (),
+        mass: str = "lumped",
+    ) -> None:
         nd = _parse_nodes(nodes)
         dim = nd.shape[1]
         if dim not in (2, 3):
@@ -460,16 +501,26 @@ class Frame2D(_Model):
 
     _dir_names = ("x", "y", "rz")
 
-    def __init__(self, nodes: Any, members: Any, E: Any, rho: Any, A: Any, I: Any,  # noqa: E741
-                 fixed: Any = ()) -> None:
+    def __init__(
+        self,
+        nodes: Any,
+        members: Any,
+        E: Any,
+        rho: Any,
+        A: Any,
+        I: Any,  # noqa: E741
+        fixed: Any = (),
+    ) -> None:
         nd = _parse_nodes(nodes)
         if nd.shape[1] != 2:
             raise InputError(
-                f"nodes: a plane frame needs 2 coordinates per node, found {nd.shape[1]}")
+                f"nodes: a plane frame needs 2 coordinates per node, found {nd.shape[1]}"
+            )
         mem = _parse_members(members, nd.shape[0])
         nm = mem.shape[0]
-        E_, rho_, A_, I_ = (as_vector(n, v, nm)
-                            for n, v in (("E", E), ("rho", rho), ("A", A), ("I", I)))
+        E_, rho_, A_, I_ = (
+            as_vector(n, v, nm) for n, v in (("E", E), ("rho", rho), ("A", A), ("I", I))
+        )
         fx = _parse_fixed(fixed, nd.shape[0], 3, _DIRS_FRAME)
         raw = _core.fem_frame2d(nd, mem, E_, rho_, A_, I_, fx)
         super().__init__(raw, nd, mem, E_, rho_, A_, fx)
