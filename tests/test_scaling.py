@@ -234,3 +234,22 @@ def test_cli_scaling_writes_csv_json_png(tmp_path, capsys):
     assert (tmp_path / "sc.csv").read_text().startswith("bays,stories,n_states")
     assert (tmp_path / "sc.png").stat().st_size > 1000
     assert main(["scaling", "--sizes", "2y2", "--out", str(stem)]) == 2
+
+
+def test_redesign_dispatches_large_problems_to_the_scale_path() -> None:
+    """pamix.redesign(method="exact") above DISPATCH_TERMS takes the O(n²) path, same optimum."""
+    from pamix.scaling import DISPATCH_TERMS, ScaleResult
+
+    prob = truss_problem(6, 20)  # 1,280 terms, 560 states
+    st = pamix.LumpedStructure(**{k: prob[k] for k in ("Bk", "k", "Bd", "d", "Bm", "m")})
+    assert st.values.size >= DISPATCH_TERMS
+    args = {"B": prob["B"], "H": prob["H"], "G": prob["G"], "lower": prob["lower"]}
+    auto = pamix.redesign(st, **args)
+    dense = pamix.redesign(st, **args, solver="dense")
+    assert isinstance(auto, ScaleResult) and not isinstance(dense, ScaleResult)
+    assert auto.method == "exact-scale" and auto.check()
+    assert abs(auto.U - dense.U) <= 1e-9 * dense.U0
+    with pytest.raises(pamix.InputError, match="solver"):
+        pamix.redesign(st, **args, solver="fast")
+    with pytest.raises(pamix.InputError, match="solver"):
+        pamix.redesign(st, **args, method="algorithm2", solver="large")

@@ -762,6 +762,29 @@ def redesign_terms(
     return res
 
 
+def _large_path_applies(
+    structure: LumpedStructure, method: str, lo: np.ndarray, upper: object, options: dict
+) -> bool:
+    """Whether ``solver="auto"`` takes the O(n²)-memory exact path of :mod:`pamix.scaling`.
+
+    It does for method "exact" with default options, at least
+    ``pamix.scaling.DISPATCH_TERMS`` elements, array or scalar bounds, and current values
+    that satisfy them (that path's active-set QP starts at the current design).
+    """
+    from .scaling import DISPATCH_TERMS
+
+    v = structure.values
+    if method != "exact" or options or v.size < DISPATCH_TERMS or isinstance(upper, dict):
+        return False
+    if np.any(v < lo):
+        return False
+    if upper is not None:
+        up = np.broadcast_to(np.asarray(upper, dtype=float), v.shape)
+        if np.any(v > up):
+            return False
+    return True
+
+
 def redesign(
     structure: LumpedStructure,
     B: object,
@@ -774,6 +797,7 @@ def redesign(
     method: str = "exact",
     *,
     allow_degenerate: bool = False,
+    solver: str = "auto",
     **options: Any,
 ) -> RedesignResult:
     r"""Redesign a lumped structure for minimum active control power (paper Secs. II–IV).
@@ -799,6 +823,14 @@ def redesign(
     method : {"exact", "algorithm1", "algorithm2"}
     allow_degenerate : bool
         Return instead of raising when the optimum deletes the structure (M' singular).
+    solver : {"auto", "dense", "large"}
+        How "exact" is computed. "dense": Hadamard assembly of the full P and EᵀE and a
+        dense null space (returns a :class:`RedesignResult`). "large": the O(n²)-memory path
+        of :func:`pamix.redesign_large` (structured sparse null space, matrix-free reduced
+        QP; returns a :class:`pamix.scaling.ScaleResult` with the same fields, ``check()``
+        and per-phase ``timings``). "auto" (default) takes "large" for method "exact" with
+        default options, at least ``pamix.scaling.DISPATCH_TERMS`` (1,000) elements and
+        current values inside the bounds; both give the same optimum (tests: ≤ 1e-9 in U).
     **options
         Solver options, see :func:`redesign_terms`.
 
@@ -825,6 +857,29 @@ def redesign(
             if key not in names:
                 raise InputError(f"lower: unknown element {key!r} (known: {', '.join(names)})")
             lo[names.index(key)] = float(val)
+    if solver not in ("auto", "dense", "large"):
+        raise InputError(f"solver: must be 'auto', 'dense' or 'large', got {solver!r}")
+    if solver == "large" or (
+        solver == "auto" and _large_path_applies(structure, method, lo, upper, options)
+    ):
+        if method != "exact" or options:
+            raise InputError(
+                "solver: 'large' solves method='exact' with default options only "
+                f"(got method={method!r}, options {sorted(options)})"
+            )
+        from .scaling import redesign_large
+
+        return redesign_large(  # type: ignore[return-value]
+            structure,
+            B=B,
+            H=H,
+            G=G,
+            lower=lo,
+            upper=upper,
+            R=R,
+            X0=X0,
+            allow_degenerate=allow_degenerate,
+        )
     return redesign_terms(
         structure.M,
         structure.D,

@@ -142,6 +142,33 @@ class ScaleResult:
     def converged(self) -> bool:
         return True
 
+    def check(self, tol: float = 1e-9, raise_on_failure: bool = True) -> Any:
+        """The self-checks the core ran on this answer, as a :class:`pamix.CheckReport`.
+
+        The core rebuilt M', D', K' from the redesigned element values and compared the
+        redesigned closed loop (with Ga) with the ideal one (relative residual ≤ ``tol``),
+        measured the bound violation (≤ ``tol`` absolute) and tested M' ≻ 0 (Cholesky).
+        Raises :class:`pamix.DegenerateSolutionError` if M' is not positive definite and
+        :class:`pamix.NumericalError` if another check fails, unless
+        ``raise_on_failure=False``.
+        """
+        from .errors import DegenerateSolutionError, NumericalError
+        from .redesign import CheckReport
+
+        c = self.checks
+        rep = CheckReport()
+        rep.items.append(("M' positive definite", bool(c["mass_pd"]), "Cholesky of M'"))
+        cl = float(c["closed_loop_residual"])
+        rep.items.append(
+            ("closed loop unchanged", cl <= tol, f"relative residual {cl:.2e} (tol {tol:.0e})")
+        )
+        bv = float(c["bound_violation"])
+        rep.items.append(("bounds", bv <= tol, f"largest violation {bv:.2e}"))
+        if raise_on_failure and not rep.ok:
+            cls = DegenerateSolutionError if not c["mass_pd"] else NumericalError
+            raise cls("redesign check failed:\n" + str(rep))
+        return rep
+
     @property
     def status(self) -> str:
         c = self.checks
