@@ -28,25 +28,7 @@ pub fn mm(lhs: MatRef<'_, f64>, rhs: MatRef<'_, f64>) -> Mat<f64> {
 
 /// a · aᵀ computed on its lower triangle and mirrored (symmetric by construction).
 pub fn gram_rows(a: MatRef<'_, f64>) -> Mat<f64> {
-    let n = a.nrows();
-    let mut out = Mat::<f64>::zeros(n, n);
-    tri_matmul(
-        out.as_mut(),
-        BlockStructure::TriangularLower,
-        a,
-        BlockStructure::Rectangular,
-        a.transpose(),
-        BlockStructure::Rectangular,
-        None,
-        1.0,
-        par(),
-    );
-    for j in 0..n {
-        for i in 0..j {
-            out[(i, j)] = out.read(j, i);
-        }
-    }
-    out
+    sym_product(a, a)
 }
 
 /// lhs · rhsᵀ where the result is known to be symmetric (lower triangle computed, mirrored).
