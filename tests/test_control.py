@@ -9,7 +9,7 @@ import scipy.linalg as sla
 import pamix
 import pamix.control as pc
 import pamix.fem as fem
-from pamix.models import random_stable
+from pamix.models import chain_system, random_stable
 
 
 def _rel(a: np.ndarray, b: np.ndarray) -> float:
@@ -65,16 +65,40 @@ def test_lqr_of_a_lightly_damped_frame() -> None:
     assert r.P.shape == (n, n) and r.K.shape == (2, n)
 
 
-def test_lqr_unstable_needs_a_stabilising_start() -> None:
+def test_lqr_unstable_a() -> None:
     A = np.array([[0.0, 1.0], [2.0, -1.0]])  # eigenvalues 1, −2
     B = np.array([[0.0], [1.0]])
     Q = np.eye(2)
+    P = sla.solve_continuous_are(A, B, Q, np.eye(1))
+    # the sign-function start needs no stabilising gain
+    r = pc.lqr(A, B, Q)
+    assert r.sign_iterations > 0 and _rel(r.P, P) <= 1e-12
+    assert np.max(r.eigenvalues.real) < 0
+    # Newton–Kleinman alone needs one, and says so
     with pytest.raises(pamix.InputError, match="K0"):
-        pc.lqr(A, B, Q)
+        pc.lqr(A, B, Q, method="newton")
     with pytest.raises(pamix.InputError, match="K0: A − B·K0 is not stable"):
         pc.lqr(A, B, Q, K0=np.zeros((1, 2)))
     r = pc.lqr(A, B, Q, K0=np.array([[5.0, 2.0]]))
-    assert _rel(r.P, sla.solve_continuous_are(A, B, Q, np.eye(1))) <= 1e-10
+    assert r.sign_iterations == 0 and _rel(r.P, P) <= 1e-10
+    # no gain stabilises an unstable mode the input cannot reach
+    with pytest.raises(pamix.InputError, match="stabilisable"):
+        pc.lqr(np.diag([1.0, -1.0]), np.array([[0.0], [1.0]]), Q)
+    with pytest.raises(pamix.InputError, match="method"):
+        pc.lqr(A, B, Q, method="schur")
+
+
+@pytest.mark.parametrize("n", [40, 120])
+def test_lqr_sign_and_newton_agree(n: int) -> None:
+    A, Bw = chain_system(n // 2, zeta=0.01, seed=n)
+    B = Bw[:, [n // 2, n - 1]]
+    Q = np.eye(n)
+    rs = pc.lqr(A, B, Q)
+    rn = pc.lqr(A, B, Q, method="newton")
+    assert rs.sign_iterations > 0 and rn.sign_iterations == 0
+    assert rs.iterations <= 3 < rn.iterations
+    assert _rel(rs.K, rn.K) <= 1e-10
+    assert rs.residual <= 1e-13
 
 
 def test_lqr_bad_input() -> None:

@@ -82,7 +82,8 @@ class LQRResult:
     Attributes
     ----------
     K : (m, n) gain; P : (n, n) stabilising CARE solution; eigenvalues : closed-loop
-    eigenvalues of A − BK; iterations : Newton–Kleinman steps; residual : relative CARE
+    eigenvalues of A − BK; iterations : Newton–Kleinman steps; sign_iterations : steps of
+    the Hamiltonian sign-function start (0 when Newton–Kleinman started from K0 or 0); residual : relative CARE
     residual ‖AᵀP+PA−PBR⁻¹BᵀP+Q‖_F / (2‖A‖_F‖P‖_F + ‖PBR⁻¹BᵀP‖_F + ‖Q‖_F); step : last
     relative change of P.
     """
@@ -93,6 +94,7 @@ class LQRResult:
     iterations: int
     residual: float
     step: float
+    sign_iterations: int = 0
 
     @property
     def converged(self) -> bool:
@@ -100,7 +102,8 @@ class LQRResult:
 
     def __repr__(self) -> str:
         return (
-            f"LQRResult(K: {self.K.shape}, iterations={self.iterations}, "
+            f"LQRResult(K: {self.K.shape}, sign_iterations={self.sign_iterations}, "
+            f"iterations={self.iterations}, "
             f"residual={self.residual:.2e}, max Re λ={np.max(self.eigenvalues.real):.4g})"
         )
 
@@ -114,15 +117,26 @@ def lqr(
     K0: Any | None = None,
     tol: float = NK_TOL,
     max_iter: int = 60,
+    method: str = "sign",
 ) -> LQRResult:
-    r"""Full-state LQR by Newton–Kleinman iterations on :func:`pamix.lyap`.
+    r"""Full-state LQR: Hamiltonian sign-function start, then Newton–Kleinman on :func:`pamix.lyap`.
 
     Solves :math:`A^TP + PA - PBR^{-1}B^TP + Q = 0` and returns :math:`K = R^{-1}B^TP`.
-    Each step solves :math:`(A-BK_k)^TP_k + P_k(A-BK_k) + Q + K_k^TRK_k = 0`; the start
-    :math:`K_0 = 0` is used when A is stable (every damped structure is); for an unstable A
-    pass a stabilising ``K0`` or an :class:`InputError` says so. Stops when the relative
-    step of P is below ``tol`` and checks the relative CARE residual (≤ 1e-9, else
-    :class:`ConvergenceError`).
+
+    * ``method="sign"`` (default): the matrix sign function of the Hamiltonian
+      :math:`H = [A, -BR^{-1}B^T; -Q, -A^T]` (Newton iteration with determinant scaling,
+      ~15 LU inversions of a 2n × 2n matrix, no Schur form) gives a first P; Newton–Kleinman
+      then polishes it (usually 2 steps). A need not be stable, only (A, B) stabilisable and
+      (Q, A) detectable. If the sign-function gain does not stabilise, it falls back to
+      ``"newton"``.
+    * ``method="newton"``: Newton–Kleinman from ``K0``, or from :math:`K_0 = 0` when A is
+      stable (every damped structure is); each step solves
+      :math:`(A-BK_k)^TP_k + P_k(A-BK_k) + Q + K_k^TRK_k = 0`. A given ``K0`` always
+      selects this.
+
+    Every Newton step checks that A − BK is stable (from the Schur form of its Lyapunov
+    solve). Stops when the relative step of P is below ``tol`` and checks the relative CARE
+    residual (≤ 1e-9, else :class:`ConvergenceError`).
 
     Parameters
     ----------
@@ -159,13 +173,19 @@ def lqr(
     k0 = None if K0 is None else as_matrix("K0", K0, (m, n))
     if not (tol > 0 and np.isfinite(tol)):
         raise InputError(f"tol: must be a positive number, got {tol}")
-    P, K, it, res, step = _core.care(a, b, q, r, k0, float(tol), int(max_iter))
+    if method not in ("sign", "newton"):
+        raise InputError(f"method: must be 'sign' or 'newton', got {method!r}")
+    P, K, it, sit, res, step = _core.care(
+        a, b, q, r, k0, float(tol), int(max_iter), method == "sign"
+    )
     if not res <= CARE_RESIDUAL_MAX:
         raise ConvergenceError(
             f"lqr: Riccati residual {res:.2e} > {CARE_RESIDUAL_MAX:.0e} after {it} Newton steps"
         )
     ev = np.linalg.eigvals(a - b @ K)
-    return LQRResult(K=K, P=P, eigenvalues=ev, iterations=it, residual=res, step=step)
+    return LQRResult(
+        K=K, P=P, eigenvalues=ev, iterations=it, residual=res, step=step, sign_iterations=sit
+    )
 
 
 @dataclass

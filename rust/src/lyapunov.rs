@@ -72,6 +72,9 @@ pub struct LyapInfo {
     /// 2‖A‖_F‖X‖_F / ‖Q‖_F, a lower bound of the condition number of X ↦ A X + X Aᵀ
     /// (0 when Q = 0).
     pub cond_lower: f64,
+    /// Largest real part of the eigenvalues of A, read from its real Schur form (free: the
+    /// Newton–Kleinman iteration uses it to check that each closed loop is stable).
+    pub max_re_eig: f64,
     /// Real Schur factorisation A = U T Uᵀ.
     pub t_schur: f64,
     /// C = Uᵀ Q U.
@@ -158,6 +161,7 @@ pub fn lyap_with(
     let schur = real_schur(a, par)?;
     info.t_schur = t0.elapsed().as_secs_f64();
     let (t, u) = (schur.t.as_ref(), schur.z.as_ref());
+    info.max_re_eig = schur.max_re_eig();
 
     // C = −Uᵀ Q U, upper triangle (the kernel reads only that).
     let t0 = Instant::now();

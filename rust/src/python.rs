@@ -463,9 +463,10 @@ fn py_fem_frame2d<'py>(
 
 // ───────────────────────────── control: Riccati (helper "fem") ─────────────────────────────
 
-/// care(A, B, Q, R, K0, tol, max_iter) -> (P, K, iterations, residual, step); Newton–Kleinman.
+/// care(A, B, Q, R, K0, tol, max_iter, sign=True) -> (P, K, iterations, sign_iterations,
+/// residual, step): sign-function start (unless `sign` is false or K0 given), Newton–Kleinman.
 #[pyfunction]
-#[pyo3(name = "care", signature = (a, b, q, r, k0, tol, max_iter))]
+#[pyo3(name = "care", signature = (a, b, q, r, k0, tol, max_iter, sign=true))]
 #[allow(clippy::too_many_arguments, clippy::type_complexity)]
 fn py_care<'py>(
     py: Python<'py>,
@@ -476,9 +477,11 @@ fn py_care<'py>(
     k0: Option<PyReadonlyArray2<'py, f64>>,
     tol: f64,
     max_iter: usize,
+    sign: bool,
 ) -> PyResult<(
     Bound<'py, PyArray2<f64>>,
     Bound<'py, PyArray2<f64>>,
+    usize,
     usize,
     f64,
     f64,
@@ -493,12 +496,17 @@ fn py_care<'py>(
     };
     let s = py
         .allow_threads(|| {
-            crate::riccati::care(
+            crate::riccati::care_with(
                 a.as_ref(),
                 b.as_ref(),
                 q.as_ref(),
                 r.as_ref(),
                 k0.as_ref().map(|k| k.as_ref()),
+                if sign {
+                    crate::riccati::Start::Sign
+                } else {
+                    crate::riccati::Start::Newton
+                },
                 tol,
                 max_iter,
             )
@@ -508,6 +516,7 @@ fn py_care<'py>(
         to_numpy(py, s.p.as_ref()),
         to_numpy(py, s.k.as_ref()),
         s.iterations,
+        s.sign_iterations,
         s.residual,
         s.step,
     ))

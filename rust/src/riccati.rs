@@ -1,17 +1,27 @@
-//! Continuous algebraic Riccati equation  AᵀP + PA − P B R⁻¹ Bᵀ P + Q = 0  (LQR), by
-//! Newton–Kleinman iterations on [`crate::lyapunov::lyap`].
+//! Continuous algebraic Riccati equation  AᵀP + PA − P B R⁻¹ Bᵀ P + Q = 0  (LQR).
 //!
-//! Iteration (Kleinman 1968): given a stabilising gain K_k, solve the Lyapunov equation
-//!   (A − B K_k)ᵀ P_k + P_k (A − B K_k) + Q + K_kᵀ R K_k = 0,   then K_{k+1} = R⁻¹ Bᵀ P_k.
-//! Every iterate is stabilising and P_k decreases monotonically to the stabilising solution;
-//! convergence is quadratic near it. The start K_0 = 0 is stabilising when A is stable
-//! (damped structures); otherwise the caller must supply a stabilising K_0.
+//! Two stages, both on dense faer kernels:
+//! 1. **Start: the matrix sign function of the Hamiltonian** H = [A −G; −Q −Aᵀ], G = BR⁻¹Bᵀ
+//!    (Roberts 1971; Byers 1987): Z ← ½(μZ + (μZ)⁻¹) with determinant scaling
+//!    μ = |det Z|^(−1/2n), the Hamiltonian structure restored after every step. Its limit W =
+//!    sign(H) has the stable invariant subspace [I; P] as the null space of W + I, so P is the
+//!    least-squares solution of [W₁₂; W₂₂ + I] P = −[W₁₁ + I; W₂₁]. About 15 LU inversions of
+//!    a 2n × 2n matrix: no Schur form, and no stable A needed (only (A, B) stabilisable and
+//!    (Q, A) detectable, i.e. no eigenvalue of H on the imaginary axis).
+//! 2. **Polish: Newton–Kleinman** (Kleinman 1968) on [`crate::lyapunov::lyap_with`]: given a
+//!    stabilising gain K_k, solve (A − B K_k)ᵀ P_k + P_k (A − B K_k) + Q + K_kᵀ R K_k = 0, then
+//!    K_{k+1} = R⁻¹ Bᵀ P_k. Convergence is quadratic near P, so from the sign-function start
+//!    two steps reach rounding level; every closed loop's stability is read off its Schur form.
+//!
+//! Without the sign start (`Start::Newton`) the iteration begins at a user gain K₀, or at
+//! K₀ = 0 when A is stable; the sign start also falls back to that when its gain does not
+//! stabilise or its iteration fails.
 
 use crate::check;
 use crate::error::{Error, Result};
-use crate::lyapunov::lyap;
+use crate::lyapunov::{lyap, lyap_with, LyapOptions};
 use faer::complex_native::c64;
-use faer::prelude::SpSolver;
+use faer::prelude::{SolverCore, SpSolver, SpSolverLstsq};
 use faer::{Mat, MatRef, Side};
 
 /// Result of [`care`].
@@ -23,6 +33,8 @@ pub struct Care {
     pub k: Mat<f64>,
     /// Newton steps taken.
     pub iterations: usize,
+    /// Sign-function steps of the start (0 when Newton–Kleinman started from K₀).
+    pub sign_iterations: usize,
     /// Relative Riccati residual ‖AᵀP+PA−PBR⁻¹BᵀP+Q‖_F / (2‖A‖_F‖P‖_F + ‖PBR⁻¹BᵀP‖_F + ‖Q‖_F).
     pub residual: f64,
     /// Last relative step ‖P_k − P_{k−1}‖_F / ‖P_k‖_F.
@@ -31,6 +43,115 @@ pub struct Care {
 
 /// A relative step below this that no longer shrinks by 4× is rounding noise: stop.
 pub const STAGNATION: f64 = 1e-9;
+
+/// The sign iteration stops when the relative change ‖Z_{k+1} − Z_k‖_F / ‖Z_{k+1}‖_F is at
+/// most this (Newton–Kleinman then polishes P to rounding level).
+pub const SIGN_TOL: f64 = 1e-10;
+
+/// Most sign-function steps (determinant scaling needs ~15 for lightly damped structures).
+pub const SIGN_MAX_ITER: usize = 100;
+
+/// After a step of relative size ≤ this, quadratic convergence makes the next one ≈ its
+/// square: Newton–Kleinman stops if the Riccati residual is also at rounding level
+/// ([`RESIDUAL_FLOOR`]) — after a sign-function start that is usually the first step.
+pub const QUADRATIC_STOP: f64 = 1e-7;
+
+/// Relative Riccati residual regarded as rounding level (64 ε).
+pub const RESIDUAL_FLOOR: f64 = 64.0 * f64::EPSILON;
+
+/// How [`care_with`] starts.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Start {
+    /// Sign function of the Hamiltonian, then Newton–Kleinman (falls back to `Newton` when
+    /// the sign-function gain does not stabilise).
+    Sign,
+    /// Newton–Kleinman from the given K₀, or from K₀ = 0 (A must then be stable).
+    Newton,
+}
+
+/// Stabilising CARE solution from the matrix sign function of the Hamiltonian (module docs).
+/// `g` = B R⁻¹ Bᵀ. Returns P (symmetric) and the number of sign steps.
+///
+/// Errors: `Singular` when an LU pivot of an iterate vanishes (an eigenvalue of H on the
+/// imaginary axis), `Convergence` when the change does not fall below [`SIGN_TOL`] in
+/// [`SIGN_MAX_ITER`] steps, `Numerical` for non-finite iterates or P.
+pub fn care_sign(
+    a: MatRef<'_, f64>,
+    g: MatRef<'_, f64>,
+    q: MatRef<'_, f64>,
+) -> Result<(Mat<f64>, usize)> {
+    let n = a.nrows();
+    let n2 = 2 * n;
+    if n == 0 {
+        return Ok((Mat::zeros(0, 0), 0));
+    }
+    let mut z = Mat::from_fn(n2, n2, |i, j| match (i < n, j < n) {
+        (true, true) => a[(i, j)],
+        (true, false) => -g[(i, j - n)],
+        (false, true) => -q[(i - n, j)],
+        (false, false) => -a[(j - n, i - n)],
+    });
+    let mut iterations = 0;
+    let mut prev = f64::INFINITY;
+    loop {
+        if iterations == SIGN_MAX_ITER {
+            return Err(Error::convergence(format!(
+                "sign function of the Hamiltonian: no convergence in {SIGN_MAX_ITER} steps (last relative change {prev:.2e}): \
+                 eigenvalues of H near the imaginary axis ((A, B) nearly not stabilisable or (Q, A) nearly not detectable)"
+            )));
+        }
+        iterations += 1;
+        let lu = z.partial_piv_lu();
+        let u = lu.compute_u();
+        let mut logdet = 0.0;
+        for i in 0..n2 {
+            let d = u[(i, i)].abs();
+            if !(d > 0.0 && d.is_finite()) {
+                return Err(Error::singular(
+                    "sign function of the Hamiltonian: singular iterate (an eigenvalue of H on the imaginary axis: \
+                     (A, B) not stabilisable or (Q, A) not detectable)",
+                ));
+            }
+            logdet += d.ln();
+        }
+        let mu = (-logdet / n2 as f64).exp();
+        let zi = lu.inverse();
+        // Z⁺ = ½(μZ + Z⁻¹/μ), then its Hamiltonian part [E F; G −Eᵀ] with F, G symmetric.
+        let zn = Mat::from_fn(n2, n2, |i, j| 0.5 * (mu * z[(i, j)] + zi[(i, j)] / mu));
+        let zn = Mat::from_fn(n2, n2, |i, j| match (i < n, j < n) {
+            (true, true) => 0.5 * (zn[(i, j)] - zn[(j + n, i + n)]),
+            (false, false) => 0.5 * (zn[(i, j)] - zn[(j - n, i - n)]),
+            (true, false) => 0.5 * (zn[(i, j)] + zn[(j - n, i + n)]),
+            (false, true) => 0.5 * (zn[(i, j)] + zn[(j + n, i - n)]),
+        });
+        let nz = zn.norm_l2();
+        if !nz.is_finite() {
+            return Err(Error::numerical(
+                "sign function of the Hamiltonian: the iterates overflowed",
+            ));
+        }
+        let change = (&zn - &z).norm_l2() / nz;
+        z = zn;
+        // Stop at SIGN_TOL, or at the rounding floor (the change no longer shrinks).
+        if change <= SIGN_TOL || (change <= 1e-6 && change >= prev) {
+            break;
+        }
+        prev = change;
+    }
+    // [W₁₂; W₂₂ + I] P = −[W₁₁ + I; W₂₁]  (least squares, 2n × n).
+    let m1 = Mat::from_fn(n2, n, |i, j| {
+        z[(i, j + n)] + if i == j + n { 1.0 } else { 0.0 }
+    });
+    let rhs = Mat::from_fn(n2, n, |i, j| -(z[(i, j)] + if i == j { 1.0 } else { 0.0 }));
+    let p = m1.qr().solve_lstsq(&rhs);
+    let p = sym(&p);
+    if !p.norm_l2().is_finite() {
+        return Err(Error::numerical(
+            "sign function of the Hamiltonian: P is not finite",
+        ));
+    }
+    Ok((p, iterations))
+}
 
 /// Largest real part of the eigenvalues of `a`.
 pub fn spectral_abscissa(a: MatRef<'_, f64>) -> f64 {
@@ -115,19 +236,15 @@ pub fn care_residual(
     Ok(if den == 0.0 { 0.0 } else { res.norm_l2() / den })
 }
 
-/// Solve the CARE by Newton–Kleinman on the unbalanced problem (see [`care`]).
-///
-/// `tol`: stop when the relative step ‖P_k − P_{k−1}‖_F / ‖P_k‖_F ≤ tol (1e-13 is a good
-/// default: the iteration is quadratic, so the step after that is at rounding level).
-/// Errors: shapes/finiteness/symmetry (`Input`); R not positive definite (`Input`); A unstable
-/// with no `k0`, or `k0` not stabilising (`Input`); no convergence in `max_iter` steps
-/// (`Convergence`).
+/// Solve the CARE on the unbalanced problem (see [`care_with`]).
+#[allow(clippy::too_many_arguments)]
 fn care_plain(
     a: MatRef<'_, f64>,
     b: MatRef<'_, f64>,
     q: MatRef<'_, f64>,
     r: MatRef<'_, f64>,
     k0: Option<MatRef<'_, f64>>,
+    start: Start,
     tol: f64,
     max_iter: usize,
 ) -> Result<Care> {
@@ -143,37 +260,71 @@ fn care_plain(
     let ch = r
         .cholesky(Side::Lower)
         .map_err(|_| Error::input("R: must be symmetric positive definite"))?;
-    let mut k = match k0 {
-        Some(k0) => {
-            check::shape("K0", k0, Some(m), Some(n))?;
-            check::finite("K0", k0)?;
-            let acl = a - b * k0;
-            let s = spectral_abscissa(acl.as_ref());
-            if s >= 0.0 {
-                return Err(Error::input(format!(
-                    "K0: A − B·K0 is not stable (max Re λ = {s:.3e}); Newton–Kleinman needs a stabilising start"
-                )));
-            }
-            k0.to_owned()
+    if let Some(k0) = k0 {
+        check::shape("K0", k0, Some(m), Some(n))?;
+        check::finite("K0", k0)?;
+        let acl = a - b * k0;
+        let s = spectral_abscissa(acl.as_ref());
+        if s >= 0.0 {
+            return Err(Error::input(format!(
+                "K0: A − B·K0 is not stable (max Re λ = {s:.3e}); Newton–Kleinman needs a stabilising start"
+            )));
         }
-        None => {
-            let s = spectral_abscissa(a);
-            if s >= 0.0 {
-                return Err(Error::input(format!(
-                    "A: not stable (max Re λ = {s:.3e}), so the zero gain cannot start Newton–Kleinman; \
-                     give a stabilising initial gain K0 (e.g. from pole placement)"
-                )));
+        return newton(a, b, q, r, &ch, k0.to_owned(), None, tol, max_iter);
+    }
+    if start == Start::Sign {
+        let rib = ch.solve(b.transpose());
+        let g = sym(&(b * &rib));
+        if let Ok((p0, its)) = care_sign(a, g.as_ref(), q) {
+            let k1 = ch.solve(&(b.transpose() * &p0));
+            // The sign-function gain must stabilise: `newton` checks the first closed loop.
+            if let Ok(mut c) = newton(a, b, q, r, &ch, k1, Some(p0), tol, max_iter) {
+                c.sign_iterations = its;
+                return Ok(c);
             }
-            Mat::zeros(m, n)
         }
-    };
-    let mut p_old: Option<Mat<f64>> = None;
+    }
+    let s = spectral_abscissa(a);
+    if s >= 0.0 {
+        return Err(Error::input(format!(
+            "A: not stable (max Re λ = {s:.3e}), so the zero gain cannot start Newton–Kleinman{}; \
+             give a stabilising initial gain K0 (e.g. from pole placement), or check that (A, B) is stabilisable",
+            if start == Start::Sign { " (and the sign-function start did not give a stabilising gain)" } else { "" }
+        )));
+    }
+    newton(a, b, q, r, &ch, Mat::zeros(m, n), None, tol, max_iter)
+}
+
+/// Newton–Kleinman from the gain `k` (and, if known, the P it came from). Every closed loop's
+/// stability is checked from the Schur form of its Lyapunov solve (error `Input` if the first
+/// one is unstable; by Kleinman's theorem the later ones then are stable too).
+#[allow(clippy::too_many_arguments)]
+fn newton(
+    a: MatRef<'_, f64>,
+    b: MatRef<'_, f64>,
+    q: MatRef<'_, f64>,
+    r: MatRef<'_, f64>,
+    ch: &faer::linalg::solvers::Cholesky<f64>,
+    mut k: Mat<f64>,
+    mut p_old: Option<Mat<f64>>,
+    tol: f64,
+    max_iter: usize,
+) -> Result<Care> {
+    let n = a.nrows();
+    let opts = LyapOptions::default();
     let mut step = f64::INFINITY;
     let mut prev_step = f64::INFINITY;
     for it in 1..=max_iter {
         let acl = a - b * &k;
         let rhs = sym(&(q.to_owned() + k.transpose() * r * &k));
-        let p = sym(&lyap(acl.transpose(), rhs.as_ref())?);
+        let (p, info) = lyap_with(acl.transpose(), rhs.as_ref(), &opts)?;
+        if info.max_re_eig >= 0.0 {
+            return Err(Error::input(format!(
+                "Newton–Kleinman step {it}: A − B·K is not stable (max Re λ = {:.3e})",
+                info.max_re_eig
+            )));
+        }
+        let p = sym(&p);
         let pn = p.norm_l2();
         if let Some(po) = &p_old {
             step = if pn == 0.0 {
@@ -183,18 +334,28 @@ fn care_plain(
             };
         }
         k = ch.solve(&(b.transpose() * &p));
-        // Quadratic convergence ends at rounding level: stop at `tol`, or when the step has
-        // stopped shrinking below STAGNATION (the caller checks the Riccati residual).
-        let done = step <= tol || (step <= STAGNATION && step > 0.25 * prev_step);
+        // Quadratic convergence ends at rounding level: stop at `tol`, when the step has
+        // stopped shrinking below STAGNATION (the caller checks the Riccati residual), or
+        // when the step is small enough for the next to be negligible and the residual is
+        // already at rounding level.
+        let mut done = step <= tol || (step <= STAGNATION && step > 0.25 * prev_step);
+        let mut residual = f64::NAN;
+        if !done && step <= QUADRATIC_STOP {
+            residual = care_residual(a, b, q, r, p.as_ref())?;
+            done = residual <= RESIDUAL_FLOOR;
+        }
         prev_step = step;
         p_old = Some(p);
         if done {
             let p = p_old.take().unwrap_or_else(|| Mat::zeros(n, n));
-            let residual = care_residual(a, b, q, r, p.as_ref())?;
+            if residual.is_nan() {
+                residual = care_residual(a, b, q, r, p.as_ref())?;
+            }
             return Ok(Care {
                 p,
                 k,
                 iterations: it,
+                sign_iterations: 0,
                 residual,
                 step,
             });
@@ -205,7 +366,8 @@ fn care_plain(
     )))
 }
 
-/// Solve the CARE by Newton–Kleinman, after diagonal balancing of A ([`balance`]).
+/// Solve the CARE after diagonal balancing of A ([`balance`]): sign-function start, then
+/// Newton–Kleinman (module docs); with `k0`, Newton–Kleinman from it.
 ///
 /// With x̃ = D⁻¹x: Ã = D⁻¹AD, B̃ = D⁻¹B, Q̃ = DQD, K̃0 = K0·D; then P = D⁻¹P̃D⁻¹, K = K̃D⁻¹.
 /// `tol`: stop when the relative step ‖P̃_k − P̃_{k−1}‖_F / ‖P̃_k‖_F ≤ tol (1e-13 is a good
@@ -213,15 +375,32 @@ fn care_plain(
 /// when a step below [`STAGNATION`] no longer shrinks by 4× (rounding floor of an
 /// ill-conditioned problem; the Python layer then requires a residual ≤ 1e-9).
 /// The residual reported is that of the original (unbalanced) equation.
-/// Errors: shapes/finiteness/symmetry (`Input`); R not positive definite (`Input`); A unstable
-/// with no `k0`, or `k0` not stabilising (`Input`); no convergence in `max_iter` steps
-/// (`Convergence`).
+/// Errors: shapes/finiteness/symmetry (`Input`); R not positive definite (`Input`); `k0` not
+/// stabilising, or no stabilising start found (A unstable, no `k0`, and the sign-function gain
+/// does not stabilise: (A, B) not stabilisable?) (`Input`); no convergence in `max_iter`
+/// steps (`Convergence`).
 pub fn care(
     a: MatRef<'_, f64>,
     b: MatRef<'_, f64>,
     q: MatRef<'_, f64>,
     r: MatRef<'_, f64>,
     k0: Option<MatRef<'_, f64>>,
+    tol: f64,
+    max_iter: usize,
+) -> Result<Care> {
+    care_with(a, b, q, r, k0, Start::Sign, tol, max_iter)
+}
+
+/// [`care`] with the choice of start: [`Start::Sign`] (the default of [`care`]; ignored when
+/// `k0` is given) or [`Start::Newton`] (Newton–Kleinman from `k0`, or from 0).
+#[allow(clippy::too_many_arguments)]
+pub fn care_with(
+    a: MatRef<'_, f64>,
+    b: MatRef<'_, f64>,
+    q: MatRef<'_, f64>,
+    r: MatRef<'_, f64>,
+    k0: Option<MatRef<'_, f64>>,
+    start: Start,
     tol: f64,
     max_iter: usize,
 ) -> Result<Care> {
@@ -247,6 +426,7 @@ pub fn care(
         qb.as_ref(),
         r,
         k0b.as_ref().map(|k| k.as_ref()),
+        start,
         tol,
         max_iter,
     )?;
@@ -286,13 +466,17 @@ mod tests {
         assert!(s.residual < 1e-14);
     }
 
+    fn scalar(v: f64) -> Mat<f64> {
+        Mat::from_fn(1, 1, |_, _| v)
+    }
+
     #[test]
-    fn unstable_needs_k0() {
-        let a = Mat::from_fn(1, 1, |_, _| 1.0);
-        let b = Mat::from_fn(1, 1, |_, _| 1.0);
-        let q = Mat::from_fn(1, 1, |_, _| 1.0);
-        let r = Mat::from_fn(1, 1, |_, _| 1.0);
-        let e = care(
+    fn unstable_a_sign_start_and_k0() {
+        // a = 1, b = q = r = 1: p² − 2p − 1 = 0 → p = 1 + √2 (stabilising root).
+        let (a, b, q, r) = (scalar(1.0), scalar(1.0), scalar(1.0), scalar(1.0));
+        let p_exact = 1.0 + 2f64.sqrt();
+        // The sign-function start needs no stabilising gain.
+        let s = care(
             a.as_ref(),
             b.as_ref(),
             q.as_ref(),
@@ -301,10 +485,24 @@ mod tests {
             1e-13,
             50,
         )
+        .unwrap();
+        assert!(s.sign_iterations > 0);
+        assert!((s.p[(0, 0)] - p_exact).abs() < 1e-12);
+        // Newton–Kleinman from 0 cannot start: the error asks for K0.
+        let e = care_with(
+            a.as_ref(),
+            b.as_ref(),
+            q.as_ref(),
+            r.as_ref(),
+            None,
+            Start::Newton,
+            1e-13,
+            50,
+        )
         .unwrap_err();
         assert!(e.msg.contains("K0"), "{}", e.msg);
-        // With K0 = 3 (a − b k0 = −2): p² − 2p − 1 = 0 → p = 1 + √2.
-        let k0 = Mat::from_fn(1, 1, |_, _| 3.0);
+        // With K0 = 3 (a − b k0 = −2) it converges to the same P.
+        let k0 = scalar(3.0);
         let s = care(
             a.as_ref(),
             b.as_ref(),
@@ -315,6 +513,72 @@ mod tests {
             50,
         )
         .unwrap();
-        assert!((s.p[(0, 0)] - (1.0 + 2f64.sqrt())).abs() < 1e-12);
+        assert_eq!(s.sign_iterations, 0);
+        assert!((s.p[(0, 0)] - p_exact).abs() < 1e-12);
+    }
+
+    #[test]
+    fn not_stabilisable_is_an_input_error() {
+        // a = 1 unstable and b = 0: no gain stabilises; both starts fail, clearly.
+        let (a, b, q, r) = (scalar(1.0), scalar(0.0), scalar(1.0), scalar(1.0));
+        let e = care(
+            a.as_ref(),
+            b.as_ref(),
+            q.as_ref(),
+            r.as_ref(),
+            None,
+            1e-13,
+            50,
+        )
+        .unwrap_err();
+        assert_eq!(e.kind, crate::ErrorKind::Input);
+        assert!(e.msg.contains("stabilisable"), "{}", e.msg);
+    }
+
+    #[test]
+    fn sign_start_matches_newton_from_zero() {
+        // Lightly damped 2-mass chain with one force input.
+        let a = Mat::from_fn(4, 4, |i, j| {
+            [
+                [0.0, 0.0, 1.0, 0.0],
+                [0.0, 0.0, 0.0, 1.0],
+                [-2.0, 1.0, -0.02, 0.01],
+                [1.0, -1.0, 0.01, -0.01],
+            ][i][j]
+        });
+        let b = Mat::from_fn(4, 1, |i, _| if i == 3 { 1.0 } else { 0.0 });
+        let q = Mat::<f64>::identity(4, 4);
+        let r = scalar(0.5);
+        let s1 = care(
+            a.as_ref(),
+            b.as_ref(),
+            q.as_ref(),
+            r.as_ref(),
+            None,
+            1e-13,
+            60,
+        )
+        .unwrap();
+        let s2 = care_with(
+            a.as_ref(),
+            b.as_ref(),
+            q.as_ref(),
+            r.as_ref(),
+            None,
+            Start::Newton,
+            1e-13,
+            60,
+        )
+        .unwrap();
+        assert!(s1.sign_iterations > 0 && s2.sign_iterations == 0);
+        assert!(
+            s1.iterations < s2.iterations,
+            "{} vs {}",
+            s1.iterations,
+            s2.iterations
+        );
+        let d = (&s1.p - &s2.p).norm_l2() / s2.p.norm_l2();
+        assert!(d < 1e-12, "relative difference {d:.2e}");
+        assert!(s1.residual < 1e-14 && s2.residual < 1e-14);
     }
 }

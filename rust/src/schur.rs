@@ -30,6 +30,25 @@ pub struct RealSchur {
     pub blocks: Vec<(usize, usize)>,
 }
 
+impl RealSchur {
+    /// Largest real part of the eigenvalues (the spectral abscissa), from the diagonal blocks.
+    pub fn max_re_eig(&self) -> f64 {
+        let t = &self.t;
+        self.blocks
+            .iter()
+            .map(|&(k, size)| {
+                if size == 1 {
+                    t[(k, k)]
+                } else {
+                    let (a, b, c, d) = (t[(k, k)], t[(k, k + 1)], t[(k + 1, k)], t[(k + 1, k + 1)]);
+                    let disc = 0.25 * (a - d) * (a - d) + b * c;
+                    0.5 * (a + d) + if disc > 0.0 { disc.sqrt() } else { 0.0 }
+                }
+            })
+            .fold(f64::NEG_INFINITY, f64::max)
+    }
+}
+
 /// Diagonal blocks `(start, size)` (size 1 or 2) of an upper quasi-triangular matrix,
 /// read from its subdiagonal. Errors if two non-zero subdiagonal entries are adjacent
 /// (a 3×3 unreduced block: the QR iteration did not finish).

@@ -1,0 +1,117 @@
+#!/usr/bin/env python
+"""pamix.control.lqr against scipy.linalg.solve_continuous_are, same matrices, one run.
+
+For each size (number of states) the script builds a damped chain
+(``pamix.models.chain_system``, ζ = 2 %) with ``--inputs`` force inputs spread along it,
+Q = I and R = I, and times
+
+* ``pamix.control.lqr(A, B, Q, R)`` (Hamiltonian sign function, then Newton–Kleinman),
+* with ``--newton`` also ``lqr(..., method="newton")`` (Newton–Kleinman from K₀ = 0),
+* ``scipy.linalg.solve_continuous_are(A, B, Q, R)`` (ordered QZ of the 2n × 2n pencil),
+
+and prints the times (steps: sign-function + Newton), the ratio scipy/pamix, the relative gain difference ‖K_pamix − K_scipy‖_F /
+‖K_scipy‖_F and both relative CARE residuals. Results go to a CSV.
+
+Usage::
+
+    python benches/lqr_vs_scipy.py                     # 200 400 800 states
+    python benches/lqr_vs_scipy.py --sizes 200 --inputs 2
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import time
+from pathlib import Path
+
+import numpy as np
+import scipy.linalg as sla
+
+import pamix.control as pc
+from pamix.models import chain_system
+
+HERE = Path(__file__).resolve().parent
+
+
+def care_residual(
+    A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray, P: np.ndarray
+) -> float:
+    """‖AᵀP + PA − PBR⁻¹BᵀP + Q‖_F / (2‖A‖_F‖P‖_F + ‖PBR⁻¹BᵀP‖_F + ‖Q‖_F)."""
+    quad = P @ B @ np.linalg.solve(R, B.T @ P)
+    res = A.T @ P + P @ A - quad + Q
+    den = 2 * np.linalg.norm(A) * np.linalg.norm(P) + np.linalg.norm(quad) + np.linalg.norm(Q)
+    return float(np.linalg.norm(res) / den)
+
+
+def problem(states: int, inputs: int, zeta: float) -> tuple[np.ndarray, ...]:
+    """(A, B, Q, R): chain of states/2 masses, force inputs at evenly spaced masses, Q = R = I."""
+    m = states // 2
+    A, Xw = chain_system(m, zeta=zeta, seed=states)
+    inv_mass = np.sqrt(np.diag(Xw)[m:])  # Xw = [0; M⁻¹][0; M⁻¹]ᵀ
+    B = np.zeros((states, inputs))
+    for j, i in enumerate(np.linspace(0, m - 1, inputs).round().astype(int)):
+        B[m + i, j] = inv_mass[i]  # a force on mass i
+    return A, B, np.eye(states), np.eye(inputs)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--sizes", type=int, nargs="+", default=[200, 400, 800])
+    ap.add_argument("--inputs", type=int, default=4)
+    ap.add_argument("--zeta", type=float, default=0.02)
+    ap.add_argument("--newton", action="store_true", help="also time method='newton'")
+    ap.add_argument("--csv", type=Path, default=HERE / "results" / "lqr_vs_scipy.csv")
+    args = ap.parse_args()
+    rows = []
+    print(
+        f"{'states':>6} {'pamix s':>8} {'steps':>7} {'newton s':>8} {'steps':>5} "
+        f"{'scipy s':>8} {'ratio':>6} {'ΔK rel':>8} {'res pamix':>9} {'res scipy':>9}"
+    )
+    for n in args.sizes:
+        A, B, Q, R = problem(n, args.inputs, args.zeta)
+        t = time.perf_counter()
+        r = pc.lqr(A, B, Q, R)
+        tp = time.perf_counter() - t
+        tn, nn = float("nan"), 0
+        if args.newton:
+            t = time.perf_counter()
+            rn = pc.lqr(A, B, Q, R, method="newton")
+            tn, nn = time.perf_counter() - t, rn.iterations
+        t = time.perf_counter()
+        P = sla.solve_continuous_are(A, B, Q, R)
+        ts = time.perf_counter() - t
+        K = np.linalg.solve(R, B.T @ P)
+        dk = float(np.linalg.norm(r.K - K) / np.linalg.norm(K))
+        row = dict(
+            states=n,
+            inputs=args.inputs,
+            zeta=args.zeta,
+            pamix_s=tp,
+            sign_steps=r.sign_iterations,
+            newton_steps=r.iterations,
+            newton_only_s=tn,
+            newton_only_steps=nn,
+            scipy_s=ts,
+            ratio=ts / tp,
+            gain_rel_diff=dk,
+            residual_pamix=care_residual(A, B, Q, R, r.P),
+            residual_scipy=care_residual(A, B, Q, R, P),
+        )
+        rows.append(row)
+        steps = f"{r.sign_iterations}+{r.iterations}"
+        print(
+            f"{n:>6} {tp:>8.2f} {steps:>7} {tn:>8.2f} {nn:>5} {ts:>8.2f} {ts / tp:>6.1f} "
+            f"{dk:>8.1e} {row['residual_pamix']:>9.1e} {row['residual_scipy']:>9.1e}",
+            flush=True,
+        )
+    args.csv.parent.mkdir(parents=True, exist_ok=True)
+    with args.csv.open("w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    print(f"wrote {args.csv}")
+
+
+if __name__ == "__main__":
+    main()
