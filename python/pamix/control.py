@@ -1,4 +1,4 @@
-r"""Controller design for structures: LQR (Newton–Kleinman on the Rust core) and the
+r"""Controller design for structures: LQR (Hamiltonian sign function + Newton–Kleinman on the Rust core) and the
 output-variance-constrained (OVC) controller of Hsieh, Skelton & Damra (1989).
 
 Conventions: state :math:`x = (q, \dot q)`, :math:`\dot x = A x + B u`, full-state feedback
