@@ -185,7 +185,7 @@ def test_bad_input_names_the_argument():
         redesign_large(**{**prob, "G": prob["G"][:, :-1]})
     with pytest.raises(InputError, match="nullspace"):
         redesign_large(**prob, nullspace="qr")
-    with pytest.raises(InputError, match="G"):
+    with pytest.raises(InputError, match="G: the ideal closed loop .* not asymptotically stable"):
         redesign_large(**{**prob, "G": -prob["G"] * 50})  # destabilising positive feedback
 
 

@@ -233,6 +233,31 @@ pub fn lyap_with(
     Ok((x, info))
 }
 
+/// X of a closed loop that must be stable: A X + X Aᵀ + Q = 0 with A's stability read off
+/// the Schur form the solve computes anyway (no extra eigenvalue computation).
+///
+/// Errors: `Input` with `unstable(abscissa)` as the message when max Re λ(A) ≥ 0 — also when
+/// the solve itself fails on an unstable A (λi + λj = 0), where the abscissa is then
+/// computed; otherwise the errors of [`lyap`].
+pub fn lyap_stable(
+    a: MatRef<'_, f64>,
+    q: MatRef<'_, f64>,
+    unstable: impl Fn(f64) -> String,
+) -> Result<Mat<f64>> {
+    match lyap_with(a, q, &LyapOptions::default()) {
+        Ok((x, info)) if info.max_re_eig < 0.0 => Ok(x),
+        Ok((_, info)) => Err(Error::input(unstable(info.max_re_eig))),
+        Err(e) => {
+            let s = crate::schur::spectral_abscissa(a);
+            if s < 0.0 {
+                Err(e)
+            } else {
+                Err(Error::input(unstable(s)))
+            }
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

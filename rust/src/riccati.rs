@@ -20,7 +20,7 @@
 use crate::check;
 use crate::error::{Error, Result};
 use crate::lyapunov::{lyap, lyap_with, LyapOptions};
-use faer::complex_native::c64;
+pub use crate::schur::spectral_abscissa;
 use faer::prelude::{SolverCore, SpSolver, SpSolverLstsq};
 use faer::{Mat, MatRef, Side};
 
@@ -151,14 +151,6 @@ pub fn care_sign(
         ));
     }
     Ok((p, iterations))
-}
-
-/// Largest real part of the eigenvalues of `a`.
-pub fn spectral_abscissa(a: MatRef<'_, f64>) -> f64 {
-    a.eigenvalues::<c64>()
-        .iter()
-        .map(|z| z.re)
-        .fold(f64::NEG_INFINITY, f64::max)
 }
 
 /// Diagonal balancing (Parlett–Reinsch, powers of 2, no permutation): returns d such that

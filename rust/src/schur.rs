@@ -30,6 +30,14 @@ pub struct RealSchur {
     pub blocks: Vec<(usize, usize)>,
 }
 
+/// Largest real part of the eigenvalues of `a` (faer's eigenvalue solver; no Schur vectors).
+pub fn spectral_abscissa(a: MatRef<'_, f64>) -> f64 {
+    a.eigenvalues::<faer::complex_native::c64>()
+        .iter()
+        .map(|z| z.re)
+        .fold(f64::NEG_INFINITY, f64::max)
+}
+
 impl RealSchur {
     /// Largest real part of the eigenvalues (the spectral abscissa), from the diagonal blocks.
     pub fn max_re_eig(&self) -> f64 {

@@ -242,11 +242,7 @@ impl Plant {
 
     /// Largest real part of the closed-loop eigenvalues.
     pub fn spectral_abscissa(&self) -> f64 {
-        self.acl
-            .eigenvalues::<faer::complex_native::c64>()
-            .iter()
-            .map(|z| z.re)
-            .fold(f64::NEG_INFINITY, f64::max)
+        crate::schur::spectral_abscissa(self.acl.as_ref())
     }
 
     /// Rows l_tᵀ = a_tᵀ L_κ of the terms (n_t × 2n_q).

@@ -68,7 +68,7 @@ pub struct Options {
     /// Algorithm 2: first and largest dimensionless penalty ρ (multiplied by 10 each round).
     pub rho0: f64,
     pub rho_max: f64,
-    /// Check the ideal closed loop is stable (eigenvalues; costs O(n_x³)).
+    /// Check the ideal closed loop is stable (read off the Schur form of the Lyapunov solve: free).
     pub check_stability: bool,
 }
 
@@ -418,19 +418,19 @@ fn validate(p: &Problem<'_>) -> Result<(Plant, Vec<String>)> {
 pub fn redesign(p: &Problem<'_>, o: &Options) -> Result<Outcome> {
     let (plant, names) = validate(p)?;
     let nq = plant.nq;
-    if o.check_stability {
-        let abscissa = plant.spectral_abscissa();
-        if !(abscissa < 0.0) {
-            return Err(Error::input(format!(
-                "G: the ideal closed loop (M, D, K, B, G, H) is not asymptotically stable (largest real part of its eigenvalues {abscissa:.4e})"
-            )));
-        }
-    }
     let x0 = match p.x0 {
         Some(x0) => x0.to_owned(),
         None => plant.default_x0(),
     };
-    let mut x = lyapunov::lyap(plant.acl.as_ref(), x0.as_ref())?;
+    let mut x = if o.check_stability {
+        lyapunov::lyap_stable(plant.acl.as_ref(), x0.as_ref(), |abscissa| {
+            format!(
+                "G: the ideal closed loop (M, D, K, B, G, H) is not asymptotically stable (largest real part of its eigenvalues {abscissa:.4e})"
+            )
+        })?
+    } else {
+        lyapunov::lyap(plant.acl.as_ref(), x0.as_ref())?
+    };
     crate::structure::symmetrize(&mut x);
     let r = match p.r {
         Some(r) => r.to_owned(),

@@ -384,16 +384,12 @@ pub fn solve(p: &Problem<'_>, o: &Options) -> Result<Outcome> {
             })
         }
     };
-    let x = crate::lyapunov::lyap(acl.as_ref(), x0.as_ref())?;
+    let x = crate::lyapunov::lyap_stable(acl.as_ref(), x0.as_ref(), |abscissa| {
+        format!(
+            "G: the ideal closed loop (M, D, K, B, G, H) is not asymptotically stable (largest real part of its eigenvalues {abscissa:.4e})"
+        )
+    })?;
     drop(x0);
-    // A stable closed loop with X0 ⪰ 0 gives X ⪰ 0: a negative diagonal entry means it is not.
-    let xmax = (0..nx).map(|i| x.read(i, i).abs()).fold(0.0, f64::max);
-    if let Some(i) = (0..nx).find(|&i| x.read(i, i) < -1e-8 * xmax) {
-        return Err(Error::input(format!(
-            "G: the ideal closed loop is not stable (X[{i},{i}] = {:.3e} < 0)",
-            x.read(i, i)
-        )));
-    }
     timings.push(("lyapunov", t0.elapsed().as_secs_f64()));
 
     // ---- assembly (rows l_t, Â, Z) ----------------------------------------------
