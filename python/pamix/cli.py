@@ -61,7 +61,7 @@ def cmd_examples(args: argparse.Namespace) -> int:
             if not rep.ok:
                 print(str(rep))
                 failed.append(f"Example {n} / {method}")
-    if _example4() != 0:
+    if _example4(None if args.plot.lower() == "none" else args.plot) != 0:
         failed.append("Example 4")
     if failed:
         print("error: checks failed for " + ", ".join(failed), file=sys.stderr)
@@ -70,11 +70,11 @@ def cmd_examples(args: argparse.Namespace) -> int:
     return 0
 
 
-def _example4() -> int:
-    """Example 4 (finite-element two-bay frame): runs after Examples 1-3."""
+def _example4(png: str | None) -> int:
+    """Example 4 (finite-element two-bay frame): runs after Examples 1-3; draws ``png``."""
     from .example4 import run_example4
 
-    return run_example4()
+    return run_example4(png=png)
 
 
 def add_scaling_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -128,6 +128,12 @@ def build_parser() -> argparse.ArgumentParser:
         default="all",
         choices=["all", "exact", "algorithm1", "algorithm2"],
         help="which solver (default: all three)",
+    )
+    ex.add_argument(
+        "--plot",
+        default="example4.png",
+        metavar="PNG",
+        help="where to draw Example 4's frame and redesign (default: example4.png; 'none' skips it)",
     )
     ex.set_defaults(func=cmd_examples)
     add_scaling_parser(sub)
