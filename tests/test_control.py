@@ -101,6 +101,44 @@ def test_lqr_sign_and_newton_agree(n: int) -> None:
     assert rs.residual <= 1e-13
 
 
+def test_lqr_weakly_controlled_undamped_chain_needs_the_hamiltonian_scaling() -> None:
+    # ‖P‖ ≈ 1e9: without P = βP̃ scaling the sign iteration stalls (review finding);
+    # scipy's QZ fails on this one. The closed loop is nearly marginal: a warning says so.
+    m = 60
+    K = 2 * np.eye(m) - np.eye(m, k=1) - np.eye(m, k=-1)
+    K[-1, -1] = 1
+    A = np.block([[np.zeros((m, m)), np.eye(m)], [-K, np.zeros((m, m))]])
+    B = np.zeros((2 * m, 1))
+    B[m, 0] = 1
+    with pytest.warns(RuntimeWarning, match="nearly marginally stable"):
+        r = pc.lqr(A, B, np.eye(2 * m), 1e12 * np.eye(1))
+    assert r.start == "sign" and r.residual <= 1e-12
+    assert -1e-7 < np.max(r.eigenvalues.real) < 0
+    with pytest.warns(RuntimeWarning):
+        rk = pc.lqr(A, B, np.eye(2 * m), 1e12 * np.eye(1), K0=r.K)  # Newton from its own gain
+    # both residuals ~2e-16; P itself is ill-conditioned here (closed-loop margin 5e-9)
+    assert rk.start == "K0" and rk.residual <= 1e-12 and _rel(rk.P, r.P) <= 1e-7
+
+
+def test_lqr_start_and_options() -> None:
+    A, Bw = chain_system(10, zeta=0.02, seed=3)
+    B = Bw[:, [10, 19]]
+    assert pc.lqr(A, B, np.eye(20)).start == "sign"
+    assert pc.lqr(A, B, np.eye(20), method="newton").start == "zero"
+    r0 = pc.lqr(A, B, np.eye(20), method="newton")
+    assert pc.lqr(A, B, np.eye(20), K0=0.5 * r0.K).start == "K0"
+    r = pc.lqr(np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((0, 0)))
+    assert r.P.shape == (0, 0) and r.K.shape == (1, 0)
+    with pytest.raises(pamix.InputError, match="Q: must be positive semidefinite"):
+        pc.lqr(-np.eye(2), np.ones((2, 1)), np.diag([1.0, -1.0]))
+    with pytest.raises(pamix.InputError, match="max_iter"):
+        pc.lqr(A, B, np.eye(20), max_iter=0)
+    with pytest.raises(pamix.InputError, match="residual_tol"):
+        pc.lqr(A, B, np.eye(20), residual_tol=-1.0)
+    with pytest.raises(pamix.ConvergenceError, match="residual_tol"):
+        pc.lqr(A, B, np.eye(20), residual_tol=1e-30)
+
+
 def test_lqr_bad_input() -> None:
     A = -np.eye(3)
     B = np.ones((3, 1))

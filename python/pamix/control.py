@@ -9,6 +9,7 @@ so :math:`G H = -K`. The disturbance convention for covariances is DESIGN.md §2
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -27,6 +28,9 @@ __all__ = [
     "OVCResult",
     "impulse_covariance_input",
 ]
+
+#: ``lqr`` warns when the closed loop's max Re λ is above −MARGIN_WARN · max |λ|.
+MARGIN_WARN = 1e-8
 
 #: Default Newton–Kleinman stopping tolerance on the relative step ‖P_k − P_{k−1}‖/‖P_k‖.
 NK_TOL = 1e-13
@@ -83,7 +87,9 @@ class LQRResult:
     ----------
     K : (m, n) gain; P : (n, n) stabilising CARE solution; eigenvalues : closed-loop
     eigenvalues of A − BK; iterations : Newton–Kleinman steps; sign_iterations : steps of
-    the Hamiltonian sign-function start (0 when Newton–Kleinman started from K0 or 0); residual : relative CARE
+    the Hamiltonian sign-function start (0 when Newton–Kleinman started from K0 or 0);
+    start : how Newton–Kleinman started ("sign", "K0", "zero", or "zero (sign start
+    abandoned: …why…)"); residual : relative CARE
     residual ‖AᵀP+PA−PBR⁻¹BᵀP+Q‖_F / (2‖A‖_F‖P‖_F + ‖PBR⁻¹BᵀP‖_F + ‖Q‖_F); step : last
     relative change of P.
     """
@@ -95,6 +101,7 @@ class LQRResult:
     residual: float
     step: float
     sign_iterations: int = 0
+    start: str = ""
 
     @property
     def converged(self) -> bool:
@@ -118,6 +125,7 @@ def lqr(
     tol: float = NK_TOL,
     max_iter: int = 60,
     method: str = "sign",
+    residual_tol: float = CARE_RESIDUAL_MAX,
 ) -> LQRResult:
     r"""Full-state LQR: Hamiltonian sign-function start, then Newton–Kleinman on :func:`pamix.lyap`.
 
@@ -135,8 +143,12 @@ def lqr(
       selects this.
 
     Every Newton step checks that A − BK is stable (from the Schur form of its Lyapunov
-    solve). Stops when the relative step of P is below ``tol`` and checks the relative CARE
-    residual (≤ 1e-9, else :class:`ConvergenceError`).
+    solve). Stops when the relative step of P is below ``tol`` (or at the rounding floor)
+    and checks the relative CARE residual (≤ ``residual_tol``, default 1e-9, else
+    :class:`ConvergenceError`; very ill-conditioned problems, e.g. ‖Q‖/‖R‖ ≥ 1e10, can need
+    a looser one) and that the returned K stabilises A − BK (else :class:`ConvergenceError`).
+    A closed loop within a relative 1e-8 of marginal stability draws a ``RuntimeWarning``:
+    with an undetectable mode of (Q, A) on the imaginary axis no stabilising solution exists.
 
     Parameters
     ----------
@@ -145,7 +157,7 @@ def lqr(
         Input matrix. If ``A`` is a structural model (``pamix.fem`` model), ``A`` is built
         with :func:`state_space` from its M, its K and ``A.D`` if set (pass the damping via
         ``model.D = model.damping(...)``), and ``B`` is the *force* input over the DOFs (n_q × m).
-    Q : (n, n) array_like, symmetric ⪰ 0
+    Q : (n, n) array_like, symmetric ⪰ 0 (checked: min eigenvalue ≥ −1e-12·‖Q‖₂)
     R : (m, m) array_like, symmetric ≻ 0 (default I)
 
     Examples
@@ -175,16 +187,51 @@ def lqr(
         raise InputError(f"tol: must be a positive number, got {tol}")
     if method not in ("sign", "newton"):
         raise InputError(f"method: must be 'sign' or 'newton', got {method!r}")
-    P, K, it, sit, res, step = _core.care(
+    if isinstance(max_iter, bool) or not isinstance(max_iter, (int, np.integer)) or max_iter < 1:
+        raise InputError(f"max_iter: must be a positive integer, got {max_iter!r}")
+    if not (residual_tol > 0 and np.isfinite(residual_tol)):
+        raise InputError(f"residual_tol: must be a positive number, got {residual_tol}")
+    if n and np.allclose(q, q.T, rtol=0, atol=1e-10 * max(1.0, float(np.max(np.abs(q))))):
+        ev_q = np.linalg.eigvalsh(0.5 * (q + q.T))
+        if ev_q[0] < -1e-12 * max(abs(ev_q[-1]), abs(ev_q[0])):
+            raise InputError(
+                f"Q: must be positive semidefinite (smallest eigenvalue {ev_q[0]:.3e}, "
+                f"largest {ev_q[-1]:.3e})"
+            )
+    P, K, it, sit, res, step, start = _core.care(
         a, b, q, r, k0, float(tol), int(max_iter), method == "sign"
     )
-    if not res <= CARE_RESIDUAL_MAX:
+    if not res <= residual_tol:
         raise ConvergenceError(
-            f"lqr: Riccati residual {res:.2e} > {CARE_RESIDUAL_MAX:.0e} after {it} Newton steps"
+            f"lqr: Riccati residual {res:.2e} > residual_tol = {residual_tol:.0e} after {it} "
+            f"Newton steps (stalled at the rounding floor, step {step:.1e}: an ill-conditioned "
+            "problem; a larger residual_tol accepts this P)"
         )
     ev = np.linalg.eigvals(a - b @ K)
+    abscissa = float(np.max(ev.real)) if n else -np.inf
+    if not abscissa < 0:
+        raise ConvergenceError(
+            f"lqr: the computed gain does not stabilise A − B·K (max Re λ = {abscissa:.3e}): "
+            "no stabilising solution? check that (A, B) is stabilisable and (Q, A) detectable"
+        )
+    scale = float(np.max(np.abs(ev))) if n else 0.0
+    if abscissa > -MARGIN_WARN * scale:
+        warnings.warn(
+            f"lqr: the closed loop is nearly marginally stable (max Re λ = {abscissa:.3e}, "
+            f"max |λ| = {scale:.3e}); if (Q, A) has an undetectable mode on or near the imaginary "
+            "axis, no stabilising solution exists and this P is not meaningful",
+            RuntimeWarning,
+            stacklevel=2,
+        )
     return LQRResult(
-        K=K, P=P, eigenvalues=ev, iterations=it, residual=res, step=step, sign_iterations=sit
+        K=K,
+        P=P,
+        eigenvalues=ev,
+        iterations=it,
+        residual=res,
+        step=step,
+        sign_iterations=sit,
+        start=start,
     )
 
 

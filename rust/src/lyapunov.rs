@@ -15,7 +15,7 @@
 //! is refused (`Numerical`).
 
 use crate::check;
-use crate::error::{Error, Result};
+use crate::error::{Error, ErrorKind, Result};
 use crate::schur::real_schur;
 use crate::sylvester::{trlyap, Ctx};
 use faer::linalg::matmul::matmul;
@@ -151,7 +151,10 @@ pub fn lyap_with(
     check::finite("A", a)?;
     check::shape("Q", q, Some(n), Some(n))?;
     check::symmetric("Q", q)?;
-    let mut info = LyapInfo::default();
+    let mut info = LyapInfo {
+        max_re_eig: f64::NEG_INFINITY,
+        ..LyapInfo::default()
+    };
     if n == 0 {
         return Ok((Mat::zeros(0, 0), info));
     }
@@ -236,24 +239,29 @@ pub fn lyap_with(
 /// X of a closed loop that must be stable: A X + X Aᵀ + Q = 0 with A's stability read off
 /// the Schur form the solve computes anyway (no extra eigenvalue computation).
 ///
-/// Errors: `Input` with `unstable(abscissa)` as the message when max Re λ(A) ≥ 0 — also when
-/// the solve itself fails on an unstable A (λi + λj = 0), where the abscissa is then
-/// computed; otherwise the errors of [`lyap`].
+/// `what` names the matrix for the caller (e.g. "the ideal closed loop A + B G H"); errors of
+/// the solve are reported with it. `unstable(abscissa)` is the message of the `Input` error
+/// for max Re λ(A) ≥ 0 — also when the solve itself fails (`Singular`/`Numerical`) and the
+/// spectral abscissa, then computed, is ≥ −8 n ε ‖A‖_F (numerically marginal: λi + λj ≈ 0
+/// is what made the solve fail).
 pub fn lyap_stable(
     a: MatRef<'_, f64>,
     q: MatRef<'_, f64>,
+    what: &str,
     unstable: impl Fn(f64) -> String,
 ) -> Result<Mat<f64>> {
     match lyap_with(a, q, &LyapOptions::default()) {
         Ok((x, info)) if info.max_re_eig < 0.0 => Ok(x),
         Ok((_, info)) => Err(Error::input(unstable(info.max_re_eig))),
         Err(e) => {
-            let s = crate::schur::spectral_abscissa(a);
-            if s < 0.0 {
-                Err(e)
-            } else {
-                Err(Error::input(unstable(s)))
+            let margin = 8.0 * a.nrows() as f64 * f64::EPSILON * a.norm_l2();
+            if matches!(e.kind, ErrorKind::Singular | ErrorKind::Numerical) {
+                let s = crate::schur::spectral_abscissa(a);
+                if s >= -margin {
+                    return Err(Error::input(unstable(s)));
+                }
             }
+            Err(Error::new(e.kind, format!("{what}: {}", e.msg)))
         }
     }
 }
@@ -512,5 +520,26 @@ mod tests {
         let sol = k.full_piv_lu().solve(&rhs);
         let xr = Mat::<f64>::from_fn(n, n, |i, j| sol.read(i + j * n, 0));
         assert!((&x - &xr).norm_l2() <= 1e-12 * xr.norm_l2());
+    }
+
+    #[test]
+    fn lyap_stable_reports_instability_with_the_callers_words() {
+        let msg = |s: f64| format!("G: loop not stable ({s:.1e})");
+        // unstable, uniquely solvable: caught from the Schur form
+        let a = Mat::from_fn(2, 2, |i, j| [[1.0, 0.0], [0.0, -2.0]][i][j]);
+        let q = Mat::<f64>::identity(2, 2);
+        let e = lyap_stable(a.as_ref(), q.as_ref(), "the loop", msg).unwrap_err();
+        assert_eq!(e.kind, ErrorKind::Input);
+        assert!(e.msg.starts_with("G: loop not stable (1.0e0)"), "{}", e.msg);
+        // marginal (±i): the solve is singular, the abscissa ≈ 0 makes it "not stable"
+        let a = Mat::from_fn(2, 2, |i, j| [[0.0, 1.0], [-1.0, 0.0]][i][j]);
+        let e = lyap_stable(a.as_ref(), q.as_ref(), "the loop", msg).unwrap_err();
+        assert_eq!(e.kind, ErrorKind::Input, "{}", e.msg);
+        // stable: the answer, and the abscissa of an empty matrix is −∞
+        let a = Mat::from_fn(2, 2, |i, j| [[-1.0, 5.0], [0.0, -2.0]][i][j]);
+        assert!(lyap_stable(a.as_ref(), q.as_ref(), "the loop", msg).is_ok());
+        let z = Mat::<f64>::zeros(0, 0);
+        let (_, info) = lyap_with(z.as_ref(), z.as_ref(), &LyapOptions::default()).unwrap();
+        assert_eq!(info.max_re_eig, f64::NEG_INFINITY);
     }
 }

@@ -464,7 +464,8 @@ fn py_fem_frame2d<'py>(
 // ───────────────────────────── control: Riccati (helper "fem") ─────────────────────────────
 
 /// care(A, B, Q, R, K0, tol, max_iter, sign=True) -> (P, K, iterations, sign_iterations,
-/// residual, step): sign-function start (unless `sign` is false or K0 given), Newton–Kleinman.
+/// residual, step, start): sign-function start (unless `sign` is false or K0 given), then
+/// Newton–Kleinman.
 #[pyfunction]
 #[pyo3(name = "care", signature = (a, b, q, r, k0, tol, max_iter, sign=true))]
 #[allow(clippy::too_many_arguments, clippy::type_complexity)]
@@ -485,6 +486,7 @@ fn py_care<'py>(
     usize,
     f64,
     f64,
+    String,
 )> {
     let a = to_mat("A", &a)?;
     let b = to_mat("B", &b)?;
@@ -519,6 +521,7 @@ fn py_care<'py>(
         s.sign_iterations,
         s.residual,
         s.step,
+        s.start,
     ))
 }
 

@@ -6,16 +6,20 @@
 //!    μ = |det Z|^(−1/2n), the Hamiltonian structure restored after every step. Its limit W =
 //!    sign(H) has the stable invariant subspace [I; P] as the null space of W + I, so P is the
 //!    least-squares solution of [W₁₂; W₂₂ + I] P = −[W₁₁ + I; W₂₁]. About 15 LU inversions of
-//!    a 2n × 2n matrix: no Schur form, and no stable A needed (only (A, B) stabilisable and
-//!    (Q, A) detectable, i.e. no eigenvalue of H on the imaginary axis).
+//!    a 2n × 2n matrix: no Schur form, and no stable A needed. H is first balanced by
+//!    P = βP̃ (G → βG, Q → Q/β, β = √(‖Q‖/‖G‖) as a power of 2), so that sign(H) is not
+//!    dominated by ‖P‖. Assumptions (as for every CARE solver): Q ⪰ 0, R ≻ 0, (A, B)
+//!    stabilisable and (Q, A) detectable; together they imply that H has no eigenvalue on the
+//!    imaginary axis (the converse does not hold).
 //! 2. **Polish: Newton–Kleinman** (Kleinman 1968) on [`crate::lyapunov::lyap_with`]: given a
 //!    stabilising gain K_k, solve (A − B K_k)ᵀ P_k + P_k (A − B K_k) + Q + K_kᵀ R K_k = 0, then
 //!    K_{k+1} = R⁻¹ Bᵀ P_k. Convergence is quadratic near P, so from the sign-function start
 //!    two steps reach rounding level; every closed loop's stability is read off its Schur form.
 //!
 //! Without the sign start (`Start::Newton`) the iteration begins at a user gain K₀, or at
-//! K₀ = 0 when A is stable; the sign start also falls back to that when its gain does not
-//! stabilise or its iteration fails.
+//! K₀ = 0 when A is stable. The sign start falls back to that only when its own iteration
+//! fails or its gain does not stabilise the first closed loop (the result's `start` says
+//! so); any later failure of Newton–Kleinman is reported as it is.
 
 use crate::check;
 use crate::error::{Error, Result};
@@ -35,26 +39,30 @@ pub struct Care {
     pub iterations: usize,
     /// Sign-function steps of the start (0 when Newton–Kleinman started from K₀).
     pub sign_iterations: usize,
+    /// How Newton–Kleinman started: `"sign"`, `"K0"`, `"zero"`, or `"zero (…why the sign
+    /// start was abandoned…)"`.
+    pub start: String,
+    /// Largest real part of the eigenvalues of the last closed loop A − B·K_k checked
+    /// (from its Schur form; the returned K is K_{k+1}).
+    pub closed_loop_abscissa: f64,
     /// Relative Riccati residual ‖AᵀP+PA−PBR⁻¹BᵀP+Q‖_F / (2‖A‖_F‖P‖_F + ‖PBR⁻¹BᵀP‖_F + ‖Q‖_F).
     pub residual: f64,
     /// Last relative step ‖P_k − P_{k−1}‖_F / ‖P_k‖_F.
     pub step: f64,
 }
 
-/// A relative step below this that no longer shrinks by 4× is rounding noise: stop.
-pub const STAGNATION: f64 = 1e-9;
+/// Below this relative step, a step that no longer shrinks by 4× while the Riccati residual
+/// no longer halves is the rounding floor of the problem: stop (the Python layer then
+/// requires a residual ≤ 1e-9).
+pub const STAGNATION: f64 = 1e-6;
 
 /// The sign iteration stops when the relative change ‖Z_{k+1} − Z_k‖_F / ‖Z_{k+1}‖_F is at
 /// most this (Newton–Kleinman then polishes P to rounding level).
 pub const SIGN_TOL: f64 = 1e-10;
 
-/// Most sign-function steps (determinant scaling needs ~15 for lightly damped structures).
-pub const SIGN_MAX_ITER: usize = 100;
-
-/// After a step of relative size ≤ this, quadratic convergence makes the next one ≈ its
-/// square: Newton–Kleinman stops if the Riccati residual is also at rounding level
-/// ([`RESIDUAL_FLOOR`]) — after a sign-function start that is usually the first step.
-pub const QUADRATIC_STOP: f64 = 1e-7;
+/// Most sign-function steps (determinant scaling needs ~15 for lightly damped structures,
+/// ~35 for nearly undamped, weakly controlled ones).
+pub const SIGN_MAX_ITER: usize = 60;
 
 /// Relative Riccati residual regarded as rounding level (64 ε).
 pub const RESIDUAL_FLOOR: f64 = 64.0 * f64::EPSILON;
@@ -85,10 +93,17 @@ pub fn care_sign(
     if n == 0 {
         return Ok((Mat::zeros(0, 0), 0));
     }
+    // P = β P̃ with Ãᵀ = Aᵀ, G̃ = βG, Q̃ = Q/β: ‖G̃‖ = ‖Q̃‖ (β a power of 2: exact).
+    let (ng, nq) = (g.norm_l2(), q.norm_l2());
+    let beta = if ng > 0.0 && nq > 0.0 {
+        (0.5 * (nq / ng).log2()).round().exp2()
+    } else {
+        1.0
+    };
     let mut z = Mat::from_fn(n2, n2, |i, j| match (i < n, j < n) {
         (true, true) => a[(i, j)],
-        (true, false) => -g[(i, j - n)],
-        (false, true) => -q[(i - n, j)],
+        (true, false) => -beta * g[(i, j - n)],
+        (false, true) => -q[(i - n, j)] / beta,
         (false, false) => -a[(j - n, i - n)],
     });
     let mut iterations = 0;
@@ -144,7 +159,7 @@ pub fn care_sign(
     });
     let rhs = Mat::from_fn(n2, n, |i, j| -(z[(i, j)] + if i == j { 1.0 } else { 0.0 }));
     let p = m1.qr().solve_lstsq(&rhs);
-    let p = sym(&p);
+    let p = Mat::from_fn(n, n, |i, j| 0.5 * beta * (p[(i, j)] + p[(j, i)]));
     if !p.norm_l2().is_finite() {
         return Err(Error::numerical(
             "sign function of the Hamiltonian: P is not finite",
@@ -262,34 +277,81 @@ fn care_plain(
                 "K0: A − B·K0 is not stable (max Re λ = {s:.3e}); Newton–Kleinman needs a stabilising start"
             )));
         }
-        return newton(a, b, q, r, &ch, k0.to_owned(), None, tol, max_iter);
+        return finish(
+            newton(a, b, q, r, &ch, k0.to_owned(), None, tol, max_iter),
+            "K0",
+        );
     }
+    let mut why_not_sign: Option<String> = None;
     if start == Start::Sign {
         let rib = ch.solve(b.transpose());
         let g = sym(&(b * &rib));
-        if let Ok((p0, its)) = care_sign(a, g.as_ref(), q) {
-            let k1 = ch.solve(&(b.transpose() * &p0));
-            // The sign-function gain must stabilise: `newton` checks the first closed loop.
-            if let Ok(mut c) = newton(a, b, q, r, &ch, k1, Some(p0), tol, max_iter) {
-                c.sign_iterations = its;
-                return Ok(c);
+        match care_sign(a, g.as_ref(), q) {
+            Ok((p0, its)) => {
+                let k1 = ch.solve(&(b.transpose() * &p0));
+                match newton(a, b, q, r, &ch, k1, Some(p0), tol, max_iter) {
+                    Ok(mut c) => {
+                        c.sign_iterations = its;
+                        c.start = "sign".into();
+                        return Ok(c);
+                    }
+                    // Only a start that does not stabilise is abandoned; later failures are real.
+                    Err(NewtonError::Start(e)) => {
+                        why_not_sign = Some(format!("its gain fails at the first step: {}", e.msg))
+                    }
+                    Err(NewtonError::Other(e)) => return Err(e),
+                }
             }
+            Err(e) => why_not_sign = Some(e.msg),
         }
     }
+    // Stable to working precision: −s above rounding of the eigenvalues (8 n ε ‖A‖_F).
     let s = spectral_abscissa(a);
-    if s >= 0.0 {
+    if s >= -8.0 * n as f64 * f64::EPSILON * a.norm_l2() {
+        let why = match &why_not_sign {
+            Some(w) => format!(
+                ". The sign-function start failed ({w}): (A, B) not stabilisable or (Q, A) not \
+                 detectable, or a very ill-conditioned problem"
+            ),
+            None => String::new(),
+        };
         return Err(Error::input(format!(
-            "A: not stable (max Re λ = {s:.3e}), so the zero gain cannot start Newton–Kleinman{}; \
-             give a stabilising initial gain K0 (e.g. from pole placement), or check that (A, B) is stabilisable",
-            if start == Start::Sign { " (and the sign-function start did not give a stabilising gain)" } else { "" }
+            "A: not stable to working precision (max Re λ = {s:.3e}), so the zero gain cannot start \
+             Newton–Kleinman; give a stabilising initial gain K0 (e.g. from pole placement){why}"
         )));
     }
-    newton(a, b, q, r, &ch, Mat::zeros(m, n), None, tol, max_iter)
+    let label = match why_not_sign {
+        Some(w) => format!("zero (sign start abandoned: {w})"),
+        None => "zero".into(),
+    };
+    finish(
+        newton(a, b, q, r, &ch, Mat::zeros(m, n), None, tol, max_iter),
+        &label,
+    )
+}
+
+/// Why [`newton`] returned no answer.
+enum NewtonError {
+    /// At the first step: the start does not stabilise, or its Lyapunov solve failed.
+    Start(Error),
+    /// Later (no convergence, a failed solve).
+    Other(Error),
+}
+
+fn finish(r: std::result::Result<Care, NewtonError>, start: &str) -> Result<Care> {
+    match r {
+        Ok(mut c) => {
+            c.start = start.into();
+            Ok(c)
+        }
+        Err(NewtonError::Start(e)) | Err(NewtonError::Other(e)) => Err(e),
+    }
 }
 
 /// Newton–Kleinman from the gain `k` (and, if known, the P it came from). Every closed loop's
-/// stability is checked from the Schur form of its Lyapunov solve (error `Input` if the first
-/// one is unstable; by Kleinman's theorem the later ones then are stable too).
+/// stability is checked from the Schur form of its Lyapunov solve; by Kleinman's theorem
+/// (Q ⪰ 0, (Q, A) detectable) a stabilising first gain makes all later ones stabilising, so
+/// an unstable later loop is reported as a numerical failure.
 #[allow(clippy::too_many_arguments)]
 fn newton(
     a: MatRef<'_, f64>,
@@ -301,20 +363,42 @@ fn newton(
     mut p_old: Option<Mat<f64>>,
     tol: f64,
     max_iter: usize,
-) -> Result<Care> {
+) -> std::result::Result<Care, NewtonError> {
     let n = a.nrows();
     let opts = LyapOptions::default();
     let mut step = f64::INFINITY;
     let mut prev_step = f64::INFINITY;
+    let mut prev_res = f64::INFINITY;
+    let fail = |it: usize, e: Error| {
+        if it == 1 {
+            NewtonError::Start(e)
+        } else {
+            NewtonError::Other(e)
+        }
+    };
     for it in 1..=max_iter {
         let acl = a - b * &k;
         let rhs = sym(&(q.to_owned() + k.transpose() * r * &k));
-        let (p, info) = lyap_with(acl.transpose(), rhs.as_ref(), &opts)?;
-        if info.max_re_eig >= 0.0 {
-            return Err(Error::input(format!(
+        let (p, info) = lyap_with(acl.transpose(), rhs.as_ref(), &opts).map_err(|e| {
+            let msg = format!(
+                "closed loop A − B·K of Newton–Kleinman step {it}: {}",
+                e.msg
+            );
+            fail(it, Error::new(e.kind, msg))
+        })?;
+        if info.max_re_eig >= 0.0 || info.max_re_eig.is_nan() {
+            let msg = format!(
                 "Newton–Kleinman step {it}: A − B·K is not stable (max Re λ = {:.3e})",
                 info.max_re_eig
-            )));
+            );
+            return Err(fail(
+                it,
+                if it == 1 {
+                    Error::input(msg)
+                } else {
+                    Error::numerical(msg)
+                },
+            ));
         }
         let p = sym(&p);
         let pn = p.norm_l2();
@@ -326,36 +410,39 @@ fn newton(
             };
         }
         k = ch.solve(&(b.transpose() * &p));
-        // Quadratic convergence ends at rounding level: stop at `tol`, when the step has
-        // stopped shrinking below STAGNATION (the caller checks the Riccati residual), or
-        // when the step is small enough for the next to be negligible and the residual is
-        // already at rounding level.
-        let mut done = step <= tol || (step <= STAGNATION && step > 0.25 * prev_step);
+        // Stop at `tol`; from a step ≤ STAGNATION on, also when the Riccati residual is at
+        // rounding level, or when neither the step shrinks 4× nor the residual halves (the
+        // rounding floor; the caller checks the residual).
+        let mut done = step <= tol;
         let mut residual = f64::NAN;
-        if !done && step <= QUADRATIC_STOP {
-            residual = care_residual(a, b, q, r, p.as_ref())?;
-            done = residual <= RESIDUAL_FLOOR;
+        if !done && step <= STAGNATION {
+            residual = care_residual(a, b, q, r, p.as_ref()).map_err(NewtonError::Other)?;
+            done = residual <= RESIDUAL_FLOOR
+                || (step > 0.25 * prev_step && residual > 0.5 * prev_res);
+            prev_res = residual;
         }
         prev_step = step;
         p_old = Some(p);
         if done {
             let p = p_old.take().unwrap_or_else(|| Mat::zeros(n, n));
             if residual.is_nan() {
-                residual = care_residual(a, b, q, r, p.as_ref())?;
+                residual = care_residual(a, b, q, r, p.as_ref()).map_err(NewtonError::Other)?;
             }
             return Ok(Care {
                 p,
                 k,
                 iterations: it,
                 sign_iterations: 0,
+                start: String::new(),
+                closed_loop_abscissa: info.max_re_eig,
                 residual,
                 step,
             });
         }
     }
-    Err(Error::convergence(format!(
+    Err(NewtonError::Other(Error::convergence(format!(
         "Newton–Kleinman: no convergence in {max_iter} iterations (last relative step {step:.2e} > {tol:.0e})"
-    )))
+    ))))
 }
 
 /// Solve the CARE after diagonal balancing of A ([`balance`]): sign-function start, then
@@ -363,14 +450,16 @@ fn newton(
 ///
 /// With x̃ = D⁻¹x: Ã = D⁻¹AD, B̃ = D⁻¹B, Q̃ = DQD, K̃0 = K0·D; then P = D⁻¹P̃D⁻¹, K = K̃D⁻¹.
 /// `tol`: stop when the relative step ‖P̃_k − P̃_{k−1}‖_F / ‖P̃_k‖_F ≤ tol (1e-13 is a good
-/// default: the iteration is quadratic, so the step after that is at rounding level), or
-/// when a step below [`STAGNATION`] no longer shrinks by 4× (rounding floor of an
-/// ill-conditioned problem; the Python layer then requires a residual ≤ 1e-9).
+/// default: the iteration is quadratic, so the step after that is at rounding level), or,
+/// from a step ≤ [`STAGNATION`] on, when the (balanced) Riccati residual is ≤
+/// [`RESIDUAL_FLOOR`] or neither the step shrinks 4× nor the residual halves (rounding floor
+/// of an ill-conditioned problem; the Python layer then requires a residual ≤ 1e-9).
 /// The residual reported is that of the original (unbalanced) equation.
 /// Errors: shapes/finiteness/symmetry (`Input`); R not positive definite (`Input`); `k0` not
-/// stabilising, or no stabilising start found (A unstable, no `k0`, and the sign-function gain
-/// does not stabilise: (A, B) not stabilisable?) (`Input`); no convergence in `max_iter`
-/// steps (`Convergence`).
+/// stabilising, or no stabilising start found (A unstable, no `k0`, and the sign-function
+/// start failed: (A, B) not stabilisable or (Q, A) not detectable?) (`Input`); no convergence
+/// in `max_iter` steps (`Convergence`); a failed Lyapunov solve of a closed loop (its kind,
+/// the step named).
 pub fn care(
     a: MatRef<'_, f64>,
     b: MatRef<'_, f64>,

@@ -423,11 +423,16 @@ pub fn redesign(p: &Problem<'_>, o: &Options) -> Result<Outcome> {
         None => plant.default_x0(),
     };
     let mut x = if o.check_stability {
-        lyapunov::lyap_stable(plant.acl.as_ref(), x0.as_ref(), |abscissa| {
-            format!(
+        lyapunov::lyap_stable(
+            plant.acl.as_ref(),
+            x0.as_ref(),
+            "the ideal closed loop A + B·G·H",
+            |abscissa| {
+                format!(
                 "G: the ideal closed loop (M, D, K, B, G, H) is not asymptotically stable (largest real part of its eigenvalues {abscissa:.4e})"
             )
-        })?
+            },
+        )?
     } else {
         lyapunov::lyap(plant.acl.as_ref(), x0.as_ref())?
     };

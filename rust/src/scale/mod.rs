@@ -384,11 +384,16 @@ pub fn solve(p: &Problem<'_>, o: &Options) -> Result<Outcome> {
             })
         }
     };
-    let x = crate::lyapunov::lyap_stable(acl.as_ref(), x0.as_ref(), |abscissa| {
-        format!(
+    let x = crate::lyapunov::lyap_stable(
+        acl.as_ref(),
+        x0.as_ref(),
+        "the ideal closed loop A + B·G·H",
+        |abscissa| {
+            format!(
             "G: the ideal closed loop (M, D, K, B, G, H) is not asymptotically stable (largest real part of its eigenvalues {abscissa:.4e})"
         )
-    })?;
+        },
+    )?;
     drop(x0);
     timings.push(("lyapunov", t0.elapsed().as_secs_f64()));
 
