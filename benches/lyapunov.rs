@@ -2,14 +2,14 @@
 //! 100 … 2,000 states, and a phase breakdown (Schur, C = UᵀQU, quasi-triangular solve,
 //! X = UYUᵀ) at 1,000 states.
 //!
-//!     cargo bench --bench lyapunov                 # all sizes (2,000 states: 10 samples)
-//!     cargo bench --bench lyapunov -- lyap/500     # one size
+//!     cargo bench -p pamix-bench --bench lyapunov                 # all sizes (2,000 states: 10 samples)
+//!     cargo bench -p pamix-bench --bench lyapunov -- lyap/500     # one size
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use faer::linalg::matmul::matmul;
 use faer::Mat;
 use std::time::Duration;
 
-mod common;
+use pamix_bench as common;
 
 fn bench_sizes(c: &mut Criterion) {
     let mut g = c.benchmark_group("lyap");

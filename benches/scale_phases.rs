@@ -7,7 +7,7 @@
 //! Each phase is timed with `iter_custom` from the phase timings the solver reports, so the
 //! numbers are the phases inside one real solve.
 //!
-//!     cargo bench --bench scale_phases
+//!     cargo bench -p pamix-bench --bench scale_phases
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, SamplingMode};
 use faer::Mat;

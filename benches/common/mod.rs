@@ -1,4 +1,5 @@
-//! Test matrices shared by the Lyapunov benches and the phase-timing example.
+//! pamix-bench: test matrices shared by the criterion benches and the phase-timing examples
+//! (`cargo bench -p pamix-bench`, `cargo run --release -p pamix-bench --example …`).
 #![allow(dead_code)]
 
 use faer::Mat;

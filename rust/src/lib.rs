@@ -14,6 +14,8 @@ pub mod scale;
 pub mod schur;
 pub mod structure;
 pub mod sylvester;
+#[cfg(test)]
+mod testutil;
 
 #[cfg(feature = "python")]
 mod python;

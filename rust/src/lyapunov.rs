@@ -269,11 +269,11 @@ pub fn lyap_stable(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::testutil::TestRng;
     use crate::ErrorKind;
-    use rand::{Rng, SeedableRng};
 
-    fn rng(seed: u64) -> rand::rngs::StdRng {
-        rand::rngs::StdRng::seed_from_u64(seed)
+    fn rng(seed: u64) -> TestRng {
+        TestRng::seed_from_u64(seed)
     }
 
     /// Gaussian-ish non-normal matrix shifted to be stable (max Re λ < 0 by Gershgorin-free

@@ -170,10 +170,10 @@ pub fn real_schur(a: MatRef<'_, f64>, par: Parallelism) -> Result<RealSchur> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use rand::{Rng, SeedableRng};
+    use crate::testutil::TestRng;
 
     fn rand_mat(n: usize, seed: u64) -> Mat<f64> {
-        let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
+        let mut rng = TestRng::seed_from_u64(seed);
         Mat::from_fn(n, n, |_, _| rng.gen::<f64>() - 0.5)
     }
 

@@ -367,15 +367,15 @@ pub fn sylvester(a: MatRef<'_, f64>, b: MatRef<'_, f64>, c: MatRef<'_, f64>) -> 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use rand::{Rng, SeedableRng};
+    use crate::testutil::TestRng;
 
-    fn rand_mat(m: usize, n: usize, rng: &mut rand::rngs::StdRng) -> Mat<f64> {
+    fn rand_mat(m: usize, n: usize, rng: &mut TestRng) -> Mat<f64> {
         Mat::from_fn(m, n, |_, _| rng.gen::<f64>() - 0.5)
     }
 
     #[test]
     fn sylvester_random_sizes() {
-        let mut rng = rand::rngs::StdRng::seed_from_u64(7);
+        let mut rng = TestRng::seed_from_u64(7);
         for (m, p) in [(1, 1), (1, 5), (7, 3), (60, 130), (130, 60), (101, 99)] {
             let a = rand_mat(m, m, &mut rng) - Mat::<f64>::identity(m, m) * faer::scale(3.0);
             let b = rand_mat(p, p, &mut rng) - Mat::<f64>::identity(p, p) * faer::scale(3.0);

@@ -1,6 +1,5 @@
-//! Phase timings of `pamix::lyapunov::lyap_with`:  cargo run --release --example lyap_phases -- 2000 [chain|random] [reps]
-#[path = "../benches/common/mod.rs"]
-mod common;
+//! Phase timings of `pamix::lyapunov::lyap_with`:  cargo run --release -p pamix-bench --example lyap_phases -- 2000 [chain|random] [reps]
+use pamix_bench as common;
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();

@@ -1,8 +1,7 @@
 //! Phase timings of pamix's CARE solver on a damped chain (ζ = 2 %, 4 inputs, Q = I, R = I):
-//!   cargo run --release --example care_phases -- 800
-#[path = "../benches/common/mod.rs"]
-mod common;
+//!   cargo run --release -p pamix-bench --example care_phases -- 800
 use faer::Mat;
+use pamix_bench as common;
 use std::time::Instant;
 
 fn main() {
