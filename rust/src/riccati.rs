@@ -526,6 +526,28 @@ pub fn care_with(
 mod tests {
     use super::*;
 
+    /// `care_with(a, b, q, r, k0, start, 1e-13, 60)`.
+    fn solve(
+        a: &Mat<f64>,
+        b: &Mat<f64>,
+        q: &Mat<f64>,
+        r: &Mat<f64>,
+        k0: Option<&Mat<f64>>,
+        start: Start,
+    ) -> Result<Care> {
+        let k0 = k0.map(|k| k.as_ref());
+        care_with(
+            a.as_ref(),
+            b.as_ref(),
+            q.as_ref(),
+            r.as_ref(),
+            k0,
+            start,
+            1e-13,
+            60,
+        )
+    }
+
     #[test]
     fn scalar_care() {
         // a = −1, b = 1, q = 3, r = 1: p² + 2p − 3 = 0 → p = 1.
@@ -533,16 +555,7 @@ mod tests {
         let b = Mat::from_fn(1, 1, |_, _| 1.0);
         let q = Mat::from_fn(1, 1, |_, _| 3.0);
         let r = Mat::from_fn(1, 1, |_, _| 1.0);
-        let s = care(
-            a.as_ref(),
-            b.as_ref(),
-            q.as_ref(),
-            r.as_ref(),
-            None,
-            1e-13,
-            50,
-        )
-        .unwrap();
+        let s = solve(&a, &b, &q, &r, None, Start::Sign).unwrap();
         assert!((s.p[(0, 0)] - 1.0).abs() < 1e-12);
         assert!(s.residual < 1e-14);
     }
@@ -557,43 +570,15 @@ mod tests {
         let (a, b, q, r) = (scalar(1.0), scalar(1.0), scalar(1.0), scalar(1.0));
         let p_exact = 1.0 + 2f64.sqrt();
         // The sign-function start needs no stabilising gain.
-        let s = care(
-            a.as_ref(),
-            b.as_ref(),
-            q.as_ref(),
-            r.as_ref(),
-            None,
-            1e-13,
-            50,
-        )
-        .unwrap();
+        let s = solve(&a, &b, &q, &r, None, Start::Sign).unwrap();
         assert!(s.sign_iterations > 0);
         assert!((s.p[(0, 0)] - p_exact).abs() < 1e-12);
         // Newton–Kleinman from 0 cannot start: the error asks for K0.
-        let e = care_with(
-            a.as_ref(),
-            b.as_ref(),
-            q.as_ref(),
-            r.as_ref(),
-            None,
-            Start::Newton,
-            1e-13,
-            50,
-        )
-        .unwrap_err();
+        let e = solve(&a, &b, &q, &r, None, Start::Newton).unwrap_err();
         assert!(e.msg.contains("K0"), "{}", e.msg);
         // With K0 = 3 (a − b k0 = −2) it converges to the same P.
         let k0 = scalar(3.0);
-        let s = care(
-            a.as_ref(),
-            b.as_ref(),
-            q.as_ref(),
-            r.as_ref(),
-            Some(k0.as_ref()),
-            1e-13,
-            50,
-        )
-        .unwrap();
+        let s = solve(&a, &b, &q, &r, Some(&k0), Start::Sign).unwrap();
         assert_eq!(s.sign_iterations, 0);
         assert!((s.p[(0, 0)] - p_exact).abs() < 1e-12);
     }
@@ -602,16 +587,7 @@ mod tests {
     fn not_stabilisable_is_an_input_error() {
         // a = 1 unstable and b = 0: no gain stabilises; both starts fail, clearly.
         let (a, b, q, r) = (scalar(1.0), scalar(0.0), scalar(1.0), scalar(1.0));
-        let e = care(
-            a.as_ref(),
-            b.as_ref(),
-            q.as_ref(),
-            r.as_ref(),
-            None,
-            1e-13,
-            50,
-        )
-        .unwrap_err();
+        let e = solve(&a, &b, &q, &r, None, Start::Sign).unwrap_err();
         assert_eq!(e.kind, crate::ErrorKind::Input);
         assert!(e.msg.contains("stabilisable"), "{}", e.msg);
     }
@@ -630,27 +606,8 @@ mod tests {
         let b = Mat::from_fn(4, 1, |i, _| if i == 3 { 1.0 } else { 0.0 });
         let q = Mat::<f64>::identity(4, 4);
         let r = scalar(0.5);
-        let s1 = care(
-            a.as_ref(),
-            b.as_ref(),
-            q.as_ref(),
-            r.as_ref(),
-            None,
-            1e-13,
-            60,
-        )
-        .unwrap();
-        let s2 = care_with(
-            a.as_ref(),
-            b.as_ref(),
-            q.as_ref(),
-            r.as_ref(),
-            None,
-            Start::Newton,
-            1e-13,
-            60,
-        )
-        .unwrap();
+        let s1 = solve(&a, &b, &q, &r, None, Start::Sign).unwrap();
+        let s2 = solve(&a, &b, &q, &r, None, Start::Newton).unwrap();
         assert!(s1.sign_iterations > 0 && s2.sign_iterations == 0);
         assert!(
             s1.iterations < s2.iterations,
