@@ -9,6 +9,7 @@ Q = I and R = I, and times
 * with ``--newton`` also ``lqr(..., method="newton")`` (Newton–Kleinman from K₀ = 0),
 * ``scipy.linalg.solve_continuous_are(A, B, Q, R)`` (ordered QZ of the 2n × 2n pencil),
 
+(or, with ``--model truss``, a finite-element truss tower: ‖A‖ ~ 1e8, Q = diag(K, M)),
 and prints the times (steps: sign-function + Newton), the ratio scipy/pamix, the relative gain difference ‖K_pamix − K_scipy‖_F /
 ‖K_scipy‖_F and both relative CARE residuals. Results go to a CSV.
 
@@ -28,6 +29,7 @@ from pathlib import Path
 import numpy as np
 import scipy.linalg as sla
 
+import pamix
 import pamix.control as pc
 from pamix.models import chain_system
 
@@ -55,12 +57,36 @@ def problem(states: int, inputs: int, zeta: float) -> tuple[np.ndarray, ...]:
     return A, B, np.eye(states), np.eye(inputs)
 
 
+def truss_problem(states: int, inputs: int, zeta: float) -> tuple[np.ndarray, ...]:
+    """(A, B, Q, R): a 3-bay planar truss tower (aluminium bars, 1 cm², 1 m panels) with about
+    ``states`` states, modal damping ``zeta``, point forces at the top nodes (x then y), an
+    energy weight Q = diag(K, M) and R = 1e-6·I (N⁻²: forces of order 1 kN)."""
+    import pamix.fem as fem
+    from pamix.generators import planar_truss, point_actuators
+
+    stories = max(1, round(states / 16))  # 4 nodes a storey, 2 DOFs each, 2 states a DOF
+    g = planar_truss(3, stories)
+    t = fem.Truss(g.nodes, g.members, fixed=g.fixed, E=7e10, rho=2700.0, A=1e-4)
+    D = t.damping(zeta, method="modal")
+    top = np.flatnonzero(g.nodes[:, 1] == g.nodes[:, 1].max())
+    places = [(int(nd), 0) for nd in top] + [(int(nd), 1) for nd in top]
+    A, B = pc.state_space(t.M, D, t.K, point_actuators(t, places[:inputs]))
+    Q = np.diag(np.concatenate([np.diag(t.K), np.diag(t.M)]))
+    return A, B, Q, 1e-6 * np.eye(B.shape[1])
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--sizes", type=int, nargs="+", default=[200, 400, 800])
     ap.add_argument("--inputs", type=int, default=4)
     ap.add_argument("--zeta", type=float, default=0.02)
     ap.add_argument("--newton", action="store_true", help="also time method='newton'")
+    ap.add_argument(
+        "--model",
+        choices=["chain", "truss"],
+        default="chain",
+        help="damped chain (default) or a finite-element truss tower",
+    )
     ap.add_argument("--csv", type=Path, default=HERE / "results" / "lqr_vs_scipy.csv")
     args = ap.parse_args()
     rows = []
@@ -69,21 +95,27 @@ def main() -> None:
         f"{'scipy s':>8} {'ratio':>6} {'ΔK rel':>8} {'res pamix':>9} {'res scipy':>9}"
     )
     for n in args.sizes:
-        A, B, Q, R = problem(n, args.inputs, args.zeta)
+        make = truss_problem if args.model == "truss" else problem
+        A, B, Q, R = make(n, args.inputs, args.zeta)
+        n = A.shape[0]
         t = time.perf_counter()
         r = pc.lqr(A, B, Q, R)
         tp = time.perf_counter() - t
         tn, nn = float("nan"), 0
         if args.newton:
             t = time.perf_counter()
-            rn = pc.lqr(A, B, Q, R, method="newton")
-            tn, nn = time.perf_counter() - t, rn.iterations
+            try:
+                rn = pc.lqr(A, B, Q, R, method="newton")
+                tn, nn = time.perf_counter() - t, rn.iterations
+            except pamix.PamixError as e:  # Newton–Kleinman from 0 can fail (cheap control)
+                print(f"   method='newton' failed: {e}", flush=True)
         t = time.perf_counter()
         P = sla.solve_continuous_are(A, B, Q, R)
         ts = time.perf_counter() - t
         K = np.linalg.solve(R, B.T @ P)
         dk = float(np.linalg.norm(r.K - K) / np.linalg.norm(K))
         row = dict(
+            model=args.model,
             states=n,
             inputs=args.inputs,
             zeta=args.zeta,

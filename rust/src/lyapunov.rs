@@ -53,6 +53,12 @@ pub struct LyapOptions {
     /// Refuse (error `Numerical`) an X whose relative residual exceeds this; `f64::INFINITY`
     /// accepts any finite X (the residual is still computed and reported).
     pub residual_tol: f64,
+    /// A pivot of a diagonal-block system at most `singular_pivot · ε · ‖A‖_F` is an error
+    /// (`Singular`; default [`SINGULAR_PIVOT`]). 0 refuses only exact zeros and leaves a
+    /// nearly singular equation to the condition bound ([`CONDITION_MAX`]) and the residual
+    /// test — for callers that verify the answer themselves (Newton–Kleinman's closed loops,
+    /// where ‖A − B·K‖ can be 1e7 × the smallest |λi + λj| of a lightly damped mode).
+    pub singular_pivot: f64,
 }
 
 impl Default for LyapOptions {
@@ -60,6 +66,7 @@ impl Default for LyapOptions {
         Self {
             parallelism: default_parallelism(),
             residual_tol: RESIDUAL_TOL,
+            singular_pivot: SINGULAR_PIVOT,
         }
     }
 }
@@ -186,7 +193,7 @@ pub fn lyap_with(
 
     let t0 = Instant::now();
     let ctx = Ctx {
-        smin: SINGULAR_PIVOT * f64::EPSILON * a.norm_l2(),
+        smin: opts.singular_pivot * f64::EPSILON * a.norm_l2(),
         par,
         what: "A",
     };

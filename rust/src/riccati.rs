@@ -23,7 +23,7 @@
 
 use crate::check;
 use crate::error::{Error, Result};
-use crate::lyapunov::{lyap, lyap_with, LyapOptions};
+use crate::lyapunov::{lyap_with, LyapOptions};
 pub use crate::schur::spectral_abscissa;
 use faer::prelude::{SolverCore, SpSolver, SpSolverLstsq};
 use faer::{Mat, MatRef, Side};
@@ -211,14 +211,24 @@ pub fn balance(a: MatRef<'_, f64>) -> Vec<f64> {
 /// Solve the Lyapunov equation A X + X Aᵀ + Q = 0 after diagonal balancing of A
 /// (X = D X̃ D with D⁻¹AD X̃ + X̃ (D⁻¹AD)ᵀ + D⁻¹QD⁻¹ = 0).
 pub fn lyap_balanced(a: MatRef<'_, f64>, q: MatRef<'_, f64>) -> Result<Mat<f64>> {
+    lyap_balanced_with(a, q, &LyapOptions::default()).map(|(x, _)| x)
+}
+
+/// [`lyap_balanced`] with options, also returning the solve's [`crate::lyapunov::LyapInfo`]
+/// (of the balanced equation; its eigenvalues are A's).
+pub fn lyap_balanced_with(
+    a: MatRef<'_, f64>,
+    q: MatRef<'_, f64>,
+    opts: &LyapOptions,
+) -> Result<(Mat<f64>, crate::lyapunov::LyapInfo)> {
     check::square("A", a)?;
     check::shape("Q", q, Some(a.nrows()), Some(a.nrows()))?;
     let d = balance(a);
     let n = a.nrows();
     let ab = Mat::from_fn(n, n, |i, j| a.read(i, j) * d[j] / d[i]);
     let qb = Mat::from_fn(n, n, |i, j| q.read(i, j) / (d[i] * d[j]));
-    let xb = lyap(ab.as_ref(), qb.as_ref())?;
-    Ok(Mat::from_fn(n, n, |i, j| xb[(i, j)] * d[i] * d[j]))
+    let (xb, info) = lyap_with(ab.as_ref(), qb.as_ref(), opts)?;
+    Ok((Mat::from_fn(n, n, |i, j| xb[(i, j)] * d[i] * d[j]), info))
 }
 
 fn sym(m: &Mat<f64>) -> Mat<f64> {
@@ -365,7 +375,12 @@ fn newton(
     max_iter: usize,
 ) -> std::result::Result<Care, NewtonError> {
     let n = a.nrows();
-    let opts = LyapOptions::default();
+    // The closed loops' solves are checked here (stability, Riccati residual), so a pivot is
+    // refused only when exactly zero: see `LyapOptions::singular_pivot`.
+    let opts = LyapOptions {
+        singular_pivot: 0.0,
+        ..LyapOptions::default()
+    };
     let mut step = f64::INFINITY;
     let mut prev_step = f64::INFINITY;
     let mut prev_res = f64::INFINITY;
@@ -379,7 +394,9 @@ fn newton(
     for it in 1..=max_iter {
         let acl = a - b * &k;
         let rhs = sym(&(q.to_owned() + k.transpose() * r * &k));
-        let (p, info) = lyap_with(acl.transpose(), rhs.as_ref(), &opts).map_err(|e| {
+        // Balanced again at every step: K_k changes the scaling of A − B·K_k, and an
+        // unbalanced loop makes the solve's singularity test (relative to ‖·‖_F) too strict.
+        let (p, info) = lyap_balanced_with(acl.transpose(), rhs.as_ref(), &opts).map_err(|e| {
             let msg = format!(
                 "closed loop A − B·K of Newton–Kleinman step {it}: {}",
                 e.msg
