@@ -128,7 +128,7 @@ def test_lqr_start_and_options() -> None:
     r0 = pc.lqr(A, B, np.eye(20), method="newton")
     assert pc.lqr(A, B, np.eye(20), K0=0.5 * r0.K).start == "K0"
     r = pc.lqr(np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((0, 0)))
-    assert r.P.shape == (0, 0) and r.K.shape == (1, 0)
+    assert r.P.shape == (0, 0) and r.K.shape == (1, 0) and "LQRResult" in repr(r)
     with pytest.raises(pamix.InputError, match="Q: must be positive semidefinite"):
         pc.lqr(-np.eye(2), np.ones((2, 1)), np.diag([1.0, -1.0]))
     with pytest.raises(pamix.InputError, match="max_iter"):

@@ -107,11 +107,16 @@ class LQRResult:
     def converged(self) -> bool:
         return bool(self.residual <= CARE_RESIDUAL_MAX)
 
+    @property
+    def abscissa(self) -> float:
+        """Largest real part of the closed-loop eigenvalues (−inf for an empty system)."""
+        return float(np.max(self.eigenvalues.real)) if self.eigenvalues.size else -np.inf
+
     def __repr__(self) -> str:
         return (
             f"LQRResult(K: {self.K.shape}, sign_iterations={self.sign_iterations}, "
             f"iterations={self.iterations}, "
-            f"residual={self.residual:.2e}, max Re λ={np.max(self.eigenvalues.real):.4g})"
+            f"residual={self.residual:.2e}, max Re λ={self.abscissa:.4g})"
         )
 
 
