@@ -265,7 +265,11 @@ pub fn lyap_stable(
             if matches!(e.kind, ErrorKind::Singular | ErrorKind::Numerical) {
                 let s = crate::schur::spectral_abscissa(a);
                 if s >= -margin {
-                    return Err(Error::input(unstable(s)));
+                    return Err(Error::input(format!(
+                        "{} — numerically marginal: within rounding (8nε‖A‖_F = {margin:.1e}) of the imaginary axis, where the Lyapunov solve fails ({})",
+                        unstable(s),
+                        e.msg
+                    )));
                 }
             }
             Err(Error::new(e.kind, format!("{what}: {}", e.msg)))
