@@ -37,6 +37,21 @@ def test_lqr_matches_scipy_random(n: int) -> None:
     )
 
 
+@pytest.mark.parametrize("n", [5, 30, 90])
+def test_lqr_unstable_random_matches_scipy(n: int) -> None:
+    # A with eigenvalues up to Re λ = +0.4: only the sign-function start can begin here
+    rng = np.random.default_rng(100 + n)
+    A = random_stable(n, seed=n, shift=0.1) + 0.5 * np.eye(n)
+    B = rng.standard_normal((n, max(1, n // 4)))
+    Q = np.eye(n)
+    R = np.eye(B.shape[1])
+    r = pc.lqr(A, B, Q, R)
+    P = sla.solve_continuous_are(A, B, Q, R)
+    assert r.start == "sign" and r.iterations <= 3
+    assert _rel(r.P, P) <= 1e-8 and r.residual <= 1e-13
+    assert r.abscissa < 0 < np.max(np.linalg.eigvals(A).real)
+
+
 def small_frame() -> tuple[fem.Frame2D, np.ndarray]:
     f = fem.Frame2D(
         [[0, 0], [0, 40], [0, 80], [0, 120]],
