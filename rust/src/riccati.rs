@@ -93,7 +93,7 @@ pub fn care_sign(
     if n == 0 {
         return Ok((Mat::zeros(0, 0), 0));
     }
-    // P = β P̃ with Ãᵀ = Aᵀ, G̃ = βG, Q̃ = Q/β: ‖G̃‖ = ‖Q̃‖ (β a power of 2: exact).
+    // P = β P̃ solves the CARE of (A, βG, Q/β): ‖βG‖ ≈ ‖Q/β‖ (β a power of 2: exact).
     let (ng, nq) = (g.norm_l2(), q.norm_l2());
     let beta = if ng > 0.0 && nq > 0.0 {
         (0.5 * (nq / ng).log2()).round().exp2()
