@@ -253,7 +253,7 @@ pub fn care_residual(
     Ok(if den == 0.0 { 0.0 } else { res.norm_l2() / den })
 }
 
-/// Solve the CARE on the unbalanced problem (see [`care_with`]).
+/// Solve the CARE on the (balanced) problem that [`care_with`] checked and passes on.
 #[allow(clippy::too_many_arguments)]
 fn care_plain(
     a: MatRef<'_, f64>,
@@ -265,21 +265,12 @@ fn care_plain(
     tol: f64,
     max_iter: usize,
 ) -> Result<Care> {
-    let n = check::square("A", a)?;
-    check::finite("A", a)?;
-    check::shape("B", b, Some(n), None)?;
-    check::finite("B", b)?;
-    let m = b.ncols();
-    check::shape("Q", q, Some(n), Some(n))?;
-    check::symmetric("Q", q)?;
-    check::shape("R", r, Some(m), Some(m))?;
-    check::symmetric("R", r)?;
+    // Inputs were checked by `care_with` before balancing.
+    let (n, m) = (a.nrows(), b.ncols());
     let ch = r
         .cholesky(Side::Lower)
         .map_err(|_| Error::input("R: must be symmetric positive definite"))?;
     if let Some(k0) = k0 {
-        check::shape("K0", k0, Some(m), Some(n))?;
-        check::finite("K0", k0)?;
         let acl = a - b * k0;
         let s = spectral_abscissa(acl.as_ref());
         if s >= 0.0 {
@@ -505,19 +496,21 @@ pub fn care_with(
     let n = check::square("A", a)?;
     check::finite("A", a)?;
     check::shape("B", b, Some(n), None)?;
-    check::shape("Q", q, Some(n), Some(n))?;
+    check::finite("B", b)?;
     let m = b.ncols();
+    check::shape("Q", q, Some(n), Some(n))?;
+    check::symmetric("Q", q)?;
+    check::shape("R", r, Some(m), Some(m))?;
+    check::symmetric("R", r)?;
+    if let Some(k) = k0 {
+        check::shape("K0", k, Some(m), Some(n))?;
+        check::finite("K0", k)?;
+    }
     let d = balance(a);
     let ab = Mat::from_fn(n, n, |i, j| a.read(i, j) * d[j] / d[i]);
     let bb = Mat::from_fn(n, m, |i, j| b.read(i, j) / d[i]);
     let qb = Mat::from_fn(n, n, |i, j| q.read(i, j) * d[i] * d[j]);
-    let k0b = match k0 {
-        Some(k) => {
-            check::shape("K0", k, Some(m), Some(n))?;
-            Some(Mat::from_fn(m, n, |i, j| k.read(i, j) * d[j]))
-        }
-        None => None,
-    };
+    let k0b = k0.map(|k| Mat::from_fn(m, n, |i, j| k.read(i, j) * d[j]));
     let s = care_plain(
         ab.as_ref(),
         bb.as_ref(),
