@@ -25,6 +25,7 @@ from .lyapunov import lyap, lyap_residual
 from .redesign import (
     CheckReport,
     LumpedStructure,
+    Plant,
     RedesignResult,
     redesign,
     redesign_defaults,
@@ -40,6 +41,7 @@ __all__ = [
     "LumpedStructure",
     "RedesignResult",
     "CheckReport",
+    "Plant",
     "redesign",
     "redesign_terms",
     "redesign_defaults",

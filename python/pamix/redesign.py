@@ -31,7 +31,7 @@ corrections of the OCR'd rules and the option ``printed=True`` that restores the
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -46,6 +46,7 @@ __all__ = [
     "LumpedStructure",
     "RedesignResult",
     "CheckReport",
+    "Plant",
     "redesign",
     "redesign_terms",
     "redesign_defaults",
@@ -282,6 +283,17 @@ class CheckReport:
         )
 
 
+class Plant(NamedTuple):
+    """A structure with its controller: M q'' + D q' + K q = B u, u = G H x, x = (q, q')."""
+
+    M: np.ndarray
+    D: np.ndarray
+    K: np.ndarray
+    B: np.ndarray
+    H: np.ndarray
+    G: np.ndarray
+
+
 @dataclass
 class _Inputs:
     M: np.ndarray
@@ -426,6 +438,21 @@ class RedesignResult:
             sel = inp.kinds == kind
             out.append(base + (A[:, sel] * w[sel]) @ A[:, sel].T)
         return out[0], out[1], out[2]
+
+    def plant(self, which: str = "redesigned") -> Plant:
+        """The structure and controller before or after redesign, as a :class:`Plant`.
+
+        ``which="original"`` gives (M, D, K, B, H, G): the given structure with the ideal
+        controller; ``"redesigned"`` gives (M', D', K', B, H, Ga). Both have the same
+        closed loop (that is what the redesign keeps).
+        """
+        inp = self._in
+        if which == "original":
+            return Plant(inp.M, inp.D, inp.K, inp.B, inp.H, inp.G)
+        if which == "redesigned":
+            M2, D2, K2 = self._redesigned_matrices()
+            return Plant(M2, D2, K2, inp.B, inp.H, self.Ga)
+        raise InputError(f"which: must be 'original' or 'redesigned', got {which!r}")
 
     def check(self, tol: float = 1e-9, raise_on_failure: bool = True) -> CheckReport:
         r"""Verify the answer independently (numpy), and raise if it is wrong.
