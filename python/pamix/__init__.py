@@ -13,10 +13,12 @@ from . import (
     examples,  # noqa: E402  (after redesign: examples uses it)
 )
 from .errors import (
+    AccuracyWarning,
     ConvergenceError,
     DegenerateSolutionError,
     InfeasibleError,
     InputError,
+    NoFeasibleChangeWarning,
     NumericalError,
     PamixError,
     SingularProblemError,
@@ -31,7 +33,6 @@ from .redesign import (
     redesign_defaults,
     redesign_terms,
 )
-from .scaling import redesign_large
 
 __version__: str = _core.__version__
 
@@ -46,7 +47,6 @@ __all__ = [
     "redesign_terms",
     "redesign_defaults",
     "examples",
-    "redesign_large",
     "PamixError",
     "InputError",
     "SingularProblemError",
@@ -54,6 +54,8 @@ __all__ = [
     "ConvergenceError",
     "NumericalError",
     "DegenerateSolutionError",
+    "AccuracyWarning",
+    "NoFeasibleChangeWarning",
     "__version__",
 ]
 

@@ -16,6 +16,8 @@ __all__ = [
     "ConvergenceError",
     "NumericalError",
     "DegenerateSolutionError",
+    "AccuracyWarning",
+    "NoFeasibleChangeWarning",
 ]
 
 
@@ -45,3 +47,14 @@ class NumericalError(PamixError, RuntimeError):
 
 class DegenerateSolutionError(PamixError, RuntimeError):
     """The optimum is physically meaningless (e.g. the redesigned mass matrix is singular)."""
+
+
+class AccuracyWarning(UserWarning):
+    """A numerical decision was close to its tolerance (e.g. the feasible subspace's rank
+    gap is small): the result is returned, but check it. Filter or escalate it with
+    :mod:`warnings` (``warnings.simplefilter("error", pamix.AccuracyWarning)``)."""
+
+
+class NoFeasibleChangeWarning(UserWarning):
+    """No design variable can change without changing the closed loop (Lemma 1): the
+    redesign returns the original structure. The message says why, in the model's terms."""

@@ -30,6 +30,7 @@ corrections of the OCR'd rules and the option ``printed=True`` that restores the
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass, field
 from typing import Any, NamedTuple
 
@@ -37,7 +38,13 @@ import numpy as np
 
 from . import _core
 from ._validate import as_matrix, as_vector
-from .errors import DegenerateSolutionError, InputError, NumericalError
+from .errors import (
+    AccuracyWarning,
+    DegenerateSolutionError,
+    InputError,
+    NoFeasibleChangeWarning,
+    NumericalError,
+)
 
 __all__ = [
     "STIFFNESS",
@@ -71,6 +78,10 @@ _OPTIONS = (
     "rho0",
     "rho_max",
     "check_stability",
+    "subspace",
+    "products",
+    "check_tol",
+    "accept_failed",
 )
 
 
@@ -334,11 +345,31 @@ class RedesignResult:
         KKT certificate: ``stationarity``, ``bound_violation``, ``equality``,
         ``complementarity`` (relative), ``min_multiplier`` and the multipliers
         ``lambda_lower``/``lambda_upper``.
-    null_dim : int
-        Dimension of the feasible subspace (changes that keep the closed loop).
+    variables : list of str
+        Names of the design variables (the order of ``delta``); ``names`` is the same list.
+    movable : list of str
+        The design variables that can change at all without changing the closed loop.
+    feasible_dim : int
+        Dimension of the feasible subspace (changes that keep the closed loop, Lemma 1);
+        ``null_dim`` is the same number.
+    rank_gap : (float, float)
+        Largest eigenvalue of the scaled constraint Gram ÊᵀÊ taken as zero and smallest kept
+        (dimensionless; the threshold is ``rank_tol``). Their ratio says how clear the
+        decision was: :class:`pamix.AccuracyWarning` when √ratio < 1e3.
+    timings : dict
+        Seconds per phase of the pipeline (ideal_loop, rows, subspace, reduce, qp, check).
+    checks : dict
+        The self-check the core ran before calling the answer a success: closed-loop
+        residual (nondimensional, worst of the position and velocity blocks), power
+        mismatch, bound violation, ``passed`` and ``failures``.
+    subspace, products : str
+        The strategies used ("dense"/"structured", "explicit"/"matrix_free").
+    scales : dict
+        The nondimensional frame: coordinate scales ``coord`` (√M_ii), ``omega`` (rad per
+        unit time) and variable scales ``var`` (README, "Units").
     closed_loop_residual : float
-        ‖A'cl − Acl‖_F/‖Acl‖_F of the redesigned loop (computed in Rust; :meth:`check`
-        recomputes it independently in numpy).
+        The self-check's closed-loop residual (computed in Rust; :meth:`check` recomputes
+        it independently in numpy).
     degenerate : bool
         M' is not positive definite (the structure is deleted: DESIGN.md §3).
     """
@@ -357,21 +388,30 @@ class RedesignResult:
         self.converged: bool = bool(raw["converged"])
         self.message: str = str(raw["message"])
         self.history: np.ndarray = np.asarray(raw["history"])
-        self.null_dim: int = int(raw["null_dim"])
+        self.feasible_dim: int = int(raw["null_dim"])
         self.kkt: dict[str, Any] = dict(raw["kkt"])
+        self.checks: dict[str, Any] = dict(raw["checks"])
         self.closed_loop_residual: float = float(raw["closed_loop_residual"])
         self.mass_min_eig: float = float(raw["mass_min_eig"])
         self.degenerate: bool = bool(raw["degenerate"])
         self.degenerate_reason: str = str(raw["degenerate_reason"])
         self.X: np.ndarray = np.asarray(raw["X"])
-        self.P: np.ndarray = np.asarray(raw["P"])
-        self.q: np.ndarray = np.asarray(raw["q"])
-        self.EtE: np.ndarray = np.asarray(raw["EtE"])
+        self.P: np.ndarray | None = None if raw["P"] is None else np.asarray(raw["P"])
+        self.q: np.ndarray | None = None if raw["q"] is None else np.asarray(raw["q"])
+        self.EtE: np.ndarray | None = None if raw["EtE"] is None else np.asarray(raw["EtE"])
+        self.basis: np.ndarray = np.asarray(raw["basis"])
         self.rank_gap: tuple[float, float] = (
             float(raw["largest_null"]),
             float(raw["smallest_kept"]),
         )
+        self.rank_tol: float = float(raw["rank_tol"])
+        self.subspace: str = str(raw["subspace"])
+        self.products: str = str(raw["products"])
+        self.scales: dict[str, Any] = dict(raw["scales"])
+        self.timings: dict[str, float] = {k: float(v) for k, v in dict(raw["timings"]).items()}
         self.names: list[str] = list(inputs.names)
+        self.variables: list[str] = self.names
+        self.movable: list[str] = [n for n, m in zip(self.names, raw["movable"]) if m]
         self.s: np.ndarray = inputs.s
         self.lower: np.ndarray = inputs.lower
         self.upper: np.ndarray = inputs.upper
@@ -413,9 +453,16 @@ class RedesignResult:
         return self._part(2)
 
     @property
+    def null_dim(self) -> int:
+        """Dimension of the feasible subspace (same as :attr:`feasible_dim`)."""
+        return self.feasible_dim
+
+    @property
     def status(self) -> str:
         if self.degenerate:
             return "degenerate"
+        if not self.checks.get("passed", True):
+            return "failed check"
         return "optimal" if self.converged else "not converged"
 
     def _redesigned_matrices(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -454,12 +501,15 @@ class RedesignResult:
             return Plant(M2, D2, K2, inp.B, inp.H, self.Ga)
         raise InputError(f"which: must be 'original' or 'redesigned', got {which!r}")
 
-    def check(self, tol: float = 1e-9, raise_on_failure: bool = True) -> CheckReport:
+    def check(self, tol: float = 1e-8, raise_on_failure: bool = True) -> CheckReport:
         r"""Verify the answer independently (numpy), and raise if it is wrong.
 
-        1. the redesigned closed loop with Ga equals the ideal one:
-           ‖A'cl − Acl‖_F / ‖Acl‖_F ≤ ``tol`` with
-           A'cl = [0 I; −M'⁻¹K' −M'⁻¹D'] + [0; M'⁻¹B] Ga H;
+        1. the redesigned closed loop with Ga equals the ideal one, compared in the
+           nondimensional frame of the README ("Units": coordinates scaled by √M_ii, time
+           by the loop's frequency ω_c) block by block: for the position and the velocity
+           columns of the acceleration rows of A'cl = [0 I; −M'⁻¹K' −M'⁻¹D'] + [0; M'⁻¹B] Ga H,
+           ‖ΔA_blk‖_F / ‖A_blk‖_F ≤ ``tol`` — so a change of the loop's damping cannot hide
+           behind its much larger stiffness block in SI units;
         2. the bounds hold (to ``1e-7`` relative: Algorithm 1 meets bounds only to its
            stopping tolerance);
         3. M' is positive definite (else :class:`DegenerateSolutionError`).
@@ -471,25 +521,37 @@ class RedesignResult:
         inp = self._in
         rep = CheckReport()
         M2, D2, K2 = self._redesigned_matrices()
-        ev = np.linalg.eigvalsh(0.5 * (M2 + M2.T))
-        mref = np.linalg.eigvalsh(inp.M).max()
-        pd = bool(ev.min() > 1e-10 * mref)
+        S = np.sqrt(np.diag(inp.M))
+        Mt = (0.5 * (M2 + M2.T)) / np.outer(S, S)
+        ev = np.linalg.eigvalsh(Mt)
+        pd = bool(ev.min() > 1e-10)
         rep.items.append(
             (
                 "M' positive definite",
                 pd,
-                f"smallest eigenvalue of M' = {ev.min():.4e} (largest of M {mref:.4e})",
+                f"smallest eigenvalue of S⁻¹M'S⁻¹ = {ev.min():.4e} (S = √diag M)",
             )
         )
         if pd:
-            A0 = _closed_loop(inp.M, inp.D, inp.K, inp.B, inp.G, inp.H)
-            A1 = _closed_loop(M2, D2, K2, inp.B, self.Ga, inp.H)
-            res = float(np.linalg.norm(A1 - A0) / np.linalg.norm(A0))
+            nq = inp.M.shape[0]
+            A0 = _closed_loop(inp.M, inp.D, inp.K, inp.B, inp.G, inp.H)[nq:]
+            A1 = _closed_loop(M2, D2, K2, inp.B, self.Ga, inp.H)[nq:]
+            w = float(self.scales["omega"])
+            # acceleration rows in the frame q̃ = S q, t̃ = ω t: S A S⁻¹/ω², S A S⁻¹/ω
+            cs = np.concatenate([1.0 / (S * w * w), 1.0 / (S * w)])
+            blocks = []
+            for sl in (slice(0, nq), slice(nq, 2 * nq)):
+                d0 = (S[:, None] * A0[:, sl]) * cs[sl]
+                d1 = (S[:, None] * A1[:, sl]) * cs[sl]
+                n0 = np.linalg.norm(d0)
+                blocks.append(float(np.linalg.norm(d1 - d0) / n0) if n0 > 0 else 0.0)
+            res = max(blocks)
             rep.items.append(
                 (
                     "closed loop unchanged",
                     res <= tol,
-                    f"‖A'cl − Acl‖/‖Acl‖ = {res:.2e} (tolerance {tol:.0e})",
+                    f"position block {blocks[0]:.2e}, velocity block {blocks[1]:.2e} "
+                    f"(relative, nondimensional; tolerance {tol:.0e})",
                 )
             )
         else:
@@ -525,16 +587,23 @@ class RedesignResult:
         return rep
 
     def summary(self) -> str:
-        """A few lines: method, status, powers, iterations, residuals, the changes."""
+        """A few lines: method, status, powers, the feasible subspace, checks, the changes."""
         k = self.kkt
+        c = self.checks
+        lo, hi = self.rank_gap
         lines = [
             f"redesign ({self.method}): {self.status}, {self.iterations} iterations — {self.message}",
             f"  U0 = {self.U0:.6g}   U = {self.U:.6g}   reduction = {100 * self.reduction:.2f} %",
-            f"  feasible subspace dim {self.null_dim}; closed-loop residual "
-            f"{self.closed_loop_residual:.2e}",
+            f"  feasible subspace: dimension {self.feasible_dim} ({self.subspace}); "
+            f"rank decision: largest zero {lo:.1e}, smallest kept {hi:.1e} "
+            f"(tolerance {self.rank_tol:.0e}); movable: {_names(self.movable)}",
+            f"  self-check: closed loop {c['closed_loop_residual']:.1e}, power "
+            f"{c['power_mismatch']:.1e}, bounds {c['bound_violation']:.1e} -> "
+            f"{'passed' if c['passed'] else 'FAILED: ' + '; '.join(c['failures'])}",
             f"  KKT: stationarity {k['stationarity']:.1e}, bounds {k['bound_violation']:.1e}, "
             f"equality {k['equality']:.1e}, complementarity {k['complementarity']:.1e}, "
             f"min multiplier {k['min_multiplier']:.2e}",
+            "  time: " + ", ".join(f"{p} {t:.3f} s" for p, t in self.timings.items()),
         ]
         if isinstance(self._original, LumpedStructure):
             lines += [
@@ -543,7 +612,8 @@ class RedesignResult:
                 f"  dm = {np.array2string(self.dm, precision=4, suppress_small=True)}",
             ]
         else:
-            lines.append(f"  delta = {_fmt(self.delta, 8)}")
+            moved = [f"{n} {d:+.4g}" for n, d in zip(self.names, self.delta) if n in self.movable]
+            lines.append("  changes: " + (", ".join(moved[:12]) or "none"))
         if self.degenerate:
             lines.append("  DEGENERATE: " + self.degenerate_reason)
         return "\n".join(lines)
@@ -552,9 +622,15 @@ class RedesignResult:
         return (
             f"<RedesignResult {self.method} {self.status}: U0={self.U0:.4g} U={self.U:.4g} "
             f"reduction={100 * self.reduction:.1f}% iterations={self.iterations} "
-            f"n_vars={self.delta.size} null_dim={self.null_dim} "
+            f"n_vars={self.delta.size} feasible_dim={self.feasible_dim} "
             f"closed_loop_residual={self.closed_loop_residual:.1e}>"
         )
+
+
+def _names(v: list[str], n: int = 10) -> str:
+    if not v:
+        return "none"
+    return ", ".join(v[:n]) + (f", ... ({len(v)} in all)" if len(v) > n else "")
 
 
 def _closed_loop(M, D, K, B, G, H) -> np.ndarray:  # noqa: ANN001
@@ -602,7 +678,7 @@ def _linking(T: object, nt: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, in
         coo = T.tocoo()  # scipy.sparse
         shape = coo.shape
         rows, cols, vals = coo.row, coo.col, np.asarray(coo.data, dtype=np.float64)
-        dense = None
+        dense = T
     else:
         dense = as_matrix("T", T)
         shape = dense.shape
@@ -642,6 +718,7 @@ def redesign_terms(
     names: list[str] | None = None,
     allow_degenerate: bool = False,
     _structure: Any = None,
+    _labels: list[str] | None = None,
     **options: Any,
 ) -> RedesignResult:
     r"""Minimum-active-power redesign over elementary rank-one terms (the generic entry).
@@ -687,10 +764,18 @@ def redesign_terms(
     allow_degenerate : bool
         Return a degenerate answer (M' singular) instead of raising.
     **options
-        ``rank_tol`` (feasible-subspace rank tolerance, default 1e-10 relative on the
-        unit-diagonal-scaled EᵀE), ``max_iter``, ``alpha`` and ``eps`` (Algorithm 1),
+        ``rank_tol`` (feasible-subspace rank tolerance on the eigenvalues of the
+        nondimensional, variable-scaled constraint Gram ÊᵀÊ, default 1e-10: README
+        "Units"), ``max_iter``, ``alpha`` and ``eps`` (Algorithm 1),
         ``rho0``, ``rho_max`` (Algorithm 2), ``printed`` (the algorithms' rules exactly as
-        printed), ``check_stability``. Defaults: :func:`redesign_defaults`.
+        printed), ``check_stability``; ``subspace`` ("auto", "dense", "structured") and
+        ``products`` ("auto", "explicit", "matrix_free") choose the strategies of the
+        feasible-subspace and reduced-QP phases (auto: dense and explicit below
+        ``redesign_defaults()["dispatch_terms"]`` terms or for Algorithms 1 and 2, else
+        structured when B selects coordinates, and matrix-free); ``check_tol`` (default
+        1e-8) is the self-check's closed-loop tolerance; ``accept_failed=True`` returns an
+        answer that fails the self-check marked ``converged=False`` instead of raising
+        :class:`NumericalError`. Defaults: :func:`redesign_defaults`.
 
     Returns
     -------
@@ -779,6 +864,7 @@ def redesign_terms(
     )
     inputs = _Inputs(Mm, Dm, Km, Bm_, Hm, Gm, A, kv, Tdense, sv, lo, hi, nm)
     res = RedesignResult(raw, inputs, _structure)
+    _warn_quality(res, _labels)
     if res.degenerate and not allow_degenerate:
         err = DegenerateSolutionError(
             f"redesign: the optimum is degenerate — {res.degenerate_reason} "
@@ -789,31 +875,107 @@ def redesign_terms(
     return res
 
 
-def _large_path_applies(
-    structure: LumpedStructure, method: str, lo: np.ndarray, upper: object, options: dict
-) -> bool:
-    """Whether ``solver="auto"`` takes the O(n²)-memory exact path of :mod:`pamix.scaling`.
+def _explain_no_change(inp: _Inputs, labels: list[str] | None) -> str:
+    """Why no design variable can change (for :class:`NoFeasibleChangeWarning`)."""
+    nq = inp.terms.shape[0]
+    lab = labels or [f"coordinate q{i + 1}" for i in range(nq)]
+    reached = np.abs(inp.B).sum(axis=1) > 0
+    if inp.T is None:
+        T = np.eye(inp.terms.shape[1])
+    else:
+        T = inp.T.toarray() if hasattr(inp.T, "toarray") else np.asarray(inp.T)
+    kind_name = {STIFFNESS: "stiffness", DAMPING: "damping", MASS: "mass"}
+    why = []
+    for j, name in enumerate(inp.names[:6]):
+        terms = np.flatnonzero(T[:, j])
+        bad: dict[int, set[str]] = {}
+        for t in terms:
+            for i in np.flatnonzero(inp.terms[:, t]):
+                if not reached[i]:
+                    bad.setdefault(int(i), set()).add(kind_name[int(inp.kinds[t])])
+        if bad:
+            i0 = sorted(bad)[0]
+            more = f" (and {len(bad) - 1} more coordinates)" if len(bad) > 1 else ""
+            why.append(
+                f"{name} changes {'/'.join(sorted(bad[i0]))} at {lab[i0]}{more}, which no "
+                "actuator reaches"
+            )
+        else:
+            why.append(
+                f"{name} acts only on actuated coordinates, but its force depends on states "
+                "the sensors H do not measure"
+            )
+    if len(inp.names) > 6:
+        why.append(f"... ({len(inp.names)} variables in all)")
+    return (
+        "redesign: no design variable can change without changing the closed loop (Lemma 1: "
+        "a passive change must produce forces only where actuators act, from measured "
+        "states); the result is the original structure. " + "; ".join(why)
+    )
 
-    It does for method "exact" with default options, at least
-    ``pamix.scaling.DISPATCH_TERMS`` elements, array or scalar bounds, and current values
-    that satisfy them (that path's active-set QP starts at the current design).
-    """
-    from .scaling import DISPATCH_TERMS
 
-    v = structure.values
-    if method != "exact" or options or v.size < DISPATCH_TERMS or isinstance(upper, dict):
-        return False
-    if np.any(v < lo):
-        return False
-    if upper is not None:
-        up = np.broadcast_to(np.asarray(upper, dtype=float), v.shape)
-        if np.any(v > up):
-            return False
-    return True
+def _warn_quality(res: RedesignResult, labels: list[str] | None) -> None:
+    lo, hi = res.rank_gap
+    if res.feasible_dim > 0 and np.isfinite(hi):
+        gap = float(np.sqrt(hi / max(lo, np.finfo(float).eps ** 2)))
+        if gap < 1e3:
+            warnings.warn(
+                f"redesign: the feasible-subspace decision is unclear: the largest eigenvalue "
+                f"taken as zero ({lo:.2e}) and the smallest kept ({hi:.2e}) of the scaled "
+                f"constraint Gram are only {gap:.1e} apart in singular values (rank_tol "
+                f"{res.rank_tol:.0e}); check the result or change rank_tol",
+                AccuracyWarning,
+                stacklevel=3,
+            )
+    if res.feasible_dim == 0 or not res.movable:
+        warnings.warn(_explain_no_change(res._in, labels), NoFeasibleChangeWarning, stacklevel=3)
+
+
+def _dof_labels(model: Any) -> list[str]:
+    return [f"{d} at node {n + 1}" for n, d in model.dof_labels]
+
+
+def _fe_variables(
+    model: Any, variables: str | None, members: Any
+) -> tuple[str, np.ndarray, list[str]]:
+    """(variable, member indices, names) of the FE design variables."""
+    from .fem import Frame2D
+
+    var = (
+        variables if variables is not None else ("depth" if isinstance(model, Frame2D) else "area")
+    )
+    if var not in ("area", "depth"):
+        raise InputError(f"variables: expected 'area' or 'depth', got {var!r}")
+    sym = {"area": "A", "depth": "b"}[var]
+    nm = model.members.shape[0]
+    all_names = [f"{sym}{m + 1}" for m in range(nm)]
+    if members is None:
+        idx = np.arange(nm)
+    else:
+        idx_list = []
+        for mem in np.atleast_1d(np.asarray(members, dtype=object)):
+            if isinstance(mem, str):
+                if mem not in all_names:
+                    raise InputError(
+                        f"members: unknown member {mem!r} (names are {all_names[0]}..{all_names[-1]})"
+                    )
+                idx_list.append(all_names.index(mem))
+            else:
+                try:
+                    k = int(mem)
+                except (TypeError, ValueError):
+                    raise InputError(f"members: {mem!r} is not a member index or name") from None
+                if not 0 <= k < nm or k != mem:
+                    raise InputError(f"members: index {mem!r} out of range 0..{nm - 1}")
+                idx_list.append(k)
+        idx = np.unique(np.asarray(idx_list, dtype=np.int64))
+        if idx.size == 0:
+            raise InputError("members: no member given")
+    return var, idx, [all_names[m] for m in idx]
 
 
 def redesign(
-    structure: LumpedStructure,
+    model: Any,
     B: object,
     H: object,
     G: object,
@@ -822,44 +984,59 @@ def redesign(
     R: object = None,
     X0: object = None,
     method: str = "exact",
+    D: object = None,
+    variables: str | None = None,
+    members: Any = None,
+    law: str = "linear",
     *,
     allow_degenerate: bool = False,
-    solver: str = "auto",
     **options: Any,
 ) -> RedesignResult:
-    r"""Redesign a lumped structure for minimum active control power (paper Secs. II–IV).
+    r"""Redesign a structure for minimum active control power (paper Secs. II–IV).
 
-    minimise :math:`U = \operatorname{trace}(G_a H X H^T G_a^T R)` over the element changes
-    :math:`g = (\Delta k, \Delta d, \Delta m)` subject to the closed loop staying the same
-    (Lemma 1, Eq. 23) and ``lower <= values + g <= upper`` (Eq. 25). A thin wrapper of
-    :func:`redesign_terms` with terms = columns of Bk, Bd, Bm and T = I.
+    minimise :math:`U = \operatorname{trace}(G_a H X H^T G_a^T R)` over the changes g of the
+    design variables subject to the closed loop staying the same (Lemma 1, Eq. 23) and
+    ``lower <= s + g <= upper`` (Eq. 25). One entry for every model; all run the same
+    pipeline (:func:`redesign_terms`, README "Architecture").
 
     Parameters
     ----------
-    structure : LumpedStructure
+    model : LumpedStructure, pamix.fem.Truss or pamix.fem.Frame2D
+        Lumped: the design variables are every spring, damper and mass (k, d, m order).
+        FE: one variable per member (``variables``), its stiffness and mass terms moved
+        together through the linking matrix (DESIGN.md §4); the damping ``D`` stays fixed.
     B, H, G : array_like
         Actuators (n_q × n_u), sensors (n_z × 2n_q), the ideal controller (n_u × n_z).
-    lower : scalar, (n,) array_like or dict, optional
-        Lower bounds on the element values after redesign, ordered (k, d, m); a dict such
-        as ``{"m3": 5}`` sets single elements. Default 0: no element may become negative.
-    upper : optional
-        Upper bounds likewise (default none).
+    lower, upper : scalar, array over the variables, or dict name -> value, optional
+        Bounds on the values after redesign. Default lower 0 (nothing may become negative),
+        no upper bound. Names: k1.., d1.., m1.. (lumped), A1.. (areas) or b1.. (depths),
+        members numbered from 1 as in :meth:`pamix.fem.Truss.plot`.
     R, X0 : optional
         Power weight (default I) and initial-condition correlation (default
         [0; M⁻¹][0; M⁻¹]ᵀ, the convention that reproduces the paper).
     method : {"exact", "algorithm1", "algorithm2"}
+    D : (n_q, n_q) array_like, optional
+        FE models: the damping matrix, kept fixed (default 0). Not for lumped structures.
+    variables : {"area", "depth"}, optional
+        FE models: the design variable (trusses "area"; frames "depth" (default) of a
+        rectangular section of fixed width, or "area").
+    members : sequence of int or str, optional
+        FE models: the members that may change (0-based indices or names such as "A3");
+        default all.
+    law : {"linear", "exact"}
+        FE models: "linear" is the paper's first-order section law; "exact" re-linearises
+        until the exact law (A = w b, I = w b³/12 for depths) keeps the closed loop.
     allow_degenerate : bool
         Return instead of raising when the optimum deletes the structure (M' singular).
-    solver : {"auto", "dense", "large"}
-        How "exact" is computed. "dense": Hadamard assembly of the full P and EᵀE and a
-        dense null space (returns a :class:`RedesignResult`). "large": the O(n²)-memory path
-        of :func:`pamix.redesign_large` (structured sparse null space, matrix-free reduced
-        QP; returns a :class:`pamix.scaling.ScaleResult` with the same fields, ``check()``
-        and per-phase ``timings``). "auto" (default) takes "large" for method "exact" with
-        default options, at least ``pamix.scaling.DISPATCH_TERMS`` (1,000) elements and
-        current values inside the bounds; both give the same optimum (tests: ≤ 1e-9 in U).
     **options
-        Solver options, see :func:`redesign_terms`.
+        Solver options, see :func:`redesign_terms` (e.g. ``subspace``, ``products``,
+        ``rank_tol``, ``check_tol``, ``accept_failed``).
+
+    Returns
+    -------
+    RedesignResult
+        Warns :class:`pamix.NoFeasibleChangeWarning` (saying why) when nothing can change
+        and :class:`pamix.AccuracyWarning` when the feasible-subspace decision was unclear.
 
     Examples
     --------
@@ -871,59 +1048,159 @@ def redesign(
     >>> bool(res.check())
     True
     """
-    if not isinstance(structure, LumpedStructure):
-        raise InputError(
-            f"structure: expected a pamix.LumpedStructure, got {type(structure).__name__}"
-        )
-    names = structure.names
-    n = len(names)
-    lo = _bounds("lower", lower, n, 0.0, names) if not isinstance(lower, dict) else None
-    if isinstance(lower, dict):
-        lo = np.zeros(n)
-        for key, val in lower.items():
-            if key not in names:
-                raise InputError(f"lower: unknown element {key!r} (known: {', '.join(names)})")
-            lo[names.index(key)] = float(val)
-    if solver not in ("auto", "dense", "large"):
-        raise InputError(f"solver: must be 'auto', 'dense' or 'large', got {solver!r}")
-    if solver == "large" or (
-        solver == "auto" and _large_path_applies(structure, method, lo, upper, options)
-    ):
-        if method != "exact" or options:
-            raise InputError(
-                "solver: 'large' solves method='exact' with default options only "
-                f"(got method={method!r}, options {sorted(options)})"
-            )
-        from .scaling import redesign_large
-
-        return redesign_large(  # type: ignore[return-value]
-            structure,
-            B=B,
-            H=H,
-            G=G,
+    if law not in ("linear", "exact"):
+        raise InputError(f"law: expected 'linear' or 'exact', got {law!r}")
+    if isinstance(model, LumpedStructure):
+        for name, v in (("D", D), ("variables", variables), ("members", members)):
+            if v is not None:
+                raise InputError(
+                    f"{name}: only for finite-element models (a LumpedStructure's design "
+                    "variables are its springs, dampers and masses)"
+                )
+        if law != "linear":
+            raise InputError("law: 'exact' is for finite-element section laws")
+        names = model.names
+        lo = _bounds("lower", lower, len(names), 0.0, names)
+        res = redesign_terms(
+            model.M,
+            model.D,
+            model.K,
+            B,
+            H,
+            G,
+            terms=model.terms,
+            kinds=model.kinds,
+            s=model.values,
             lower=lo,
             upper=upper,
             R=R,
             X0=X0,
+            method=method,
+            names=names,
             allow_degenerate=allow_degenerate,
+            _structure=model,
+            **options,
         )
-    return redesign_terms(
-        structure.M,
-        structure.D,
-        structure.K,
-        B,
-        H,
-        G,
-        terms=structure.terms,
-        kinds=structure.kinds,
-        s=structure.values,
-        lower=lo,
-        upper=upper,
-        R=R,
-        X0=X0,
-        method=method,
-        names=names,
-        allow_degenerate=allow_degenerate,
-        _structure=structure,
-        **options,
-    )
+        return res
+    from .fem import _Model
+
+    if not isinstance(model, _Model):
+        raise InputError(
+            "model: expected a pamix.LumpedStructure, pamix.fem.Truss or pamix.fem.Frame2D, "
+            f"got {type(model).__name__}"
+        )
+    var, idx, names = _fe_variables(model, variables, members)
+    nq = model.n_dofs
+    Dm = np.zeros((nq, nq)) if D is None else as_matrix("D", D, (nq, nq))
+    tr = model.terms()
+    kinds = np.where(tr.kind == "mass", MASS, STIFFNESS).astype(np.int64)
+    x0 = model.design_values(var)
+    s = x0[idx]
+    lo = _bounds("lower", lower, idx.size, 0.0, names)
+    hi = _bounds("upper", upper, idx.size, np.inf, names)
+    labels = _dof_labels(model)
+    common = dict(R=R, X0=X0, method=method, allow_degenerate=allow_degenerate, **options)
+    if law == "linear":
+        T = model.linking(variable=var)[:, idx]
+        res = redesign_terms(
+            model.M,
+            Dm,
+            model.K,
+            B,
+            H,
+            G,
+            terms=tr.vectors,
+            kinds=kinds,
+            s=s,
+            T=T,
+            lower=lo,
+            upper=hi,
+            names=names,
+            _labels=labels,
+            **common,
+        )
+        res.law = "linear"
+        return res
+    return _exact_law(model, var, idx, names, Dm, B, H, G, tr, kinds, lo, hi, labels, common)
+
+
+def _exact_law(
+    model: Any,
+    var: str,
+    idx: np.ndarray,
+    names: list[str],
+    Dm: np.ndarray,
+    B: object,
+    H: object,
+    G: object,
+    tr: Any,
+    kinds: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    labels: list[str],
+    common: dict[str, Any],
+    max_iter: int = 30,
+) -> RedesignResult:
+    r"""The exact section law by re-linearisation (``law="exact"`` of :func:`redesign`).
+
+    At iterate x_k the term weights are w(x) ≈ w(x_k) + T_k (x − x_k); the constant part
+    c_k = w(x_k) − w(x_0) − T_k (x_k − x_0) enters the same QP as one extra variable fixed
+    to 1 (bounds [1, 1]), so the change of the terms is exactly w(x_k+1) − w(x_0) to first
+    order at x_k. Stop when the variables have stopped moving (max |Δx| ≤ 1e-10 (1 + max
+    |x|)); the last solve's self-check then certifies the closed loop of the exact weights.
+    """
+    from .errors import ConvergenceError
+
+    x0_all = model.design_values(var)
+    w0 = tr.weights
+    s = x0_all[idx]
+    x = s.copy()
+    x_prev = None
+    res: RedesignResult | None = None
+    n_solves = 0
+    for _ in range(max_iter):
+        n_solves += 1
+        xa = x0_all.copy()
+        xa[idx] = np.maximum(x, 0.0)
+        Tk = model.linking(xa, variable=var)[:, idx]
+        dw = model.term_weights(xa, variable=var) - w0
+        ck = dw - Tk @ (xa[idx] - s)
+        Taug = np.hstack([Tk, ck[:, None]])
+        res = redesign_terms(
+            model.M,
+            Dm,
+            model.K,
+            B,
+            H,
+            G,
+            terms=tr.vectors,
+            kinds=kinds,
+            s=np.concatenate([s, [0.0]]),
+            T=Taug,
+            lower=np.concatenate([lo, [1.0]]),
+            upper=np.concatenate([hi, [1.0]]),
+            names=[*names, "(exact-law constant)"],
+            _labels=labels,
+            **common,
+        )
+        x_new = s + res.delta[: idx.size]
+        step = np.inf if x_prev is None else float(np.max(np.abs(x_new - x)))
+        x_prev, x = x, x_new
+        if step <= 1e-10 * (1.0 + float(np.max(np.abs(x)))):
+            break
+    else:
+        raise ConvergenceError(
+            f"law: the exact section law did not settle in {max_iter} re-linearisations"
+        )
+    assert res is not None
+    n = idx.size
+    res.delta = res.delta[:n]
+    res.names = res.variables = names
+    res.movable = [m for m in res.movable if m in names]
+    res.s, res.lower, res.upper = s, lo, hi
+    res._in.s, res._in.lower, res._in.upper, res._in.names = s, lo, hi, names
+    for key in ("lambda_lower", "lambda_upper"):
+        res.kkt[key] = np.asarray(res.kkt[key])[:n]
+    res.law = "exact"
+    res.law_iterations = n_solves
+    return res

@@ -186,14 +186,15 @@ pub const PROJECTION_ZERO_RTOL: f64 = 1e-13;
 /// EᵀE, the Gram matrix of the closed-loop constraint (Lemma 1, Eq. 23) over the terms.
 ///
 /// `a`: n_q × n_t terms; `lr`: n_t × 2n_q rows l_tᵀ; `ub`: orthonormal basis of range(B);
-/// `vh`: orthonormal basis of the row space of H (2n_q × n_z). Only the terms whose
+/// `vh`: orthonormal basis of the row space of H (2n_q × n_z), `None` when H is square
+/// (invertible: the second part vanishes). Only the terms whose
 /// projections are nonzero enter the big products (actuated terms drop out of the first
 /// part; with H invertible the second part vanishes).
 pub fn constraint_gram(
     a: MatRef<'_, f64>,
     lr: MatRef<'_, f64>,
     ub: MatRef<'_, f64>,
-    vh: MatRef<'_, f64>,
+    vh: Option<MatRef<'_, f64>>,
 ) -> Mat<f64> {
     let nt = a.ncols();
     let nq = a.nrows();
@@ -219,7 +220,7 @@ pub fn constraint_gram(
         }
     }
     // Part 2: (A_BᵀA_B) ∘ (Lr⊥ Lr⊥ᵀ), Lr⊥ = Lr − (Lr V_H) V_Hᵀ, when H is not invertible.
-    if vh.ncols() < nx {
+    if let Some(vh) = vh.filter(|v| v.ncols() < nx) {
         let lv = mm(lr, vh);
         let lperp = lr - &lv * vh.transpose();
         let idx2: Vec<usize> = (0..nt)

@@ -10,7 +10,6 @@ pub mod fem;
 pub mod lyapunov;
 pub mod redesign;
 pub mod riccati;
-pub mod scale;
 pub mod schur;
 pub mod structure;
 pub mod sylvester;

@@ -123,6 +123,11 @@ fn redesign_defaults(py: Python<'_>) -> PyResult<Bound<'_, pyo3::types::PyDict>>
     d.set_item("rho0", o.rho0)?;
     d.set_item("rho_max", o.rho_max)?;
     d.set_item("check_stability", o.check_stability)?;
+    d.set_item("subspace", "auto")?;
+    d.set_item("products", "auto")?;
+    d.set_item("check_tol", o.check_tol)?;
+    d.set_item("accept_failed", o.accept_failed)?;
+    d.set_item("dispatch_terms", crate::redesign::DISPATCH_TERMS)?;
     Ok(d)
 }
 
@@ -130,7 +135,8 @@ fn redesign_defaults(py: Python<'_>) -> PyResult<Bound<'_, pyo3::types::PyDict>>
 #[pyfunction]
 #[pyo3(signature = (m, d, k, b, h, g, terms, kinds, t_rows, t_cols, t_vals, n_vars, identity,
     s, lower, upper, r=None, x0=None, names=None, method="exact", rank_tol=None, max_iter=None,
-    alpha=None, eps=None, printed=None, rho0=None, rho_max=None, check_stability=None))]
+    alpha=None, eps=None, printed=None, rho0=None, rho_max=None, check_stability=None,
+    subspace=None, products=None, check_tol=None, accept_failed=None))]
 #[allow(clippy::too_many_arguments)]
 fn redesign_terms<'py>(
     py: Python<'py>,
@@ -162,9 +168,13 @@ fn redesign_terms<'py>(
     rho0: Option<f64>,
     rho_max: Option<f64>,
     check_stability: Option<bool>,
+    subspace: Option<&str>,
+    products: Option<&str>,
+    check_tol: Option<f64>,
+    accept_failed: Option<bool>,
 ) -> PyResult<Bound<'py, pyo3::types::PyDict>> {
     use crate::assembly::Linking;
-    use crate::redesign::{Method, Options, Problem};
+    use crate::redesign::{Method, Options, Problem, Products, Strategy};
     use crate::structure::Kind;
     let mm = to_mat("M", &m)?;
     let dd = to_mat("D", &d)?;
@@ -226,6 +236,16 @@ fn redesign_terms<'py>(
         rho0: rho0.unwrap_or(def.rho0),
         rho_max: rho_max.unwrap_or(def.rho_max),
         check_stability: check_stability.unwrap_or(def.check_stability),
+        subspace: match subspace {
+            Some(x) => Strategy::parse(x).map_err(|e| to_py(py, e))?,
+            None => def.subspace,
+        },
+        products: match products {
+            Some(x) => Products::parse(x).map_err(|e| to_py(py, e))?,
+            None => def.products,
+        },
+        check_tol: check_tol.unwrap_or(def.check_tol),
+        accept_failed: accept_failed.unwrap_or(def.accept_failed),
     };
     let out = py
         .allow_threads(|| {
@@ -261,9 +281,16 @@ fn redesign_terms<'py>(
     dct.set_item("converged", out.converged)?;
     dct.set_item("message", out.message)?;
     dct.set_item("history", vec_to_numpy(py, &out.history))?;
-    dct.set_item("null_dim", out.null_dim)?;
-    dct.set_item("largest_null", out.largest_null)?;
-    dct.set_item("smallest_kept", out.smallest_kept)?;
+    dct.set_item("null_dim", out.subspace.dim)?;
+    dct.set_item("largest_null", out.subspace.largest_null)?;
+    dct.set_item("smallest_kept", out.subspace.smallest_kept)?;
+    dct.set_item("rank_tol", out.subspace.rank_tol)?;
+    dct.set_item("rank_gap", out.subspace.gap())?;
+    dct.set_item("subspace", out.subspace.strategy)?;
+    dct.set_item("subspace_iterations", out.subspace.iterations)?;
+    dct.set_item("products", out.products)?;
+    dct.set_item("basis", to_numpy(py, out.basis.as_ref()))?;
+    dct.set_item("movable", out.movable.clone())?;
     let kkt = pyo3::types::PyDict::new(py);
     kkt.set_item("stationarity", out.kkt.stationarity)?;
     kkt.set_item("bound_violation", out.kkt.bound_violation)?;
@@ -273,14 +300,42 @@ fn redesign_terms<'py>(
     kkt.set_item("lambda_lower", vec_to_numpy(py, &out.kkt.lambda_lower))?;
     kkt.set_item("lambda_upper", vec_to_numpy(py, &out.kkt.lambda_upper))?;
     dct.set_item("kkt", kkt)?;
-    dct.set_item("closed_loop_residual", out.closed_loop_residual)?;
-    dct.set_item("mass_min_eig", out.mass_min_eig)?;
+    let ch = pyo3::types::PyDict::new(py);
+    ch.set_item("closed_loop_residual", out.checks.closed_loop_residual)?;
+    ch.set_item("power_mismatch", out.checks.power_mismatch)?;
+    ch.set_item("bound_violation", out.checks.bound_violation)?;
+    ch.set_item("mass_min_pivot", out.checks.mass_min_pivot)?;
+    ch.set_item("tol", out.checks.tol)?;
+    ch.set_item("passed", out.checks.passed)?;
+    ch.set_item("failures", out.checks.failures.clone())?;
+    dct.set_item("checks", ch)?;
+    dct.set_item("closed_loop_residual", out.checks.closed_loop_residual)?;
+    dct.set_item("mass_min_eig", out.checks.mass_min_pivot)?;
     dct.set_item("degenerate", out.degenerate)?;
     dct.set_item("degenerate_reason", out.degenerate_reason)?;
     dct.set_item("X", to_numpy(py, out.x.as_ref()))?;
-    dct.set_item("P", to_numpy(py, out.p.as_ref()))?;
-    dct.set_item("q", vec_to_numpy(py, &out.q))?;
-    dct.set_item("EtE", to_numpy(py, out.ete.as_ref()))?;
+    match &out.p {
+        Some(pm) => dct.set_item("P", to_numpy(py, pm.as_ref()))?,
+        None => dct.set_item("P", py.None())?,
+    }
+    match &out.q {
+        Some(qv) => dct.set_item("q", vec_to_numpy(py, qv))?,
+        None => dct.set_item("q", py.None())?,
+    }
+    match &out.ete {
+        Some(e) => dct.set_item("EtE", to_numpy(py, e.as_ref()))?,
+        None => dct.set_item("EtE", py.None())?,
+    }
+    let sc = pyo3::types::PyDict::new(py);
+    sc.set_item("coord", vec_to_numpy(py, &out.scales.coord))?;
+    sc.set_item("omega", out.scales.omega)?;
+    sc.set_item("var", vec_to_numpy(py, &out.scales.var))?;
+    dct.set_item("scales", sc)?;
+    let t = pyo3::types::PyDict::new(py);
+    for (name, secs) in &out.timings {
+        t.set_item(*name, *secs)?;
+    }
+    dct.set_item("timings", t)?;
     Ok(dct)
 }
 
@@ -543,123 +598,6 @@ fn py_lyap_balanced<'py>(
 
 // ---- scale: the exact redesign at scale (helper "scale"; rust/src/scale/) ----------------
 
-fn vec1(name: &str, a: &numpy::PyReadonlyArray1<'_, f64>) -> PyResult<Vec<f64>> {
-    let v: Vec<f64> = a.as_array().iter().copied().collect();
-    if let Some(i) = v.iter().position(|x| !x.is_finite()) {
-        return Err(PyValueError::new_err(format!(
-            "{name}: entry {i} is not finite"
-        )));
-    }
-    Ok(v)
-}
-
-/// scale_redesign(terms, kinds, s, lower, B, H, G, upper=None, R=None, X0=None,
-/// rank_rtol=1e-10, nullspace="auto") -> dict (see rust/src/scale/mod.rs).
-#[pyfunction]
-#[pyo3(name = "scale_redesign", signature = (terms, kinds, s, lower, b, h, g, upper=None, r=None, x0=None, rank_rtol=1e-10, nullspace="auto"))]
-#[allow(clippy::too_many_arguments)]
-fn py_scale_redesign<'py>(
-    py: Python<'py>,
-    terms: PyReadonlyArray2<'py, f64>,
-    kinds: numpy::PyReadonlyArray1<'py, i64>,
-    s: numpy::PyReadonlyArray1<'py, f64>,
-    lower: numpy::PyReadonlyArray1<'py, f64>,
-    b: PyReadonlyArray2<'py, f64>,
-    h: PyReadonlyArray2<'py, f64>,
-    g: PyReadonlyArray2<'py, f64>,
-    upper: Option<numpy::PyReadonlyArray1<'py, f64>>,
-    r: Option<PyReadonlyArray2<'py, f64>>,
-    x0: Option<PyReadonlyArray2<'py, f64>>,
-    rank_rtol: f64,
-    nullspace: &str,
-) -> PyResult<Bound<'py, pyo3::types::PyDict>> {
-    use crate::scale;
-    use pyo3::types::PyDict;
-    let terms = to_mat("terms", &terms)?;
-    let kinds: Vec<u8> = kinds
-        .as_array()
-        .iter()
-        .enumerate()
-        .map(|(i, &k)| {
-            u8::try_from(k)
-                .ok()
-                .filter(|&k| k <= 2)
-                .ok_or_else(|| PyValueError::new_err(format!("kinds: entry {i} is not 0, 1 or 2")))
-        })
-        .collect::<PyResult<_>>()?;
-    let s = vec1("s", &s)?;
-    let lower = vec1("lower", &lower)?;
-    let upper = upper.map(|u| vec1("upper", &u)).transpose()?;
-    let b = to_mat("B", &b)?;
-    let h = to_mat("H", &h)?;
-    let g = to_mat("G", &g)?;
-    let r = r.map(|r| to_mat("R", &r)).transpose()?;
-    let x0 = x0.map(|x| to_mat("X0", &x)).transpose()?;
-    let opts = scale::Options {
-        rank_rtol,
-        nullspace: scale::NullMethod::parse(nullspace).map_err(|e| to_py(py, e))?,
-        ..Default::default()
-    };
-    let out = py
-        .allow_threads(|| {
-            let prob = scale::Problem {
-                terms: terms.as_ref(),
-                kinds: &kinds,
-                s: &s,
-                lower: &lower,
-                upper: upper.as_deref(),
-                b: b.as_ref(),
-                h: h.as_ref(),
-                g: g.as_ref(),
-                r: r.as_ref().map(|m| m.as_ref()),
-                x0: x0.as_ref().map(|m| m.as_ref()),
-            };
-            scale::solve(&prob, &opts)
-        })
-        .map_err(|e| to_py(py, e))?;
-    let d = PyDict::new(py);
-    d.set_item("g", numpy::PyArray1::from_vec(py, out.g))?;
-    d.set_item("U0", out.u0)?;
-    d.set_item("U", out.u)?;
-    d.set_item("U_direct", out.u_direct)?;
-    d.set_item("Ga", to_numpy(py, out.ga.as_ref()))?;
-    d.set_item("N", to_numpy(py, out.basis.as_ref()))?;
-    let n = PyDict::new(py);
-    n.set_item("method", out.null.method)?;
-    n.set_item("dim", out.null.dim)?;
-    n.set_item("lambda_max", out.null.lambda_max)?;
-    n.set_item("threshold", out.null.threshold)?;
-    n.set_item("largest_null", out.null.largest_null)?;
-    n.set_item("smallest_kept", out.null.smallest_kept)?;
-    n.set_item("iterations", out.null.iterations)?;
-    n.set_item("residual", out.null.residual)?;
-    n.set_item("nnz", out.null.nnz)?;
-    d.set_item("null", n)?;
-    let q = PyDict::new(py);
-    q.set_item("iterations", out.qp.iterations)?;
-    q.set_item("active", out.qp.active)?;
-    q.set_item("stationarity", out.qp.stationarity)?;
-    q.set_item("primal_infeasibility", out.qp.primal_infeasibility)?;
-    q.set_item("complementarity", out.qp.complementarity)?;
-    q.set_item("min_multiplier", out.qp.min_multiplier)?;
-    q.set_item("active_rows", out.qp.active_rows)?;
-    q.set_item("multipliers", out.qp.multipliers)?;
-    d.set_item("qp", q)?;
-    let c = PyDict::new(py);
-    c.set_item("constraint_residual", out.checks.constraint_residual)?;
-    c.set_item("closed_loop_residual", out.checks.closed_loop_residual)?;
-    c.set_item("power_mismatch", out.checks.power_mismatch)?;
-    c.set_item("bound_violation", out.checks.bound_violation)?;
-    c.set_item("mass_pd", out.checks.mass_pd)?;
-    d.set_item("checks", c)?;
-    let t = PyDict::new(py);
-    for (name, secs) in out.timings {
-        t.set_item(name, secs)?;
-    }
-    d.set_item("timings", t)?;
-    Ok(d)
-}
-
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
@@ -675,7 +613,5 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     // control
     m.add_function(wrap_pyfunction!(py_care, m)?)?;
     m.add_function(wrap_pyfunction!(py_lyap_balanced, m)?)?;
-    // scale
-    m.add_function(wrap_pyfunction!(py_scale_redesign, m)?)?;
     Ok(())
 }

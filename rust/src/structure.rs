@@ -113,6 +113,12 @@ pub fn pinv_full_row_rank(name: &str, h: MatRef<'_, f64>) -> Result<(Mat<f64>, M
             "{name}: must have full row rank (independent sensors), but it has more rows ({nz}) than columns ({nx})"
         )));
     }
+    if nz == nx
+        && (0..nx).all(|j| (0..nx).all(|i| h.read(i, j) == if i == j { 1.0 } else { 0.0 }))
+    {
+        // H = I (full-state feedback): no factorisation needed.
+        return Ok((Mat::identity(nx, nx), Mat::identity(nx, nx)));
+    }
     let ht = h.transpose().to_owned();
     let (pinv_t, basis) = pinv_full_column_rank(name, ht.as_ref()).map_err(|e| {
         Error::input(e.msg.replace(

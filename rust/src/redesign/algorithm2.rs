@@ -26,18 +26,22 @@ pub fn solve(red: &Reduced<'_>, o: &Options) -> Result<Solve> {
     let nv = red.s.len();
     let (a, b, list) = red.rows()?;
     let (h, c) = red.hc();
+    let full = red.full("algorithm2")?;
+    let ete = full.ete.as_ref().ok_or_else(|| {
+        Error::input("subspace: algorithm2 needs the dense EᵀE (subspace='dense' or 'auto')")
+    })?;
     let max_inner = if o.max_iter > 0 {
         o.max_iter
     } else {
         100 + 4 * nv
     };
-    let pscale = red.p.norm_l2().max(f64::MIN_POSITIVE);
-    let escale = red.ete.norm_l2();
+    let pscale = full.p.norm_l2().max(f64::MIN_POSITIVE);
+    let escale = ete.norm_l2();
     let ew = if escale > 0.0 { pscale / escale } else { 0.0 };
-    let pdmax = (0..nv).map(|i| red.p.read(i, i)).fold(0.0, f64::max);
+    let pdmax = (0..nv).map(|i| full.p.read(i, i)).fold(0.0, f64::max);
     let wb: Vec<f64> = (0..nv)
         .map(|i| {
-            let d = red.p.read(i, i);
+            let d = full.p.read(i, i);
             if d > 1e-12 * pdmax {
                 d
             } else if pdmax > 0.0 {
@@ -63,9 +67,9 @@ pub fn solve(red: &Reduced<'_>, o: &Options) -> Result<Solve> {
         for _ in 0..max_inner {
             iterations += 1;
             let mut p1 = Mat::<f64>::from_fn(nv, nv, |i, j| {
-                red.p.read(i, j) + rho * ew * red.ete.read(i, j)
+                full.p.read(i, j) + rho * ew * ete.read(i, j)
             });
-            let mut r1: Vec<f64> = red.q.iter().map(|x| -x).collect();
+            let mut r1: Vec<f64> = full.q.iter().map(|x| -x).collect();
             for j in 0..nv {
                 let wz = if o.printed { 1.0 } else { rho * wb[j] };
                 let wr = if o.printed { rho } else { rho * wb[j] };
@@ -136,7 +140,7 @@ pub fn solve(red: &Reduced<'_>, o: &Options) -> Result<Solve> {
                 (!red.lower[j].is_finite() || v >= red.lower[j] - 1e-12 * scale)
                     && (!red.upper[j].is_finite() || v <= red.upper[j] + 1e-12 * scale)
             });
-            let gs = red.q.iter().map(|x| x * x).sum::<f64>().sqrt() + pscale * scale;
+            let gs = full.q.iter().map(|x| x * x).sum::<f64>().sqrt() + pscale * scale;
             let dual = lw.iter().all(|&l| l >= -1e-9 * gs);
             last_limit = Some((gl.clone(), ll.clone(), lu.clone()));
             if feas && dual && !cycled {

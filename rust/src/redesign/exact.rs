@@ -1,11 +1,8 @@
-//! The exact optimum: the feasible subspace of the closed-loop constraint, then a primal
+//! The exact optimum: a primal
 //! active-set method for the bound-constrained convex QP on it (with a KKT certificate).
 //!
-//! Feasible subspace. EᵀE (n_v × n_v, PSD) is scaled to unit diagonal,
-//! C = D EᵀE D with D = diag(EᵀE)^{-1/2}, so that its eigenvalues do not depend on the units
-//! of the design variables (stiffness, damping, mass). Eigenvectors of C with eigenvalue
-//! ≤ `rank_tol`·λ_max(C) span the null space (variables with EᵀE_ii = 0 are free as they
-//! are); the basis is mapped back by D and orthonormalised, Z (n_v × n_f), g = Z y.
+//! The QP lives on the feasible subspace (basis Z from [`super::subspace`], in the scaled
+//! variables of [`super::units`]: every quantity here is dimensionless), g = Z y.
 //!
 //! QP. minimize f(y) = ½ yᵀ H y + cᵀ y, H = Zᵀ P Z, c = Zᵀ q (so U = U0 + 2 f),
 //! subject to a_iᵀ y ≥ b_i (a_i = ±Z_j, the rows of the bounds lower_j ≤ s_j + g_j ≤ upper_j).
@@ -19,92 +16,6 @@
 use crate::error::{Error, Result};
 use faer::linalg::triangular_solve::solve_upper_triangular_in_place;
 use faer::{Mat, MatRef, Parallelism, Side};
-
-/// Default relative rank tolerance of the scaled constraint Gram matrix C (see module docs):
-/// eigenvalues ≤ 1e-10·λ_max(C), i.e. singular values of the scaled constraint ≤ 1e-5·σ_max.
-pub const DEFAULT_RANK_TOL: f64 = 1e-10;
-
-/// Rows of Z with norm ≤ this are "this variable cannot change" (Z is orthonormal).
-pub const ZERO_ROW_TOL: f64 = 1e-10;
-
-/// The feasible subspace of the closed-loop constraint E g = 0.
-#[derive(Debug, Clone)]
-pub struct Subspace {
-    /// n_v × n_f orthonormal basis.
-    pub z: Mat<f64>,
-    /// Largest eigenvalue of C treated as zero, relative to λ_max(C) (0 if none).
-    pub largest_null: f64,
-    /// Smallest eigenvalue of C treated as nonzero, relative to λ_max(C) (inf if none).
-    pub smallest_kept: f64,
-    /// The tolerance used.
-    pub rank_tol: f64,
-}
-
-/// Null space of the PSD Gram matrix `ete` (documented rank decision, module docs).
-pub fn feasible_subspace(ete: MatRef<'_, f64>, rank_tol: f64) -> Result<Subspace> {
-    let n = ete.nrows();
-    if !(rank_tol > 0.0 && rank_tol < 1.0) {
-        return Err(Error::input(format!(
-            "rank_tol: must lie in (0, 1), got {rank_tol}"
-        )));
-    }
-    let diag: Vec<f64> = (0..n).map(|i| ete.read(i, i).max(0.0)).collect();
-    let dmax = diag.iter().cloned().fold(0.0, f64::max);
-    let free: Vec<usize> = (0..n)
-        .filter(|&i| diag[i] <= f64::EPSILON * f64::EPSILON * dmax || diag[i] == 0.0)
-        .collect();
-    let rest: Vec<usize> = (0..n).filter(|i| !free.contains(i)).collect();
-    let mut cols: Vec<Vec<f64>> = Vec::new();
-    for &i in &free {
-        let mut v = vec![0.0; n];
-        v[i] = 1.0;
-        cols.push(v);
-    }
-    let (mut largest_null, mut smallest_kept) = (0.0f64, f64::INFINITY);
-    if !rest.is_empty() {
-        let nr = rest.len();
-        let dsc: Vec<f64> = rest.iter().map(|&i| 1.0 / diag[i].sqrt()).collect();
-        let c = Mat::<f64>::from_fn(nr, nr, |a, b| {
-            dsc[a] * dsc[b] * 0.5 * (ete.read(rest[a], rest[b]) + ete.read(rest[b], rest[a]))
-        });
-        let evd = c.selfadjoint_eigendecomposition(Side::Lower);
-        let s = evd.s().column_vector();
-        let u = evd.u();
-        let lmax = (0..nr).map(|i| s.read(i)).fold(0.0, f64::max);
-        if !lmax.is_finite() {
-            return Err(Error::numerical(
-                "the constraint Gram matrix EᵀE is not finite",
-            ));
-        }
-        for k in 0..nr {
-            let lam = s.read(k);
-            let rel = lam / lmax;
-            if lam <= rank_tol * lmax {
-                largest_null = largest_null.max(rel.max(0.0));
-                let mut v = vec![0.0; n];
-                for a in 0..nr {
-                    v[rest[a]] = dsc[a] * u.read(a, k);
-                }
-                cols.push(v);
-            } else {
-                smallest_kept = smallest_kept.min(rel);
-            }
-        }
-    }
-    let nf = cols.len();
-    let z = if nf == 0 {
-        Mat::<f64>::zeros(n, 0)
-    } else {
-        let raw = Mat::<f64>::from_fn(n, nf, |i, j| cols[j][i]);
-        raw.qr().compute_thin_q()
-    };
-    Ok(Subspace {
-        z,
-        largest_null,
-        smallest_kept,
-        rank_tol,
-    })
-}
 
 /// Outcome of the active-set QP.
 #[derive(Debug, Clone)]

@@ -1,27 +1,54 @@
-//! Structure redesign for minimum active control power (paper Sections II–IV).
+//! Structure redesign for minimum active control power (paper Sections II–IV): the one
+//! pipeline, for every model (lumped, truss, frame) and every size.
 //!
 //! Given M, D, K, the controller u = G H x and elementary terms (a_t, kind) moved by design
 //! variables g through w = T g, find the change that keeps the closed loop exactly and
 //! minimises U = trace(R Ga H X Hᵀ Gaᵀ) subject to lower ≤ s + g ≤ upper (paper Eqs. 31–34).
-//! Three methods: the exact optimum ([`exact`]), Algorithm 1 ([`algorithm1`]) and
-//! Algorithm 2 ([`algorithm2`]). Every outcome carries a KKT certificate and the
-//! closed-loop residual of the redesigned structure.
+//!
+//! Phases, in data-flow order (each timed in [`Outcome::timings`]; none goes back):
+//! 1. [`ideal_loop`]: validate, the ideal closed loop, X (Lyapunov, Eq. 30; its Schur form
+//!    also proves the loop stable), Y = H X Hᵀ, U0.
+//! 2. [`rows`]: the rows l_tᵀ of L, Â = B⁺[a_t], Λ = L H⁺, and the nondimensional frame
+//!    ([`units`]: coordinate and time scales, variable scales σ).
+//! 3. [`feasible_subspace`]: an orthonormal basis Z of {ĝ : Ê ĝ = 0} ([`subspace`]: the dense
+//!    Hadamard Gram or the structured sparse one, chosen from the problem or forced).
+//! 4. [`reduce`]: Zᵀ P̂ Z and Zᵀ q̂ — from the explicit Hadamard-assembled P (small problems,
+//!    and always for Algorithms 1 and 2, which need the full P and EᵀE) or matrix-free from
+//!    W(v) = Â diag(T v) Λ (large problems): (ZᵀPZ)_{lk} = ⟨W(z_l), R W(z_k) Y⟩.
+//! 5. the QP: the exact active-set method ([`exact`]) or the paper's Algorithms 1 and 2, on
+//!    the same scaled reduced problem, with one KKT certificate ([`certificate`]).
+//! 6. [`self_check`]: U recomputed from Ga, the closed loop of the rebuilt M', D', K' with Ga
+//!    (in the nondimensional frame, position and velocity blocks each against its own
+//!    scale), the bounds, M' ≻ 0. A converged answer that fails raises `NumericalError`
+//!    (or, with [`Options::accept_failed`], is returned marked not converged).
 
 #![allow(clippy::neg_cmp_op_on_partial_ord, clippy::needless_range_loop)] // NaN-aware `!(x > t)` tests and index loops over matrix rows are intentional
 
 pub mod algorithm1;
 pub mod algorithm2;
 pub mod exact;
+pub mod subspace;
+pub mod units;
 
-use crate::assembly::{self, constraint_gram, mm, power_qp, Linking};
+use crate::assembly::{mm, power_qp, Linking};
 use crate::check;
 use crate::error::{Error, Result};
 use crate::lyapunov;
-use crate::structure::{
-    closed_loop, pinv_full_column_rank, pinv_full_row_rank, require_spd, term_sum, Kind, Plant,
-};
-use faer::prelude::*;
+use crate::structure::{pinv_full_column_rank, pinv_full_row_rank, require_spd, term_sum, Kind, Plant};
 use faer::{Mat, MatRef, Side};
+use std::time::Instant;
+pub use subspace::{Strategy, DEFAULT_RANK_TOL};
+pub use units::Scales;
+
+/// Problems with at least this many terms take the large-problem strategies under "auto"
+/// (structured subspace when B selects coordinates, matrix-free products).
+pub const DISPATCH_TERMS: usize = 1000;
+
+/// Rows of Z with norm ≤ this are "this variable cannot change" (Z is orthonormal in ĝ).
+pub const ZERO_ROW_TOL: f64 = 1e-10;
+
+/// Default tolerance of the self-check's closed-loop residual (nondimensional, per block).
+pub const DEFAULT_CHECK_TOL: f64 = 1e-8;
 
 /// Which solver.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -51,17 +78,41 @@ impl Method {
     }
 }
 
+/// How the reduced QP's matrices are computed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Products {
+    /// Explicit below [`DISPATCH_TERMS`] terms or for Algorithms 1 and 2, matrix-free above.
+    Auto,
+    /// Hadamard assembly of the full P (n_t × n_t), then Zᵀ P Z.
+    Explicit,
+    /// Zᵀ P Z from W(z_k), never forming P (method "exact" only).
+    MatrixFree,
+}
+
+impl Products {
+    pub fn parse(s: &str) -> Result<Products> {
+        match s {
+            "auto" => Ok(Products::Auto),
+            "explicit" => Ok(Products::Explicit),
+            "matrix_free" => Ok(Products::MatrixFree),
+            _ => Err(Error::input(format!(
+                "products: must be 'auto', 'explicit' or 'matrix_free', got {s:?}"
+            ))),
+        }
+    }
+}
+
 /// Solver settings; `Default` holds the documented defaults (defined once, here).
 #[derive(Debug, Clone)]
 pub struct Options {
     pub method: Method,
-    /// Relative rank tolerance of the scaled constraint Gram matrix (exact::DEFAULT_RANK_TOL).
+    /// Rank tolerance on the eigenvalues of the scaled constraint Gram ÊᵀÊ ([`subspace`]).
     pub rank_tol: f64,
     /// Iteration limit (0 = the method's default).
     pub max_iter: usize,
     /// Algorithm 1: exponent α of the multiplier update.
     pub alpha: f64,
-    /// Algorithm 1: stop when max_j |g_j(n+1) − g_j(n)| < eps·max_j |s_j|.
+    /// Algorithm 1: stop when max_j |ĝ_j(n+1) − ĝ_j(n)| < eps·max_j |ŝ_j| (scaled variables).
     pub eps: f64,
     /// Algorithm 1 / 2: use the rules exactly as printed (no correction).
     pub printed: bool,
@@ -70,13 +121,21 @@ pub struct Options {
     pub rho_max: f64,
     /// Check the ideal closed loop is stable (read off the Schur form of the Lyapunov solve: free).
     pub check_stability: bool,
+    /// Feasible-subspace strategy.
+    pub subspace: Strategy,
+    /// Reduced-QP products.
+    pub products: Products,
+    /// Tolerance of the self-check's closed-loop residual.
+    pub check_tol: f64,
+    /// Return an answer that fails its self-check (marked not converged) instead of raising.
+    pub accept_failed: bool,
 }
 
 impl Default for Options {
     fn default() -> Self {
         Options {
             method: Method::Exact,
-            rank_tol: exact::DEFAULT_RANK_TOL,
+            rank_tol: DEFAULT_RANK_TOL,
             max_iter: 0,
             alpha: 1.0,
             eps: 1e-10,
@@ -84,6 +143,10 @@ impl Default for Options {
             rho0: 1e2,
             rho_max: 1e14,
             check_stability: true,
+            subspace: Strategy::Auto,
+            products: Products::Auto,
+            check_tol: DEFAULT_CHECK_TOL,
+            accept_failed: false,
         }
     }
 }
@@ -111,25 +174,26 @@ pub struct Problem<'a> {
     pub names: Option<Vec<String>>,
 }
 
-/// KKT certificate of the returned change (all residuals relative unless stated).
+/// KKT certificate of the returned change (residuals relative, in the scaled variables).
 #[derive(Debug, Clone, Default)]
 pub struct Kkt {
-    /// ‖Zᵀ(Pg + q − λ_l + λ_u)‖ / (‖ZᵀPg‖ + ‖Zᵀq‖).
+    /// ‖Zᵀ(P̂ĝ + q̂ − λ̂_l + λ̂_u)‖ / (‖ZᵀP̂ĝ‖ + ‖Zᵀq̂‖).
     pub stationarity: f64,
-    /// max bound violation / max(1, |bound|).
+    /// max bound violation, relative to max(|bound|, |s_j|) (σ_j when both are 0).
     pub bound_violation: f64,
-    /// ‖E g‖ / sqrt(Σ g_j² (EᵀE)_jj): the closed-loop constraint (Lemma 1).
+    /// ‖Ê ĝ‖ / ‖ĝ‖ (the scaled closed-loop constraint, Lemma 1); the self-check's
+    /// closed-loop residual when ÊᵀÊ was not formed.
     pub equality: f64,
-    /// max_j λ_j · slack_j / U0.
+    /// max_j λ̂_j · slack_j / Û0 (dimensionless).
     pub complementarity: f64,
-    /// smallest multiplier (must be ≥ 0).
+    /// smallest scaled multiplier (must be ≥ 0).
     pub min_multiplier: f64,
     /// multipliers of the lower and upper bounds (units: ½U per unit of the variable).
     pub lambda_lower: Vec<f64>,
     pub lambda_upper: Vec<f64>,
 }
 
-/// What a solver returns: the change in the design variables and its bookkeeping.
+/// What a solver returns (in the scaled variables ĝ of the reduced problem).
 #[derive(Debug, Clone)]
 pub struct Solve {
     pub g: Vec<f64>,
@@ -138,11 +202,31 @@ pub struct Solve {
     pub iterations: usize,
     pub converged: bool,
     pub message: String,
-    /// U after each iteration (or each penalty round) when the method tracks it.
+    /// Û after each iteration (or each penalty round) when the method tracks it.
     pub history: Vec<f64>,
 }
 
-/// The redesign outcome.
+/// The self-check of an answer (phase 6).
+#[derive(Debug, Clone, Default)]
+pub struct Checks {
+    /// max over the position and velocity blocks of ‖R̃_blk‖_F / ‖(M' acc)~_blk‖_F with
+    /// R = B Ga H − [K' D'] − M' acc in the nondimensional frame (NaN when M' is singular).
+    pub closed_loop_residual: f64,
+    /// |U(QP) − trace(R Ga Y Gaᵀ)| / max(U0, U).
+    pub power_mismatch: f64,
+    /// Largest relative bound violation (≥ 0).
+    pub bound_violation: f64,
+    /// Smallest pivot² of the Cholesky factor of S⁻¹M'S⁻¹ (unit diagonal for M' = M).
+    pub mass_min_pivot: f64,
+    /// The closed-loop tolerance used.
+    pub tol: f64,
+    /// Every check passed.
+    pub passed: bool,
+    /// What failed, one line each.
+    pub failures: Vec<String>,
+}
+
+/// The redesign outcome (user units unless stated).
 #[derive(Debug, Clone)]
 pub struct Outcome {
     pub method: Method,
@@ -153,41 +237,60 @@ pub struct Outcome {
     pub u0: f64,
     /// trace(R Ga Y Gaᵀ) evaluated directly.
     pub u: f64,
-    /// U0 + 2qᵀg + gᵀPg (the QP's value; agrees with `u` up to rounding).
+    /// The QP's value U0 + 2qᵀg + gᵀPg (agrees with `u` up to rounding).
     pub u_qp: f64,
     pub ga: Mat<f64>,
     pub iterations: usize,
     pub converged: bool,
     pub message: String,
+    /// U after each iteration.
     pub history: Vec<f64>,
-    pub null_dim: usize,
-    pub largest_null: f64,
-    pub smallest_kept: f64,
+    /// Basis of the feasible subspace in the user's variables (columns σ∘z_k, not orthonormal).
+    pub basis: Mat<f64>,
+    /// Whether each design variable can change at all (its row of Z is not zero).
+    pub movable: Vec<bool>,
+    pub subspace: subspace::Info,
+    /// "explicit" or "matrix_free".
+    pub products: &'static str,
     pub kkt: Kkt,
-    /// ‖A'cl − Acl‖_F / ‖Acl‖_F of the redesigned structure with Ga (NaN if M' is singular).
-    pub closed_loop_residual: f64,
-    /// Smallest eigenvalue of M' over the largest of M.
-    pub mass_min_eig: f64,
-    /// M' not positive definite, or the change is the uniform-scaling direction g ≈ −s.
+    pub checks: Checks,
+    /// M' not positive definite (the structure is deleted or a mass vanishes).
     pub degenerate: bool,
     pub degenerate_reason: String,
     pub x: Mat<f64>,
-    /// P, q, EᵀE over the design variables.
-    pub p: Mat<f64>,
-    pub q: Vec<f64>,
-    pub ete: Mat<f64>,
+    /// P, q over the design variables (explicit products only).
+    pub p: Option<Mat<f64>>,
+    pub q: Option<Vec<f64>>,
+    /// EᵀE of the nondimensional constraint over the design variables (dense subspace only).
+    pub ete: Option<Mat<f64>>,
+    pub scales: Scales,
+    /// (phase, seconds) in execution order.
+    pub timings: Vec<(&'static str, f64)>,
 }
 
-/// Everything the solvers need, over the design variables.
+/// The full (scaled) QP data over the design variables, when formed explicitly.
+pub struct Full {
+    pub p: Mat<f64>,
+    pub q: Vec<f64>,
+    /// ÊᵀÊ (dense subspace strategy only).
+    pub ete: Option<Mat<f64>>,
+}
+
+/// The reduced problem every solver works on, in the scaled variables ĝ = g/σ with
+/// U normalised by U0 (dimensionless; [`units`]).
 pub struct Reduced<'a> {
-    pub p: MatRef<'a, f64>,
-    pub q: &'a [f64],
-    pub ete: MatRef<'a, f64>,
+    /// n_v × n_f orthonormal basis of the feasible subspace (ĝ = Z y).
     pub z: MatRef<'a, f64>,
-    pub s: &'a [f64],
-    pub lower: &'a [f64],
-    pub upper: &'a [f64],
+    /// Zᵀ P̂ Z and Zᵀ q̂.
+    pub h: Mat<f64>,
+    pub c: Vec<f64>,
+    /// The full P̂, q̂, ÊᵀÊ (explicit products only).
+    pub full: Option<&'a Full>,
+    pub s: Vec<f64>,
+    pub lower: Vec<f64>,
+    pub upper: Vec<f64>,
     pub names: &'a [String],
+    /// Û0 (1 unless U0 = 0).
     pub u0: f64,
 }
 
@@ -201,15 +304,16 @@ pub struct Bound {
 impl Reduced<'_> {
     /// H = ZᵀPZ, c = Zᵀq.
     pub fn hc(&self) -> (Mat<f64>, Vec<f64>) {
-        let z = self.z;
-        let pz = mm(self.p, z);
-        let mut h = mm(z.transpose(), pz.as_ref());
-        crate::structure::symmetrize(&mut h);
-        let nf = z.ncols();
-        let c = (0..nf)
-            .map(|j| (0..z.nrows()).map(|i| z.read(i, j) * self.q[i]).sum())
-            .collect();
-        (h, c)
+        (self.h.clone(), self.c.clone())
+    }
+
+    /// The full P̂, q̂, ÊᵀÊ, or an error naming the method that needs them.
+    pub fn full(&self, who: &str) -> Result<&Full> {
+        self.full.ok_or_else(|| {
+            Error::input(format!(
+                "products: {who} needs the explicit P and EᵀE (products='explicit')"
+            ))
+        })
     }
 
     /// The bound rows (skipping infinite bounds and variables the constraint pins to 0);
@@ -224,7 +328,7 @@ impl Reduced<'_> {
                 if !bound.is_finite() {
                     continue;
                 }
-                if rn <= exact::ZERO_ROW_TOL {
+                if rn <= ZERO_ROW_TOL {
                     let ok = if upper {
                         self.s[j] <= bound
                     } else {
@@ -232,11 +336,9 @@ impl Reduced<'_> {
                     };
                     if !ok {
                         pinned_bad.push(format!(
-                            "{} ({} bound {} but the closed-loop constraint allows no change from {})",
+                            "{} ({} bound but the closed-loop constraint allows no change of it)",
                             self.names[j],
                             if upper { "upper" } else { "lower" },
-                            bound,
-                            self.s[j]
                         ));
                     }
                     continue;
@@ -279,31 +381,52 @@ impl Reduced<'_> {
             .collect()
     }
 
-    /// U0 + 2 qᵀg + gᵀPg.
+    /// y = Zᵀ g.
+    pub fn y_of(&self, g: &[f64]) -> Vec<f64> {
+        (0..self.z.ncols())
+            .map(|k| (0..self.z.nrows()).map(|i| self.z.read(i, k) * g[i]).sum())
+            .collect()
+    }
+
+    /// Û0 + 2 q̂ᵀĝ + ĝᵀP̂ĝ (with the full P̂ when formed, else on the subspace).
     pub fn u_of(&self, g: &[f64]) -> f64 {
-        let n = g.len();
         let mut u = self.u0;
-        for i in 0..n {
-            u += 2.0 * self.q[i] * g[i];
-            let mut pg = 0.0;
-            for j in 0..n {
-                pg += self.p.read(i, j) * g[j];
+        match self.full {
+            Some(f) => {
+                let n = g.len();
+                for i in 0..n {
+                    u += 2.0 * f.q[i] * g[i];
+                    let mut pg = 0.0;
+                    for j in 0..n {
+                        pg += f.p.read(i, j) * g[j];
+                    }
+                    u += g[i] * pg;
+                }
             }
-            u += g[i] * pg;
+            None => {
+                let y = self.y_of(g);
+                let nf = y.len();
+                for a in 0..nf {
+                    u += 2.0 * self.c[a] * y[a];
+                    for b in 0..nf {
+                        u += y[a] * self.h.read(a, b) * y[b];
+                    }
+                }
+            }
         }
         u
     }
 
-    /// Human-readable list of conflicting bounds.
+    /// Human-readable list of conflicting bounds (scaled values: the names identify them).
     pub fn describe(&self, bounds: &[Bound]) -> String {
         bounds
             .iter()
             .map(|bd| {
                 let j = bd.var;
                 if bd.upper {
-                    format!("{} <= {} (now {})", self.names[j], self.upper[j], self.s[j])
+                    format!("upper bound of {}", self.names[j])
                 } else {
-                    format!("{} >= {} (now {})", self.names[j], self.lower[j], self.s[j])
+                    format!("lower bound of {}", self.names[j])
                 }
             })
             .collect::<Vec<_>>()
@@ -349,7 +472,7 @@ fn check_vec(name: &str, v: &[f64], n: usize, allow_inf: bool) -> Result<()> {
 }
 
 /// Validate the problem and return the plant and names.
-fn validate(p: &Problem<'_>) -> Result<(Plant, Vec<String>)> {
+fn validate(p: &Problem<'_>, o: &Options) -> Result<(Plant, Vec<String>)> {
     let plant = Plant::new(p.m, p.d, p.k, p.b, p.h, p.g)?;
     let nq = plant.nq;
     check::shape("terms", p.terms, Some(nq), None)?;
@@ -409,15 +532,58 @@ fn validate(p: &Problem<'_>) -> Result<(Plant, Vec<String>)> {
     }
     if let Some(x0) = p.x0 {
         check::shape("X0", x0, Some(2 * nq), Some(2 * nq))?;
+        check::finite("X0", x0)?;
         check::symmetric("X0", x0)?;
+    }
+    if !(o.check_tol > 0.0 && o.check_tol < 1.0) {
+        return Err(Error::input(format!(
+            "check_tol: must lie in (0, 1), got {}",
+            o.check_tol
+        )));
     }
     Ok((plant, names))
 }
 
-/// Redesign (the whole pipeline of the module docs).
-pub fn redesign(p: &Problem<'_>, o: &Options) -> Result<Outcome> {
-    let (plant, names) = validate(p)?;
-    let nq = plant.nq;
+fn is_identity(a: MatRef<'_, f64>) -> bool {
+    a.nrows() == a.ncols()
+        && (0..a.ncols())
+            .all(|j| (0..a.nrows()).all(|i| a.read(i, j) == if i == j { 1.0 } else { 0.0 }))
+}
+
+fn fro_dot(a: MatRef<'_, f64>, b: MatRef<'_, f64>) -> f64 {
+    let mut s = 0.0;
+    for j in 0..a.ncols() {
+        for i in 0..a.nrows() {
+            s += a.read(i, j) * b.read(i, j);
+        }
+    }
+    s
+}
+
+/// Phase 1: the ideal closed loop.
+pub struct Ideal {
+    pub plant: Plant,
+    pub names: Vec<String>,
+    pub x: Mat<f64>,
+    /// Y = H X Hᵀ (None when H = I: then Y = X).
+    y: Option<Mat<f64>>,
+    pub r: Mat<f64>,
+    pub u0: f64,
+    /// B⁺ (n_u × n_q).
+    pub bp: Mat<f64>,
+    /// H⁺ (n_x × n_z), None when H = I.
+    pub hp: Option<Mat<f64>>,
+}
+
+impl Ideal {
+    pub fn y(&self) -> MatRef<'_, f64> {
+        self.y.as_ref().unwrap_or(&self.x).as_ref()
+    }
+}
+
+/// Phase 1: validate, X from the ideal closed loop (proving it stable), Y, U0.
+pub fn ideal_loop(p: &Problem<'_>, o: &Options) -> Result<Ideal> {
+    let (plant, names) = validate(p, o)?;
     let x0 = match p.x0 {
         Some(x0) => x0.to_owned(),
         None => plant.default_x0(),
@@ -436,154 +602,282 @@ pub fn redesign(p: &Problem<'_>, o: &Options) -> Result<Outcome> {
     } else {
         lyapunov::lyap(plant.acl.as_ref(), x0.as_ref())?
     };
+    drop(x0);
     crate::structure::symmetrize(&mut x);
     let r = match p.r {
         Some(r) => r.to_owned(),
         None => Mat::<f64>::identity(p.b.ncols(), p.b.ncols()),
     };
-    // Hadamard assembly over the terms
-    let lr = plant.term_rows(p.terms, &p.kinds);
-    let (bp, ub) = pinv_full_column_rank("B", p.b)?;
-    let (hp, vh) = pinv_full_row_rank("H", p.h)?;
-    let ahat = mm(bp.as_ref(), p.terms);
-    let lam = mm(lr.as_ref(), hp.as_ref());
-    let hx = mm(p.h, x.as_ref());
-    let mut y = mm(hx.as_ref(), p.h.transpose());
-    crate::structure::symmetrize(&mut y);
-    let qp = power_qp(ahat.as_ref(), lam.as_ref(), y.as_ref(), r.as_ref(), p.g);
-    let ete_t = constraint_gram(p.terms, lr.as_ref(), ub.as_ref(), vh.as_ref());
-    // to the design variables
-    let pd = p.link.congruence(qp.p.as_ref());
-    let qd = p.link.apply_t(&qp.q);
-    let ed = p.link.congruence(ete_t.as_ref());
-    let sub = exact::feasible_subspace(ed.as_ref(), o.rank_tol)?;
-    let red = Reduced {
-        p: pd.as_ref(),
-        q: &qd,
-        ete: ed.as_ref(),
-        z: sub.z.as_ref(),
-        s: &p.s,
-        lower: &p.lower,
-        upper: &p.upper,
-        names: &names,
-        u0: qp.u0,
-    };
-    let sol = match o.method {
-        Method::Exact => exact::solve(&red, o)?,
-        Method::Algorithm1 => algorithm1::solve(&red, o)?,
-        Method::Algorithm2 => algorithm2::solve(&red, o)?,
-    };
-    let g = sol.g.clone();
-    let w = p.link.apply(&g);
-    // Ga = G + Â diag(w) Λ   (paper Eq. 24)
-    let nt = w.len();
-    let (nu, nz) = (p.g.nrows(), p.g.ncols());
-    let aw = Mat::<f64>::from_fn(nu, nt, |i, t| ahat.read(i, t) * w[t]);
-    let ga = p.g.to_owned() + mm(aw.as_ref(), lam.as_ref());
-    // U = trace(R Ga Y Gaᵀ)
-    let gy = mm(ga.as_ref(), y.as_ref());
-    let rg = mm(r.as_ref(), ga.as_ref());
-    let mut u = 0.0;
-    for j in 0..nz {
-        for i in 0..nu {
-            u += rg.read(i, j) * gy.read(i, j);
-        }
-    }
-    let u_qp = red.u_of(&g);
-    let kkt = certificate(&red, &sol);
-    // redesigned structure
-    let mut m2 = plant.m.clone() + term_sum(p.terms, &p.kinds, &w, Kind::Mass);
-    let d2 = plant.d.clone() + term_sum(p.terms, &p.kinds, &w, Kind::Damping);
-    let k2 = plant.k.clone() + term_sum(p.terms, &p.kinds, &w, Kind::Stiffness);
-    crate::structure::symmetrize(&mut m2);
-    let mmax = plant
-        .m
-        .selfadjoint_eigendecomposition(Side::Lower)
-        .s()
-        .column_vector()
-        .iter()
-        .cloned()
-        .fold(0.0, f64::max);
-    let e2 = m2.selfadjoint_eigendecomposition(Side::Lower);
-    let mmin2 = e2
-        .s()
-        .column_vector()
-        .iter()
-        .cloned()
-        .fold(f64::INFINITY, f64::min);
-    let mass_min_eig = mmin2 / mmax;
-    let mut degenerate = false;
-    let mut reason = String::new();
-    let closed_loop_residual = if mass_min_eig > 1e-10 {
-        match m2.cholesky(Side::Lower) {
-            Ok(ch) => {
-                let minv2 = ch.inverse();
-                let a2 = closed_loop(
-                    minv2.as_ref(),
-                    d2.as_ref(),
-                    k2.as_ref(),
-                    p.b,
-                    ga.as_ref(),
-                    p.h,
-                );
-                (&a2 - &plant.acl).norm_l2() / plant.acl.norm_l2()
-            }
-            Err(_) => f64::NAN,
-        }
+    let (bp, _) = pinv_full_column_rank("B", p.b)?;
+    let h_id = is_identity(p.h);
+    let (hp, y) = if h_id {
+        (None, None)
     } else {
-        f64::NAN
+        let (hp, _) = pinv_full_row_rank("H", p.h)?;
+        let hx = mm(p.h, x.as_ref());
+        let mut y = mm(hx.as_ref(), p.h.transpose());
+        crate::structure::symmetrize(&mut y);
+        (Some(hp), Some(y))
     };
-    if !(mass_min_eig > 1e-10) || closed_loop_residual.is_nan() {
-        degenerate = true;
-        reason = format!(
-            "the redesigned mass matrix M' is singular or indefinite (smallest eigenvalue {:.3e} x the largest of M): the structure is deleted or a mass vanishes (the uniform-scaling direction g = -s, DESIGN.md §3). Bound at least one mass away from zero.",
-            mass_min_eig
-        );
-    }
-    let _ = nq;
-    Ok(Outcome {
-        method: o.method,
-        g,
-        w,
-        u0: qp.u0,
-        u,
-        u_qp,
-        ga,
-        iterations: sol.iterations,
-        converged: sol.converged,
-        message: sol.message,
-        history: sol.history,
-        null_dim: sub.z.ncols(),
-        largest_null: sub.largest_null,
-        smallest_kept: sub.smallest_kept,
-        kkt,
-        closed_loop_residual,
-        mass_min_eig,
-        degenerate,
-        degenerate_reason: reason,
+    let mut ideal = Ideal {
+        plant,
+        names,
         x,
-        p: pd,
-        q: qd,
-        ete: ed,
-    })
+        y,
+        r,
+        u0: 0.0,
+        bp,
+        hp,
+    };
+    let rg = mm(ideal.r.as_ref(), p.g);
+    ideal.u0 = fro_dot(mm(rg.as_ref(), ideal.y()).as_ref(), p.g);
+    Ok(ideal)
 }
 
-/// KKT residuals of a solver's answer (module [`Kkt`]).
+/// Phase 2: rows of L and the nondimensional frame.
+pub struct Rows {
+    /// l_tᵀ (n_t × n_x), user units.
+    pub lr: Mat<f64>,
+    /// Â = B⁺[a_t] (n_u × n_t).
+    pub ahat: Mat<f64>,
+    /// Λ = L H⁺ (n_t × n_z); None when H = I (then Λ = L).
+    lam: Option<Mat<f64>>,
+    /// Non-zeros of each ã_t.
+    pub nz_terms: Vec<Vec<(usize, f64)>>,
+    /// ã = S⁻¹a (n_q × n_t) and l̃ = l T_x⁻¹/ω_c² (n_t × n_x).
+    pub at: Mat<f64>,
+    pub lt: Mat<f64>,
+    pub scales: Scales,
+}
+
+impl Rows {
+    pub fn lam(&self) -> MatRef<'_, f64> {
+        self.lam.as_ref().unwrap_or(&self.lr).as_ref()
+    }
+}
+
+/// Phase 2: l_t, Â, Λ and the scales (coordinates, time, design variables).
+pub fn rows(p: &Problem<'_>, ideal: &Ideal) -> Rows {
+    let plant = &ideal.plant;
+    let lr = plant.term_rows(p.terms, &p.kinds);
+    let ahat = mm(ideal.bp.as_ref(), p.terms);
+    let lam = ideal.hp.as_ref().map(|hp| mm(lr.as_ref(), hp.as_ref()));
+    let (coord, omega) = Scales::frame(plant.m.as_ref(), plant.acc.as_ref());
+    let at = units::scale_terms(p.terms, &coord);
+    let lt = units::scale_state_rows(lr.as_ref(), &coord, omega);
+    let nz_terms = (0..at.ncols())
+        .map(|t| {
+            (0..at.nrows())
+                .filter_map(|i| {
+                    let v = at.read(i, t);
+                    (v != 0.0).then_some((i, v))
+                })
+                .collect()
+        })
+        .collect();
+    let var = Scales::variables(at.as_ref(), lt.as_ref(), &p.link, &p.s);
+    Rows {
+        lr,
+        ahat,
+        lam,
+        nz_terms,
+        at,
+        lt,
+        scales: Scales { coord, omega, var },
+    }
+}
+
+/// Phase 3: the feasible subspace in the scaled variables ([`subspace`]).
+pub fn feasible_subspace(
+    p: &Problem<'_>,
+    rows: &Rows,
+    o: &Options,
+) -> Result<subspace::Subspace> {
+    let sc = &rows.scales;
+    let nq = p.b.nrows();
+    let bt = Mat::from_fn(nq, p.b.ncols(), |i, j| p.b.read(i, j) / sc.coord[i]);
+    let (_, ub) = pinv_full_column_rank("B", bt.as_ref())?;
+    let vh = if p.h.nrows() < p.h.ncols() {
+        let ht = units::scale_state_rows(p.h, &sc.coord, sc.omega);
+        Some(pinv_full_row_rank("H", ht.as_ref())?.1)
+    } else {
+        None
+    };
+    let selection = subspace::coordinate_selection(p.b);
+    let nt = p.terms.ncols();
+    let strategy = match o.subspace {
+        Strategy::Auto => {
+            if o.method == Method::Exact && nt >= DISPATCH_TERMS && selection.is_some() {
+                Strategy::Structured
+            } else {
+                Strategy::Dense
+            }
+        }
+        s => s,
+    };
+    if strategy == Strategy::Structured && o.method != Method::Exact {
+        return Err(Error::input(format!(
+            "subspace: {} needs the dense EᵀE (subspace='dense' or 'auto')",
+            o.method.name()
+        )));
+    }
+    let inp = subspace::Input {
+        at: rows.at.as_ref(),
+        nz_terms: &rows.nz_terms,
+        kinds: &p.kinds,
+        lt: rows.lt.as_ref(),
+        ub: ub.as_ref(),
+        selection: selection.as_deref(),
+        vh: vh.as_ref().map(|v| v.as_ref()),
+        link: &p.link,
+        sigma: &sc.var,
+    };
+    subspace::feasible(&inp, strategy, o.rank_tol, crate::assembly::par())
+}
+
+/// Phase 4 output: Zᵀ P̂ Z, Zᵀ q̂, the full data when explicit, and the normalisation.
+pub struct Products4 {
+    pub h: Mat<f64>,
+    pub c: Vec<f64>,
+    pub full: Option<Full>,
+    /// P, q in user units (explicit only).
+    pub p_user: Option<(Mat<f64>, Vec<f64>)>,
+    /// U is divided by this (U0, or 1 when U0 = 0).
+    pub u_ref: f64,
+    pub name: &'static str,
+}
+
+/// W(v) = Â diag(T v) Λ (n_u × n_z) for a change v of the design variables (user units).
+fn w_of(p: &Problem<'_>, rows: &Rows, v: &[f64]) -> Mat<f64> {
+    let w = p.link.apply(v);
+    let nu = rows.ahat.nrows();
+    let aw = Mat::<f64>::from_fn(nu, w.len(), |i, t| rows.ahat.read(i, t) * w[t]);
+    mm(aw.as_ref(), rows.lam())
+}
+
+/// Phase 4: the reduced QP (explicit or matrix-free products), scaled (module docs).
+pub fn reduce(
+    p: &Problem<'_>,
+    ideal: &Ideal,
+    rows: &Rows,
+    sub: &mut subspace::Subspace,
+    o: &Options,
+) -> Result<Products4> {
+    let nt = p.terms.ncols();
+    let products = match o.products {
+        Products::Auto => {
+            if o.method != Method::Exact || nt < DISPATCH_TERMS {
+                Products::Explicit
+            } else {
+                Products::MatrixFree
+            }
+        }
+        x => x,
+    };
+    if products == Products::MatrixFree && o.method != Method::Exact {
+        return Err(Error::input(format!(
+            "products: {} needs the explicit P (products='explicit' or 'auto')",
+            o.method.name()
+        )));
+    }
+    let u_ref = if ideal.u0.is_finite() && ideal.u0 > 0.0 {
+        ideal.u0
+    } else {
+        1.0
+    };
+    let sg = &rows.scales.var;
+    let z = sub.z.as_ref();
+    let (nv, nf) = (z.nrows(), z.ncols());
+    match products {
+        Products::MatrixFree => {
+            let ws: Vec<Mat<f64>> = (0..nf)
+                .map(|k| {
+                    let v: Vec<f64> = (0..nv).map(|j| sg[j] * z.read(j, k)).collect();
+                    w_of(p, rows, &v)
+                })
+                .collect();
+            let y = ideal.y();
+            let rgy = mm(mm(ideal.r.as_ref(), p.g).as_ref(), y);
+            let mut h = Mat::<f64>::zeros(nf, nf);
+            let mut c = vec![0.0; nf];
+            for k in 0..nf {
+                let rwy = mm(mm(ideal.r.as_ref(), ws[k].as_ref()).as_ref(), y);
+                for l in 0..=k {
+                    let v = fro_dot(ws[l].as_ref(), rwy.as_ref()) / u_ref;
+                    h[(l, k)] = v;
+                    h[(k, l)] = v;
+                }
+                c[k] = fro_dot(ws[k].as_ref(), rgy.as_ref()) / u_ref;
+            }
+            Ok(Products4 {
+                h,
+                c,
+                full: None,
+                p_user: None,
+                u_ref,
+                name: "matrix_free",
+            })
+        }
+        _ => {
+            let qp = power_qp(
+                rows.ahat.as_ref(),
+                rows.lam(),
+                ideal.y(),
+                ideal.r.as_ref(),
+                p.g,
+            );
+            let pv = p.link.congruence(qp.p.as_ref());
+            drop(qp.p);
+            let qv = p.link.apply_t(&qp.q);
+            let ph = Mat::<f64>::from_fn(nv, nv, |i, j| sg[i] * pv.read(i, j) * sg[j] / u_ref);
+            let qh: Vec<f64> = (0..nv).map(|i| sg[i] * qv[i] / u_ref).collect();
+            let pz = mm(ph.as_ref(), z);
+            let mut h = mm(z.transpose(), pz.as_ref());
+            crate::structure::symmetrize(&mut h);
+            let c: Vec<f64> = (0..nf)
+                .map(|k| (0..nv).map(|i| z.read(i, k) * qh[i]).sum())
+                .collect();
+            let ete = sub.ete.take();
+            Ok(Products4 {
+                h,
+                c,
+                full: Some(Full { p: ph, q: qh, ete }),
+                p_user: Some((pv, qv)),
+                u_ref,
+                name: "explicit",
+            })
+        }
+    }
+}
+
+/// KKT residuals of a solver's answer, in the scaled variables ([`Kkt`]).
 pub fn certificate(red: &Reduced<'_>, sol: &Solve) -> Kkt {
     let nv = red.s.len();
     let z = red.z;
     let nf = z.ncols();
     let g = &sol.g;
-    let pg: Vec<f64> = (0..nv)
-        .map(|i| (0..nv).map(|j| red.p.read(i, j) * g[j]).sum())
-        .collect();
     let proj = |v: &[f64]| -> Vec<f64> {
         (0..nf)
             .map(|k| (0..nv).map(|i| z.read(i, k) * v[i]).sum())
             .collect()
     };
-    let zpg = proj(&pg);
-    let zq = proj(red.q);
+    // Zᵀ P̂ ĝ: from the full P̂ when formed (Algorithm 2's iterates may leave the subspace),
+    // else H y.
+    let zpg: Vec<f64> = match red.full {
+        Some(f) => {
+            let pg: Vec<f64> = (0..nv)
+                .map(|i| (0..nv).map(|j| f.p.read(i, j) * g[j]).sum())
+                .collect();
+            proj(&pg)
+        }
+        None => {
+            let y = red.y_of(g);
+            (0..nf)
+                .map(|a| (0..nf).map(|b| red.h.read(a, b) * y[b]).sum())
+                .collect()
+        }
+    };
+    let zq = &red.c;
     let lamv: Vec<f64> = (0..nv)
         .map(|i| sol.lambda_lower[i] - sol.lambda_upper[i])
         .collect();
@@ -593,37 +887,44 @@ pub fn certificate(red: &Reduced<'_>, sol: &Solve) -> Kkt {
         .sum::<f64>()
         .sqrt();
     let nrm = |v: &[f64]| v.iter().map(|x| x * x).sum::<f64>().sqrt();
-    let den = nrm(&zpg) + nrm(&zq) + f64::MIN_POSITIVE;
+    let den = nrm(&zpg) + nrm(zq) + f64::MIN_POSITIVE;
     let mut viol = 0.0f64;
     let mut comp = 0.0f64;
     let mut minl = f64::INFINITY;
     for j in 0..nv {
         let v = red.s[j] + g[j];
+        let scale = |b: f64| b.abs().max(red.s[j].abs()).max(if b == 0.0 { 1.0 } else { 0.0 });
         if red.lower[j].is_finite() {
             let slack = v - red.lower[j];
-            viol = viol.max((-slack) / red.lower[j].abs().max(1.0));
+            viol = viol.max((-slack) / scale(red.lower[j]));
             comp = comp.max((sol.lambda_lower[j] * slack).abs());
             minl = minl.min(sol.lambda_lower[j]);
         }
         if red.upper[j].is_finite() {
             let slack = red.upper[j] - v;
-            viol = viol.max((-slack) / red.upper[j].abs().max(1.0));
+            viol = viol.max((-slack) / scale(red.upper[j]));
             comp = comp.max((sol.lambda_upper[j] * slack).abs());
             minl = minl.min(sol.lambda_upper[j]);
         }
     }
-    let eg: f64 = (0..nv)
-        .map(|i| g[i] * (0..nv).map(|j| red.ete.read(i, j) * g[j]).sum::<f64>())
-        .sum();
-    let eden: f64 = (0..nv).map(|i| g[i] * g[i] * red.ete.read(i, i)).sum();
+    let equality = match red.full.and_then(|f| f.ete.as_ref()) {
+        Some(ete) => {
+            let eg: f64 = (0..nv)
+                .map(|i| g[i] * (0..nv).map(|j| ete.read(i, j) * g[j]).sum::<f64>())
+                .sum();
+            let gn = nrm(g);
+            if gn > 0.0 {
+                eg.max(0.0).sqrt() / gn
+            } else {
+                0.0
+            }
+        }
+        None => f64::NAN,
+    };
     Kkt {
         stationarity: res / den,
         bound_violation: viol.max(0.0),
-        equality: if eden > 0.0 {
-            (eg.max(0.0) / eden).sqrt()
-        } else {
-            0.0
-        },
+        equality,
         complementarity: comp / red.u0.abs().max(f64::MIN_POSITIVE),
         min_multiplier: if minl.is_finite() { minl } else { 0.0 },
         lambda_lower: sol.lambda_lower.clone(),
@@ -631,8 +932,243 @@ pub fn certificate(red: &Reduced<'_>, sol: &Solve) -> Kkt {
     }
 }
 
+/// Phase 6: the self-check of a change g (user units) with its gain Ga ([`Checks`]).
+#[allow(clippy::too_many_arguments)]
+pub fn self_check(
+    p: &Problem<'_>,
+    ideal: &Ideal,
+    rows: &Rows,
+    g: &[f64],
+    w: &[f64],
+    ga: MatRef<'_, f64>,
+    u: f64,
+    u_qp: f64,
+    tol: f64,
+) -> Checks {
+    let plant = &ideal.plant;
+    let sc = &rows.scales;
+    let nq = plant.nq;
+    let nx = 2 * nq;
+    let mut out = Checks {
+        tol,
+        ..Default::default()
+    };
+    let m2 = &plant.m + term_sum(p.terms, &p.kinds, w, Kind::Mass);
+    let d2 = &plant.d + term_sum(p.terms, &p.kinds, w, Kind::Damping);
+    let k2 = &plant.k + term_sum(p.terms, &p.kinds, w, Kind::Stiffness);
+    // M' ≻ 0, in the frame where M has unit diagonal.
+    let mt = Mat::<f64>::from_fn(nq, nq, |i, j| {
+        0.5 * (m2.read(i, j) + m2.read(j, i)) / (sc.coord[i] * sc.coord[j])
+    });
+    out.mass_min_pivot = match mt.cholesky(Side::Lower) {
+        Ok(ch) => {
+            let l = ch.compute_l();
+            (0..nq)
+                .map(|i| l.read(i, i).powi(2))
+                .fold(f64::INFINITY, f64::min)
+        }
+        Err(_) => 0.0,
+    };
+    // R = B Ga H − [K' D'] − M' acc, nondimensional, per block.
+    let gah = mm(ga, p.h);
+    let bgah = mm(p.b, gah.as_ref());
+    let macc = mm(m2.as_ref(), plant.acc.as_ref());
+    let mut num = [0.0f64; 2];
+    let mut den = [0.0f64; 2];
+    for j in 0..nx {
+        let cj = Scales::state_factor(&sc.coord, sc.omega, j);
+        let blk = usize::from(j >= nq);
+        for i in 0..nq {
+            let kd = if j < nq {
+                k2.read(i, j)
+            } else {
+                d2.read(i, j - nq)
+            };
+            let e = (bgah.read(i, j) - kd - macc.read(i, j)) * cj / sc.coord[i];
+            let r = macc.read(i, j) * cj / sc.coord[i];
+            num[blk] += e * e;
+            den[blk] += r * r;
+        }
+    }
+    let block = |b: usize| {
+        if den[b] > 0.0 {
+            (num[b] / den[b]).sqrt()
+        } else if num[b] > 0.0 {
+            f64::INFINITY
+        } else {
+            0.0
+        }
+    };
+    out.closed_loop_residual = if out.mass_min_pivot > 1e-10 {
+        block(0).max(block(1))
+    } else {
+        f64::NAN
+    };
+    out.power_mismatch = (u - u_qp).abs() / ideal.u0.max(u).max(f64::MIN_POSITIVE);
+    let mut worst = (0.0f64, 0usize);
+    for j in 0..g.len() {
+        let v = p.s[j] + g[j];
+        let scale = |b: f64| {
+            let x = b.abs().max(p.s[j].abs());
+            if x > 0.0 {
+                x
+            } else {
+                sc.var[j]
+            }
+        };
+        let mut vj = 0.0f64;
+        if p.lower[j].is_finite() {
+            vj = vj.max((p.lower[j] - v) / scale(p.lower[j]));
+        }
+        if p.upper[j].is_finite() {
+            vj = vj.max((v - p.upper[j]) / scale(p.upper[j]));
+        }
+        if vj > worst.0 {
+            worst = (vj, j);
+        }
+    }
+    out.bound_violation = worst.0;
+    if !(out.closed_loop_residual <= tol) && out.mass_min_pivot > 1e-10 {
+        out.failures.push(format!(
+            "closed loop not kept: residual {:.3e} > {tol:.0e} (nondimensional, worst of the position and velocity blocks)",
+            out.closed_loop_residual
+        ));
+    }
+    if !(out.power_mismatch <= 1e-8) {
+        out.failures.push(format!(
+            "power: the QP's U and trace(R Ga Y Gaᵀ) differ by {:.3e} relative (> 1e-8)",
+            out.power_mismatch
+        ));
+    }
+    if worst.0 > 1e-7 {
+        out.failures.push(format!(
+            "bounds: {} violated by {:.3e} relative (> 1e-7)",
+            ideal.names[worst.1], worst.0
+        ));
+    }
+    out.passed = out.failures.is_empty();
+    out
+}
+
+/// Redesign: the whole pipeline of the module docs.
+pub fn redesign(p: &Problem<'_>, o: &Options) -> Result<Outcome> {
+    let mut timings: Vec<(&'static str, f64)> = Vec::new();
+    let mut clock = Instant::now();
+    let mut lap = |name: &'static str, timings: &mut Vec<(&'static str, f64)>| {
+        timings.push((name, clock.elapsed().as_secs_f64()));
+        clock = Instant::now();
+    };
+    let ideal = ideal_loop(p, o)?;
+    lap("ideal_loop", &mut timings);
+    let rows = rows(p, &ideal);
+    lap("rows", &mut timings);
+    let mut sub = feasible_subspace(p, &rows, o)?;
+    lap("subspace", &mut timings);
+    let prod = reduce(p, &ideal, &rows, &mut sub, o)?;
+    lap("reduce", &mut timings);
+    let sg = rows.scales.var.clone();
+    let nv = sg.len();
+    let scaled = |v: &[f64]| -> Vec<f64> { (0..nv).map(|j| v[j] / sg[j]).collect() };
+    let red = Reduced {
+        z: sub.z.as_ref(),
+        h: prod.h.clone(),
+        c: prod.c.clone(),
+        full: prod.full.as_ref(),
+        s: scaled(&p.s),
+        lower: scaled(&p.lower),
+        upper: scaled(&p.upper),
+        names: &ideal.names,
+        u0: ideal.u0 / prod.u_ref,
+    };
+    let sol = match o.method {
+        Method::Exact => exact::solve(&red, o)?,
+        Method::Algorithm1 => algorithm1::solve(&red, o)?,
+        Method::Algorithm2 => algorithm2::solve(&red, o)?,
+    };
+    let mut kkt = certificate(&red, &sol);
+    let u_qp = prod.u_ref * red.u_of(&sol.g);
+    lap("qp", &mut timings);
+    // back to user units: g = σ ĝ, λ = λ̂ U_ref / σ
+    let g: Vec<f64> = (0..nv).map(|j| sg[j] * sol.g[j]).collect();
+    for j in 0..nv {
+        kkt.lambda_lower[j] *= prod.u_ref / sg[j];
+        kkt.lambda_upper[j] *= prod.u_ref / sg[j];
+    }
+    let w = p.link.apply(&g);
+    // Ga = G + Â diag(w) Λ   (paper Eq. 24)
+    let ga = p.g.to_owned() + w_of(p, &rows, &g);
+    let rga = mm(ideal.r.as_ref(), ga.as_ref());
+    let u = fro_dot(mm(rga.as_ref(), ideal.y()).as_ref(), ga.as_ref());
+    let checks = self_check(p, &ideal, &rows, &g, &w, ga.as_ref(), u, u_qp, o.check_tol);
+    if kkt.equality.is_nan() {
+        kkt.equality = checks.closed_loop_residual;
+    }
+    lap("check", &mut timings);
+    let degenerate = !(checks.mass_min_pivot > 1e-10);
+    let reason = if degenerate {
+        format!(
+            "the redesigned mass matrix M' is singular or indefinite (smallest Cholesky pivot {:.3e} of S⁻¹M'S⁻¹, unit for M): the structure is deleted or a mass vanishes (the uniform-scaling direction g = -s, DESIGN.md §3). Bound at least one mass away from zero.",
+            checks.mass_min_pivot
+        )
+    } else {
+        String::new()
+    };
+    let mut converged = sol.converged;
+    let mut message = sol.message.clone();
+    if sol.converged && !degenerate && !checks.passed {
+        let what = checks.failures.join("; ");
+        if !o.accept_failed {
+            return Err(Error::numerical(format!(
+                "redesign ({}): the answer failed its self-check: {what} (feasible subspace of dimension {}, rank gap {:.2e}; accept_failed=True returns it marked failed)",
+                o.method.name(),
+                sub.info.dim,
+                sub.info.gap()
+            )));
+        }
+        converged = false;
+        message = format!("FAILED self-check: {what} (solver: {message})");
+    }
+    let z = sub.z.as_ref();
+    let movable = (0..nv).map(|j| z.row(j).norm_l2() > ZERO_ROW_TOL).collect();
+    let basis = Mat::from_fn(nv, z.ncols(), |i, k| sg[i] * z.read(i, k));
+    let ete_user = prod.full.as_ref().and_then(|f| f.ete.as_ref()).map(|e| {
+        Mat::<f64>::from_fn(nv, nv, |i, j| e.read(i, j) / (sg[i] * sg[j]))
+    });
+    let (p_user, q_user) = match prod.p_user {
+        Some((pp, qq)) => (Some(pp), Some(qq)),
+        None => (None, None),
+    };
+    Ok(Outcome {
+        method: o.method,
+        g,
+        w,
+        u0: ideal.u0,
+        u,
+        u_qp,
+        ga,
+        iterations: sol.iterations,
+        converged,
+        message,
+        history: sol.history.iter().map(|x| x * prod.u_ref).collect(),
+        basis,
+        movable,
+        subspace: sub.info.clone(),
+        products: prod.name,
+        kkt,
+        checks,
+        degenerate,
+        degenerate_reason: reason,
+        x: ideal.x,
+        p: p_user,
+        q: q_user,
+        ete: ete_user,
+        scales: rows.scales,
+        timings,
+    })
+}
+
 /// Keep `assembly` reachable for the doc links.
-pub use assembly::PowerQp;
+pub use crate::assembly::PowerQp;
 
 #[cfg(test)]
 mod tests {
@@ -729,9 +1265,9 @@ mod tests {
                 );
             }
             assert!(
-                e1.closed_loop_residual < 1e-9,
+                e1.checks.closed_loop_residual < 1e-9,
                 "{}",
-                e1.closed_loop_residual
+                e1.checks.closed_loop_residual
             );
             assert!(e1.converged, "{}", e1.message);
             let e2 = example([4.0, 2.0, 10.0], method);

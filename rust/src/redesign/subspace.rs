@@ -1,0 +1,540 @@
+//! The feasible subspace {g : E g = 0} of the closed-loop constraint (Lemma 1, Eq. 23).
+//!
+//! One decision, two strategies for computing it. Both work in the nondimensional frame of
+//! [`super::units`]: the constraint of term t is built from ã_t = S⁻¹a_t, l̃_t = l_t T_x⁻¹/ω_c²,
+//! B̃ = S⁻¹B and H̃ = H T_x⁻¹, and the design variables are scaled, ĝ_j = g_j/σ_j with
+//! σ_j = 1/‖F̃_j‖_F, so that ÊᵀÊ = Σ Tᵀ(EᵀE)_terms T Σ is dimensionless and a unit change
+//! of any single variable moves the force map by one unit.
+//!
+//! **Rank rule.** A direction ĝ (‖ĝ‖ = 1) is feasible when ĝᵀÊᵀÊĝ ≤ `rank_tol` (default
+//! 1e-10): the part of its force map that no actuator and sensor combination can reproduce
+//! is at most √rank_tol = 1e-5 of the unit force change. The threshold is absolute in this
+//! frame (not relative to λ_max, which would make a constraint that is everywhere nearly
+//! satisfied look violated). The report gives the largest eigenvalue taken as zero and the
+//! smallest one kept; their ratio (the gap) says how clear the decision was.
+//!
+//! **Dense** (any B): (EᵀE)_terms by the Hadamard formula ([`crate::assembly::constraint_gram`]),
+//! the congruence with T and Σ, a dense symmetric eigendecomposition. O(n_t² n_x + n_v³).
+//!
+//! **Structured** (B selects coordinates: one non-zero per column, distinct rows). Then the
+//! constraint splits by coordinate i,
+//! Σ_{t : ã_{t,i} ≠ 0} g_t ã_{t,i} r_tᵀ = 0 with r_t = l̃_t (i unactuated) or
+//! (I − H̃⁺H̃) l̃_t (i actuated), so EᵀE is sparse. It is assembled from small Gram blocks,
+//! carried to the scaled variables, factored (S = ÊᵀÊ + τI, sparse Cholesky, AMD order) and
+//! its null space found by block inverse subspace iteration with Rayleigh–Ritz. The sweep
+//! stops when every Ritz pair declared null has ‖ÊᵀÊ n − θ n‖ ≤ 1e-12·λ_max and the first
+//! kept Ritz value is resolved (residual < (θ − τ)/2), after one more sweep.
+
+#![allow(clippy::needless_range_loop)] // index loops over matrix rows read best here
+
+use crate::assembly::{constraint_gram, Linking};
+use crate::error::{Error, Result};
+use faer::linalg::matmul::matmul;
+use faer::prelude::*;
+use faer::sparse::SparseColMat;
+use faer::{Mat, MatRef, Parallelism, Side};
+
+/// Default rank tolerance on the eigenvalues of the scaled constraint Gram ÊᵀÊ.
+pub const DEFAULT_RANK_TOL: f64 = 1e-10;
+
+/// Which strategy computes the feasible subspace.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Strategy {
+    /// Structured when B selects coordinates and the problem is large, dense otherwise.
+    Auto,
+    Dense,
+    Structured,
+}
+
+impl Strategy {
+    pub fn parse(s: &str) -> Result<Strategy> {
+        match s {
+            "auto" => Ok(Strategy::Auto),
+            "dense" => Ok(Strategy::Dense),
+            "structured" => Ok(Strategy::Structured),
+            _ => Err(Error::input(format!(
+                "subspace: must be 'auto', 'dense' or 'structured', got {s:?}"
+            ))),
+        }
+    }
+}
+
+/// What the subspace phase decided.
+#[derive(Clone, Debug, Default)]
+pub struct Info {
+    /// "dense" or "structured".
+    pub strategy: &'static str,
+    /// Dimension of the feasible subspace.
+    pub dim: usize,
+    /// The tolerance used (on eigenvalues of ÊᵀÊ).
+    pub rank_tol: f64,
+    /// Largest eigenvalue of ÊᵀÊ, for reference.
+    pub lambda_max: f64,
+    /// Largest eigenvalue taken as zero (0 when none; exact zeros show as ~1e-30).
+    pub largest_null: f64,
+    /// Smallest eigenvalue kept (∞ when every direction is feasible).
+    pub smallest_kept: f64,
+    /// Subspace-iteration sweeps (0 for dense).
+    pub iterations: usize,
+    /// Stored non-zeros of ÊᵀÊ.
+    pub nnz: usize,
+}
+
+impl Info {
+    /// √(smallest kept / largest null), in singular values of Ê (∞ when either side is empty).
+    pub fn gap(&self) -> f64 {
+        if self.dim == 0 || !self.smallest_kept.is_finite() {
+            return f64::INFINITY;
+        }
+        let lo = self.largest_null.max(f64::EPSILON * f64::EPSILON);
+        (self.smallest_kept / lo).sqrt()
+    }
+}
+
+/// The constraint's ingredients in the nondimensional frame.
+pub struct Input<'a> {
+    /// ã (n_q × n_t).
+    pub at: MatRef<'a, f64>,
+    /// Non-zeros of each ã_t.
+    pub nz_terms: &'a [Vec<(usize, f64)>],
+    /// Term kinds.
+    pub kinds: &'a [crate::structure::Kind],
+    /// l̃ (n_t × n_x).
+    pub lt: MatRef<'a, f64>,
+    /// Orthonormal basis of range(B̃) (n_q × n_u).
+    pub ub: MatRef<'a, f64>,
+    /// Actuated coordinates when B selects coordinates.
+    pub selection: Option<&'a [bool]>,
+    /// Orthonormal basis of the row space of H̃ as columns (n_x × n_z); None when H is square.
+    pub vh: Option<MatRef<'a, f64>>,
+    pub link: &'a Linking,
+    /// σ_j.
+    pub sigma: &'a [f64],
+}
+
+/// Orthonormal basis Z (n_v × d, in the scaled variables ĝ), the report, and ÊᵀÊ itself
+/// when the dense strategy formed it.
+pub struct Subspace {
+    pub z: Mat<f64>,
+    pub info: Info,
+    pub ete: Option<Mat<f64>>,
+}
+
+/// Whether B selects coordinates; returns the actuated flags.
+pub fn coordinate_selection(b: MatRef<'_, f64>) -> Option<Vec<bool>> {
+    let mut act = vec![false; b.nrows()];
+    for j in 0..b.ncols() {
+        let nzr: Vec<usize> = (0..b.nrows()).filter(|&i| b.read(i, j) != 0.0).collect();
+        if nzr.len() != 1 || act[nzr[0]] {
+            return None;
+        }
+        act[nzr[0]] = true;
+    }
+    Some(act)
+}
+
+/// The feasible subspace by the chosen strategy (Auto must be resolved by the caller).
+pub fn feasible(
+    inp: &Input<'_>,
+    strategy: Strategy,
+    rank_tol: f64,
+    par: Parallelism<'_>,
+) -> Result<Subspace> {
+    if !(rank_tol > 0.0 && rank_tol < 1.0) {
+        return Err(Error::input(format!(
+            "rank_tol: must lie in (0, 1), got {rank_tol}"
+        )));
+    }
+    match (strategy, inp.selection) {
+        (Strategy::Structured, Some(act)) => structured(inp, act, rank_tol, par),
+        (Strategy::Structured, None) => Err(Error::input(
+            "subspace: 'structured' needs B to select coordinates (one non-zero per column, distinct rows); use 'dense' or 'auto'",
+        )),
+        _ => dense(inp, rank_tol),
+    }
+}
+
+fn dense(inp: &Input<'_>, rank_tol: f64) -> Result<Subspace> {
+    let ete_t = constraint_gram(inp.at, inp.lt, inp.ub, inp.vh);
+    let ete_v = inp.link.congruence(ete_t.as_ref());
+    drop(ete_t);
+    let nv = ete_v.nrows();
+    let sg = inp.sigma;
+    let ete = Mat::<f64>::from_fn(nv, nv, |i, j| {
+        0.5 * sg[i] * sg[j] * (ete_v.read(i, j) + ete_v.read(j, i))
+    });
+    if !ete.norm_l2().is_finite() {
+        return Err(Error::numerical(
+            "the constraint Gram matrix EᵀE is not finite",
+        ));
+    }
+    let mut info = Info {
+        strategy: "dense",
+        rank_tol,
+        nnz: nv * nv,
+        largest_null: 0.0,
+        smallest_kept: f64::INFINITY,
+        ..Default::default()
+    };
+    if nv == 0 {
+        return Ok(Subspace {
+            z: Mat::zeros(0, 0),
+            info,
+            ete: Some(ete),
+        });
+    }
+    let evd = ete.selfadjoint_eigendecomposition(Side::Lower);
+    let w: Vec<f64> = (0..nv).map(|i| evd.s().column_vector().read(i)).collect();
+    let mut order: Vec<usize> = (0..nv).collect();
+    order.sort_by(|&x, &y| w[x].total_cmp(&w[y]));
+    info.lambda_max = w[order[nv - 1]].max(0.0);
+    let keep: Vec<usize> = order.iter().copied().filter(|&j| w[j] <= rank_tol).collect();
+    let r = keep.len();
+    info.dim = r;
+    if r > 0 {
+        info.largest_null = w[keep[r - 1]].max(0.0);
+    }
+    if r < nv {
+        info.smallest_kept = w[order[r]];
+    }
+    let z = Mat::from_fn(nv, r, |i, j| evd.u().read(i, keep[j]));
+    Ok(Subspace {
+        z,
+        info,
+        ete: Some(ete),
+    })
+}
+
+enum Row {
+    Sparse(Vec<(usize, f64)>),
+    Dense(Vec<f64>),
+}
+
+fn dot(a: &Row, b: &Row) -> f64 {
+    match (a, b) {
+        (Row::Sparse(x), Row::Sparse(y)) => {
+            let (mut i, mut j, mut s) = (0, 0, 0.0);
+            while i < x.len() && j < y.len() {
+                match x[i].0.cmp(&y[j].0) {
+                    std::cmp::Ordering::Less => i += 1,
+                    std::cmp::Ordering::Greater => j += 1,
+                    std::cmp::Ordering::Equal => {
+                        s += x[i].1 * y[j].1;
+                        i += 1;
+                        j += 1;
+                    }
+                }
+            }
+            s
+        }
+        (Row::Sparse(x), Row::Dense(y)) | (Row::Dense(y), Row::Sparse(x)) => {
+            x.iter().map(|&(i, v)| v * y[i]).sum()
+        }
+        (Row::Dense(x), Row::Dense(y)) => x.iter().zip(y).map(|(a, b)| a * b).sum(),
+    }
+}
+
+/// Symmetric sparse matrix in compressed columns (full pattern), for products.
+struct Csc {
+    n: usize,
+    ptr: Vec<usize>,
+    idx: Vec<usize>,
+    val: Vec<f64>,
+}
+
+impl Csc {
+    fn from_sorted(n: usize, trip: &[(usize, usize, f64)]) -> Csc {
+        // trip sorted by (col, row), no duplicates
+        let mut ptr = vec![0usize; n + 1];
+        for &(_, c, _) in trip {
+            ptr[c + 1] += 1;
+        }
+        for c in 0..n {
+            ptr[c + 1] += ptr[c];
+        }
+        Csc {
+            n,
+            ptr,
+            idx: trip.iter().map(|x| x.0).collect(),
+            val: trip.iter().map(|x| x.2).collect(),
+        }
+    }
+
+    fn mul(&self, x: MatRef<'_, f64>) -> Mat<f64> {
+        let mut y = Mat::<f64>::zeros(self.n, x.ncols());
+        for k in 0..x.ncols() {
+            for c in 0..self.n {
+                let xc = x.read(c, k);
+                if xc == 0.0 {
+                    continue;
+                }
+                for p in self.ptr[c]..self.ptr[c + 1] {
+                    let r = self.idx[p];
+                    y.write(r, k, y.read(r, k) + self.val[p] * xc);
+                }
+            }
+        }
+        y
+    }
+}
+
+/// Deterministic xorshift generator for start blocks.
+struct Rng(u64);
+impl Rng {
+    fn next(&mut self) -> f64 {
+        self.0 ^= self.0 << 13;
+        self.0 ^= self.0 >> 7;
+        self.0 ^= self.0 << 17;
+        (self.0 >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+    }
+}
+
+fn orthonormalize(v: Mat<f64>) -> Mat<f64> {
+    v.qr().compute_thin_q()
+}
+
+/// Sort by (col, row) and add duplicates: deterministic summation order.
+fn merge(mut trip: Vec<(usize, usize, f64)>) -> Vec<(usize, usize, f64)> {
+    trip.sort_by_key(|a| (a.1, a.0));
+    let mut merged: Vec<(usize, usize, f64)> = Vec::with_capacity(trip.len());
+    for (r, c, v) in trip {
+        match merged.last_mut() {
+            Some(last) if last.0 == r && last.1 == c => last.2 += v,
+            _ => merged.push((r, c, v)),
+        }
+    }
+    merged
+}
+
+fn structured(
+    inp: &Input<'_>,
+    act: &[bool],
+    rank_tol: f64,
+    par: Parallelism<'_>,
+) -> Result<Subspace> {
+    use crate::structure::Kind;
+    let nq = inp.at.nrows();
+    let nt = inp.at.ncols();
+    let nx = 2 * nq;
+    let lt = inp.lt;
+    // Terms touching each coordinate.
+    let mut touching: Vec<Vec<(usize, f64)>> = vec![Vec::new(); nq];
+    for (t, col) in inp.nz_terms.iter().enumerate() {
+        for &(i, v) in col {
+            touching[i].push((t, v));
+        }
+    }
+    let rows: Vec<Row> = (0..nt)
+        .map(|t| match inp.kinds[t] {
+            Kind::Stiffness | Kind::Damping => Row::Sparse(
+                (0..nx)
+                    .filter_map(|j| {
+                        let v = lt.read(t, j);
+                        (v != 0.0).then_some((j, v))
+                    })
+                    .collect(),
+            ),
+            Kind::Mass => Row::Dense((0..nx).map(|j| lt.read(t, j)).collect()),
+        })
+        .collect();
+    // (I − H̃⁺H̃) l̃_t for the terms at actuated coordinates, when H is not square.
+    let mut prow: Vec<Option<Row>> = (0..nt).map(|_| None).collect();
+    if let Some(vh) = inp.vh {
+        for i in (0..nq).filter(|&i| act[i]) {
+            for &(t, _) in &touching[i] {
+                if prow[t].is_some() {
+                    continue;
+                }
+                let l = Mat::from_fn(nx, 1, |j, _| lt.read(t, j));
+                let mut c = Mat::<f64>::zeros(vh.ncols(), 1);
+                matmul(
+                    c.as_mut(),
+                    vh.transpose(),
+                    l.as_ref(),
+                    None,
+                    1.0,
+                    Parallelism::None,
+                );
+                let mut pl = Mat::<f64>::zeros(nx, 1);
+                matmul(pl.as_mut(), vh, c.as_ref(), None, 1.0, Parallelism::None);
+                prow[t] = Some(Row::Dense(
+                    (0..nx).map(|j| l.read(j, 0) - pl.read(j, 0)).collect(),
+                ));
+            }
+        }
+    }
+    // EᵀE over the terms.
+    let mut trip: Vec<(usize, usize, f64)> = Vec::new();
+    for i in 0..nq {
+        if act[i] && inp.vh.is_none() {
+            continue; // H square: no constraint on actuated rows
+        }
+        let list = &touching[i];
+        for (x, &(t, at)) in list.iter().enumerate() {
+            let rt = if act[i] {
+                prow[t].as_ref().unwrap_or(&rows[t])
+            } else {
+                &rows[t]
+            };
+            for &(s, as_) in &list[..=x] {
+                let rs = if act[i] {
+                    prow[s].as_ref().unwrap_or(&rows[s])
+                } else {
+                    &rows[s]
+                };
+                let v = at * as_ * dot(rt, rs);
+                if v != 0.0 {
+                    trip.push((t, s, v));
+                    if s != t {
+                        trip.push((s, t, v));
+                    }
+                }
+            }
+        }
+    }
+    let trip = merge(trip);
+    // To the scaled design variables: Σ Tᵀ (EᵀE) T Σ.
+    let nv = inp.link.n_vars;
+    let mut of_term: Vec<Vec<(usize, f64)>> = vec![Vec::new(); nt];
+    for &(t, v, x) in &inp.link.entries {
+        of_term[t].push((v, x * inp.sigma[v]));
+    }
+    let mut vt: Vec<(usize, usize, f64)> = (0..nv).map(|v| (v, v, 0.0)).collect();
+    for &(r, c, v) in &trip {
+        for &(a, x) in &of_term[r] {
+            for &(b, y) in &of_term[c] {
+                vt.push((a, b, x * y * v));
+            }
+        }
+    }
+    let merged = merge(vt);
+    let ete = Csc::from_sorted(nv, &merged);
+    let nnz = merged.len();
+
+    // λ_max by power iteration (deterministic start), for the report.
+    let mut rng = Rng(0x9E37_79B9_7F4A_7C15);
+    let mut v = Mat::from_fn(nv, 1, |_, _| 1.0 + 0.1 * rng.next());
+    let mut lmax = 0.0;
+    for _ in 0..60 {
+        let n = v.norm_l2();
+        if n == 0.0 {
+            break;
+        }
+        v = Mat::from_fn(nv, 1, |i, _| v.read(i, 0) / n);
+        let w = ete.mul(v.as_ref());
+        lmax = (0..nv).map(|i| v.read(i, 0) * w.read(i, 0)).sum::<f64>();
+        v = w;
+    }
+    if !lmax.is_finite() {
+        return Err(Error::numerical(
+            "the constraint Gram matrix EᵀE is not finite",
+        ));
+    }
+    let mut info = Info {
+        strategy: "structured",
+        rank_tol,
+        nnz,
+        lambda_max: lmax.max(0.0),
+        largest_null: 0.0,
+        smallest_kept: f64::INFINITY,
+        ..Default::default()
+    };
+    if lmax <= rank_tol {
+        // Every direction is feasible (no constraint, or all of it below the tolerance).
+        info.dim = nv;
+        return Ok(Subspace {
+            z: Mat::identity(nv, nv),
+            info,
+            ete: None,
+        });
+    }
+    let tau = rank_tol;
+    let shifted: Vec<(usize, usize, f64)> = merged
+        .iter()
+        .map(|&(r, c, v)| (r, c, if r == c { v + tau } else { v }))
+        .collect();
+    let smat = SparseColMat::<usize, f64>::try_new_from_triplets(nv, nv, &shifted)
+        .map_err(|e| Error::numerical(format!("subspace: sparse EᵀE assembly failed: {e:?}")))?;
+    let chol = smat
+        .as_ref()
+        .sp_cholesky(Side::Lower)
+        .map_err(|e| Error::numerical(format!("subspace: Cholesky of EᵀE + τI failed: {e:?}")))?;
+
+    let mut bsz = nv.min(12);
+    let mut vb = orthonormalize(Mat::from_fn(nv, bsz, |_, _| rng.next()));
+    let mut prev_r = usize::MAX;
+    let mut done_extra = false;
+    for it in 1..=200 {
+        let y = chol.solve(vb.as_ref());
+        let q = orthonormalize(y);
+        let ay = ete.mul(q.as_ref());
+        let mut tm = Mat::<f64>::zeros(bsz, bsz);
+        matmul(
+            tm.as_mut(),
+            q.transpose(),
+            ay.as_ref(),
+            None,
+            1.0,
+            Parallelism::None,
+        );
+        let tm = Mat::from_fn(bsz, bsz, |i, j| 0.5 * (tm.read(i, j) + tm.read(j, i)));
+        let evd = tm.selfadjoint_eigendecomposition(Side::Lower);
+        let mut order: Vec<usize> = (0..bsz).collect();
+        let theta: Vec<f64> = (0..bsz).map(|i| evd.s().column_vector().read(i)).collect();
+        order.sort_by(|&a, &b| theta[a].total_cmp(&theta[b]));
+        let u = Mat::from_fn(bsz, bsz, |i, j| evd.u().read(i, order[j]));
+        let th: Vec<f64> = order.iter().map(|&j| theta[j]).collect();
+        let mut vn = Mat::<f64>::zeros(nv, bsz);
+        matmul(vn.as_mut(), q.as_ref(), u.as_ref(), None, 1.0, par);
+        let mut an = Mat::<f64>::zeros(nv, bsz);
+        matmul(an.as_mut(), ay.as_ref(), u.as_ref(), None, 1.0, par);
+        let r = th.iter().filter(|&&x| x <= tau).count();
+        let res: Vec<f64> = (0..bsz)
+            .map(|j| {
+                (0..nv)
+                    .map(|i| (an.read(i, j) - th[j] * vn.read(i, j)).powi(2))
+                    .sum::<f64>()
+                    .sqrt()
+            })
+            .collect();
+        vb = vn;
+        info.iterations = it;
+        if r + 3 > bsz && bsz < nv {
+            // Block too small to hold the null space plus guards: enlarge and continue.
+            let nb = (2 * bsz).min(nv);
+            let old = vb.clone();
+            vb = orthonormalize(Mat::from_fn(nv, nb, |i, j| {
+                if j < bsz {
+                    old.read(i, j)
+                } else {
+                    rng.next()
+                }
+            }));
+            bsz = nb;
+            prev_r = usize::MAX;
+            done_extra = false;
+            continue;
+        }
+        let null_ok = res[..r].iter().all(|&x| x <= 1e-12 * lmax);
+        let guard_ok = r == bsz || res[r] < 0.5 * (th[r] - tau);
+        if null_ok && guard_ok && r == prev_r {
+            if done_extra {
+                info.dim = r;
+                if r > 0 {
+                    info.largest_null = th[r - 1].max(0.0);
+                }
+                if r < bsz {
+                    info.smallest_kept = th[r];
+                }
+                let z = Mat::from_fn(nv, r, |i, j| vb.read(i, j));
+                return Ok(Subspace { z, info, ete: None });
+            }
+            done_extra = true;
+        }
+        prev_r = r;
+    }
+    Err(Error::convergence(format!(
+        "subspace: inverse subspace iteration did not converge in {} sweeps (block {bsz})",
+        info.iterations
+    )))
+}
