@@ -44,7 +44,12 @@ fn bench(c: &mut Criterion) {
         let vh = Mat::<f64>::identity(nz, nz);
         grp.bench_with_input(BenchmarkId::new("constraint_gram", nt), &nt, |b, _| {
             b.iter(|| {
-                pamix::assembly::constraint_gram(a.as_ref(), lr.as_ref(), ub.as_ref(), Some(vh.as_ref()))
+                pamix::assembly::constraint_gram(
+                    a.as_ref(),
+                    lr.as_ref(),
+                    ub.as_ref(),
+                    Some(vh.as_ref()),
+                )
             })
         });
     }

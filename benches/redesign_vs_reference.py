@@ -2,7 +2,7 @@
 
 For each generated planar truss tower (point actuators at the top, full-state feedback, lower
 bounds at half the current values) this runs ``pamix.scaling.redesign_large`` and
-``pamix._reference.reference_redesign`` (X by scipy's solve_continuous_lyapunov, Hadamard
+``tests/reference.py: reference_redesign`` (X by scipy's solve_continuous_lyapunov, Hadamard
 assembly by numpy, null space by numpy.linalg.eigh of EᵀE, QP by Clarabel) on the same inputs,
 checks they give the same U to 1e-7 relative (and the same null-space dimension), and prints
 and writes (CSV) the per-phase times and ratios. The peak RSS of each side is measured in a
@@ -29,7 +29,8 @@ CHILD = r"""
 import json, sys, time, resource
 import numpy as np
 from pamix.scaling import truss_problem, redesign_large
-from pamix._reference import reference_redesign
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+from reference import reference_redesign  # noqa: E402
 b, st, side = int(sys.argv[1]), int(sys.argv[2]), sys.argv[3]
 prob = truss_problem(b, st)
 out = {}

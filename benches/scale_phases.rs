@@ -1,5 +1,5 @@
-//! Criterion benches of the exact redesign at scale, per phase (lyapunov, assembly,
-//! null_space, reduction, qp, checks) and end to end, on planar truss towers as lumped
+//! Criterion benches of the exact redesign at scale, per phase of the one pipeline
+//! (ideal_loop, rows, subspace, reduce, qp, check) and end to end, on planar truss towers as lumped
 //! models (the same construction as `pamix.scaling.truss_problem`: one spring and one damper
 //! per bar, one mass per DOF, 3 point actuators at the top, H = I, u = −0.5 (q + q') at the
 //! actuated coordinates, lower bounds at half the current values, 0.9 m on masses).
@@ -11,12 +11,14 @@
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, SamplingMode};
 use faer::Mat;
-use pamix::scale::{solve, Options, Problem, DAMPING, MASS, STIFFNESS};
+use pamix::assembly::Linking;
+use pamix::redesign::{redesign, Options, Problem};
+use pamix::structure::{term_sum, Kind};
 use std::time::Duration;
 
 pub struct Truss {
     pub terms: Mat<f64>,
-    pub kinds: Vec<u8>,
+    pub kinds: Vec<Kind>,
     pub s: Vec<f64>,
     pub b: Mat<f64>,
     pub h: Mat<f64>,
@@ -77,14 +79,14 @@ pub fn truss(bays: usize, stories: usize, zeta: f64) -> Truss {
             0.0
         }
     });
-    let kinds: Vec<u8> = (0..nt)
+    let kinds: Vec<Kind> = (0..nt)
         .map(|t| {
             if t < nm {
-                STIFFNESS
+                Kind::Stiffness
             } else if t < 2 * nm {
-                DAMPING
+                Kind::Damping
             } else {
-                MASS
+                Kind::Mass
             }
         })
         .collect();
@@ -107,7 +109,7 @@ pub fn truss(bays: usize, stories: usize, zeta: f64) -> Truss {
     let lower = s
         .iter()
         .zip(&kinds)
-        .map(|(v, &kd)| if kd == MASS { 0.9 * v } else { 0.5 * v })
+        .map(|(v, &kd)| if kd == Kind::Mass { 0.9 * v } else { 0.5 * v })
         .collect();
     Truss {
         terms,
@@ -131,27 +133,36 @@ fn bench(c: &mut Criterion) {
     for &(bays, stories, all) in &[(3usize, 5usize, true), (6, 12, true), (10, 20, false)] {
         let t = truss(bays, stories, 0.005);
         let n = 2 * t.terms.nrows();
+        let m = term_sum(t.terms.as_ref(), &t.kinds, &t.s, Kind::Mass);
+        let d = term_sum(t.terms.as_ref(), &t.kinds, &t.s, Kind::Damping);
+        let k = term_sum(t.terms.as_ref(), &t.kinds, &t.s, Kind::Stiffness);
+        let nt = t.s.len();
         let p = Problem {
-            terms: t.terms.as_ref(),
-            kinds: &t.kinds,
-            s: &t.s,
-            lower: &t.lower,
-            upper: None,
+            m: m.as_ref(),
+            d: d.as_ref(),
+            k: k.as_ref(),
             b: t.b.as_ref(),
             h: t.h.as_ref(),
             g: t.g.as_ref(),
+            terms: t.terms.as_ref(),
+            kinds: t.kinds.clone(),
+            link: Linking::identity(nt),
+            s: t.s.clone(),
+            lower: t.lower.clone(),
+            upper: vec![f64::INFINITY; nt],
             r: None,
             x0: None,
+            names: None,
         };
         let o = Options::default();
         let phases: &[&str] = if all {
             &[
-                "lyapunov",
-                "assembly",
-                "null_space",
-                "reduction",
+                "ideal_loop",
+                "rows",
+                "subspace",
+                "reduce",
                 "qp",
-                "checks",
+                "check",
                 "total",
             ]
         } else {
@@ -162,7 +173,7 @@ fn bench(c: &mut Criterion) {
                 bch.iter_custom(|iters| {
                     let mut tot = Duration::ZERO;
                     for _ in 0..iters {
-                        let out = solve(&p, &o).expect("solve");
+                        let out = redesign(&p, &o).expect("redesign");
                         let secs: f64 = out
                             .timings
                             .iter()

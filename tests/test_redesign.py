@@ -6,9 +6,9 @@ import itertools
 
 import numpy as np
 import pytest
+from reference import reference_redesign
 
 import pamix
-from pamix._reference import reference_redesign
 from pamix.examples import paper_example
 
 

@@ -120,42 +120,6 @@ def build(bay: float = 100.0, story: float = 100.0, geometry: str = "frame") -> 
     return Example4(model=f, D=D, B=B, H=H, C=C, sigma2=s2, factor=factor, ovc=res, G=-res.K, X0=X0)
 
 
-def _solve(
-    ex: Example4, T: np.ndarray, s: np.ndarray, lower: np.ndarray, upper: np.ndarray | None
-) -> tuple[np.ndarray, float, float, str]:
-    """Call the library's redesign over the frame's terms (pamix.redesign_terms when present,
-    else the numpy/scipy/Clarabel reference of the same method). Returns (g, U0, U, engine)."""
-    import pamix
-
-    tr = ex.model.terms()
-    kinds = np.where(tr.kind == "mass", 2, 0)
-    f = ex.model
-    if hasattr(pamix, "redesign_terms"):
-        r = pamix.redesign_terms(
-            f.M,
-            ex.D,
-            f.K,
-            ex.B,
-            ex.H,
-            ex.G,
-            terms=tr.vectors,
-            kinds=kinds,
-            s=s,
-            T=T,
-            lower=lower,
-            upper=upper,
-            X0=ex.X0,
-        )
-        g = np.asarray(getattr(r, "delta", getattr(r, "g", None)))
-        return g, float(r.U0), float(r.U), "pamix.redesign_terms"
-    from ._reference import reference_redesign
-
-    r = reference_redesign(
-        f.M, ex.D, f.K, ex.B, ex.H, ex.G, tr.vectors, kinds, s, lower, upper=upper, T=T, X0=ex.X0
-    )
-    return r.g, r.U0, r.U, "reference (numpy+scipy+Clarabel)"
-
-
 def closed_loop_mismatch(ex: Example4, dw: np.ndarray) -> tuple[float, np.ndarray, float]:
     r"""Exact check of a change of term weights ``dw`` (not linearised).
 
@@ -204,54 +168,39 @@ class FrameRedesign:
         return 1.0 - self.U / self.U0
 
 
-def redesign_frame(
-    ex: Example4, law: str = "first-order", tol: float = 1e-9, max_iter: int = 30
-) -> FrameRedesign:
-    r"""Redesign the member depths b (b >= 0) for the ideal loop of ``ex``.
+def redesign_frame(ex: Example4, law: str = "first-order") -> FrameRedesign:
+    r"""Redesign the member depths b (b >= 0) for the ideal loop of ``ex`` with
+    ``pamix.redesign(frame, variables="depth", law=...)``.
 
-    ``law="first-order"``: the paper's treatment, term weights :math:`w = w_0 + T\Delta b`
-    with T the linking matrix at the current design. ``law="exact"``: the section law
-    :math:`A = wb`, :math:`I = wb^3/12` exactly, by re-linearising: at iterate
-    :math:`b_k`, :math:`w(b) \approx w(b_k) + T_k(b - b_k)`; the constant part
-    :math:`c_k = w(b_k) - w(b_0) - T_k(b_k - b_0)` enters the same QP as one extra design
-    variable fixed to 1 (bounds [1, 1]); stop when the exact closed loop matches the ideal
-    one to ``tol`` (relative, see :func:`closed_loop_mismatch`) and b has stopped moving
-    (max |b_k − b_{k−1}| <= 1e-10 (1 + max |b|)). ``iterations`` counts the QP solves."""
+    ``law="first-order"``: the paper's treatment (term weights :math:`w = w_0 + T\Delta b`,
+    T the linking matrix at the current design); ``mismatch`` is then the closed-loop
+    mismatch of the *physical* frame built with the exact section law at that b.
+    ``law="exact"``: :math:`A = wb`, :math:`I = wb^3/12` exactly, by re-linearising (see
+    ``pamix.redesign``); its self-check certifies the exact frame's closed loop."""
+    import pamix
+
+    if law not in ("first-order", "exact"):
+        raise ValueError(f"law: expected 'first-order' or 'exact', got {law!r}")
     f = ex.model
     b0 = f.design_values("depth")
-    w0 = f.terms().weights
-    nm = b0.shape[0]
-    T0 = f.linking(b0, "depth")
-    g, U0, U, engine = _solve(ex, T0, b0, np.zeros(nm), None)
-    b = b0 + g
-    if law == "first-order":
-        # mismatch of the *physical* structure: the exact section law at the first-order b
-        mm, _, _ = closed_loop_mismatch(ex, f.term_weights(np.maximum(b, 0), "depth") - w0)
-        return FrameRedesign(b0, b, U0, U, mm, 1, law, engine)
-    if law != "exact":
-        raise ValueError(f"law: expected 'first-order' or 'exact', got {law!r}")
-    mm = np.inf
-    b_prev = b0
-    for it in range(1, max_iter + 1):
-        b = np.maximum(b, 0.0)
-        dw = f.term_weights(b, "depth") - w0
-        mm, _, U = closed_loop_mismatch(ex, dw)
-        step = float(np.max(np.abs(b - b_prev)))
-        if mm <= tol and step <= 1e-10 * (1.0 + float(np.max(np.abs(b)))):
-            return FrameRedesign(b0, b, U0, U, mm, it, law, engine)
-        b_prev = b
-        Tk = f.linking(b, "depth")
-        ck = dw - Tk @ (b - b0)
-        Taug = np.hstack([Tk, ck[:, None]])
-        s = np.concatenate([b0, [0.0]])
-        lo = np.concatenate([np.zeros(nm), [1.0]])
-        up = np.concatenate([np.full(nm, np.inf), [1.0]])
-        g, _, _, engine = _solve(ex, Taug, s, lo, up)
-        b = b0 + g[:nm]
-    from .errors import ConvergenceError
-
-    raise ConvergenceError(
-        f"exact section law: mismatch {mm:.2e} > {tol:.0e} after {max_iter} re-linearisations"
+    r = pamix.redesign(
+        f,
+        B=ex.B,
+        H=ex.H,
+        G=ex.G,
+        D=ex.D,
+        X0=ex.X0,
+        variables="depth",
+        lower=0.0,
+        law="linear" if law == "first-order" else "exact",
+    )
+    b = b0 + r.delta
+    mm, _, U = closed_loop_mismatch(
+        ex, f.term_weights(np.maximum(b, 0), "depth") - f.terms().weights
+    )
+    its = int(getattr(r, "law_iterations", 1))
+    return FrameRedesign(
+        b0, b, r.U0, r.U if law == "first-order" else U, mm, its, law, "pamix.redesign"
     )
 
 

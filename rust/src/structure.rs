@@ -113,8 +113,7 @@ pub fn pinv_full_row_rank(name: &str, h: MatRef<'_, f64>) -> Result<(Mat<f64>, M
             "{name}: must have full row rank (independent sensors), but it has more rows ({nz}) than columns ({nx})"
         )));
     }
-    if nz == nx
-        && (0..nx).all(|j| (0..nx).all(|i| h.read(i, j) == if i == j { 1.0 } else { 0.0 }))
+    if nz == nx && (0..nx).all(|j| (0..nx).all(|i| h.read(i, j) == if i == j { 1.0 } else { 0.0 }))
     {
         // H = I (full-state feedback): no factorisation needed.
         return Ok((Mat::identity(nx, nx), Mat::identity(nx, nx)));

@@ -66,9 +66,8 @@ pub fn solve(red: &Reduced<'_>, o: &Options) -> Result<Solve> {
         let mut cycled = false;
         for _ in 0..max_inner {
             iterations += 1;
-            let mut p1 = Mat::<f64>::from_fn(nv, nv, |i, j| {
-                full.p.read(i, j) + rho * ew * ete.read(i, j)
-            });
+            let mut p1 =
+                Mat::<f64>::from_fn(nv, nv, |i, j| full.p.read(i, j) + rho * ew * ete.read(i, j));
             let mut r1: Vec<f64> = full.q.iter().map(|x| -x).collect();
             for j in 0..nv {
                 let wz = if o.printed { 1.0 } else { rho * wb[j] };

@@ -34,7 +34,9 @@ use crate::assembly::{mm, power_qp, Linking};
 use crate::check;
 use crate::error::{Error, Result};
 use crate::lyapunov;
-use crate::structure::{pinv_full_column_rank, pinv_full_row_rank, require_spd, term_sum, Kind, Plant};
+use crate::structure::{
+    pinv_full_column_rank, pinv_full_row_rank, require_spd, term_sum, Kind, Plant,
+};
 use faer::{Mat, MatRef, Side};
 use std::time::Instant;
 pub use subspace::{Strategy, DEFAULT_RANK_TOL};
@@ -290,6 +292,8 @@ pub struct Reduced<'a> {
     pub lower: Vec<f64>,
     pub upper: Vec<f64>,
     pub names: &'a [String],
+    /// σ: the user's value of variable j is σ_j times its scaled value (for messages).
+    pub sigma: &'a [f64],
     /// Û0 (1 unless U0 = 0).
     pub u0: f64,
 }
@@ -336,9 +340,11 @@ impl Reduced<'_> {
                     };
                     if !ok {
                         pinned_bad.push(format!(
-                            "{} ({} bound but the closed-loop constraint allows no change of it)",
+                            "{} ({} bound {} but the closed-loop constraint allows no change from {})",
                             self.names[j],
                             if upper { "upper" } else { "lower" },
+                            bound * self.sigma[j],
+                            self.s[j] * self.sigma[j]
                         ));
                     }
                     continue;
@@ -423,10 +429,12 @@ impl Reduced<'_> {
             .iter()
             .map(|bd| {
                 let j = bd.var;
+                let sg = self.sigma[j];
+                let (now, lo, up) = (self.s[j] * sg, self.lower[j] * sg, self.upper[j] * sg);
                 if bd.upper {
-                    format!("upper bound of {}", self.names[j])
+                    format!("{} <= {up} (now {now})", self.names[j])
                 } else {
-                    format!("lower bound of {}", self.names[j])
+                    format!("{} >= {lo} (now {now})", self.names[j])
                 }
             })
             .collect::<Vec<_>>()
@@ -688,11 +696,7 @@ pub fn rows(p: &Problem<'_>, ideal: &Ideal) -> Rows {
 }
 
 /// Phase 3: the feasible subspace in the scaled variables ([`subspace`]).
-pub fn feasible_subspace(
-    p: &Problem<'_>,
-    rows: &Rows,
-    o: &Options,
-) -> Result<subspace::Subspace> {
+pub fn feasible_subspace(p: &Problem<'_>, rows: &Rows, o: &Options) -> Result<subspace::Subspace> {
     let sc = &rows.scales;
     let nq = p.b.nrows();
     let bt = Mat::from_fn(nq, p.b.ncols(), |i, j| p.b.read(i, j) / sc.coord[i]);
@@ -893,7 +897,11 @@ pub fn certificate(red: &Reduced<'_>, sol: &Solve) -> Kkt {
     let mut minl = f64::INFINITY;
     for j in 0..nv {
         let v = red.s[j] + g[j];
-        let scale = |b: f64| b.abs().max(red.s[j].abs()).max(if b == 0.0 { 1.0 } else { 0.0 });
+        let scale = |b: f64| {
+            b.abs()
+                .max(red.s[j].abs())
+                .max(if b == 0.0 { 1.0 } else { 0.0 })
+        };
         if red.lower[j].is_finite() {
             let slack = v - red.lower[j];
             viol = viol.max((-slack) / scale(red.lower[j]));
@@ -1078,6 +1086,7 @@ pub fn redesign(p: &Problem<'_>, o: &Options) -> Result<Outcome> {
         lower: scaled(&p.lower),
         upper: scaled(&p.upper),
         names: &ideal.names,
+        sigma: &sg,
         u0: ideal.u0 / prod.u_ref,
     };
     let sol = match o.method {
@@ -1131,9 +1140,11 @@ pub fn redesign(p: &Problem<'_>, o: &Options) -> Result<Outcome> {
     let z = sub.z.as_ref();
     let movable = (0..nv).map(|j| z.row(j).norm_l2() > ZERO_ROW_TOL).collect();
     let basis = Mat::from_fn(nv, z.ncols(), |i, k| sg[i] * z.read(i, k));
-    let ete_user = prod.full.as_ref().and_then(|f| f.ete.as_ref()).map(|e| {
-        Mat::<f64>::from_fn(nv, nv, |i, j| e.read(i, j) / (sg[i] * sg[j]))
-    });
+    let ete_user = prod
+        .full
+        .as_ref()
+        .and_then(|f| f.ete.as_ref())
+        .map(|e| Mat::<f64>::from_fn(nv, nv, |i, j| e.read(i, j) / (sg[i] * sg[j])));
     let (p_user, q_user) = match prod.p_user {
         Some((pp, qq)) => (Some(pp), Some(qq)),
         None => (None, None),

@@ -188,7 +188,11 @@ fn dense(inp: &Input<'_>, rank_tol: f64) -> Result<Subspace> {
     let mut order: Vec<usize> = (0..nv).collect();
     order.sort_by(|&x, &y| w[x].total_cmp(&w[y]));
     info.lambda_max = w[order[nv - 1]].max(0.0);
-    let keep: Vec<usize> = order.iter().copied().filter(|&j| w[j] <= rank_tol).collect();
+    let keep: Vec<usize> = order
+        .iter()
+        .copied()
+        .filter(|&j| w[j] <= rank_tol)
+        .collect();
     let r = keep.len();
     info.dim = r;
     if r > 0 {

@@ -115,7 +115,9 @@ impl Scales {
 
 /// ã = S⁻¹ a (n_q × n_t).
 pub fn scale_terms(terms: MatRef<'_, f64>, coord: &[f64]) -> Mat<f64> {
-    Mat::from_fn(terms.nrows(), terms.ncols(), |i, t| terms.read(i, t) / coord[i])
+    Mat::from_fn(terms.nrows(), terms.ncols(), |i, t| {
+        terms.read(i, t) / coord[i]
+    })
 }
 
 /// l̃ = l T_x⁻¹ / ω_c² for rows l over the state (n × 2n_q).

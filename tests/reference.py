@@ -3,9 +3,12 @@
 This is the paper's method written the obvious way, independently of the Rust core, from
 DESIGN.md §1: X by ``scipy.linalg.solve_continuous_lyapunov``, the QP matrices by numpy
 GEMMs and Hadamard products (paper Lemma 3, Eqs. 42–43), the feasible subspace by
-``numpy.linalg.eigh`` of the constraint Gram matrix EᵀE, and the bound-constrained QP on
-that subspace by the Clarabel interior-point solver. Tests use it as an oracle; the
-scaling benchmark (issue 5) uses it as the peer. It needs the test extras (scipy, clarabel).
+``numpy.linalg.eigh`` of the constraint Gram matrix EᵀE under the documented units-invariant
+rank rule (README "Units": coordinates scaled by √M_ii, time by ω_c, design variables by
+1/‖F̃_j‖; eigenvalues ≤ rank_tol count as zero), and the bound-constrained QP on that
+subspace by the Clarabel interior-point solver. Tests use it as an oracle; the benchmarks
+use it as the peer. It lives with the tests (not in the installed package) and needs the
+test extras (scipy, clarabel).
 
 Notation: terms t = 1..n_t, each a vector a_t over the n_q coordinates and a kind
 (0 stiffness, 1 damping, 2 mass); design variables g (n_v) move the terms by ``T @ g``.
@@ -81,13 +84,13 @@ def reference_redesign(
     T: np.ndarray | None = None,
     R: np.ndarray | None = None,
     X0: np.ndarray | None = None,
-    rank_rtol: float = 1e-10,
+    rank_tol: float = 1e-10,
 ) -> ReferenceResult:
     """Minimum active power redesign, the numpy/scipy/Clarabel way (see module docstring).
 
     ``s``, ``lower``, ``upper`` are over the design variables (``T`` maps them to terms;
-    identity when None). The feasible subspace is spanned by the eigenvectors of EᵀE
-    with eigenvalue ≤ ``rank_rtol`` × the largest one.
+    identity when None). The feasible subspace is spanned by the eigenvectors of the
+    nondimensional, variable-scaled ÊᵀÊ with eigenvalue ≤ ``rank_tol``.
     """
     import time
 
@@ -111,15 +114,35 @@ def reference_redesign(
     t["lyapunov"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
-    P, q, EtE, _, _ = qp_matrices(M, D, K, B, H, G, terms, kinds, X, R)
-    if T is not None:
-        P, q, EtE = T.T @ P @ T, T.T @ q, T.T @ EtE @ T
+    P, q, _, _, _ = qp_matrices(M, D, K, B, H, G, terms, kinds, X, R)
+    Tm = np.eye(terms.shape[1]) if T is None else np.asarray(T)
+    P, q = Tm.T @ P @ Tm, Tm.T @ q
     t["assembly"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
-    w, V = np.linalg.eigh(EtE)
-    tol = rank_rtol * max(w[-1], 0.0)
-    N = V[:, w <= tol]
+    # the nondimensional frame: q̃ = S q, t̃ = ω t (README "Units")
+    S = np.sqrt(np.diag(M))
+    acc = np.linalg.solve(M, B @ G @ H - np.hstack([K, D]))
+    w2 = np.linalg.norm(S[:, None] * acc[:, :nq] / S[None, :]) / np.sqrt(nq)
+    om = np.sqrt(w2)
+    c = np.concatenate([1.0 / (S * om * om), 1.0 / (S * om)])
+    at = terms / S[:, None]
+    Lt = _rows(M, D, K, B, H, G, terms, kinds) * c[None, :]
+    Bt, Ht = B / S[:, None], H * c[None, :]
+    BBp = Bt @ np.linalg.pinv(Bt)
+    Ph = np.eye(H.shape[1]) - np.linalg.pinv(Ht) @ Ht
+    LPh = Lt @ Ph
+    EtE = (
+        Tm.T
+        @ ((at.T @ at - at.T @ BBp @ at) * (Lt @ Lt.T) + (at.T @ BBp @ at) * (LPh @ LPh.T))
+        @ Tm
+    )
+    C = Tm.T @ ((at.T @ at) * (Lt @ Lt.T)) @ Tm
+    f = np.sqrt(np.maximum(np.diag(C), 0.0))
+    sig = np.where(f > 0, 1.0 / np.where(f > 0, f, 1.0), np.maximum(np.abs(s), 1.0))
+    Et = sig[:, None] * EtE * sig[None, :]
+    w, V = np.linalg.eigh(0.5 * (Et + Et.T))
+    N = sig[:, None] * V[:, w <= rank_tol]
     t["null_space"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
@@ -128,14 +151,17 @@ def reference_redesign(
     if N.shape[1] == 0:
         y = np.zeros(0)
     else:
-        Pr = N.T @ P @ N
+        uref = U0 if U0 > 0 else 1.0
+        Pr = N.T @ P @ N / uref
         Pr = 0.5 * (Pr + Pr.T)
-        qr = N.T @ q
-        rows = [-N]
-        rhs = [s - lower]
+        qr = N.T @ q / uref
+        fl = np.isfinite(lower)
+        rows = [-N[fl] / sig[fl, None]]
+        rhs = [(s - lower)[fl] / sig[fl]]
         if upper is not None:
-            rows.append(N)
-            rhs.append(upper - s)
+            fu = np.isfinite(upper)
+            rows.append(N[fu] / sig[fu, None])
+            rhs.append((upper - s)[fu] / sig[fu])
         Acon = np.vstack(rows)
         bcon = np.concatenate(rhs)
         settings = clarabel.DefaultSettings()
