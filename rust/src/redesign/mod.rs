@@ -596,10 +596,20 @@ pub fn ideal_loop(p: &Problem<'_>, o: &Options) -> Result<Ideal> {
         Some(x0) => x0.to_owned(),
         None => plant.default_x0(),
     };
-    let mut x = if o.check_stability {
+    // Solve in the nondimensional frame x̃ = T_x x (units.rs): Ãcl = T_x Acl T_x⁻¹ is
+    // balanced whatever the units of time and of each coordinate, so X = T_x⁻¹ X̃ T_x⁻ᵀ is
+    // as accurate in SI as in unit-sized data.
+    let (coord, omega) = Scales::frame(plant.m.as_ref(), plant.acc.as_ref());
+    let nx = 2 * plant.nq;
+    let tx: Vec<f64> = (0..nx)
+        .map(|j| 1.0 / Scales::state_factor(&coord, omega, j))
+        .collect();
+    let acl_t = Mat::<f64>::from_fn(nx, nx, |i, j| tx[i] * plant.acl.read(i, j) / tx[j]);
+    let x0_t = Mat::<f64>::from_fn(nx, nx, |i, j| tx[i] * x0.read(i, j) * tx[j]);
+    let xt = if o.check_stability {
         lyapunov::lyap_stable(
-            plant.acl.as_ref(),
-            x0.as_ref(),
+            acl_t.as_ref(),
+            x0_t.as_ref(),
             "the ideal closed loop A + B·G·H",
             |abscissa| {
                 format!(
@@ -608,8 +618,12 @@ pub fn ideal_loop(p: &Problem<'_>, o: &Options) -> Result<Ideal> {
             },
         )?
     } else {
-        lyapunov::lyap(plant.acl.as_ref(), x0.as_ref())?
+        lyapunov::lyap(acl_t.as_ref(), x0_t.as_ref())?
     };
+    drop(acl_t);
+    drop(x0_t);
+    let mut x = Mat::<f64>::from_fn(nx, nx, |i, j| xt.read(i, j) / (tx[i] * tx[j]));
+    drop(xt);
     drop(x0);
     crate::structure::symmetrize(&mut x);
     let r = match p.r {
