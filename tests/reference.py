@@ -109,7 +109,16 @@ def reference_redesign(
         W = np.vstack([np.zeros((nq, nq)), Minv])
         X0 = W @ W.T
     R = np.eye(B.shape[1]) if R is None else R
-    X = sla.solve_continuous_lyapunov(Acl, -X0)
+    # solved in the balanced frame x̃ = diag(S ω², S ω) x (README "Units"): for stiff FE
+    # models scipy's unbalanced solve loses ~5 digits (cond(Acl) ~ 1e9)
+    S0 = np.sqrt(np.diag(M))
+    acc0 = np.linalg.solve(M, B @ G @ H - np.hstack([K, D]))
+    om0 = np.sqrt(np.linalg.norm(S0[:, None] * acc0[:, :nq] / S0[None, :]) / np.sqrt(nq))
+    tx = np.concatenate([S0 * om0 * om0, S0 * om0])
+    Xt = sla.solve_continuous_lyapunov(
+        tx[:, None] * Acl / tx[None, :], -(tx[:, None] * X0 * tx[None, :])
+    )
+    X = Xt / (tx[:, None] * tx[None, :])
     X = 0.5 * (X + X.T)
     t["lyapunov"] = time.perf_counter() - t0
 
@@ -155,11 +164,13 @@ def reference_redesign(
         Pr = N.T @ P @ N / uref
         Pr = 0.5 * (Pr + Pr.T)
         qr = N.T @ q / uref
-        fl = np.isfinite(lower)
+        # rows of variables the constraint pins (zero rows of the orthonormal basis) drop out
+        moves = np.linalg.norm(N / sig[:, None], axis=1) > 1e-10
+        fl = np.isfinite(lower) & moves
         rows = [-N[fl] / sig[fl, None]]
         rhs = [(s - lower)[fl] / sig[fl]]
         if upper is not None:
-            fu = np.isfinite(upper)
+            fu = np.isfinite(upper) & moves
             rows.append(N[fu] / sig[fu, None])
             rhs.append((upper - s)[fu] / sig[fu])
         Acon = np.vstack(rows)
@@ -177,6 +188,9 @@ def reference_redesign(
             settings,
         )
         sol = solver.solve()
+        status = str(sol.status)
+        if status not in ("Solved", "AlmostSolved"):
+            raise RuntimeError(f"reference: Clarabel did not solve the QP ({status})")
         y = np.asarray(sol.x)
     g = N @ y if N.shape[1] else np.zeros(nv)
     t["qp"] = time.perf_counter() - t0

@@ -25,6 +25,7 @@ __all__ = [
     "planar_truss",
     "space_truss",
     "planar_frame",
+    "fe_tower_problem",
     "point_actuators",
     "member_actuators",
     "truss_as_lumped",
@@ -293,3 +294,67 @@ def truss_as_lumped(
     w0 = np.sqrt(np.mean(k) / np.mean(m))
     d = 2.0 * zeta_member * k / w0
     return {"Bk": Bk, "k": k, "Bd": Bk.copy(), "d": d, "Bm": np.eye(ndof), "m": m}
+
+
+def fe_tower_problem(
+    stories: int,
+    kind: str = "truss",
+    act_nodes: int = 3,
+    E: float = 70e9,
+    rho: float = 2700.0,
+    A: float = 1e-4,
+    story: float = 1.0,
+    zeta: float = 0.02,
+) -> dict[str, Any]:
+    """An SI-unit finite-element tower with a collocated PD loop: keyword arguments of
+    ``pamix.redesign`` (the model under ``"model"``).
+
+    ``kind="truss"``: a 1-bay x-braced planar truss (:func:`planar_truss`, aluminium by
+    default, lumped mass): 5 members and 8 states per storey, design variable "area".
+    ``kind="frame"``: a 1-bay moment frame (:func:`planar_frame`, square solid sections of
+    area ``A``): 3 members and 12 states per storey, design variable "depth". Damping:
+    Rayleigh, ``zeta`` in the first and the last mode (kept fixed). Actuators: x and y
+    point forces (and a torquer, for frames) at ``act_nodes`` nodes — the two top nodes, then the left nodes of the
+    storeys below, from the top. Full-state sensing H = I and u = −k_p Bᵀq − k_d Bᵀq' with
+    k_p = 0.02·E A / story and k_d = 2·0.3·√(k_p m_node) (the same numbers on torquers, in
+    N·m/rad): collocated, so stable. Bounds
+    0.5 × to 2 × the current values.
+    """
+    from . import fem
+
+    if kind not in ("truss", "frame"):
+        raise InputError(f"kind: expected 'truss' or 'frame', got {kind!r}")
+    n = _positive_int("stories", stories)
+    if kind == "truss":
+        geo = planar_truss(1, n, bay=story, story=story)
+        model: Any = fem.Truss(
+            geo.nodes, geo.members, E=E, rho=rho, A=A, fixed=geo.fixed, mass="lumped"
+        )
+        var = "area"
+    else:
+        geo = planar_frame(1, n, bay=story, story=story)
+        model = fem.Frame2D(
+            geo.nodes, geo.members, E=E, rho=rho, A=A, I=A * A / 12.0, fixed=geo.fixed
+        )
+        var = "depth"
+    nodes = [2 * n + 1, 2 * n] + [2 * j for j in range(n - 1, 0, -1)]
+    if not 1 <= act_nodes <= len(nodes):
+        raise InputError(f"act_nodes: must be 1..{len(nodes)}, got {act_nodes}")
+    dirs = (0, 1) if kind == "truss" else (0, 1, 2)
+    B = point_actuators(model, [(nd, d) for nd in nodes[:act_nodes] for d in dirs])
+    D = model.damping(zeta, modes=(0, -1))
+    kp = 0.02 * E * A / story
+    m_node = rho * A * story * 2.5
+    kd = 2 * 0.3 * np.sqrt(kp * m_node)
+    G = -np.hstack([kp * B.T, kd * B.T])
+    x0 = model.design_values(var)
+    return {
+        "model": model,
+        "B": B,
+        "H": np.eye(2 * model.n_dofs),
+        "G": G,
+        "D": D,
+        "variables": var,
+        "lower": 0.5 * x0,
+        "upper": 2.0 * x0,
+    }

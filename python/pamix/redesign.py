@@ -946,6 +946,8 @@ def _fe_variables(
     )
     if var not in ("area", "depth"):
         raise InputError(f"variables: expected 'area' or 'depth', got {var!r}")
+    if var == "depth" and not isinstance(model, Frame2D):
+        raise InputError("variables: 'depth' needs a Frame2D (a truss member has no I)")
     sym = {"area": "A", "depth": "b"}[var]
     nm = model.members.shape[0]
     all_names = [f"{sym}{m + 1}" for m in range(nm)]

@@ -1112,7 +1112,12 @@ pub fn redesign(p: &Problem<'_>, o: &Options) -> Result<Outcome> {
     let u_qp = prod.u_ref * red.u_of(&sol.g);
     lap("qp", &mut timings);
     // back to user units: g = σ ĝ, λ = λ̂ U_ref / σ
-    let g: Vec<f64> = (0..nv).map(|j| sg[j] * sol.g[j]).collect();
+    // variables the constraint pins (zero rows of Z) get exactly 0, not rounding noise
+    let z = sub.z.as_ref();
+    let movable: Vec<bool> = (0..nv).map(|j| z.row(j).norm_l2() > ZERO_ROW_TOL).collect();
+    let g: Vec<f64> = (0..nv)
+        .map(|j| if movable[j] { sg[j] * sol.g[j] } else { 0.0 })
+        .collect();
     for j in 0..nv {
         kkt.lambda_lower[j] *= prod.u_ref / sg[j];
         kkt.lambda_upper[j] *= prod.u_ref / sg[j];
@@ -1151,8 +1156,6 @@ pub fn redesign(p: &Problem<'_>, o: &Options) -> Result<Outcome> {
         converged = false;
         message = format!("FAILED self-check: {what} (solver: {message})");
     }
-    let z = sub.z.as_ref();
-    let movable = (0..nv).map(|j| z.row(j).norm_l2() > ZERO_ROW_TOL).collect();
     let basis = Mat::from_fn(nv, z.ncols(), |i, k| sg[i] * z.read(i, k));
     let ete_user = prod
         .full
