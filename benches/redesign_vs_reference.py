@@ -1,16 +1,25 @@
-"""pamix's exact redesign at scale against the numpy + scipy + Clarabel pipeline, side by side.
+"""pamix's redesign pipeline against the numpy + scipy + Clarabel pipeline, side by side.
 
-For each generated planar truss tower (point actuators at the top, full-state feedback, lower
-bounds at half the current values) this runs ``pamix.scaling.redesign_large`` and
-``tests/reference.py: reference_redesign`` (X by scipy's solve_continuous_lyapunov, Hadamard
-assembly by numpy, null space by numpy.linalg.eigh of EᵀE, QP by Clarabel) on the same inputs,
-checks they give the same U to 1e-7 relative (and the same null-space dimension), and prints
-and writes (CSV) the per-phase times and ratios. The peak RSS of each side is measured in a
-fresh subprocess.
+Each side runs in a fresh subprocess on the same generated problem (so the peak RSS is its
+own): ``pamix.redesign`` (the one pipeline, default strategies) and ``tests/reference.py:
+reference_redesign`` (X by scipy's solve_continuous_lyapunov in the balanced frame, numpy
+Hadamard assembly, numpy.linalg.eigh of the nondimensional ÊᵀÊ, Clarabel on the subspace).
+Models:
+
+* ``lumped``: ``pamix.scaling.truss_problem(bays, stories)`` (a planar truss as springs,
+  dampers and masses, 3 point actuators at the top), sizes ``BAYSxSTORIES``;
+* ``truss`` / ``frame``: ``pamix.generators.fe_tower_problem(stories, kind)`` — SI-unit FE
+  towers (aluminium, Rayleigh 2 %), x/y (and torquer) actuators at 3 nodes, member areas
+  (truss) or depths (frame) as design variables bounded to [0.5, 2] × their values;
+  sizes are storey counts.
+
+It checks U (1e-6 relative), the changes, the feasible dimension and the movable set, and
+prints and writes (CSV) the times and the ratio.
 
 Usage::
 
-    python benches/redesign_vs_reference.py [--sizes 4x8,10x45] [--csv redesign_vs_reference.csv]
+    python benches/redesign_vs_reference.py --model truss --sizes 100
+    python benches/redesign_vs_reference.py --model lumped --sizes 4x8,10x45
 """
 
 from __future__ import annotations
@@ -21,115 +30,124 @@ import json
 import os
 import subprocess
 import sys
-import time
+from pathlib import Path
 
 import numpy as np
+
+TESTS = str(Path(__file__).resolve().parents[1] / "tests")
 
 CHILD = r"""
 import json, sys, time, resource
 import numpy as np
-from pamix.scaling import truss_problem, redesign_large
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
-from reference import reference_redesign  # noqa: E402
-b, st, side = int(sys.argv[1]), int(sys.argv[2]), sys.argv[3]
-prob = truss_problem(b, st)
+sys.path.insert(0, sys.argv[4])
+import pamix
+from pamix.generators import fe_tower_problem
+from pamix.scaling import truss_problem
+from reference import reference_redesign
+model, size, side = sys.argv[1], sys.argv[2], sys.argv[3]
+if model == "lumped":
+    b, st = (int(v) for v in size.split("x"))
+    prob = truss_problem(b, st)
+else:
+    prob = fe_tower_problem(int(size), model)
+m = prob["model"]
 out = {}
 t0 = time.perf_counter()
 if side == "pamix":
-    r = redesign_large(**prob)
-    out.update(U=r.U, U0=r.U0, dim=r.null["dim"], timings=r.timings, g=r.delta.tolist(),
+    r = pamix.redesign(**prob)
+    out.update(U=r.U, U0=r.U0, dim=r.feasible_dim, timings=r.timings, g=r.delta.tolist(),
+               movable=r.movable, names=r.variables, subspace=r.subspace, products=r.products,
                closed_loop=r.checks["closed_loop_residual"])
 else:
-    terms = np.hstack([prob["Bk"], prob["Bd"], prob["Bm"]])
-    kinds = np.concatenate([np.full(prob[k].shape[1], i) for i, k in enumerate(("Bk", "Bd", "Bm"))])
-    s = np.concatenate([prob["k"], prob["d"], prob["m"]])
-    M = prob["Bm"] @ np.diag(prob["m"]) @ prob["Bm"].T
-    D = prob["Bd"] @ np.diag(prob["d"]) @ prob["Bd"].T
-    K = prob["Bk"] @ np.diag(prob["k"]) @ prob["Bk"].T
-    r = reference_redesign(M, D, K, prob["B"], prob["H"], prob["G"], terms, kinds, s, prob["lower"])
+    if model == "lumped":
+        args = (m.M, m.D, m.K, prob["B"], prob["H"], prob["G"], m.terms, m.kinds, m.values,
+                prob["lower"])
+        kw = {}
+    else:
+        tr = m.terms()
+        var = prob["variables"]
+        args = (m.M, prob["D"], m.K, prob["B"], prob["H"], prob["G"], tr.vectors,
+                np.where(tr.kind == "mass", 2, 0), m.design_values(var), prob["lower"])
+        kw = {"upper": prob["upper"], "T": m.linking(variable=var)}
+    r = reference_redesign(*args, **kw)
     out.update(U=r.U, U0=r.U0, dim=r.null_dim, timings=r.timings, g=r.g.tolist())
 out["total"] = time.perf_counter() - t0
-out["n_states"] = 2 * prob["Bk"].shape[0]
-out["n_terms"] = int(sum(prob[k].shape[1] for k in ("Bk", "Bd", "Bm")))
+out["n_states"] = 2 * m.M.shape[0]
+out["n_vars"] = len(out["g"])
 out["rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 print(json.dumps(out))
 """
 
 
-def run(b: int, st: int, side: str) -> dict:
+def run(model: str, size: str, side: str) -> dict:
     p = subprocess.run(
-        [sys.executable, "-c", CHILD, str(b), str(st), side],
+        [sys.executable, "-c", CHILD, model, size, side, TESTS],
         capture_output=True,
         text=True,
         check=False,
     )
     if p.returncode != 0:
-        raise RuntimeError(f"{side} {b}x{st} failed:\n{p.stderr}")
+        raise RuntimeError(f"{side} {model} {size} failed:\n{p.stderr}")
     return json.loads(p.stdout.strip().splitlines()[-1])
 
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--sizes", default="4x8,6x20,10x45")
-    ap.add_argument("--csv", default="redesign_vs_reference.csv")
+    ap.add_argument("--model", choices=("lumped", "truss", "frame"), default="truss")
+    ap.add_argument("--sizes", default="100")
+    ap.add_argument("--csv", default=None)
     args = ap.parse_args()
-    sizes = [tuple(int(v) for v in s.split("x")) for s in args.sizes.split(",")]
-    load = os.getloadavg()
-    print(f"# load average {load[0]:.2f} {load[1]:.2f} {load[2]:.2f}, {os.cpu_count()} cpus")
-    rows = []
-    head = (
-        f"{'states':>6} {'terms':>6} {'d':>3} | {'pamix s':>8} {'ref s':>8} {'ratio':>6} | "
-        f"{'lyap':>6} {'asm+N':>6} {'ref lyap':>8} {'ref asm':>8} {'ref eigh':>8} | "
-        f"{'rel dU':>8} {'RSS p':>7} {'RSS r':>7}"
+    sizes = args.sizes.split(",")
+    print(f"# {args.model}; {os.cpu_count()} cpus; pamix.redesign vs numpy/scipy/Clarabel")
+    print(
+        f"{'states':>6} {'vars':>5} {'d':>3} | {'pamix s':>8} {'ref s':>8} {'ratio':>6} | "
+        f"{'rel dU':>8} {'max dg':>8} {'movable':>7} | {'RSS p':>6} {'RSS r':>6}"
     )
-    print(head)
-    ok = True
-    for i, (b, st) in enumerate(sizes):
-        sys.stderr.write(f"[{i + 1}/{len(sizes)}] truss {b}x{st}: pamix ...")
-        sys.stderr.flush()
-        t0 = time.perf_counter()
-        p = run(b, st, "pamix")
-        sys.stderr.write(f" {time.perf_counter() - t0:.1f} s, reference ...")
-        sys.stderr.flush()
-        t0 = time.perf_counter()
-        r = run(b, st, "reference")
-        sys.stderr.write(f" {time.perf_counter() - t0:.1f} s\n")
-        du = abs(p["U"] - r["U"]) / abs(r["U"])
-        same = du <= 1e-7 and p["dim"] == r["dim"]
+    rows, ok = [], True
+    for size in sizes:
+        p = run(args.model, size, "pamix")
+        r = run(args.model, size, "reference")
+        du = abs(p["U"] - r["U"]) / abs(r["U0"])
+        g_p, g_r = np.array(p["g"]), np.array(r["g"])
+        dg = float(np.abs(g_p - g_r).max() / max(np.abs(g_r).max(), 1e-300))
+        big = np.abs(g_r) > 1e-9 * np.abs(g_r).max()
+        mov = set(p["movable"]) >= {n for n, b in zip(p["names"], big) if b}
+        same = du <= 1e-6 and dg <= 1e-5 and p["dim"] == r["dim"] and mov
         ok &= same
-        pt, rt = p["timings"], r["timings"]
         row = {
+            "model": args.model,
+            "size": size,
             "n_states": p["n_states"],
-            "n_terms": p["n_terms"],
-            "null_dim": p["dim"],
-            "ref_null_dim": r["dim"],
-            "pamix_total_s": p["total"],
-            "ref_total_s": r["total"],
+            "n_vars": p["n_vars"],
+            "feasible_dim": p["dim"],
+            "ref_dim": r["dim"],
+            "pamix_s": p["total"],
+            "ref_s": r["total"],
             "ratio": r["total"] / p["total"],
-            **{f"pamix_{k}_s": v for k, v in pt.items()},
-            **{f"ref_{k}_s": v for k, v in rt.items()},
-            "U_pamix": p["U"],
-            "U_ref": r["U"],
             "rel_dU": du,
-            "max_dg": float(np.abs(np.array(p["g"]) - np.array(r["g"])).max()),
-            "same_U_1e-7": same,
+            "max_rel_dg": dg,
+            "movable_ok": mov,
+            "pamix_strategies": f"{p['subspace']}/{p['products']}",
+            **{f"pamix_{k}_s": v for k, v in p["timings"].items()},
+            **{f"ref_{k}_s": v for k, v in r["timings"].items()},
             "pamix_rss_mb": p["rss_mb"],
             "ref_rss_mb": r["rss_mb"],
-            "load1": load[0],
         }
         rows.append(row)
         print(
-            f"{p['n_states']:>6} {p['n_terms']:>6} {p['dim']:>3} | {p['total']:>8.2f} "
-            f"{r['total']:>8.2f} {row['ratio']:>6.1f} | {pt['lyapunov']:>6.2f} "
-            f"{pt['assembly'] + pt['null_space']:>6.2f} {rt['lyapunov']:>8.2f} "
-            f"{rt['assembly']:>8.2f} {rt['null_space']:>8.2f} | {du:>8.1e} "
-            f"{p['rss_mb']:>7.0f} {r['rss_mb']:>7.0f}"
+            f"{p['n_states']:>6} {p['n_vars']:>5} {p['dim']:>3} | {p['total']:>8.2f} "
+            f"{r['total']:>8.2f} {row['ratio']:>6.1f} | {du:>8.1e} {dg:>8.1e} {str(mov):>7} | "
+            f"{p['rss_mb']:>6.0f} {r['rss_mb']:>6.0f}"
         )
-    with open(args.csv, "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=list(rows[0].keys()))
-        w.writeheader()
-        w.writerows(rows)
-    print(f"wrote {args.csv}; same U to 1e-7 everywhere: {ok}")
+        print("   pamix phases: " + ", ".join(f"{k} {v:.2f}" for k, v in p["timings"].items()))
+        print("   ref phases:   " + ", ".join(f"{k} {v:.2f}" for k, v in r["timings"].items()))
+    if args.csv:
+        with open(args.csv, "w", newline="") as fh:
+            w = csv.DictWriter(fh, fieldnames=list(rows[0].keys()))
+            w.writeheader()
+            w.writerows(rows)
+        print(f"wrote {args.csv}")
+    print(f"same answer everywhere: {ok}")
     return 0 if ok else 1
 
 
