@@ -60,14 +60,24 @@ UNITS = {
 }
 
 
-def test_si_truss_same_answer_in_every_unit_system() -> None:
-    ref = _solve(*tower())
+STRATEGIES = [
+    {"subspace": "dense", "products": "explicit"},
+    {"subspace": "structured", "products": "matrix_free"},
+]
+
+
+@pytest.mark.parametrize("strategy", STRATEGIES)
+def test_si_truss_same_answer_in_every_unit_system(strategy: dict) -> None:
+    """The small-problem (dense, explicit) and large-problem (structured, matrix-free)
+    strategies alike."""
+    ref = _solve(*tower(), **strategy)
     # Lemma 1: only the two members joining the actuated node 3 to the ground can change
     assert ref.feasible_dim == 2 and ref.movable == ["A1", "A5"]
     assert 0.0 < ref.reduction < 1.0 and ref.check()
     for name, (ln, ms, tm) in UNITS.items():
         t, D, B, H, G = tower(ln, ms, tm)
-        r = _solve(t, D, B, H, G)
+        r = _solve(t, D, B, H, G, **strategy)
+        assert (r.subspace, r.products) == (strategy["subspace"], strategy["products"])
         assert r.feasible_dim == 2 and r.movable == ref.movable, name
         assert abs(r.reduction - ref.reduction) <= 1e-7, (name, r.reduction, ref.reduction)
         # the same physical change of area (areas scale as length⁻²)

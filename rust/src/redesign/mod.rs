@@ -1204,13 +1204,18 @@ mod tests {
 
     /// The paper's Examples 1 and 2 (Sec. V), lumped: terms = columns of Bk, Bd, Bm.
     fn example(lower_m: [f64; 3], method: Method) -> Outcome {
+        example_scaled(lower_m, method, 1.0)
+    }
+
+    /// The example with time rescaled by τ: k·τ², d·τ, G's position columns ·τ², velocity ·τ.
+    fn example_scaled(lower_m: [f64; 3], method: Method, tau: f64) -> Outcome {
         let bk = [
             [1.0, 0.0, 0.0, 1.0, -1.0, 0.0],
             [0.0, 1.0, 0.0, -1.0, 0.0, -1.0],
             [0.0, 0.0, 1.0, 0.0, 1.0, 1.0],
         ];
-        let k = [2.0, 2.0, 4.0, 1.0, 3.0, 1.0];
-        let d = [0.42, 0.22, 1.04, 0.01, 0.03, 0.01];
+        let k = [2.0, 2.0, 4.0, 1.0, 3.0, 1.0].map(|v| v * tau * tau);
+        let d = [0.42, 0.22, 1.04, 0.01, 0.03, 0.01].map(|v| v * tau);
         let m = [4.0, 2.0, 10.0];
         let terms = Mat::<f64>::from_fn(3, 15, |i, t| {
             if t < 6 {
@@ -1244,7 +1249,7 @@ mod tests {
             [0.0766, -0.1368, -0.1888, -0.0813, -1.0269, -0.1964],
             [0.0845, 0.0062, -0.1701, -0.0454, -0.0393, -1.2739],
         ];
-        let g = Mat::<f64>::from_fn(2, 6, |i, j| gv[i][j]);
+        let g = Mat::<f64>::from_fn(2, 6, |i, j| gv[i][j] * if j < 3 { tau * tau } else { tau });
         let mut lower = vec![0.0; 15];
         lower[12..].copy_from_slice(&lower_m);
         let p = Problem {
@@ -1310,6 +1315,24 @@ mod tests {
             if method == Method::Exact {
                 assert!(e1.kkt.stationarity < 1e-10 && e1.kkt.min_multiplier >= 0.0);
                 assert!((e1.u - e1.u_qp).abs() < 1e-12);
+            }
+        }
+    }
+
+    #[test]
+    fn example1_is_invariant_to_the_unit_of_time() {
+        let base = example([0.0, 0.0, 5.0], Method::Exact);
+        let red = 1.0 - base.u / base.u0;
+        for tau in [1e-3, 1e3] {
+            for method in [Method::Exact, Method::Algorithm1, Method::Algorithm2] {
+                let e = example_scaled([0.0, 0.0, 5.0], method, tau);
+                let r = 1.0 - e.u / e.u0;
+                assert!((r - red).abs() < 1e-8, "{method:?} tau {tau}: {r} vs {red}");
+                assert_eq!(e.subspace.dim, base.subspace.dim);
+                assert!(e.converged && e.checks.passed, "{}", e.message);
+                // Δk scales like k (τ²), Δm not at all
+                assert!((e.g[0] / (tau * tau) - base.g[0]).abs() < 1e-6);
+                assert!((e.g[14] - base.g[14]).abs() < 1e-6);
             }
         }
     }
