@@ -16,6 +16,10 @@ pub enum ErrorKind {
     Convergence,
     /// A numerical failure that is not the caller's fault (`NumericalError`, a `RuntimeError`).
     Numerical,
+    /// The solve was cancelled ([`crate::guard`]; Python `KeyboardInterrupt`).
+    Interrupted,
+    /// The solve would need more memory than is available (Python `MemoryError`).
+    Memory,
 }
 
 /// Error returned by every fallible function of the core.

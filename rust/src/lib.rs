@@ -7,6 +7,7 @@ pub mod assembly;
 pub mod check;
 pub mod error;
 pub mod fem;
+pub mod guard;
 pub mod lyapunov;
 pub mod redesign;
 pub mod riccati;

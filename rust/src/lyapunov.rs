@@ -166,10 +166,13 @@ pub fn lyap_with(
         return Ok((Mat::zeros(0, 0), info));
     }
     let par = opts.parallelism;
+    crate::guard::require("lyap", crate::guard::lyap_bytes(n))?;
+    crate::guard::check()?;
 
     let t0 = Instant::now();
     let schur = real_schur(a, par)?;
     info.t_schur = t0.elapsed().as_secs_f64();
+    crate::guard::check()?;
     let (t, u) = (schur.t.as_ref(), schur.z.as_ref());
     info.max_re_eig = schur.max_re_eig();
 
@@ -190,6 +193,7 @@ pub fn lyap_with(
         par,
     );
     info.t_transform = t0.elapsed().as_secs_f64();
+    crate::guard::check()?;
 
     let t0 = Instant::now();
     let ctx = Ctx {
@@ -199,6 +203,7 @@ pub fn lyap_with(
     };
     trlyap(t, y.as_mut(), &ctx)?;
     info.t_solve = t0.elapsed().as_secs_f64();
+    crate::guard::check()?;
 
     // X = U Y Uᵀ, upper triangle, mirrored.
     let t0 = Instant::now();

@@ -7,9 +7,12 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-/// Map a core error to the matching class of `pamix.errors`.
+/// Map a core error to the matching class of `pamix.errors` (or KeyboardInterrupt /
+/// MemoryError).
 fn to_py(py: Python<'_>, e: Error) -> PyErr {
     let cls = match e.kind {
+        ErrorKind::Interrupted => return pyo3::exceptions::PyKeyboardInterrupt::new_err(e.msg),
+        ErrorKind::Memory => return pyo3::exceptions::PyMemoryError::new_err(e.msg),
         ErrorKind::Input => "InputError",
         ErrorKind::Singular => "SingularProblemError",
         ErrorKind::Infeasible => "InfeasibleError",
@@ -23,6 +26,55 @@ fn to_py(py: Python<'_>, e: Error) -> PyErr {
     {
         Ok(obj) => PyErr::from_value(obj),
         Err(_) => PyValueError::new_err(e.msg),
+    }
+}
+
+/// Run a long solve on a worker thread, the GIL released, and poll for signals every 50 ms:
+/// on Ctrl-C the solve's cancellation token is set ([`crate::guard`]) and
+/// `KeyboardInterrupt` is raised at once (the worker stops at its next check and its result
+/// is discarded).
+fn interruptible<T: Send + 'static>(
+    py: Python<'_>,
+    f: impl FnOnce() -> crate::Result<T> + Send + 'static,
+) -> PyResult<T> {
+    use std::sync::atomic::{AtomicBool, Ordering};
+    use std::sync::{mpsc, Arc};
+    let token = Arc::new(AtomicBool::new(false));
+    let (tx, rx) = mpsc::channel();
+    let tok = token.clone();
+    std::thread::Builder::new()
+        .name("pamix-solve".into())
+        .spawn(move || {
+            let out = crate::guard::with_token(tok, f);
+            let _ = tx.send(out);
+        })
+        .map_err(|e| {
+            pyo3::exceptions::PyRuntimeError::new_err(format!("cannot start a solver thread: {e}"))
+        })?;
+    let mut rx = rx;
+    loop {
+        let (got, back) = py.allow_threads(move || {
+            let got = rx.recv_timeout(std::time::Duration::from_millis(50));
+            (got, rx)
+        });
+        rx = back;
+        match got {
+            Ok(out) => return out.map_err(|e| to_py(py, e)),
+            Err(mpsc::RecvTimeoutError::Timeout) => {
+                if let Err(e) = py.check_signals() {
+                    token.store(true, Ordering::Relaxed);
+                    return Err(e);
+                }
+            }
+            Err(mpsc::RecvTimeoutError::Disconnected) => {
+                return Err(to_py(
+                    py,
+                    Error::numerical(
+                        "the solver thread stopped without an answer (a panic: please report it)",
+                    ),
+                ))
+            }
+        }
     }
 }
 
@@ -55,9 +107,7 @@ fn py_lyap<'py>(
 ) -> PyResult<Bound<'py, PyArray2<f64>>> {
     let a = to_mat("A", &a)?;
     let q = to_mat("Q", &q)?;
-    let x = py
-        .allow_threads(|| crate::lyapunov::lyap(a.as_ref(), q.as_ref()))
-        .map_err(|e| to_py(py, e))?;
+    let x = interruptible(py, move || crate::lyapunov::lyap(a.as_ref(), q.as_ref()))?;
     Ok(to_numpy(py, x.as_ref()))
 }
 
@@ -247,28 +297,26 @@ fn redesign_terms<'py>(
         check_tol: check_tol.unwrap_or(def.check_tol),
         accept_failed: accept_failed.unwrap_or(def.accept_failed),
     };
-    let out = py
-        .allow_threads(|| {
-            let p = Problem {
-                m: mm.as_ref(),
-                d: dd.as_ref(),
-                k: kk.as_ref(),
-                b: bb.as_ref(),
-                h: hh.as_ref(),
-                g: gg.as_ref(),
-                terms: tt.as_ref(),
-                kinds,
-                link,
-                s,
-                lower,
-                upper,
-                r: rr.as_ref().map(|x| x.as_ref()),
-                x0: xx0.as_ref().map(|x| x.as_ref()),
-                names,
-            };
-            crate::redesign::redesign(&p, &opts)
-        })
-        .map_err(|e| to_py(py, e))?;
+    let out = interruptible(py, move || {
+        let p = Problem {
+            m: mm.as_ref(),
+            d: dd.as_ref(),
+            k: kk.as_ref(),
+            b: bb.as_ref(),
+            h: hh.as_ref(),
+            g: gg.as_ref(),
+            terms: tt.as_ref(),
+            kinds,
+            link,
+            s,
+            lower,
+            upper,
+            r: rr.as_ref().map(|x| x.as_ref()),
+            x0: xx0.as_ref().map(|x| x.as_ref()),
+            names,
+        };
+        crate::redesign::redesign(&p, &opts)
+    })?;
     let dct = pyo3::types::PyDict::new(py);
     dct.set_item("method", out.method.name())?;
     dct.set_item("g", vec_to_numpy(py, &out.g))?;
@@ -551,24 +599,22 @@ fn py_care<'py>(
         Some(k) => Some(to_mat("K0", &k)?),
         None => None,
     };
-    let s = py
-        .allow_threads(|| {
-            crate::riccati::care_with(
-                a.as_ref(),
-                b.as_ref(),
-                q.as_ref(),
-                r.as_ref(),
-                k0.as_ref().map(|k| k.as_ref()),
-                if sign {
-                    crate::riccati::Start::Sign
-                } else {
-                    crate::riccati::Start::Newton
-                },
-                tol,
-                max_iter,
-            )
-        })
-        .map_err(|e| to_py(py, e))?;
+    let s = interruptible(py, move || {
+        crate::riccati::care_with(
+            a.as_ref(),
+            b.as_ref(),
+            q.as_ref(),
+            r.as_ref(),
+            k0.as_ref().map(|k| k.as_ref()),
+            if sign {
+                crate::riccati::Start::Sign
+            } else {
+                crate::riccati::Start::Newton
+            },
+            tol,
+            max_iter,
+        )
+    })?;
     Ok((
         to_numpy(py, s.p.as_ref()),
         to_numpy(py, s.k.as_ref()),
@@ -590,13 +636,11 @@ fn py_lyap_balanced<'py>(
 ) -> PyResult<Bound<'py, PyArray2<f64>>> {
     let a = to_mat("A", &a)?;
     let q = to_mat("Q", &q)?;
-    let x = py
-        .allow_threads(|| crate::riccati::lyap_balanced(a.as_ref(), q.as_ref()))
-        .map_err(|e| to_py(py, e))?;
+    let x = interruptible(py, move || {
+        crate::riccati::lyap_balanced(a.as_ref(), q.as_ref())
+    })?;
     Ok(to_numpy(py, x.as_ref()))
 }
-
-// ---- scale: the exact redesign at scale (helper "scale"; rust/src/scale/) ----------------
 
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {

@@ -109,6 +109,7 @@ pub fn care_sign(
     let mut iterations = 0;
     let mut prev = f64::INFINITY;
     loop {
+        crate::guard::check()?;
         if iterations == SIGN_MAX_ITER {
             return Err(Error::convergence(format!(
                 "sign function of the Hamiltonian: no convergence in {SIGN_MAX_ITER} steps (last relative change {prev:.2e}): \
@@ -297,12 +298,15 @@ fn care_plain(
                         return Ok(c);
                     }
                     // Only a start that does not stabilise is abandoned; later failures are real.
-                    Err(NewtonError::Start(e)) => {
+                    Err(NewtonError::Start(e))
+                        if e.kind != crate::error::ErrorKind::Interrupted =>
+                    {
                         why_not_sign = Some(format!("its gain fails at the first step: {}", e.msg))
                     }
-                    Err(NewtonError::Other(e)) => return Err(e),
+                    Err(NewtonError::Start(e) | NewtonError::Other(e)) => return Err(e),
                 }
             }
+            Err(e) if e.kind == crate::error::ErrorKind::Interrupted => return Err(e),
             Err(e) => why_not_sign = Some(e.msg),
         }
     }
@@ -383,6 +387,7 @@ fn newton(
         }
     };
     for it in 1..=max_iter {
+        crate::guard::check().map_err(NewtonError::Other)?;
         let acl = a - b * &k;
         let rhs = sym(&(q.to_owned() + k.transpose() * r * &k));
         // Balanced again at every step: K_k changes the scaling of A − B·K_k, and an

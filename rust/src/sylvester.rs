@@ -239,6 +239,7 @@ pub(crate) fn trsyl(
 ///
 /// On entry only the upper triangle of `y` is read; on exit `y` holds the full symmetric `Y`.
 pub(crate) fn trlyap(t: MatRef<'_, f64>, mut y: MatMut<'_, f64>, ctx: &Ctx<'_>) -> Result<()> {
+    crate::guard::check()?;
     let n = t.nrows();
     if n == 0 {
         return Ok(());

@@ -1072,6 +1072,32 @@ pub fn self_check(
     out
 }
 
+/// Estimated peak working memory of [`redesign`] in bytes: the Lyapunov solve and the
+/// ideal loop (≈ 16 n_x² doubles), the rows of L in user and scaled units (3 n_t n_x), and
+/// the explicit products or the dense subspace when they are used (≈ 4 n_t² + 3 n_v²).
+pub fn working_memory(p: &Problem<'_>, o: &Options) -> f64 {
+    let nq = p.m.nrows() as f64;
+    let nx = 2.0 * nq;
+    let nt = p.terms.ncols() as f64;
+    let nv = p.link.n_vars as f64;
+    let big = p.terms.ncols() >= DISPATCH_TERMS && o.method == Method::Exact;
+    let explicit = match o.products {
+        Products::Explicit => true,
+        Products::MatrixFree => false,
+        Products::Auto => !big,
+    };
+    let dense = match o.subspace {
+        Strategy::Dense => true,
+        Strategy::Structured => false,
+        Strategy::Auto => !big || subspace::coordinate_selection(p.b).is_none(),
+    };
+    let mut doubles = 16.0 * nx * nx + 3.0 * nt * nx;
+    if explicit || dense {
+        doubles += 4.0 * nt * nt + 3.0 * nv * nv;
+    }
+    8.0 * doubles
+}
+
 /// Redesign: the whole pipeline of the module docs.
 pub fn redesign(p: &Problem<'_>, o: &Options) -> Result<Outcome> {
     let mut timings: Vec<(&'static str, f64)> = Vec::new();
@@ -1079,15 +1105,17 @@ pub fn redesign(p: &Problem<'_>, o: &Options) -> Result<Outcome> {
     let mut lap = |name: &'static str, timings: &mut Vec<(&'static str, f64)>| {
         timings.push((name, clock.elapsed().as_secs_f64()));
         clock = Instant::now();
+        crate::guard::check()
     };
+    crate::guard::require("redesign", working_memory(p, o))?;
     let ideal = ideal_loop(p, o)?;
-    lap("ideal_loop", &mut timings);
+    lap("ideal_loop", &mut timings)?;
     let rows = rows(p, &ideal);
-    lap("rows", &mut timings);
+    lap("rows", &mut timings)?;
     let mut sub = feasible_subspace(p, &rows, o)?;
-    lap("subspace", &mut timings);
+    lap("subspace", &mut timings)?;
     let prod = reduce(p, &ideal, &rows, &mut sub, o)?;
-    lap("reduce", &mut timings);
+    lap("reduce", &mut timings)?;
     let sg = rows.scales.var.clone();
     let nv = sg.len();
     let scaled = |v: &[f64]| -> Vec<f64> { (0..nv).map(|j| v[j] / sg[j]).collect() };
@@ -1110,7 +1138,7 @@ pub fn redesign(p: &Problem<'_>, o: &Options) -> Result<Outcome> {
     };
     let mut kkt = certificate(&red, &sol);
     let u_qp = prod.u_ref * red.u_of(&sol.g);
-    lap("qp", &mut timings);
+    lap("qp", &mut timings)?;
     // back to user units: g = σ ĝ, λ = λ̂ U_ref / σ
     // variables the constraint pins (zero rows of Z) get exactly 0, not rounding noise
     let z = sub.z.as_ref();
@@ -1131,7 +1159,7 @@ pub fn redesign(p: &Problem<'_>, o: &Options) -> Result<Outcome> {
     if kkt.equality.is_nan() {
         kkt.equality = checks.closed_loop_residual;
     }
-    lap("check", &mut timings);
+    lap("check", &mut timings)?;
     let degenerate = !(checks.mass_min_pivot > 1e-10);
     let reason = if degenerate {
         format!(
