@@ -132,3 +132,17 @@ def test_a_solve_larger_than_the_machine_is_refused_before_allocating() -> None:
     G = -np.hstack([B.T, B.T])
     with pytest.raises(MemoryError, match=r"redesign: needs about .* GB .* available"):
         pamix.redesign(st, B=B, H=np.eye(2 * nq), G=G, products="explicit", subspace="dense")
+
+
+def test_lyap_states_its_quality() -> None:
+    rng = np.random.default_rng(5)
+    A = rng.standard_normal((30, 30)) / 6 - 1.5 * np.eye(30)
+    Q = np.eye(30)
+    X, info = pamix.lyap(A, Q, full_output=True)
+    assert np.array_equal(X, pamix.lyap(A, Q))
+    assert info["residual"] <= 1e-10
+    assert abs(info["residual"] - pamix.lyap_residual(A, X, Q)) <= 1e-15
+    nx = np.linalg.norm(X)
+    assert np.isclose(info["condition_lower_bound"], 2 * np.linalg.norm(A) * nx / np.sqrt(30))
+    assert np.isclose(info["max_re_eig"], np.linalg.eigvals(A).real.max(), atol=1e-12)
+    assert all(info[k] >= 0 for k in ("t_schur", "t_transform", "t_solve", "t_back"))

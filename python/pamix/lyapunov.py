@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from . import _core
@@ -10,7 +12,7 @@ from ._validate import as_matrix
 __all__ = ["lyap", "lyap_residual"]
 
 
-def lyap(A: object, Q: object) -> np.ndarray:
+def lyap(A: object, Q: object, full_output: bool = False) -> Any:
     r"""Solve the continuous Lyapunov equation :math:`A X + X A^T + Q = 0`.
 
     This is python-control's ``lyap(A, Q)`` convention and the paper's Eq. (30)
@@ -23,11 +25,18 @@ def lyap(A: object, Q: object) -> np.ndarray:
         for all eigenvalues of ``A`` (always true when ``A`` is stable).
     Q : (n, n) array_like
         Real symmetric matrix (relative asymmetry at most 1e-10).
+    full_output : bool
+        Also return a dict with the quality of the solve: ``residual`` (the relative
+        residual below, checked ≤ 1e-10), ``condition_lower_bound`` (2‖A‖_F‖X‖_F/‖Q‖_F, a
+        lower bound of the condition number of X ↦ AX + XAᵀ; refused above 0.1/ε),
+        ``max_re_eig`` (the spectral abscissa of ``A``, from its Schur form) and the
+        seconds per stage (``t_schur``, ``t_transform``, ``t_solve``, ``t_back``,
+        ``t_residual``).
 
     Returns
     -------
     X : (n, n) ndarray
-        The symmetric solution.
+        The symmetric solution (``(X, info)`` with ``full_output=True``).
 
     Raises
     ------
@@ -62,7 +71,7 @@ def lyap(A: object, Q: object) -> np.ndarray:
     if a.shape[0] != a.shape[1]:
         raise_square("A", a)
     q = as_matrix("Q", Q, (a.shape[0], a.shape[0]))
-    return _core.lyap(a, q)
+    return _core.lyap(a, q, full_output)
 
 
 def lyap_residual(A: object, X: object, Q: object) -> float:

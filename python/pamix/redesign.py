@@ -417,7 +417,12 @@ class RedesignResult:
         self.upper: np.ndarray = inputs.upper
         self._original = structure
         self.structure: LumpedStructure | None = None
-        if isinstance(structure, LumpedStructure) and not self.degenerate:
+        if (
+            isinstance(structure, LumpedStructure)
+            and not self.degenerate
+            and np.all(structure.values + self.delta >= -1e-12 * np.abs(structure.values).max())
+        ):
+            # (a non-converged iterate of Algorithm 1 or 2 may leave the bounds: no structure)
             self.structure = structure.with_changes(self.delta)
 
     @property
@@ -865,7 +870,7 @@ def redesign_terms(
     inputs = _Inputs(Mm, Dm, Km, Bm_, Hm, Gm, A, kv, Tdense, sv, lo, hi, nm)
     res = RedesignResult(raw, inputs, _structure)
     _warn_quality(res, _labels)
-    if res.degenerate and not allow_degenerate:
+    if res.degenerate and res.converged and not allow_degenerate:
         err = DegenerateSolutionError(
             f"redesign: the optimum is degenerate — {res.degenerate_reason} "
             f"(U = {res.U:.3e}; pass allow_degenerate=True to get the result anyway)"

@@ -97,18 +97,38 @@ fn to_numpy<'py>(py: Python<'py>, m: MatRef<'_, f64>) -> Bound<'py, PyArray2<f64
     arr.to_pyarray(py)
 }
 
-/// lyap(A, Q) -> X solving A X + X Aᵀ + Q = 0.
+/// lyap(A, Q, full_output=False) -> X, or (X, info) with the solve's quality and timings.
 #[pyfunction]
-#[pyo3(name = "lyap")]
+#[pyo3(name = "lyap", signature = (a, q, full_output=false))]
 fn py_lyap<'py>(
     py: Python<'py>,
     a: PyReadonlyArray2<'py, f64>,
     q: PyReadonlyArray2<'py, f64>,
-) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    full_output: bool,
+) -> PyResult<PyObject> {
     let a = to_mat("A", &a)?;
     let q = to_mat("Q", &q)?;
-    let x = interruptible(py, move || crate::lyapunov::lyap(a.as_ref(), q.as_ref()))?;
-    Ok(to_numpy(py, x.as_ref()))
+    let (x, info) = interruptible(py, move || {
+        crate::lyapunov::lyap_with(
+            a.as_ref(),
+            q.as_ref(),
+            &crate::lyapunov::LyapOptions::default(),
+        )
+    })?;
+    let xa = to_numpy(py, x.as_ref());
+    if !full_output {
+        return Ok(xa.into_any().unbind());
+    }
+    let d = PyDict::new(py);
+    d.set_item("residual", info.residual)?;
+    d.set_item("condition_lower_bound", info.cond_lower)?;
+    d.set_item("max_re_eig", info.max_re_eig)?;
+    d.set_item("t_schur", info.t_schur)?;
+    d.set_item("t_transform", info.t_transform)?;
+    d.set_item("t_solve", info.t_solve)?;
+    d.set_item("t_back", info.t_back)?;
+    d.set_item("t_residual", info.t_residual)?;
+    Ok((xa, d).into_pyobject(py)?.into_any().unbind())
 }
 
 /// lyap_residual(A, X, Q) -> ‖AX+XAᵀ+Q‖_F / (2‖A‖_F‖X‖_F + ‖Q‖_F).
