@@ -75,13 +75,13 @@ print(h.hexdigest())
 """
 
 
-def test_same_bits_on_every_run() -> None:
-    """Run to run at a fixed thread count. (Across thread counts the bits differ in some
-    sizes: faer's parallel Schur form and products sum in a thread-dependent order.)"""
-    for threads in ("1", "2"):
-        a = _run(DIGEST, {"RAYON_NUM_THREADS": threads})
-        b = _run(DIGEST, {"RAYON_NUM_THREADS": threads})
-        assert a == b
+def test_same_bits_on_every_run_and_thread_count() -> None:
+    """The core splits its work into as many tasks as the machine has cores, whatever size
+    rayon's pool has, so the sums run in the same order with 1 thread or 2."""
+    one = _run(DIGEST, {"RAYON_NUM_THREADS": "1"})
+    two = _run(DIGEST, {"RAYON_NUM_THREADS": "2"})
+    again = _run(DIGEST, {"RAYON_NUM_THREADS": "2"})
+    assert one == two == again
 
 
 INTERRUPT = """

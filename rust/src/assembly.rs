@@ -16,7 +16,7 @@ use faer::{Mat, MatRef, Parallelism};
 
 /// Parallelism used by the big products.
 pub fn par() -> Parallelism<'static> {
-    Parallelism::Rayon(0)
+    crate::lyapunov::default_parallelism()
 }
 
 /// out = lhs · rhs (dense).

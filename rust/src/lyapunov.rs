@@ -35,11 +35,14 @@ pub const SINGULAR_PIVOT: f64 = 10.0;
 /// (λi + λj = 0 perturbed by rounding), and X is noise.
 pub const CONDITION_MAX: f64 = 0.1 / f64::EPSILON;
 
-/// Both cores (or however many rayon has) when there is more than one, else sequential.
+/// The parallelism of every product and factorisation in the core: as many tasks as the
+/// machine has cores, whatever size rayon's pool has (RAYON_NUM_THREADS). The split of the
+/// work — and so the order of every floating-point sum — then depends on the machine only,
+/// not on the thread count: results are the same bits with 1 thread or 8.
 pub fn default_parallelism() -> Parallelism<'static> {
     let n = std::thread::available_parallelism().map_or(1, |n| n.get());
     if n > 1 {
-        Parallelism::Rayon(0)
+        Parallelism::Rayon(n)
     } else {
         Parallelism::None
     }

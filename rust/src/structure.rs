@@ -12,7 +12,7 @@ use crate::check;
 use crate::error::{Error, Result};
 use faer::linalg::matmul::matmul;
 use faer::prelude::*;
-use faer::{Mat, MatRef, Parallelism, Side};
+use faer::{Mat, MatRef, Side};
 
 /// What a term acts on.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -280,7 +280,7 @@ impl Plant {
                 self.acc.as_ref(),
                 None,
                 1.0,
-                Parallelism::Rayon(0),
+                crate::lyapunov::default_parallelism(),
             );
             for (r, &t) in mass.iter().enumerate() {
                 for j in 0..2 * nq {
