@@ -664,6 +664,9 @@ fn py_lyap_balanced<'py>(
 
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    // faer's own high-level calls (eigendecompositions, QR, SVD, operators) use its global
+    // setting: the same fixed task count as the core's products (thread-count-independent bits).
+    faer::set_global_parallelism(crate::lyapunov::default_parallelism());
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add_function(wrap_pyfunction!(py_lyap, m)?)?;
     m.add_function(wrap_pyfunction!(py_lyap_residual, m)?)?;
