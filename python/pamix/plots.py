@@ -100,7 +100,7 @@ def plot_changes(res: Any, ax: Any = None, relative: bool = False) -> Any:
             label=_LAB[kd],
             zorder=2,
         )
-    for xi, v, lv, hv in zip(x, d, lo, hi):
+    for xi, lv, hv in zip(x, lo, hi):
         for b in (lv, hv):
             if np.isfinite(b):
                 ax.plot([xi - 0.4, xi + 0.4], [b, b], color="0.35", lw=1.2, zorder=1)
