@@ -58,4 +58,9 @@ __all__ = [
 ]
 
 # finite elements and controllers (helper "fem"): `pamix.fem.Truss`, `pamix.control.lqr`, ...
-from . import control, fem  # noqa: E402, F401
+# ecosystem (issue 13): model files, results on disk, pictures, python-control
+from . import control, fem, interop, modelfile  # noqa: E402, F401
+from .interop import MatrixModel  # noqa: E402
+from .results_io import load_result, save_result  # noqa: E402
+
+__all__ += ["modelfile", "interop", "MatrixModel", "load_result", "save_result"]

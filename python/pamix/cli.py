@@ -1,12 +1,38 @@
-"""Command line: ``pamix examples`` (the paper's examples) and friends."""
+"""Command line of pamix.
+
+Commands:
+
+* ``pamix examples`` — the paper's Examples 1–4, one compact table per example (paper vs
+  the exact solver vs Algorithms 1 and 2); ``--verbose`` for every number,
+  ``--export DIR`` writes the examples as model files instead.
+* ``pamix redesign MODEL.toml`` — solve a model file (docs/model-files.md); ``--out``
+  saves the result as JSON, ``--json`` prints it, ``--plot`` draws it.
+* ``pamix scaling`` — size sweep of the large-scale exact redesign.
+
+Exit status: 0 success; 1 a check failed (closed loop not kept, bounds violated, not
+converged, degenerate optimum, numerical failure); 2 bad input (command line, model file,
+unreadable or unwritable files).
+"""
 
 from __future__ import annotations
 
 import argparse
+import io
+import json
 import sys
 import time
+from typing import Any
 
 import numpy as np
+
+from .errors import InfeasibleError, InputError, PamixError
+
+EXIT_OK, EXIT_CHECK, EXIT_INPUT = 0, 1, 2
+
+_EPILOG = (
+    "exit status: 0 success, 1 a check failed (closed loop not kept, bounds, convergence, "
+    "degenerate or numerical failure), 2 bad input (arguments, model file, files)"
+)
 
 
 def _vec(v: object) -> str:
@@ -15,8 +41,163 @@ def _vec(v: object) -> str:
     )
 
 
+class _Out:
+    """Printing that honours --quiet (nothing but errors) and --json (stdout is JSON only)."""
+
+    def __init__(self, args: argparse.Namespace) -> None:
+        self.quiet = bool(getattr(args, "quiet", False))
+        self.json = bool(getattr(args, "json", False))
+
+    def __call__(self, *a: Any) -> None:
+        if not (self.quiet or self.json):
+            print(*a)
+
+    @property
+    def show_progress(self) -> bool | None:
+        return True if self.quiet else None  # tqdm's disable: True never, None on a terminal
+
+
+# --------------------------------------------------------------------------------------
+# pamix examples
+# --------------------------------------------------------------------------------------
+
+
+def _cells(label: str, U0: Any, U: Any, red: Any, it: Any, check: str, extra: str) -> list[str]:
+    return [
+        label,
+        U0 if isinstance(U0, str) else ("—" if U0 is None else f"{U0:.6g}"),
+        "—" if U is None else f"{U:.5e}",
+        "—" if red is None else f"{100 * red:.2f} %",
+        "—" if it is None else str(it),
+        check,
+        extra,
+    ]
+
+
+def _table(rows: list[list[str]], last: str) -> str:
+    """Aligned table: label left, numbers right, check and the last column left."""
+    head = ["", "U0", "U", "reduction", "iter.", "check", last]
+    allr = [head] + rows
+    w = [max(len(r[i]) for r in allr) for i in range(len(head))]
+    w[0], w[1] = max(w[0], 24), max(w[1], 23)  # the same columns in every example's table
+    out = []
+    for r in allr:
+        cells = [r[0].ljust(w[0])] + [r[i].rjust(w[i]) for i in range(1, 5)]
+        cells += [r[5].ljust(w[5]), r[6]]
+        out.append("  " + "  ".join(cells).rstrip())
+    return "\n".join(out)
+
+
 def cmd_examples(args: argparse.Namespace) -> int:
-    """Run the paper's Examples 1–3 with every method; print paper vs pamix; check each."""
+    """Run the paper's Examples 1–4 with every method; one table per example."""
+    if args.export:
+        return _export(args)
+    if args.verbose:
+        return _examples_verbose(args)
+    from .examples import METHODS, paper_example
+    from .progress import bar
+
+    out = _Out(args)
+    methods = METHODS if args.method == "all" else (args.method,)
+    failed: list[str] = []
+    rows_json: list[dict[str, Any]] = []
+    with bar(total=3 * len(methods) + 1, desc="examples", disable=out.show_progress) as pb:
+        for n in (1, 2, 3):
+            ex = paper_example(n)
+            p = ex.paper
+            printed = np.concatenate([p["dk"], p["dd"], p["dm"]])
+            note = "" if ex.reproducible else "  (the printed data do not reproduce: --verbose)"
+            out(f"\nExample {n}{note}")
+            u0 = f"{p['U0']:.4g}" + (f" (printed {p['U0_printed']})" if "U0_printed" in p else "")
+            rows = [_cells("paper", u0, p["U"], p["reduction"], None, "", "")]
+            for method in methods:
+                pb.set_postfix_str(f"Example {n} {method}")
+                t0 = time.perf_counter()
+                res = ex.run(method)
+                dt = time.perf_counter() - t0
+                rep = res.check(raise_on_failure=False)
+                err = float(np.max(np.abs(res.delta - printed)))
+                ok = "ok" if rep.ok else "FAILED"
+                rows.append(
+                    _cells(method, res.U0, res.U, res.reduction, res.iterations, ok, f"{err:.1e}")
+                )
+                rows_json.append(
+                    {
+                        "example": n,
+                        "method": method,
+                        "U0": res.U0,
+                        "U": res.U,
+                        "reduction": res.reduction,
+                        "iterations": res.iterations,
+                        "check": rep.ok,
+                        "max_delta_error": err,
+                        "seconds": dt,
+                    }
+                )
+                if not rep.ok:
+                    failed.append(f"Example {n} / {method}")
+                    if not out.quiet:
+                        print(str(rep), file=sys.stderr)
+                pb.update(1)
+            out(_table(rows, "max |Δ − Δ_paper|"))
+        pb.set_postfix_str("Example 4")
+        ok4, rows4 = _example4_table(args, out)
+        rows_json += rows4
+        pb.update(1)
+    if not ok4:
+        failed.append("Example 4")
+    if out.json:
+        print(json.dumps({"rows": rows_json, "ok": not failed}, indent=1))
+    if failed:
+        print("error: checks failed for " + ", ".join(failed), file=sys.stderr)
+        return EXIT_CHECK
+    out("\nall checks passed (pamix examples --verbose for the element changes and residuals)")
+    return EXIT_OK
+
+
+def _example4_table(args: argparse.Namespace, out: _Out) -> tuple[bool, list[dict[str, Any]]]:
+    from .example4 import PAPER, build, redesign_frame, run_example4
+
+    png = None if args.plot.lower() == "none" else args.plot
+    buf = io.StringIO()
+    ok = run_example4(png=png, out=buf) == 0  # draws the figure; its text is --verbose's
+    out("\nExample 4  (the frame's geometry is a documented guess: Figure 3 is missing)")
+    db = PAPER["db"]
+    paper_changes = "  ".join(f"Δb{i + 1} {db[i]:+.4f}" for i in np.flatnonzero(db))
+    cells = [_cells("paper", PAPER["U0"], PAPER["U"], PAPER["reduction"], None, "", paper_changes)]
+    rows: list[dict[str, Any]] = []
+    for geometry in ("frame", "braced"):
+        ex = build(geometry=geometry)
+        for law in ("first-order", "exact"):
+            r = redesign_frame(ex, law)
+            good = r.mismatch <= 1e-9
+            label = f"{law} law" + (" (braced)" if geometry == "braced" else "")
+            changed = "  ".join(
+                f"Δb{i + 1} {r.db[i]:+.4f}" for i in np.flatnonzero(np.abs(r.db) > 1e-6)
+            )
+            check = "ok" if good else "FAILED"
+            cells.append(_cells(label, r.U0, r.U, r.reduction, r.iterations, check, changed))
+            rows.append(
+                {
+                    "example": 4,
+                    "method": label,
+                    "U0": r.U0,
+                    "U": r.U,
+                    "reduction": r.reduction,
+                    "iterations": r.iterations,
+                    "check": bool(good),
+                    "mismatch": r.mismatch,
+                }
+            )
+    out(_table(cells, "changed members"))
+    for line in buf.getvalue().splitlines():
+        if line.startswith("figure:"):
+            out(line)
+    return ok, rows
+
+
+def _examples_verbose(args: argparse.Namespace) -> int:
+    """Every number of Examples 1–3 per method, then Example 4 in full."""
     from .examples import METHODS, paper_example
 
     methods = METHODS if args.method == "all" else (args.method,)
@@ -65,9 +246,9 @@ def cmd_examples(args: argparse.Namespace) -> int:
         failed.append("Example 4")
     if failed:
         print("error: checks failed for " + ", ".join(failed), file=sys.stderr)
-        return 1
+        return EXIT_CHECK
     print("all checks passed")
-    return 0
+    return EXIT_OK
 
 
 def _example4(png: str | None) -> int:
@@ -77,10 +258,100 @@ def _example4(png: str | None) -> int:
     return run_example4(png=png)
 
 
+def _export(args: argparse.Namespace) -> int:
+    from .modelfile import export_examples
+
+    out = _Out(args)
+    paths = export_examples(args.export)
+    if out.json:
+        print(json.dumps({"exported": [str(p) for p in paths]}))
+    out("wrote " + ", ".join(str(p) for p in paths))
+    out(f"next: pamix redesign {paths[0]} --out result.json --plot result.png")
+    return EXIT_OK
+
+
+# --------------------------------------------------------------------------------------
+# pamix redesign
+# --------------------------------------------------------------------------------------
+
+
+def cmd_redesign(args: argparse.Namespace) -> int:
+    """Solve a model file; print, save and draw the result."""
+    from .modelfile import load_model
+    from .results_io import save_result, summary_dict
+
+    out = _Out(args)
+    mf = load_model(args.model)
+    overrides = {} if args.method is None else {"method": args.method}
+    t0 = time.perf_counter()
+    res = mf.redesign(**overrides)
+    seconds = time.perf_counter() - t0
+    summary = summary_dict(res)
+    ok = bool(summary["check"]["ok"])
+    files: dict[str, str] = {}
+    if args.out:
+        save_result(res, args.out)
+        files["result"] = args.out
+    if args.plot:
+        _plot(res, args.plot)
+        files["plot"] = args.plot
+    if out.json:
+        doc = {"model": mf.path, "title": mf.title, **summary, "seconds": seconds, "files": files}
+        print(json.dumps(doc, indent=1, allow_nan=False))
+    out(f"{mf.title or mf.path}")
+    out(res.summary())
+    out(_changes_table(res))
+    out(f"check: {'ok' if ok else 'FAILED'}  ({seconds:.3g} s)")
+    if not ok and not out.quiet:
+        print("\n".join(summary["check"]["failures"]), file=sys.stderr)
+    for what, path in files.items():
+        out(f"{what}: {path}")
+    return EXIT_OK if ok else EXIT_CHECK
+
+
+def _changes_table(res: Any) -> str:
+    lines = [f"  {'variable':<10s}{'value':>12s}{'change':>13s}{'new value':>12s}{'bounds':>22s}"]
+    for name, s, d, lo, hi in zip(res.names, res.s, res.delta, res.lower, res.upper):
+        v = s + d
+        at = ""
+        if np.isfinite(lo) and abs(v - lo) <= 1e-7 * max(1.0, abs(lo)):
+            at = "  at lower bound"
+        elif np.isfinite(hi) and abs(v - hi) <= 1e-7 * max(1.0, abs(hi)):
+            at = "  at upper bound"
+        b = f"[{lo:.4g}, {hi:.4g}]"
+        lines.append(f"  {name:<10s}{s:>12.5g}{d:>+13.5g}{v:>12.5g}{b:>22s}{at}")
+    return "\n".join(lines)
+
+
+def _plot(res: Any, path: str) -> None:
+    try:
+        import matplotlib
+    except ImportError:
+        raise InputError(
+            "--plot: needs matplotlib (pip install 'pamix[plot]' or pip install matplotlib)"
+        ) from None
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from .plots import plot_overview
+
+    fig = plot_overview(res, path)
+    plt.close(fig)
+
+
+# --------------------------------------------------------------------------------------
+# pamix scaling
+# --------------------------------------------------------------------------------------
+
+
 def add_scaling_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     """``pamix scaling``: size sweep of the exact redesign at scale (helper "scale")."""
     sc = sub.add_parser(
-        "scaling", help="size sweep of the large-scale exact redesign: CSV, JSON and a log-log PNG"
+        "scaling",
+        help="size sweep of the large-scale exact redesign: CSV, JSON and a log-log PNG",
+        description="Size sweep of the large-scale exact redesign on generated planar truss "
+        "towers: prints a table of seconds per phase and writes STEM.csv, STEM.json, STEM.png.",
+        epilog=_EPILOG,
     )
     sc.add_argument(
         "--sizes",
@@ -89,6 +360,7 @@ def add_scaling_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore
     )
     sc.add_argument("--out", default="scaling", help="output stem (writes STEM.csv/.json/.png)")
     sc.add_argument("--no-plot", action="store_true", help="skip the PNG (no matplotlib needed)")
+    sc.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     sc.set_defaults(func=cmd_scaling)
 
 
@@ -101,9 +373,8 @@ def cmd_scaling(args: argparse.Namespace) -> int:
         if any(len(t) != 2 for t in sizes):
             raise ValueError
     except ValueError:
-        print(f"error: --sizes: expected e.g. 2x2,4x8, got {args.sizes!r}", file=sys.stderr)
-        return 2
-    rows = sweep(sizes)  # type: ignore[arg-type]
+        raise InputError(f"--sizes: expected e.g. 2x2,4x8, got {args.sizes!r}") from None
+    rows = sweep(sizes, progress=not args.quiet)  # type: ignore[arg-type]
     head = ["states", "terms", "d"] + [p[:8] for p in PHASES] + ["total", "RSS MiB"]
     print(" ".join(f"{h:>9}" for h in head))
     for r in rows:
@@ -115,14 +386,34 @@ def cmd_scaling(args: argparse.Namespace) -> int:
     bad = [r for r in rows if not r["closed_loop_residual"] <= 1e-9]
     if bad:
         print("error: closed-loop check failed for some sizes", file=sys.stderr)
-        return 1
-    return 0
+        return EXIT_CHECK
+    return EXIT_OK
+
+
+# --------------------------------------------------------------------------------------
+# the parser
+# --------------------------------------------------------------------------------------
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="pamix", description=__doc__)
-    sub = p.add_subparsers(dest="command", required=True)
-    ex = sub.add_parser("examples", help="run the paper's examples and compare with its numbers")
+    from . import __version__
+
+    p = argparse.ArgumentParser(
+        prog="pamix",
+        description="Optimal mix of passive and active control in structures (Lu & Skelton): "
+        "redesign a structure so that a given closed loop needs the least active power.",
+        epilog=_EPILOG,
+    )
+    p.add_argument("--version", action="version", version=f"pamix {__version__}")
+    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    ex = sub.add_parser(
+        "examples",
+        help="run the paper's examples and compare with its numbers",
+        description="Run the paper's Examples 1-3 with every method and Example 4 (FE frame); "
+        "print one table per example: the paper's numbers, then each method's U0, U, "
+        "reduction, iterations and check.",
+        epilog=_EPILOG,
+    )
     ex.add_argument(
         "--method",
         default="all",
@@ -135,15 +426,64 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="PNG",
         help="where to draw Example 4's frame and redesign (default: example4.png; 'none' skips it)",
     )
+    ex.add_argument(
+        "-v", "--verbose", action="store_true", help="every element change, residual and note"
+    )
+    ex.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors")
+    ex.add_argument("--json", action="store_true", help="print the tables as JSON on stdout")
+    ex.add_argument(
+        "--export",
+        metavar="DIR",
+        help="write the examples as model files (example1.toml ... example4.toml) into DIR "
+        "and stop",
+    )
     ex.set_defaults(func=cmd_examples)
+
+    rd = sub.add_parser(
+        "redesign",
+        help="redesign the structure of a model file (TOML) for least active power",
+        description="Read a model file (docs/model-files.md; `pamix examples --export DIR` "
+        "writes four), solve the redesign, print the changes and check the result.",
+        epilog=_EPILOG,
+    )
+    rd.add_argument("model", metavar="MODEL.toml", help="the model file")
+    rd.add_argument(
+        "--method",
+        choices=["exact", "algorithm1", "algorithm2"],
+        help="solver (default: the file's [redesign] method, else exact)",
+    )
+    rd.add_argument("--out", metavar="RESULT.json", help="save the result (pamix.load_result)")
+    rd.add_argument(
+        "--json",
+        action="store_true",
+        help="print the result as JSON on stdout (U0, U, reduction, delta by name, converged, ...)",
+    )
+    rd.add_argument(
+        "--plot",
+        metavar="PNG",
+        help="draw the changes, the structure and the impulse responses (needs matplotlib)",
+    )
+    rd.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors")
+    rd.set_defaults(func=cmd_redesign)
     add_scaling_parser(sub)
     return p
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Entry point of ``pamix``; returns the exit status (0 ok, 1 check failed, 2 bad input)."""
     np.set_printoptions(precision=4, suppress=True, linewidth=120)
-    args = build_parser().parse_args(argv)
-    return int(args.func(args))
+    try:
+        args = build_parser().parse_args(argv)
+    except SystemExit as exc:  # argparse: --help / --version (0), a usage error (2)
+        return int(exc.code or 0) if not isinstance(exc.code, str) else EXIT_INPUT
+    try:
+        return int(args.func(args))
+    except (InputError, InfeasibleError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_INPUT
+    except PamixError as exc:  # degenerate optimum, no convergence, numerical failure
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_CHECK
 
 
 if __name__ == "__main__":

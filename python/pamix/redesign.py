@@ -556,6 +556,49 @@ class RedesignResult:
             f"closed_loop_residual={self.closed_loop_residual:.1e}>"
         )
 
+    # --- ecosystem (issue 13) ---
+    def save(self, path: Any) -> None:
+        """Write the result to JSON (:func:`pamix.save_result`; read back with :func:`pamix.load_result`)."""
+        from .results_io import save_result
+
+        save_result(self, path)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The main numbers as JSON-ready values (:func:`pamix.results_io.summary_dict`)."""
+        from .results_io import summary_dict
+
+        return summary_dict(self)
+
+    def statespace(self, which: str = "redesigned", inputs: str = "impulse") -> Any:
+        """The redesigned (or ``"ideal"``) closed loop as a ``control.StateSpace`` (:func:`pamix.interop.statespace`)."""
+        from .interop import statespace
+
+        return statespace(self, which, inputs)
+
+    def plot_changes(self, ax: Any = None, **kw: Any) -> Any:
+        """Bars of the changes against the bounds (:func:`pamix.plots.plot_changes`)."""
+        from .plots import plot_changes
+
+        return plot_changes(self, ax=ax, **kw)
+
+    def plot_response(self, **kw: Any) -> Any:
+        """Ideal vs redesigned impulse responses and effort (:func:`pamix.plots.plot_response`)."""
+        from .plots import plot_response
+
+        return plot_response(self, **kw)
+
+    def plot_structure(self, model: Any = None, ax: Any = None) -> Any:
+        """The structure coloured by the changes (:func:`pamix.plots.plot_structure`)."""
+        from .plots import plot_structure
+
+        return plot_structure(self, model=model, ax=ax)
+
+    def plot(self, path: Any = None, **kw: Any) -> Any:
+        """All three pictures in one figure, saved to ``path`` (:func:`pamix.plots.plot_overview`)."""
+        from .plots import plot_overview
+
+        return plot_overview(self, path, **kw)
+
 
 def _closed_loop(M, D, K, B, G, H) -> np.ndarray:  # noqa: ANN001
     n = M.shape[0]
