@@ -80,24 +80,25 @@ class _Source:
         """1-based line of ``key`` inside ``[table]`` (or of the table header)."""
         cur = ""
         header_line = None
-        parts = table.split(".") if table else []
+        depth = 0  # open brackets of a multi-line array value
+        want = ".".join((table.split(".") if table else []) + ([key] if key else []))
         for i, raw in enumerate(self.lines, start=1):
-            s = raw.strip()
-            m = re.match(r"^\[\[?\s*([^\]]+?)\s*\]\]?", s)
-            if m:
-                cur = m.group(1).replace(" ", "").replace('"', "")
-                if cur == table and header_line is None:
-                    header_line = i
-                continue
-            if key is None:
-                continue
-            km = re.match(r"^([A-Za-z0-9_\-.\" ]+?)\s*=", s)
-            if not km:
-                continue
-            full = (cur + "." if cur else "") + km.group(1).replace(" ", "").replace('"', "")
-            want = ".".join(parts + [key])
-            if full == want or (full.startswith(want + ".") and key):
-                return i
+            s = re.sub(r'"[^"]*"|\'[^\']*\'', '""', raw.split("#", 1)[0]).strip()
+            if depth == 0:
+                m = re.match(r"^\[\[?\s*([A-Za-z0-9_\-.\" ]+?)\s*\]\]?$", s)
+                if m:
+                    cur = m.group(1).replace(" ", "").replace('"', "")
+                    if cur == table and header_line is None:
+                        header_line = i
+                    continue
+                km = re.match(r"^([A-Za-z0-9_\-.\" ]+?)\s*=", s)
+                if km and key is not None:
+                    name = km.group(1).replace(" ", "").replace('"', "")
+                    full = (cur + "." if cur else "") + name
+                    if full == want or full.startswith(want + "."):
+                        return i
+                s = s.split("=", 1)[1] if km else s
+            depth = max(0, depth + s.count("[") + s.count("{") - s.count("]") - s.count("}"))
         return header_line
 
     def error(self, table: str, key: str | None, msg: str) -> InputError:
@@ -122,7 +123,7 @@ class _Ctx:
         if ev is None or isinstance(ev, _FileError):
             return False
         if isinstance(ev, (PamixError, ValueError, TypeError, KeyError, IndexError)):
-            msg = str(ev).strip("'\"") if not isinstance(ev, KeyError) else f"missing {ev}"
+            msg = f"the key {ev} is missing" if isinstance(ev, KeyError) else str(ev)
             raise _FileError(str(self.src.error(self.table, self.key, msg))) from None
         return False
 
@@ -374,6 +375,8 @@ def _build(data: dict[str, Any], src: _Source, base: Path) -> ModelFile:
         if key in bd:
             with _Ctx(src, "bounds", key):
                 kw[key] = _bound(bd[key])
+    # names of the design variables (FE: they depend on [redesign] variables, set below)
+    known_names: list[str] | None = list(model.names) if kind == "lumped" else None
     if R is not None:
         kw["R"] = R
     if "X0" in rd:
@@ -413,11 +416,26 @@ def _build(data: dict[str, Any], src: _Source, base: Path) -> ModelFile:
                     f"only law = 'linear' (first-order linking) is offered, got {law!r}"
                 )
             kw["law"] = law
+        known_names = variable_names(model, kw["variables"])
     else:
         for key in ("variables", "members", "law"):
             if key in rd:
                 raise _FileError(
                     str(src.error("redesign", key, "applies to FE and matrix models only"))
+                )
+    for key in ("lower", "upper"):
+        if isinstance(kw.get(key), dict):
+            bad = [n for n in kw[key] if n not in known_names]
+            if bad:
+                raise _FileError(
+                    str(
+                        src.error(
+                            "bounds",
+                            key,
+                            f"unknown design variable {bad[0]!r} "
+                            f"(known: {', '.join(known_names or [])})",
+                        )
+                    )
                 )
     if "options" in rd:
         with _Ctx(src, "redesign", "options"):
