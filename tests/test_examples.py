@@ -78,12 +78,15 @@ def test_cli_examples_exit_zero(capsys, tmp_path) -> None:
     from pamix.cli import main
 
     png = tmp_path / "frame.png"
-    assert main(["examples", "--plot", str(png)]) == 0
+    assert main(["examples", "--verbose", "--plot", str(png)]) == 0
     out = capsys.readouterr().out
     assert "Example 3" in out and "check: ok" in out and "FAILED" not in out
     assert png.stat().st_size > 0 and f"figure: {png}" in out
     assert main(["examples", "--method", "exact", "--plot", "none"]) == 0
     assert "figure:" not in capsys.readouterr().out
+    png.unlink()
+    assert main(["examples", "--method", "exact", "--plot", str(png)]) == 0  # compact tables
+    assert png.stat().st_size > 0 and f"figure: {png}" in capsys.readouterr().out
 
 
 def test_docstring_examples_run() -> None:
