@@ -162,7 +162,7 @@ def _example4_table(args: argparse.Namespace, out: _Out) -> tuple[bool, list[dic
     buf = io.StringIO()
     ok = run_example4(png=png, out=buf) == 0  # draws the figure; its text is --verbose's
     out("\nExample 4  (the frame's geometry is a documented guess: Figure 3 is missing)")
-    db = PAPER["db"]
+    db = np.asarray(PAPER["db"])
     paper_changes = "  ".join(f"Δb{i + 1} {db[i]:+.4f}" for i in np.flatnonzero(db))
     cells = [_cells("paper", PAPER["U0"], PAPER["U"], PAPER["reduction"], None, "", paper_changes)]
     rows: list[dict[str, Any]] = []

@@ -119,13 +119,12 @@ class _Ctx:
     def __enter__(self) -> None:
         return None
 
-    def __exit__(self, et: Any, ev: Any, tb: Any) -> bool:
+    def __exit__(self, et: Any, ev: Any, tb: Any) -> None:
         if ev is None or isinstance(ev, _FileError):
-            return False
+            return
         if isinstance(ev, (PamixError, ValueError, TypeError, KeyError, IndexError)):
             msg = f"the key {ev} is missing" if isinstance(ev, KeyError) else str(ev)
             raise _FileError(str(self.src.error(self.table, self.key, msg))) from None
-        return False
 
 
 class _FileError(InputError):
@@ -425,7 +424,7 @@ def _build(data: dict[str, Any], src: _Source, base: Path) -> ModelFile:
                 )
     for key in ("lower", "upper"):
         if isinstance(kw.get(key), dict):
-            bad = [n for n in kw[key] if n not in known_names]
+            bad = [n for n in kw[key] if n not in (known_names or [])]
             if bad:
                 raise _FileError(
                     str(
@@ -516,7 +515,7 @@ def _structure(st: dict[str, Any], src: _Source, base: Path) -> tuple[Any, str]:
                     raise ValueError(f"expected {n} values (one per column of {bk})")
         # LumpedStructure names the argument; attribute its message to the right key
         try:
-            model = LumpedStructure(**mats, **vals)
+            model: Any = LumpedStructure(**mats, **vals)
         except InputError as exc:
             key = str(exc).split(":", 1)[0].strip()
             raise _FileError(
@@ -590,14 +589,15 @@ def _structure(st: dict[str, Any], src: _Source, base: Path) -> tuple[Any, str]:
         default = "default" if "default" in secs else (next(iter(secs)) if len(secs) == 1 else None)
         for p in props:
             vals_p = np.empty(nm)
-            for e, sname in enumerate(secnames):
-                sname = sname or default
+            for e, sname0 in enumerate(secnames):
+                sname = sname0 or default
                 with _Ctx(src, T, "members"):
                     if sname is None or sname not in secs:
                         raise ValueError(
                             f"member {e}: section {sname!r} is not defined "
                             f"(sections: {', '.join(secs)})"
                         )
+                assert sname is not None
                 sec = secs[sname]
                 if p in sec:
                     with _Ctx(src, T + ".sections." + sname, p):
@@ -621,7 +621,7 @@ def _structure(st: dict[str, Any], src: _Source, base: Path) -> tuple[Any, str]:
                     raise ValueError(f"{p} is required (a number, or one per member)")
                 per[p] = _vector(st[p], nm)
     with _Ctx(src, T, "supports"):
-        sup = []
+        sup: list[Any] = []
         for item in st.get("supports", []):
             if isinstance(item, list):
                 if len(item) != 2:
@@ -806,7 +806,7 @@ def _controller(
         with _Ctx(src, T, "R"):
             Rc = _weight(c.get("R", 1.0), m)
         with _Ctx(src, T, None):
-            res = control.lqr(A, Bs, Q, Rc)
+            res: Any = control.lqr(A, Bs, Q, Rc)
         K = res.K
         info: dict[str, Any] = {"type": "lqr", "result": res}
     else:
@@ -839,10 +839,10 @@ def _controller(
     # full-state u = -K x  ->  G H = -K
     with _Ctx(src, "sensors", "H"):
         G = -K @ np.linalg.pinv(H)
-        err = np.linalg.norm(G @ H + K) / max(np.linalg.norm(K), 1e-300)
+        err = float(np.linalg.norm(G @ H + K)) / max(float(np.linalg.norm(K)), 1e-300)
         if err > 1e-9:
             raise ValueError(
-                f"an {typ.upper()} controller is full-state feedback u = -K x; the sensors H "
+                f"an {str(typ).upper()} controller is full-state feedback u = -K x; the sensors H "
                 f"must measure the whole state (G H = -K misses by {err:.1e} relative)"
             )
     return G, info

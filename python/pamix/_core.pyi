@@ -1,0 +1,116 @@
+"""Type stubs of the Rust extension ``pamix._core`` (rust/src/python.rs).
+
+Checked against the built module by ``python -m mypy.stubtest pamix._core`` (CI); the public,
+documented API is the Python layer (pamix.redesign, pamix.lyap, pamix.fem, pamix.control).
+Every function raises ``ValueError`` (pamix.InputError and friends) on bad input and
+``RuntimeError`` subclasses on numerical failure.
+"""
+
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+_F = NDArray[np.float64]
+_I = NDArray[np.int64]
+
+__all__ = [
+    "__version__",
+    "lyap",
+    "lyap_residual",
+    "redesign_terms",
+    "redesign_defaults",
+    "assemble_power_qp",
+    "fem_truss",
+    "fem_frame2d",
+    "care",
+    "lyap_balanced",
+    "scale_redesign",
+]
+
+__version__: str
+
+def lyap(a: _F, q: _F) -> _F:
+    """X solving A X + X Aᵀ + Q = 0 (Bartels–Stewart on faer)."""
+
+def lyap_balanced(a: _F, q: _F) -> _F:
+    """Lyapunov solve after diagonal balancing of A (structural models)."""
+
+def lyap_residual(a: _F, x: _F, q: _F) -> float:
+    """‖AX + XAᵀ + Q‖_F / (2‖A‖_F‖X‖_F + ‖Q‖_F)."""
+
+def redesign_defaults() -> dict[str, Any]:
+    """The default redesign options (method, rank_tol, max_iter, alpha, eps, printed, ...)."""
+
+def redesign_terms(
+    m: _F,
+    d: _F,
+    k: _F,
+    b: _F,
+    h: _F,
+    g: _F,
+    terms: _F,
+    kinds: _I,
+    t_rows: _I,
+    t_cols: _I,
+    t_vals: _F,
+    n_vars: int,
+    identity: bool,
+    s: _F,
+    lower: _F,
+    upper: _F,
+    r: _F | None = None,
+    x0: _F | None = None,
+    names: list[str] | None = None,
+    method: str = "exact",
+    rank_tol: float | None = None,
+    max_iter: int | None = None,
+    alpha: float | None = None,
+    eps: float | None = None,
+    printed: bool | None = None,
+    rho0: float | None = None,
+    rho_max: float | None = None,
+    check_stability: bool | None = None,
+) -> dict[str, Any]:
+    """The redesign over elementary terms; the dict behind pamix.RedesignResult."""
+
+def assemble_power_qp(ahat: _F, lam: _F, y: _F, r: _F, g: _F) -> tuple[_F, _F, float]:
+    """(P, q, U0) of the Hadamard assembly P = (ÂᵀRÂ) ∘ (Λ Y Λᵀ)."""
+
+def fem_truss(
+    nodes: _F, members: _I, e: _F, rho: _F, a: _F, fixed: _I, consistent: bool
+) -> dict[str, Any]:
+    """Truss element matrices, assembly and rank-one terms (see pamix.fem.Truss)."""
+
+def fem_frame2d(
+    nodes: _F, members: _I, e: _F, rho: _F, a: _F, inertia: _F, fixed: _I
+) -> dict[str, Any]:
+    """Plane frame element matrices, assembly and rank-one terms (see pamix.fem.Frame2D)."""
+
+def care(
+    a: _F,
+    b: _F,
+    q: _F,
+    r: _F,
+    k0: _F | None,
+    tol: float,
+    max_iter: int,
+    sign: bool = True,
+) -> tuple[_F, _F, int, int, float, float, str]:
+    """(P, K, iterations, sign_iterations, residual, step, start) of the CARE."""
+
+def scale_redesign(
+    terms: _F,
+    kinds: _I,
+    s: _F,
+    lower: _F,
+    b: _F,
+    h: _F,
+    g: _F,
+    upper: _F | None = None,
+    r: _F | None = None,
+    x0: _F | None = None,
+    rank_rtol: float = 1e-10,
+    nullspace: str = "auto",
+) -> dict[str, Any]:
+    """The O(n²)-memory exact redesign (pamix.redesign_large)."""
