@@ -121,7 +121,10 @@ class MatrixModel:
             The element's stiffness and mass contributions (symmetric positive semidefinite),
             at least one of them.
 
-        Returns the model (calls chain).
+        Returns
+        -------
+        MatrixModel
+            The model itself, so that calls chain.
         """
         if not isinstance(name, str) or not name:
             raise InputError("name: an element needs a non-empty name")

@@ -1,0 +1,41 @@
+# Documentation of pamix: `pip install ".[docs]" && mkdocs build --strict` (no Rust build
+# needed: mkdocstrings reads the docstrings statically, it does not import pamix).
+site_name: pamix
+site_description: Optimal mix of passive and active control in structures
+docs_dir: docs
+site_dir: site
+theme:
+  name: readthedocs
+nav:
+  - Home: index.md
+  - Model files: model-files.md
+  - Command line: cli.md
+  - Results, pictures, python-control: results.md
+  - Reproduction of the paper: reproduction.md
+  - Validation: validation.md
+  - Performance: performance.md
+  - Architecture: architecture.md
+  - API reference: api.md
+not_in_nav: |
+  README-lead.md
+exclude_docs: |
+  _hooks.py
+hooks:
+  - docs/_hooks.py
+plugins:
+  - search
+  - mkdocstrings:
+      handlers:
+        python:
+          paths: [python]
+          options:
+            docstring_style: numpy
+            show_source: false
+            show_root_heading: true
+            heading_level: 3
+            members_order: source
+            filters: ["!^_"]
+markdown_extensions:
+  - tables
+  - toc:
+      permalink: true
