@@ -484,6 +484,11 @@ def main(argv: list[str] | None = None) -> int:
     except PamixError as exc:  # degenerate optimum, no convergence, numerical failure
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_CHECK
+    except BrokenPipeError:  # `pamix examples | head`: the reader left, nothing is wrong
+        import os
+
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return EXIT_OK
 
 
 if __name__ == "__main__":
