@@ -350,6 +350,8 @@ def _draw_lumped(res: Any, st: Any, ax: Any) -> None:
                     ls=ls,
                 )
                 ax.add_patch(arc)
+                for i in nz[1:-1]:  # an element joining more than two coordinates
+                    ax.plot([xs[i], xs[i]], [y0, y0 + (0.35 if up else -0.35)], ls, color=c, lw=2)
                 ym = y0 + (h if up else -h)
                 ax.text(
                     (xs[a] + xs[b]) / 2,
