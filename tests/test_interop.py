@@ -37,11 +37,12 @@ def test_same_loop_same_states_different_effort(res: pamix.RedesignResult) -> No
     assert np.allclose(C0[6:], res.plant("original").G @ res.plant("original").H)
     assert np.allclose(C1[6:], res.Ga @ res.plant("original").H)
     # the power is the H2 norm² of the effort channel: U = trace(Ga H X Hᵀ Gaᵀ)
+    from scipy.linalg import solve_continuous_lyapunov  # an independent Gramian
+
     for sys_, U in ((ideal, res.U0), (new, res.U)):
-        eff = control.ss(sys_.A, sys_.B, np.asarray(sys_.C)[6:], np.zeros((2, 3)))
-        gram = control.gram(eff, "c")
-        P = np.asarray(eff.C) @ gram @ np.asarray(eff.C).T
-        assert abs(np.trace(P) - U) <= 1e-9 * res.U0
+        A, B, C = (np.asarray(m) for m in (sys_.A, sys_.B, sys_.C))
+        gram = solve_continuous_lyapunov(A, -B @ B.T)
+        assert abs(np.trace(C[6:] @ gram @ C[6:].T) - U) <= 1e-9 * res.U0
 
 
 def test_force_inputs_use_the_redesigned_mass(res: pamix.RedesignResult) -> None:
