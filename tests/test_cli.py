@@ -15,7 +15,7 @@ import pamix
 from pamix.cli import main
 
 
-@pytest.mark.parametrize("cmd", [[], ["examples"], ["redesign"], ["scaling"]])
+@pytest.mark.parametrize("cmd", [[], ["examples"], ["redesign"], ["show"], ["scaling"]])
 def test_help_everywhere(cmd: list[str], capsys: pytest.CaptureFixture[str]) -> None:
     assert main([*cmd, "--help"]) == 0
     out = capsys.readouterr().out
@@ -50,6 +50,10 @@ def test_the_new_user_story(tmp_path: Path, capsys: pytest.CaptureFixture[str]) 
     # the edit changed the answer: Example 1 as printed ends at m3 = 5
     ref = pamix.examples.paper_example(1).run()
     assert res.U > ref.U
+    # the saved result shows again, checked, as JSON
+    assert main(["show", str(out_json), "--json"]) == 0
+    shown = json.loads(capsys.readouterr().out)
+    assert shown["U"] == doc["U"] and shown["delta"] == doc["delta"] and shown["check"]["ok"]
     import matplotlib.image as mpimg
 
     img = mpimg.imread(str(png))

@@ -7,6 +7,7 @@ Commands:
   ``--export DIR`` writes the examples as model files instead.
 * ``pamix redesign MODEL.toml`` — solve a model file (docs/model-files.md); ``--out``
   saves the result as JSON, ``--json`` prints it, ``--plot`` draws it.
+* ``pamix show RESULT.json`` — print, check and draw a saved result.
 * ``pamix scaling`` — size sweep of the large-scale exact redesign.
 
 Exit status: 0 success; 1 a check failed (closed loop not kept, bounds violated, not
@@ -309,6 +310,26 @@ def cmd_redesign(args: argparse.Namespace) -> int:
     return EXIT_OK if ok else EXIT_CHECK
 
 
+def cmd_show(args: argparse.Namespace) -> int:
+    """Print (and draw) a result saved by ``pamix redesign --out``; re-run its check."""
+    from .results_io import load_result, summary_dict
+
+    out = _Out(args)
+    res = load_result(args.result)
+    summary = summary_dict(res)
+    ok = bool(summary["check"]["ok"])
+    if args.plot:
+        _plot(res, args.plot)
+    if out.json:
+        print(json.dumps({"result": args.result, **summary}, indent=1, allow_nan=False))
+    out(res.summary())
+    out(_changes_table(res))
+    out(f"check: {'ok' if ok else 'FAILED'}")
+    if args.plot:
+        out(f"plot: {args.plot}")
+    return EXIT_OK if ok else EXIT_CHECK
+
+
 def _changes_table(res: Any) -> str:
     lines = [f"  {'variable':<10s}{'value':>12s}{'change':>13s}{'new value':>12s}{'bounds':>22s}"]
     for name, s, d, lo, hi in zip(res.names, res.s, res.delta, res.lower, res.upper):
@@ -465,6 +486,19 @@ def build_parser() -> argparse.ArgumentParser:
     )
     rd.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors")
     rd.set_defaults(func=cmd_redesign)
+
+    sh = sub.add_parser(
+        "show",
+        help="print, check and draw a result saved by `pamix redesign --out`",
+        description="Load a result file (JSON), re-run its independent check, print the "
+        "summary and the changes; --plot draws the three pictures.",
+        epilog=_EPILOG,
+    )
+    sh.add_argument("result", metavar="RESULT.json", help="a file written by --out")
+    sh.add_argument("--json", action="store_true", help="print the summary as JSON on stdout")
+    sh.add_argument("--plot", metavar="PNG", help="draw the pictures (needs matplotlib)")
+    sh.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors")
+    sh.set_defaults(func=cmd_show)
     add_scaling_parser(sub)
     return p
 
