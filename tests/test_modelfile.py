@@ -157,9 +157,12 @@ def test_truss_file_sections_lqr_and_redesign(tmp_path: Path) -> None:
 
 def test_members_subset(tmp_path: Path) -> None:
     text = _TRUSS.replace('variables = "area"', 'variables = "area"\n    members = [4, 5]')
-    text = text.replace("upper = {A1 = 2.0}", "upper = {A5 = 2.0}")
-    res = modelfile.load_model(_write(tmp_path, text)).redesign()
+    sub = text.replace("upper = {A1 = 2.0}", "upper = {A5 = 2.0}")
+    res = modelfile.load_model(_write(tmp_path, sub)).redesign()
     assert res.names == ["A5", "A6"] and res.check()
+    # a bound on a member that may not change is refused, naming the key
+    with pytest.raises(pamix.InputError, match=r"\[bounds\] upper: unknown design variable 'A1'"):
+        modelfile.load(_write(tmp_path, text))
 
 
 def _lumped_chain() -> pamix.LumpedStructure:
@@ -269,6 +272,7 @@ def _line(text: str, start: str) -> int:
             "unknown design variable 'm9'",
         ),
         ('method = "exact"', 'method = "newton"', "[redesign] method", "expected one of"),
+        ("lower = { m3 = 5.0 }", "lower = [0.0, 1.0]", "[bounds] lower", "one value per design"),
         ('H = "full state"', "H = [[1.0, 0.0]]", "[sensors] H", "expected 6 columns"),
     ],
 )

@@ -416,6 +416,8 @@ def _build(data: dict[str, Any], src: _Source, base: Path) -> ModelFile:
                 )
             kw["law"] = law
         known_names = variable_names(model, kw["variables"])
+        if "members" in kw:
+            known_names = [known_names[i] for i in kw["members"]]
     else:
         for key in ("variables", "members", "law"):
             if key in rd:
@@ -423,8 +425,20 @@ def _build(data: dict[str, Any], src: _Source, base: Path) -> ModelFile:
                     str(src.error("redesign", key, "applies to FE and matrix models only"))
                 )
     for key in ("lower", "upper"):
-        if isinstance(kw.get(key), dict):
-            bad = [n for n in kw[key] if n not in (known_names or [])]
+        v = kw.get(key)
+        if isinstance(v, np.ndarray) and known_names is not None and v.size != len(known_names):
+            raise _FileError(
+                str(
+                    src.error(
+                        "bounds",
+                        key,
+                        f"expected one value per design variable ({len(known_names)}: "
+                        f"{', '.join(known_names)}), found {v.size}",
+                    )
+                )
+            )
+        if isinstance(v, dict):
+            bad = [n for n in v if n not in (known_names or [])]
             if bad:
                 raise _FileError(
                     str(
