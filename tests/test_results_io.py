@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 import pamix
+import pamix.results_io
 from pamix import modelfile
 from pamix.examples import paper_example
 
@@ -106,3 +107,20 @@ def test_method_and_summary_dict(tmp_path: Path) -> None:
     assert d["delta"]["m3"] == res.dm[2] and d["converged"] is True
     assert d["check"]["ok"] is True
     assert pamix.load_result(tmp_path / "m.json").U == res.U
+
+
+def test_summary_of_a_large_scale_result() -> None:
+    """pamix.redesign dispatches ≥ 1,000 elements to pamix.scaling: the summary still works."""
+    from pamix.cli import _changes_table
+    from pamix.results_io import summary_dict
+    from pamix.scaling import truss_problem
+
+    p = truss_problem(8, 20)
+    res = pamix.redesign_large(**p)
+    d = summary_dict(res)
+    assert d["U"] == res.U and d["check"]["ok"] and d["null_dim"] == res.null["dim"]
+    assert list(d["delta"])[:2] == ["k1", "k2"] and len(d["delta"]) == res.delta.size
+    assert d["values"]["m1"] == p["m"][0] + d["delta"]["m1"]
+    assert "large-scale" in _changes_table(res)
+    with pytest.raises(pamix.InputError, match="redesign_large"):
+        pamix.results_io.result_to_dict(res)

@@ -331,6 +331,8 @@ def cmd_show(args: argparse.Namespace) -> int:
 
 
 def _changes_table(res: Any) -> str:
+    if not all(hasattr(res, a) for a in ("names", "s", "lower", "upper")):
+        return "  (a large-scale result: the changes are in --json and --out is not offered)"
     lines = [f"  {'variable':<10s}{'value':>12s}{'change':>13s}{'new value':>12s}{'bounds':>22s}"]
     for name, s, d, lo, hi in zip(res.names, res.s, res.delta, res.lower, res.upper):
         v = s + d

@@ -183,21 +183,27 @@ def summary_dict(res: Any, check: bool = True) -> dict[str, Any]:
     ``closed_loop_residual``, ``null_dim`` (feasible-subspace dimension), ``kkt`` (the
     scalar residuals) and, with ``check=True``, ``check`` (``ok`` and the failures).
     """
-    names = list(res.names)
+    names, values = _names_values(res)
+    kkt = getattr(res, "kkt", None)
+    if kkt is None:  # pamix.scaling.ScaleResult (the large-scale path): its QP certificate
+        kkt = getattr(res, "qp", {})
+    checks = getattr(res, "checks", {})
+    clr = getattr(res, "closed_loop_residual", checks.get("closed_loop_residual", float("nan")))
+    null_dim = getattr(res, "null_dim", getattr(res, "null", {}).get("dim", -1))
     out: dict[str, Any] = {
         "method": res.method,
         "status": getattr(res, "status", "optimal" if res.converged else "not converged"),
         "converged": bool(res.converged),
         "iterations": int(res.iterations),
-        "message": str(res.message),
+        "message": str(getattr(res, "message", "")),
         "U0": float(res.U0),
         "U": float(res.U),
         "reduction": float(res.reduction),
         "delta": {n: float(x) for n, x in zip(names, res.delta)},
-        "values": {n: float(x) for n, x in zip(names, res.values)},
-        "closed_loop_residual": float(res.closed_loop_residual),
-        "null_dim": int(getattr(res, "null_dim", -1)),
-        "kkt": {k: float(v) for k, v in res.kkt.items() if np.ndim(v) == 0},
+        "values": {n: float(x) for n, x in zip(names, values)},
+        "closed_loop_residual": float(clr),
+        "null_dim": int(null_dim),
+        "kkt": {k: float(v) for k, v in kkt.items() if np.ndim(v) == 0 and not isinstance(v, str)},
     }
     if check:
         try:
@@ -206,6 +212,22 @@ def summary_dict(res: Any, check: bool = True) -> dict[str, Any]:
         except Exception as exc:  # a degenerate result raises even without raise_on_failure
             out["check"] = {"ok": False, "failures": [str(exc)]}
     return _enc(out)
+
+
+def _names_values(res: Any) -> tuple[list[str], np.ndarray]:
+    """Variable names and values after redesign (also for pamix.scaling.ScaleResult)."""
+    if hasattr(res, "names"):
+        return list(res.names), np.asarray(res.values)
+    counts = getattr(res, "counts", None)
+    parts = getattr(res, "parts", {})
+    if counts and all(k in parts for k in ("k", "d", "m")):
+        nk, nd, nm = counts
+        names = [f"k{i + 1}" for i in range(nk)] + [f"d{i + 1}" for i in range(nd)]
+        names += [f"m{i + 1}" for i in range(nm)]
+        s = np.concatenate([np.asarray(parts[k], dtype=float) for k in ("k", "d", "m")])
+        return names, s + np.asarray(res.delta)
+    n = np.asarray(res.delta).size
+    return [f"g[{i}]" for i in range(n)], np.full(n, np.nan)
 
 
 def result_to_dict(res: Any) -> dict[str, Any]:
