@@ -64,3 +64,21 @@ def test_model_file_page_example_loads(tmp_path: Path) -> None:
         p.write_text(text, encoding="utf-8")
         res = modelfile.load_model(p).redesign()
         assert res.check()
+
+
+def test_mkdocs_build_strict(tmp_path: Path) -> None:
+    """The documentation site, API reference included, builds without a warning."""
+    pytest.importorskip("mkdocs")
+    pytest.importorskip("mkdocstrings_handlers.python")
+    import subprocess
+    import sys
+
+    root = DOCS.parent
+    p = subprocess.run(
+        [sys.executable, "-m", "mkdocs", "build", "--strict", "-q", "-d", str(tmp_path / "site")],
+        cwd=root,
+        capture_output=True,
+        text=True,
+    )
+    assert p.returncode == 0, p.stderr[-3000:]
+    assert (tmp_path / "site" / "api" / "index.html").stat().st_size > 50_000
