@@ -104,3 +104,19 @@ def test_errors(lumped: pamix.RedesignResult) -> None:
         plots.impulse_responses(lumped, input=7)
     with pytest.raises(pamix.InputError, match="equally spaced"):
         plots.impulse_responses(lumped, t=[0.0, 1.0, 3.0])
+
+
+def test_without_matplotlib_the_message_says_what_to_install(
+    lumped: pamix.RedesignResult, monkeypatch: pytest.MonkeyPatch, tmp_path: Path
+) -> None:
+    import sys
+
+    from pamix.cli import main
+
+    for name in [m for m in sys.modules if m == "matplotlib" or m.startswith("matplotlib.")]:
+        monkeypatch.delitem(sys.modules, name)
+    monkeypatch.setitem(sys.modules, "matplotlib", None)  # import matplotlib -> ImportError
+    with pytest.raises(ImportError, match=r"pip install 'pamix\[plot\]'"):
+        plots.plot_changes(lumped)
+    path = str(modelfile.example_path(1))
+    assert main(["redesign", path, "--quiet", "--plot", str(tmp_path / "x.png")]) == 2
