@@ -58,6 +58,12 @@ def test_the_new_user_story(tmp_path: Path, capsys: pytest.CaptureFixture[str]) 
 
     img = mpimg.imread(str(png))
     assert img[..., :3].var() > 1e-3
+    # the three pictures as files
+    pics = tmp_path / "pics"
+    assert main(["redesign", str(f), "--quiet", "--plots", str(pics)]) == 0
+    for name in ("changes", "structure", "response"):
+        im = mpimg.imread(str(pics / f"{name}.png"))
+        assert im[..., :3].var() > 1e-3, name
 
 
 def test_redesign_human_output_and_quiet(capsys: pytest.CaptureFixture[str]) -> None:

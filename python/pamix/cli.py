@@ -296,6 +296,9 @@ def cmd_redesign(args: argparse.Namespace) -> int:
     if args.plot:
         _plot(res, args.plot)
         files["plot"] = args.plot
+    if args.plots:
+        for i, path in enumerate(_plots(res, args.plots)):
+            files[f"picture {i + 1}"] = path
     if out.json:
         doc = {"model": mf.path, "title": mf.title, **summary, "seconds": seconds, "files": files}
         print(json.dumps(doc, indent=1, allow_nan=False))
@@ -318,15 +321,19 @@ def cmd_show(args: argparse.Namespace) -> int:
     res = load_result(args.result)
     summary = summary_dict(res)
     ok = bool(summary["check"]["ok"])
+    pictures = []
     if args.plot:
         _plot(res, args.plot)
+        pictures.append(args.plot)
+    if args.plots:
+        pictures += _plots(res, args.plots)
     if out.json:
         print(json.dumps({"result": args.result, **summary}, indent=1, allow_nan=False))
     out(res.summary())
     out(_changes_table(res))
     out(f"check: {'ok' if ok else 'FAILED'}")
-    if args.plot:
-        out(f"plot: {args.plot}")
+    for path in pictures:
+        out(f"picture: {path}")
     return EXIT_OK if ok else EXIT_CHECK
 
 
@@ -346,20 +353,57 @@ def _changes_table(res: Any) -> str:
     return "\n".join(lines)
 
 
-def _plot(res: Any, path: str) -> None:
+def _pyplot(option: str, res: Any) -> Any:
     try:
         import matplotlib
     except ImportError:
         raise InputError(
-            "--plot: needs matplotlib (pip install 'pamix[plot]' or pip install matplotlib)"
+            f"{option}: needs matplotlib (pip install 'pamix[plot]' or pip install matplotlib)"
         ) from None
+    if not hasattr(res, "plant"):
+        raise InputError(f"{option}: not offered for large-scale (pamix.scaling) results")
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    return plt
+
+
+def _plot(res: Any, path: str) -> None:
+    plt = _pyplot("--plot", res)
     from .plots import plot_overview
 
     fig = plot_overview(res, path)
     plt.close(fig)
+
+
+def _plots(res: Any, directory: str) -> list[str]:
+    """The three pictures as DIR/changes.png, DIR/structure.png, DIR/response.png."""
+    from pathlib import Path
+
+    plt = _pyplot("--plots", res)
+    from .plots import plot_changes, plot_response, plot_structure
+
+    d = Path(directory)
+    try:
+        d.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InputError(f"--plots: cannot create {directory!r} ({exc.strerror or exc})") from None
+    written = []
+    for name, draw in (
+        ("changes", lambda: plot_changes(res).figure),
+        ("structure", lambda: plot_structure(res).figure),
+        ("response", lambda: plot_response(res)),
+    ):
+        try:
+            fig = draw()
+        except InputError as exc:  # e.g. a matrix model has no geometry to draw
+            print(f"warning: --plots: {name}: {exc}", file=sys.stderr)
+            continue
+        path = d / f"{name}.png"
+        fig.savefig(path, dpi=110, bbox_inches="tight")
+        plt.close(fig)
+        written.append(str(path))
+    return written
 
 
 # --------------------------------------------------------------------------------------
@@ -486,6 +530,11 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="PNG",
         help="draw the changes, the structure and the impulse responses (needs matplotlib)",
     )
+    rd.add_argument(
+        "--plots",
+        metavar="DIR",
+        help="the three pictures as DIR/changes.png, DIR/structure.png, DIR/response.png",
+    )
     rd.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors")
     rd.set_defaults(func=cmd_redesign)
 
@@ -499,6 +548,7 @@ def build_parser() -> argparse.ArgumentParser:
     sh.add_argument("result", metavar="RESULT.json", help="a file written by --out")
     sh.add_argument("--json", action="store_true", help="print the summary as JSON on stdout")
     sh.add_argument("--plot", metavar="PNG", help="draw the pictures (needs matplotlib)")
+    sh.add_argument("--plots", metavar="DIR", help="the three pictures as separate PNGs in DIR")
     sh.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors")
     sh.set_defaults(func=cmd_show)
     add_scaling_parser(sub)
