@@ -149,7 +149,7 @@ def impulse_responses(
 
     Returns a dict with ``t``, ``x_ideal``, ``x_redesigned`` (n_t × 2n_q), ``u`` (G H x of
     the ideal loop) and ``u_a`` (Ga H x of the redesigned loop), n_t × n_u each.
-    ``t`` defaults to the time until the displacements stay below 2 % of their peak
+    ``t`` defaults to the time until the active effort u stays below 2 % of its peak
     (searched over 5 time constants of the slowest closed-loop mode, at most 60 periods of
     its slowest oscillation), plus 15 %.
     """
@@ -176,7 +176,11 @@ def impulse_responses(
             t_end = min(t_end, 60 * 2 * np.pi / float(osc.min()))
         tv = np.linspace(0.0, t_end, n_points)
         x_probe = _propagate(A0, x0, tv)
-        env = np.abs(x_probe[:, :nq]).max(axis=1)
+        # the active effort is what the picture compares: show it until it has died out
+        # (below 2 % of its peak; a lightly damped mode the controller leaves alone may ring on)
+        env = np.abs(x_probe @ C0[n2:].T).max(axis=1)
+        if not env.max() > 0:
+            env = np.abs(x_probe[:, :nq]).max(axis=1)
         above = np.flatnonzero(env > 0.02 * env.max())
         t_cut = float(tv[min(int(above[-1] * 1.15) + 1, tv.size - 1)]) if above.size else t_end
         tv = np.linspace(0.0, t_cut, n_points)
