@@ -13,6 +13,7 @@ nav:
   - Results, pictures, python-control: results.md
   - Reproduction of the paper: reproduction.md
   - Validation: validation.md
+  - Units: units.md
   - Performance: performance.md
   - Architecture: architecture.md
   - API reference: api.md
