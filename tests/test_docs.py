@@ -19,31 +19,11 @@ def _blocks(page: str, lang: str) -> list[str]:
     return re.findall(rf"```{lang}\n(.*?)```", text, flags=re.S)
 
 
-def _redesign_accepts_fe() -> bool:
-    """Whether pamix.redesign takes FE models yet (the lead's new contract)."""
-    t = pamix.fem.Truss(
-        [[0, 0], [1, 0]], [[0, 1]], E=1.0, rho=1.0, A=1.0, fixed=[(0, 0), (0, 1), (1, 1)]
-    )
-    try:
-        pamix.redesign(
-            t, B=np.eye(1), H=np.eye(2), G=-np.ones((1, 2)), lower=0.5, D=np.zeros((1, 1))
-        )
-    except (TypeError, pamix.InputError):
-        return False
-    except pamix.PamixError:
-        return True
-    return True
-
-
 def test_readme_lead_truss_example(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The truss example of docs/README-lead.md runs and prints what its comments say."""
     pytest.importorskip("matplotlib").use("Agg")
     pytest.importorskip("control")
     (code,) = _blocks("README-lead.md", "python")
-    if not _redesign_accepts_fe():
-        # TODO(lead): remove when pamix.redesign accepts FE models
-        monkeypatch.setattr(
-            pamix, "redesign", lambda model, **kw: modelfile._solve({"model": model, **kw})
-        )
     monkeypatch.chdir(tmp_path)
     ns: dict[str, object] = {}
     exec(compile(code, "README-lead.md", "exec"), ns)

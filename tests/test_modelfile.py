@@ -177,9 +177,9 @@ def test_matrix_model_equals_lumped_springs(tmp_path: Path) -> None:
     import scipy.sparse as sp
 
     st = _lumped_chain()
-    B = np.array([[0.0], [0.0], [1.0]])
+    B = np.eye(3)[:, :2]  # forces on masses 1 and 2: springs 1 (ground–1) and 2 (1–2) may change
     A, Bs = pc.state_space(st.M, st.D, st.K, B)
-    G = -pc.lqr(A, Bs, np.eye(6), np.eye(1)).K
+    G = -pc.lqr(A, Bs, np.eye(6), np.eye(2)).K
     H = np.eye(6)
     vals = st.values
     fix = {n: v for n, v in zip(st.names, vals) if not n.startswith("k")}
@@ -191,7 +191,9 @@ def test_matrix_model_equals_lumped_springs(tmp_path: Path) -> None:
         mm.add_element(f"k{i + 1}", K=sp.csr_matrix(st.k[i] * np.outer(b, b)))
     res = modelfile._solve({"model": mm, "B": B, "H": H, "G": G, "lower": 0.2})
     assert res.check()
+    assert ref.U < (1 - 1e-4) * ref.U0 and res.U0 == pytest.approx(ref.U0, rel=1e-12)
     assert abs(res.U - ref.U) <= 1e-9 * ref.U
+    assert abs(res.delta[2]) < 1e-12 and abs(res.delta[0]) > 1e-3  # spring 3 cannot change
     assert np.allclose(res.delta * st.k, ref.dk, rtol=1e-7, atol=1e-10)
     # the same as a model file with the matrices in a .npz and elements by dofs
     np.savez(tmp_path / "chain.npz", M=st.M, K=st.K)
@@ -215,7 +217,7 @@ def test_matrix_model_equals_lumped_springs(tmp_path: Path) -> None:
         type = "matrix"
         D = {st.D.tolist()}
         [actuators]
-        coordinates = [2]
+        coordinates = [0, 1]
         [controller]
         G = {G.tolist()}
         [bounds]

@@ -38,8 +38,13 @@ def lumped() -> pamix.RedesignResult:
 
 
 @pytest.fixture(scope="module")
-def frame() -> pamix.RedesignResult:
-    return modelfile.load_model(modelfile.example_path(4)).redesign()
+def frame_file() -> modelfile.ModelFile:
+    return modelfile.load_model(modelfile.example_path(4))
+
+
+@pytest.fixture(scope="module")
+def frame(frame_file: modelfile.ModelFile) -> pamix.RedesignResult:
+    return frame_file.redesign()
 
 
 def _save(fig_or_ax: object, path: Path) -> Path:
@@ -52,10 +57,11 @@ def _save(fig_or_ax: object, path: Path) -> Path:
 @pytest.mark.parametrize("which", ["lumped", "frame"])
 def test_each_picture(which: str, request: pytest.FixtureRequest, tmp_path: Path) -> None:
     res = request.getfixturevalue(which)
+    model = request.getfixturevalue("frame_file").model if which == "frame" else None
     _looked_at(_save(res.plot_changes(), tmp_path / "changes.png"))
     _looked_at(_save(res.plot_response(), tmp_path / "response.png"))
-    _looked_at(_save(res.plot_structure(), tmp_path / "structure.png"))
-    fig = res.plot(tmp_path / "overview.png")
+    _looked_at(_save(res.plot_structure(model=model), tmp_path / "structure.png"))
+    fig = res.plot(tmp_path / "overview.png", model=model)
     plt.close(fig)
     _looked_at(tmp_path / "overview.png")
 
@@ -94,8 +100,10 @@ def test_changes_bars_match_delta(lumped: pamix.RedesignResult) -> None:
     plt.close(ax.figure)
 
 
-def test_structure_colours_the_changed_member(frame: pamix.RedesignResult) -> None:
-    vals = plots._member_changes(frame, frame._original)
+def test_structure_colours_the_changed_member(
+    frame: pamix.RedesignResult, frame_file: modelfile.ModelFile
+) -> None:
+    vals = plots._member_changes(frame, frame_file.model)
     assert vals[0] == frame.delta[0] and np.all(vals[1:] == frame.delta[1:])
 
 

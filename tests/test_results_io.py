@@ -61,9 +61,14 @@ def test_lumped_roundtrip(n: int, method: str, tmp_path: Path) -> None:
 
 
 def test_frame_roundtrip_keeps_the_model(tmp_path: Path) -> None:
-    res = modelfile.load_model(modelfile.example_path(4)).redesign()
-    back = _roundtrip(res, tmp_path)
-    m0, m1 = res._original, back._original
+    mf = modelfile.load_model(modelfile.example_path(4))
+    res = mf.redesign()
+    p = tmp_path / "f.json"
+    pamix.save_result(res, p, model=mf.model)
+    back = pamix.load_result(p)
+    assert back.law == res.law == "linear"
+    _roundtrip(res, tmp_path)
+    m0, m1 = mf.model, back._original
     assert type(m1) is type(m0)
     assert np.array_equal(m1.M, m0.M) and np.array_equal(m1.K, m0.K)
     p0, p1 = res.plant("redesigned"), back.plant("redesigned")
@@ -109,18 +114,12 @@ def test_method_and_summary_dict(tmp_path: Path) -> None:
     assert pamix.load_result(tmp_path / "m.json").U == res.U
 
 
-def test_summary_of_a_large_scale_result() -> None:
-    """pamix.redesign dispatches ≥ 1,000 elements to pamix.scaling: the summary still works."""
-    from pamix.cli import _changes_table
-    from pamix.results_io import summary_dict
+def test_a_large_result_round_trips(tmp_path: Path) -> None:
+    """≥ 1,000 elements take the structured/matrix-free strategy (no P, EᵀE): still lossless."""
     from pamix.scaling import truss_problem
 
     p = truss_problem(8, 20)
-    res = pamix.redesign_large(**p)
-    d = summary_dict(res)
-    assert d["U"] == res.U and d["check"]["ok"] and d["null_dim"] == res.null["dim"]
-    assert list(d["delta"])[:2] == ["k1", "k2"] and len(d["delta"]) == res.delta.size
-    assert d["values"]["m1"] == p["m"][0] + d["delta"]["m1"]
-    assert "large-scale" in _changes_table(res)
-    with pytest.raises(pamix.InputError, match="redesign_large"):
-        pamix.results_io.result_to_dict(res)
+    res = pamix.redesign(**p)
+    assert sum(p["model"].sizes) >= 1000 and res.P is None  # the matrix-free strategy
+    back = _roundtrip(res, tmp_path)
+    assert back.to_dict()["delta"] == res.to_dict()["delta"]

@@ -25,7 +25,6 @@ __all__ = [
     "fem_frame2d",
     "care",
     "lyap_balanced",
-    "scale_redesign",
 ]
 
 __version__: str
@@ -71,8 +70,12 @@ def redesign_terms(
     rho0: float | None = None,
     rho_max: float | None = None,
     check_stability: bool | None = None,
+    subspace: str | None = None,
+    products: str | None = None,
+    check_tol: float | None = None,
+    accept_failed: bool | None = None,
 ) -> dict[str, Any]:
-    """The redesign over elementary terms; the dict behind pamix.RedesignResult."""
+    """The redesign pipeline over elementary terms; the dict behind pamix.RedesignResult."""
 
 def assemble_power_qp(ahat: _F, lam: _F, y: _F, r: _F, g: _F) -> tuple[_F, _F, float]:
     """(P, q, U0) of the Hadamard assembly P = (ÂᵀRÂ) ∘ (Λ Y Λᵀ)."""
@@ -98,19 +101,3 @@ def care(
     sign: bool = True,
 ) -> tuple[_F, _F, int, int, float, float, str]:
     """(P, K, iterations, sign_iterations, residual, step, start) of the CARE."""
-
-def scale_redesign(
-    terms: _F,
-    kinds: _I,
-    s: _F,
-    lower: _F,
-    b: _F,
-    h: _F,
-    g: _F,
-    upper: _F | None = None,
-    r: _F | None = None,
-    x0: _F | None = None,
-    rank_rtol: float = 1e-10,
-    nullspace: str = "auto",
-) -> dict[str, Any]:
-    """The O(n²)-memory exact redesign (pamix.redesign_large)."""

@@ -291,13 +291,13 @@ def cmd_redesign(args: argparse.Namespace) -> int:
     ok = bool(summary["check"]["ok"])
     files: dict[str, str] = {}
     if args.out:
-        save_result(res, args.out)
+        save_result(res, args.out, model=mf.model)
         files["result"] = args.out
     if args.plot:
-        _plot(res, args.plot)
+        _plot(res, args.plot, mf.model)
         files["plot"] = args.plot
     if args.plots:
-        for i, path in enumerate(_plots(res, args.plots)):
+        for i, path in enumerate(_plots(res, args.plots, mf.model)):
             files[f"picture {i + 1}"] = path
     if out.json:
         doc = {"model": mf.path, "title": mf.title, **summary, "seconds": seconds, "files": files}
@@ -338,8 +338,6 @@ def cmd_show(args: argparse.Namespace) -> int:
 
 
 def _changes_table(res: Any) -> str:
-    if not all(hasattr(res, a) for a in ("names", "s", "lower", "upper")):
-        return "  (a large-scale result: the changes are in --json and --out is not offered)"
     lines = [f"  {'variable':<10s}{'value':>12s}{'change':>13s}{'new value':>12s}{'bounds':>22s}"]
     for name, s, d, lo, hi in zip(res.names, res.s, res.delta, res.lower, res.upper):
         v = s + d
@@ -360,23 +358,21 @@ def _pyplot(option: str, res: Any) -> Any:
         raise InputError(
             f"{option}: needs matplotlib (pip install 'pamix[plot]' or pip install matplotlib)"
         ) from None
-    if not hasattr(res, "plant"):
-        raise InputError(f"{option}: not offered for large-scale (pamix.scaling) results")
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     return plt
 
 
-def _plot(res: Any, path: str) -> None:
+def _plot(res: Any, path: str, model: Any = None) -> None:
     plt = _pyplot("--plot", res)
     from .plots import plot_overview
 
-    fig = plot_overview(res, path)
+    fig = plot_overview(res, path, model=model)
     plt.close(fig)
 
 
-def _plots(res: Any, directory: str) -> list[str]:
+def _plots(res: Any, directory: str, model: Any = None) -> list[str]:
     """The three pictures as DIR/changes.png, DIR/structure.png, DIR/response.png."""
     from pathlib import Path
 
@@ -391,7 +387,7 @@ def _plots(res: Any, directory: str) -> list[str]:
     written = []
     for name, draw in (
         ("changes", lambda: plot_changes(res).figure),
-        ("structure", lambda: plot_structure(res).figure),
+        ("structure", lambda: plot_structure(res, model=model).figure),
         ("response", lambda: plot_response(res)),
     ):
         try:

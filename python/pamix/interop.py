@@ -34,7 +34,7 @@ from ._validate import as_matrix, as_vector
 from .errors import InputError
 from .fem import ElementaryTerms, _Model
 
-__all__ = ["MatrixModel", "statespace", "closed_loop_matrices"]
+__all__ = ["MatrixModel", "redesign_matrix", "statespace", "closed_loop_matrices"]
 
 
 def _to_dense(name: str, a: Any, n: int | None = None) -> np.ndarray:
@@ -222,6 +222,75 @@ class MatrixModel:
 
     def __repr__(self) -> str:
         return f"MatrixModel({self.n_dofs} DOFs, {len(self.element_names)} elements)"
+
+
+def redesign_matrix(
+    model: MatrixModel,
+    B: Any,
+    H: Any,
+    G: Any,
+    lower: Any = None,
+    upper: Any = None,
+    R: Any = None,
+    X0: Any = None,
+    method: str = "exact",
+    D: Any = None,
+    variables: str | None = None,
+    members: Any = None,
+    law: str = "linear",
+    **options: Any,
+) -> Any:
+    """:func:`pamix.redesign` for a :class:`MatrixModel`: one scale factor per element.
+
+    The arguments are those of :func:`pamix.redesign`; ``members`` selects elements (0-based
+    indices or names), ``D`` defaults to the model's fixed damping, ``lower`` to 0 (an
+    element may disappear, not turn negative). The weights are linear in the scale
+    factors, so ``law="linear"`` is exact.
+    """
+    from .redesign import redesign_terms
+
+    if variables not in (None, "scale"):
+        raise InputError(f"variables: a MatrixModel offers 'scale', got {variables!r}")
+    if law not in ("linear", "exact"):
+        raise InputError(f"law: expected 'linear' or 'exact', got {law!r}")
+    names = list(model.element_names)
+    if members is None:
+        idx = list(range(len(names)))
+    else:
+        idx = []
+        for m in np.atleast_1d(np.asarray(members, dtype=object)):
+            if isinstance(m, str):
+                if m not in names:
+                    raise InputError(f"members: unknown element {m!r} (known: {', '.join(names)})")
+                idx.append(names.index(m))
+            elif isinstance(m, (int, np.integer)) and 0 <= int(m) < len(names):
+                idx.append(int(m))
+            else:
+                raise InputError(f"members: {m!r} is not an element index (0..{len(names) - 1})")
+    tr = model.terms()
+    kinds = np.array([{"stiffness": 0, "mass": 2}[str(k)] for k in tr.kind], dtype=np.int64)
+    n = model.n_dofs
+    Dm = D if D is not None else (model.D if model.D is not None else np.zeros((n, n)))
+    return redesign_terms(
+        model.M,
+        _to_dense("D", Dm, n),
+        model.K,
+        B,
+        H,
+        G,
+        terms=tr.vectors,
+        kinds=kinds,
+        s=model.design_values()[idx],
+        T=model.linking()[:, idx],
+        lower=0.0 if lower is None else lower,
+        upper=upper,
+        R=R,
+        X0=X0,
+        method=method,
+        names=[names[i] for i in idx],
+        _structure=model,
+        **options,
+    )
 
 
 # --------------------------------------------------------------------------------------

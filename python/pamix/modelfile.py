@@ -870,90 +870,18 @@ def _controller(
 def _solve(kw: dict[str, Any]) -> Any:
     """Solve the problem of :func:`load`'s keyword arguments.
 
-    Lumped structures go to :func:`pamix.redesign`; FE and matrix models through
-    :func:`pamix.redesign_terms` over their member design variables (first-order linking).
+    Lumped structures and FE models go to :func:`pamix.redesign`; matrix models
+    (:class:`pamix.interop.MatrixModel`) to :func:`pamix.interop.redesign_matrix`.
     """
     import pamix
 
-    from .redesign import LumpedStructure
+    from .interop import MatrixModel, redesign_matrix
 
     kw = dict(kw)
     model = kw.pop("model")
-    if isinstance(model, LumpedStructure):
-        return pamix.redesign(model, **kw)  # positional: today's and the new signature
-    # TODO(lead): remove when pamix.redesign accepts FE models
-    return _redesign_fe(model, **kw)
-
-
-def _redesign_fe(
-    model: Any,
-    B: Any,
-    H: Any,
-    G: Any,
-    lower: Any = None,
-    upper: Any = None,
-    R: Any = None,
-    X0: Any = None,
-    method: str = "exact",
-    D: Any = None,
-    variables: str | None = None,
-    members: list[int] | None = None,
-    law: str = "linear",
-    **options: Any,
-) -> Any:
-    """FE/matrix model → :func:`pamix.redesign_terms` (design variables per member).
-
-    TODO(lead): remove when pamix.redesign accepts FE models.
-    """
-    import pamix
-
-    if law != "linear":
-        raise InputError(f"law: only 'linear' is offered here, got {law!r}")
-    if variables is None:
-        variables = (
-            "scale"
-            if hasattr(model, "element_names")
-            else ("depth" if hasattr(model, "I") else "area")
-        )
-    var = variables
-    tr = model.terms()
-    kinds = np.array([{"stiffness": 0, "damping": 1, "mass": 2}[str(k)] for k in tr.kind])
-    T = np.asarray(model.linking(variable=var))
-    s = np.asarray(model.design_values(var), dtype=float)
-    names = variable_names(model, var)
-    if members is not None:
-        T, s = T[:, members], s[members]
-        names = [names[i] for i in members]
-    nq = model.M.shape[0]
-    if D is None:
-        D = getattr(model, "D", None)
-    Dm = np.zeros((nq, nq)) if D is None else D
-    if lower is None:
-        lower = 0.0
-    return pamix.redesign_terms(
-        _dense(model.M),
-        _dense(Dm),
-        _dense(model.K),
-        B,
-        H,
-        G,
-        terms=tr.vectors,
-        kinds=kinds,
-        s=s,
-        T=T,
-        lower=lower,
-        upper=upper,
-        R=R,
-        X0=X0,
-        method=method,
-        names=names,
-        _structure=model,
-        **options,
-    )
-
-
-def _dense(a: Any) -> np.ndarray:
-    return np.asarray(a.toarray() if hasattr(a, "toarray") else a, dtype=float)
+    if isinstance(model, MatrixModel):
+        return redesign_matrix(model, **kw)
+    return pamix.redesign(model, **kw)
 
 
 def variable_names(model: Any, variable: str) -> list[str]:

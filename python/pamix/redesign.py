@@ -627,11 +627,11 @@ class RedesignResult:
         )
 
     # --- ecosystem (issue 13) ---
-    def save(self, path: Any) -> None:
+    def save(self, path: Any, model: Any = None) -> None:
         """Write the result to JSON (:func:`pamix.save_result`; read back with :func:`pamix.load_result`)."""
         from .results_io import save_result
 
-        save_result(self, path)
+        save_result(self, path, model)
 
     def to_dict(self) -> dict[str, Any]:
         """The main numbers as JSON-ready values (:func:`pamix.results_io.summary_dict`)."""

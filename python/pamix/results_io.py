@@ -183,27 +183,24 @@ def summary_dict(res: Any, check: bool = True) -> dict[str, Any]:
     ``closed_loop_residual``, ``null_dim`` (feasible-subspace dimension), ``kkt`` (the
     scalar residuals) and, with ``check=True``, ``check`` (``ok`` and the failures).
     """
-    names, values = _names_values(res)
-    kkt = getattr(res, "kkt", None)
-    if kkt is None:  # pamix.scaling.ScaleResult (the large-scale path): its QP certificate
-        kkt = getattr(res, "qp", {})
-    checks = getattr(res, "checks", {})
-    clr = getattr(res, "closed_loop_residual", checks.get("closed_loop_residual", float("nan")))
-    null_dim = getattr(res, "null_dim", getattr(res, "null", {}).get("dim", -1))
+    names = list(res.names)
     out: dict[str, Any] = {
         "method": res.method,
-        "status": getattr(res, "status", "optimal" if res.converged else "not converged"),
+        "status": res.status,
         "converged": bool(res.converged),
         "iterations": int(res.iterations),
-        "message": str(getattr(res, "message", "")),
+        "message": str(res.message),
         "U0": float(res.U0),
         "U": float(res.U),
         "reduction": float(res.reduction),
         "delta": {n: float(x) for n, x in zip(names, res.delta)},
-        "values": {n: float(x) for n, x in zip(names, values)},
-        "closed_loop_residual": float(clr),
-        "null_dim": int(null_dim),
-        "kkt": {k: float(v) for k, v in kkt.items() if np.ndim(v) == 0 and not isinstance(v, str)},
+        "values": {n: float(x) for n, x in zip(names, res.values)},
+        "movable": list(getattr(res, "movable", [])),
+        "closed_loop_residual": float(res.closed_loop_residual),
+        "null_dim": int(res.null_dim),
+        "kkt": {
+            k: float(v) for k, v in res.kkt.items() if np.ndim(v) == 0 and not isinstance(v, str)
+        },
     }
     if check:
         try:
@@ -214,40 +211,31 @@ def summary_dict(res: Any, check: bool = True) -> dict[str, Any]:
     return _enc(out)
 
 
-def _names_values(res: Any) -> tuple[list[str], np.ndarray]:
-    """Variable names and values after redesign (also for pamix.scaling.ScaleResult)."""
-    if hasattr(res, "names"):
-        return list(res.names), np.asarray(res.values)
-    counts = getattr(res, "counts", None)
-    parts = getattr(res, "parts", {})
-    if counts and all(k in parts for k in ("k", "d", "m")):
-        nk, nd, nm = counts
-        names = [f"k{i + 1}" for i in range(nk)] + [f"d{i + 1}" for i in range(nd)]
-        names += [f"m{i + 1}" for i in range(nm)]
-        s = np.concatenate([np.asarray(parts[k], dtype=float) for k in ("k", "d", "m")])
-        return names, s + np.asarray(res.delta)
-    n = np.asarray(res.delta).size
-    return [f"g[{i}]" for i in range(n)], np.full(n, np.nan)
+#: Attributes that :func:`pamix.redesign` sets on a result after building it.
+_EXTRA = ("law", "law_iterations")
 
 
-def result_to_dict(res: Any) -> dict[str, Any]:
-    """Everything needed to rebuild ``res``, as JSON-ready values (see the module doc)."""
+def result_to_dict(res: Any, model: Any = None) -> dict[str, Any]:
+    """Everything needed to rebuild ``res``, as JSON-ready values (see the module doc).
+
+    ``model`` is the structure to store when the result does not carry it (FE models);
+    by default the one the result was computed for.
+    """
     from . import __version__
     from .redesign import RedesignResult
 
     if not isinstance(res, RedesignResult):
-        raise InputError(
-            f"res: expected a pamix.RedesignResult, got {type(res).__name__} "
-            "(results of pamix.redesign_large are not stored by this format)"
-        )
+        raise InputError(f"res: expected a pamix.RedesignResult, got {type(res).__name__}")
     inputs = {f.name: getattr(res._in, f.name) for f in dataclasses.fields(res._in)}
+    structure = model if model is not None else res._original
     return {
         "format": FORMAT,
         "pamix_version": __version__,
         "summary": summary_dict(res),
         "raw": _enc(dict(res._raw)),
         "inputs": _enc(inputs),
-        "structure": _structure_to_dict(res._original),
+        "structure": _structure_to_dict(structure),
+        "extra": _enc({k: getattr(res, k) for k in _EXTRA if hasattr(res, k)}),
     }
 
 
@@ -267,16 +255,25 @@ def result_from_dict(d: dict[str, Any], name: str = "<dict>") -> Any:
             raise InputError(f"{name}: inputs lack {', '.join(missing)}")
         inputs = _Inputs(**{k: inp[k] for k in known})
         structure = _structure_from_dict(d.get("structure"))
-        return RedesignResult(raw, inputs, structure)
+        res = RedesignResult(raw, inputs, structure)
+        for k, v in _dec(d.get("extra", {})).items():
+            if k in _EXTRA:
+                setattr(res, k, v)
+        return res
     except (KeyError, TypeError, ValueError) as exc:
         if isinstance(exc, InputError):
             raise
         raise InputError(f"{name}: damaged result file ({type(exc).__name__}: {exc})") from None
 
 
-def save_result(res: Any, path: str | Path) -> None:
-    """Write ``res`` (a :class:`pamix.RedesignResult`) to the JSON file ``path``."""
-    d = result_to_dict(res)
+def save_result(res: Any, path: str | Path, model: Any = None) -> None:
+    """Write ``res`` (a :class:`pamix.RedesignResult`) to the JSON file ``path``.
+
+    ``model``: the structure to store with it when the result does not carry it (FE models
+    of :func:`pamix.redesign`), so that :func:`pamix.plots.plot_structure` works on the
+    loaded result.
+    """
+    d = result_to_dict(res, model)
     p = Path(path)
     try:
         p.write_text(json.dumps(d, allow_nan=False, indent=1) + "\n", encoding="utf-8")
