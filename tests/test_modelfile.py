@@ -343,3 +343,13 @@ def test_export_examples(tmp_path: Path) -> None:
         assert p.read_text(encoding="utf-8") == modelfile.example_path(n).read_text(
             encoding="utf-8"
         )
+
+
+def test_exact_section_law_from_the_file(ex4_file: modelfile.ModelFile) -> None:
+    from pamix.example4 import build, redesign_frame
+
+    res = ex4_file.redesign(law="exact")
+    ref = redesign_frame(build(), "exact")
+    assert res.check() and res.law == "exact"
+    assert abs(res.reduction - ref.reduction) <= 1e-6
+    assert np.allclose(res.delta, ref.db, rtol=0, atol=1e-6)

@@ -410,10 +410,8 @@ def _build(data: dict[str, Any], src: _Source, base: Path) -> ModelFile:
                 kw["members"] = mem
         with _Ctx(src, "redesign", "law"):
             law = rd.get("law", "linear")
-            if law not in ("linear",):
-                raise ValueError(
-                    f"only law = 'linear' (first-order linking) is offered, got {law!r}"
-                )
+            if law not in ("linear", "exact"):
+                raise ValueError(f"expected 'linear' or 'exact', got {law!r}")
             kw["law"] = law
         known_names = variable_names(model, kw["variables"])
         if "members" in kw:
