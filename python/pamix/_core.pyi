@@ -29,8 +29,8 @@ __all__ = [
 
 __version__: str
 
-def lyap(a: _F, q: _F) -> _F:
-    """X solving A X + X Aᵀ + Q = 0 (Bartels–Stewart on faer)."""
+def lyap(a: _F, q: _F, full_output: bool = False) -> Any:
+    """X solving A X + X Aᵀ + Q = 0 (Bartels–Stewart on faer); (X, info) with full_output."""
 
 def lyap_balanced(a: _F, q: _F) -> _F:
     """Lyapunov solve after diagonal balancing of A (structural models)."""

@@ -1133,10 +1133,30 @@ def redesign(
         )
         return res
     from .fem import _Model
+    from .interop import MatrixModel, redesign_matrix
 
+    if isinstance(model, MatrixModel):
+        return redesign_matrix(
+            model,
+            B,
+            H,
+            G,
+            lower,
+            upper,
+            R,
+            X0,
+            method,
+            D,
+            variables,
+            members,
+            law,
+            allow_degenerate=allow_degenerate,
+            **options,
+        )
     if not isinstance(model, _Model):
         raise InputError(
-            "model: expected a pamix.LumpedStructure, pamix.fem.Truss or pamix.fem.Frame2D, "
+            "model: expected a pamix.LumpedStructure, pamix.fem.Truss, pamix.fem.Frame2D or "
+            "pamix.MatrixModel, "
             f"got {type(model).__name__}"
         )
     var, idx, names = _fe_variables(model, variables, members)

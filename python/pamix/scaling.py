@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import json
 import resource
-import sys
 import time
 from typing import Any
 
@@ -101,26 +100,19 @@ def fit_exponents(sizes: list[float], times: list[float]) -> float:
     return float(np.polyfit(x, y, 1)[0])
 
 
-def _progress(i: int, n: int, label: str, width: int = 30) -> None:
-    done = int(width * i / max(n, 1))
-    sys.stderr.write(f"\r[{'#' * done}{'.' * (width - done)}] {i}/{n} {label:<40}")
-    sys.stderr.flush()
-    if i == n:
-        sys.stderr.write("\n")
-
-
 def sweep(sizes: list[tuple[int, int]], progress: bool = True) -> list[dict[str, Any]]:
     """Run ``pamix.redesign`` on ``truss_problem(bays, stories)`` for each size.
 
     Returns one row per size: n_states, n_terms, null_dim, U0, U, seconds per phase, total,
     checks, peak RSS (MiB, of the whole process so far).
     """
+    from .progress import bar
     from .redesign import redesign
 
     rows: list[dict[str, Any]] = []
-    for i, (b, st) in enumerate(sizes):
-        if progress:
-            _progress(i, len(sizes), f"truss {b}x{st}")
+    pb = bar(total=len(sizes), desc="scaling", disable=None if progress else True)
+    for b, st in sizes:
+        pb.set_postfix_str(f"truss {b}x{st}")
         prob = truss_problem(b, st)
         t0 = time.perf_counter()
         res = redesign(**prob)
@@ -141,9 +133,9 @@ def sweep(sizes: list[tuple[int, int]], progress: bool = True) -> list[dict[str,
             "peak_rss_mb": peak_rss_mb(),
         }
         rows.append(row)
+        pb.update(1)
         del prob, res
-    if progress:
-        _progress(len(sizes), len(sizes), "done")
+    pb.close()
     return rows
 
 
