@@ -17,8 +17,6 @@ nav:
   - Performance: performance.md
   - Architecture: architecture.md
   - API reference: api.md
-not_in_nav: |
-  README-lead.md
 exclude_docs: |
   _hooks.py
 hooks:

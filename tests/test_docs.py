@@ -1,4 +1,4 @@
-"""The documentation's code runs: the README lead's truss example and the model-file page."""
+"""The documentation's code runs: the README's truss example and the model-file page."""
 
 from __future__ import annotations
 
@@ -11,22 +11,23 @@ import pytest
 import pamix
 from pamix import modelfile
 
-DOCS = Path(__file__).resolve().parents[1] / "docs"
+ROOT = Path(__file__).resolve().parents[1]
+DOCS = ROOT / "docs"
 
 
 def _blocks(page: str, lang: str) -> list[str]:
-    text = (DOCS / page).read_text(encoding="utf-8")
+    text = (ROOT / page if page == "README.md" else DOCS / page).read_text(encoding="utf-8")
     return re.findall(rf"```{lang}\n(.*?)```", text, flags=re.S)
 
 
 def test_readme_lead_truss_example(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    """The truss example of docs/README-lead.md runs and prints what its comments say."""
+    """The truss example of the README runs and prints what its comments say."""
     pytest.importorskip("matplotlib").use("Agg")
     pytest.importorskip("control")
-    (code,) = _blocks("README-lead.md", "python")
+    (code,) = _blocks("README.md", "python")
     monkeypatch.chdir(tmp_path)
     ns: dict[str, object] = {}
-    exec(compile(code, "README-lead.md", "exec"), ns)
+    exec(compile(code, "README.md", "exec"), ns)
     res = ns["res"]
     assert abs(res.reduction - 0.4369) < 5e-4  # the number the comment prints
     assert np.flatnonzero(np.abs(res.delta) > 1e-6).tolist() == [0, 2, 4, 6]
