@@ -1169,10 +1169,11 @@ def redesign(
     lo = _bounds("lower", lower, idx.size, 0.0, names)
     hi = _bounds("upper", upper, idx.size, np.inf, names)
     labels = _dof_labels(model)
-    common = dict(R=R, X0=X0, method=method, allow_degenerate=allow_degenerate, **options)
-    if law == "linear":
-        T = model.linking(variable=var)[:, idx]
-        res = redesign_terms(
+
+    def solve(
+        T: np.ndarray, s_: np.ndarray, lo_: np.ndarray, hi_: np.ndarray, names_: list[str]
+    ) -> RedesignResult:
+        return redesign_terms(
             model.M,
             Dm,
             model.K,
@@ -1181,17 +1182,25 @@ def redesign(
             G,
             terms=tr.vectors,
             kinds=kinds,
-            s=s,
+            s=s_,
             T=T,
-            lower=lo,
-            upper=hi,
-            names=names,
+            lower=lo_,
+            upper=hi_,
+            R=R,
+            X0=X0,
+            method=method,
+            names=names_,
+            allow_degenerate=allow_degenerate,
+            _structure=model,
             _labels=labels,
-            **common,
+            **options,
         )
+
+    if law == "linear":
+        res = solve(model.linking(variable=var)[:, idx], s, lo, hi, names)
         res.law = "linear"
         return res
-    return _exact_law(model, var, idx, names, Dm, B, H, G, tr, kinds, lo, hi, labels, common)
+    return _exact_law(model, var, idx, names, tr, lo, hi, solve)
 
 
 def _exact_law(
@@ -1199,16 +1208,10 @@ def _exact_law(
     var: str,
     idx: np.ndarray,
     names: list[str],
-    Dm: np.ndarray,
-    B: object,
-    H: object,
-    G: object,
     tr: Any,
-    kinds: np.ndarray,
     lo: np.ndarray,
     hi: np.ndarray,
-    labels: list[str],
-    common: dict[str, Any],
+    solve: Any,
     max_iter: int = 30,
 ) -> RedesignResult:
     r"""The exact section law by re-linearisation (``law="exact"`` of :func:`redesign`).
@@ -1236,22 +1239,12 @@ def _exact_law(
         dw = model.term_weights(xa, variable=var) - w0
         ck = dw - Tk @ (xa[idx] - s)
         Taug = np.hstack([Tk, ck[:, None]])
-        res = redesign_terms(
-            model.M,
-            Dm,
-            model.K,
-            B,
-            H,
-            G,
-            terms=tr.vectors,
-            kinds=kinds,
-            s=np.concatenate([s, [0.0]]),
-            T=Taug,
-            lower=np.concatenate([lo, [1.0]]),
-            upper=np.concatenate([hi, [1.0]]),
-            names=[*names, "(exact-law constant)"],
-            _labels=labels,
-            **common,
+        res = solve(
+            Taug,
+            np.concatenate([s, [0.0]]),
+            np.concatenate([lo, [1.0]]),
+            np.concatenate([hi, [1.0]]),
+            [*names, "(exact-law constant)"],
         )
         x_new = s + res.delta[: idx.size]
         step = np.inf if x_prev is None else float(np.max(np.abs(x_new - x)))
