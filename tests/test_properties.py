@@ -188,3 +188,76 @@ def test_garbage_into_redesign(b, g, lo, which) -> None:
 def test_garbage_into_models(bk, k, m) -> None:
     _allowed(lambda: pamix.LumpedStructure(Bk=bk, k=k, Bd=bk, d=k, Bm=bk, m=m))
     _allowed(lambda: pamix.fem.Truss(bk, [[0, 1]], E=1.0, rho=1.0, A=k, fixed=[0]))
+
+
+@st.composite
+def fe_towers(draw):
+    """Random SI FE towers (truss or frame, 2–6 storeys) in random units of length and time."""
+    from pamix.generators import fe_tower_problem
+
+    kind = draw(st.sampled_from(["truss", "frame"]))
+    n = draw(st.integers(2, 6))
+    ln = 10.0 ** draw(st.floats(-3, 0))  # metres per unit length
+    tm = 10.0 ** draw(st.floats(-3, 0))  # seconds per unit time
+    E, rho, A = 70e9 * ln * tm**2, 2700.0 * ln**3, 1e-4 / ln**2
+    return fe_tower_problem(n, kind, E=E, rho=rho, A=A, story=1.0 / ln)
+
+
+@settings(max_examples=15, deadline=None, derandomize=True)
+@given(fe_towers())
+def test_fe_redesign_promises(p) -> None:
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", pamix.NoFeasibleChangeWarning)
+        r = pamix.redesign(**p)
+    assert r.converged and r.check()
+    assert r.U <= r.U0 * (1 + 1e-12)
+    v = r.values
+    assert np.all(v >= p["lower"] * (1 - 1e-12)) and np.all(v <= p["upper"] * (1 + 1e-12))
+    m = p["model"]
+    tr = m.terms()
+    ref = reference_redesign(
+        m.M,
+        p["D"],
+        m.K,
+        p["B"],
+        p["H"],
+        p["G"],
+        tr.vectors,
+        np.where(tr.kind == "mass", 2, 0),
+        m.design_values(p["variables"]),
+        p["lower"],
+        upper=p["upper"],
+        T=m.linking(variable=p["variables"]),
+    )
+    assert r.feasible_dim == ref.null_dim
+    assert abs(r.U - ref.U) <= 1e-7 * r.U0
+
+
+@settings(max_examples=80, deadline=None, derandomize=True)
+@given(arrays(), arrays(), st.integers(0, 2))
+def test_garbage_into_lqr_terms_and_frames(a, b, which) -> None:
+    if which == 0:
+        _allowed(lambda: pamix.control.lqr(a, b, np.eye(max(1, a.shape[0] if a.ndim else 1)), 1.0))
+    elif which == 1:
+        st_ = pamix.examples.paper_example(1).structure
+        ex = pamix.examples.paper_example(1)
+        _allowed(
+            lambda: pamix.redesign_terms(
+                st_.M, st_.D, st_.K, ex.B, ex.H, ex.G, terms=a, kinds=b, s=b, T=a
+            )
+        )
+    else:
+        _allowed(lambda: pamix.fem.Frame2D(a, [[0, 1]], E=1.0, rho=1.0, A=b, I=b, fixed=[0]))
+
+
+def test_strided_and_non_contiguous_inputs_give_the_same_answer() -> None:
+    ex = pamix.examples.paper_example(1)
+    base = ex.run()
+    big = np.zeros((2 * ex.G.shape[0], 2 * ex.G.shape[1]))
+    big[::2, ::2] = ex.G
+    Gs = big[::2, ::2]  # a strided view
+    assert not Gs.flags.c_contiguous
+    r = pamix.redesign(ex.structure, B=np.asfortranarray(ex.B), H=ex.H.T.T, G=Gs, lower=ex.lower)
+    assert r.U == base.U and np.array_equal(r.delta, base.delta)
+    A = np.asfortranarray(np.array([[-1.0, 2.0], [0.0, -3.0]]))
+    assert np.array_equal(pamix.lyap(A, np.eye(2)), pamix.lyap(np.ascontiguousarray(A), np.eye(2)))
