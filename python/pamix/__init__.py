@@ -59,3 +59,8 @@ __all__ = [
 
 # finite elements and controllers (helper "fem"): `pamix.fem.Truss`, `pamix.control.lqr`, ...
 from . import control, fem  # noqa: E402, F401
+
+# design sweeps and robustness (issue 14): `pamix.sweep(problems, executor=None)`
+from .sweeps import SweepTaskError, sweep  # noqa: E402, F401
+
+__all__ += ["sweep", "SweepTaskError"]

@@ -556,6 +556,11 @@ class RedesignResult:
             f"closed_loop_residual={self.closed_loop_residual:.1e}>"
         )
 
+    # --- sweeps and robustness (issue 14) ---
+    def robustness(self, seed: int = 0, samples: int = 1000, errors=(0.01, 0.05, 0.10), **kw):  # noqa: ANN001, ANN003, ANN201, B006
+        """Gain margin, Monte-Carlo element errors, H2/H∞ before vs after: :func:`pamix.robustness.robustness`."""
+        from .robustness import robustness; return robustness(self, seed=seed, samples=samples, errors=errors, **kw)  # fmt: skip  # noqa: E702, I001
+
 
 def _closed_loop(M, D, K, B, G, H) -> np.ndarray:  # noqa: ANN001
     n = M.shape[0]

@@ -1,0 +1,467 @@
+r"""Design sweeps: many redesigns, serially or on any ``concurrent.futures.Executor``.
+
+A *problem* is a dict of :func:`pamix.redesign` keyword arguments with the model under
+``"model"``::
+
+    problems = [{"model": st, "B": B, "H": H, "G": G, "lower": lo} for lo in bounds]
+    results = pamix.sweep(problems)                                  # serial
+    with ProcessPoolExecutor(2) as ex:
+        results = pamix.sweep(problems, executor=ex)                 # local processes
+    with dask.distributed.Client(address) as client:
+        results = pamix.sweep(problems, executor=client.get_executor())  # a Dask cluster
+
+Results come back in the order of ``problems``. A problem that fails gives its exception
+object in its slot (the others still run): test with ``isinstance(r, Exception)``.
+
+Large inputs travel once
+------------------------
+Objects shared by several problems — the model, and numpy arrays of at least
+:data:`SHARE_MIN_BYTES` that are the *same object* (``is``) in several problems — are sent
+to the workers once, not once per problem:
+
+* Dask (``Client.get_executor()``): ``client.scatter(obj, broadcast=True, hash=False)``;
+  the tasks carry the scattered futures, which Dask resolves on the worker.
+* ``ProcessPoolExecutor`` (and its subclasses): each shared object is pickled once to a
+  temporary file; the tasks carry a small handle (a token and the path) and each worker
+  process unpickles the object on first use and keeps it in a per-process cache
+  (so it is read once per worker process). The files are deleted when the sweep ends.
+* ``ThreadPoolExecutor``: nothing is copied (same process).
+* Any other executor: objects are sent with every task (always correct; slower for big
+  models). Pass ``share="none"`` to force this for the executors above too.
+
+Problems are submitted grouped as given (no reordering); the result list is in input order.
+"""
+
+from __future__ import annotations
+
+import os
+import pickle
+import shutil
+import tempfile
+import traceback
+import uuid
+from collections.abc import Iterable, Mapping, Sequence
+from concurrent.futures import Executor, Future, ProcessPoolExecutor, ThreadPoolExecutor
+from dataclasses import dataclass
+from typing import Any, Union
+
+import numpy as np
+
+from .errors import InputError, PamixError
+from .redesign import LumpedStructure, RedesignResult, redesign
+
+__all__ = [
+    "sweep",
+    "process_pool",
+    "solve_problem",
+    "expand",
+    "SweepTaskError",
+    "SHARE_MIN_BYTES",
+    "SweepOutcome",
+]
+
+#: numpy arrays at least this large that are the same object in several problems are sent
+#: to the workers once (like the model).
+SHARE_MIN_BYTES: int = 64 * 1024
+
+#: What a slot of :func:`sweep`'s result holds.
+SweepOutcome = Union[RedesignResult, BaseException]
+
+#: The keyword arguments of the FE adapter (the future ``pamix.redesign`` contract).
+_FE_KEYS = (
+    "B",
+    "H",
+    "G",
+    "lower",
+    "upper",
+    "R",
+    "X0",
+    "method",
+    "D",
+    "variables",
+    "members",
+    "law",
+)
+
+
+class SweepTaskError(PamixError, RuntimeError):
+    """Stands in for an exception that could not be sent back from a worker (not picklable),
+    or for a failure of the executor itself (a worker died); the message says which."""
+
+
+# --------------------------------------------------------------------------------------
+# One problem
+# --------------------------------------------------------------------------------------
+
+
+def _fe_redesign(model: Any, **kw: Any) -> RedesignResult:
+    """Redesign of a :mod:`pamix.fem` model over its member variables (linear law).
+
+    TODO(lead): use pamix.redesign(truss, variables="area", D=D, ...) once it takes FE
+    models; this adapter calls :func:`pamix.redesign_terms` meanwhile.
+
+    Keywords: ``B, H, G`` (required), ``D`` (fixed damping matrix; default ``model.D`` if
+    the model has one, else zero), ``variables`` ("area" default, or "depth" for a
+    :class:`pamix.fem.Frame2D`), ``members`` (indices of the members that may change;
+    default all), ``lower``/``upper`` (bounds on the member variables after redesign;
+    default ``lower = 0``), ``R``, ``X0``, ``method``, ``law`` ("linear" only here).
+    """
+    from .redesign import redesign_terms
+
+    unknown = sorted(set(kw) - set(_FE_KEYS))
+    if unknown:
+        raise InputError(f"problem: unknown keyword(s) for an FE model: {', '.join(unknown)}")
+    for key in ("B", "H", "G"):
+        if key not in kw:
+            raise InputError(f"{key}: required")
+    law = kw.get("law", "linear")
+    if law != "linear":
+        raise InputError(f"law: the sweep's FE adapter supports 'linear' only, got {law!r}")
+    variable = kw.get("variables") or "area"
+    if not isinstance(variable, str):
+        raise InputError(f"variables: expected 'area' or 'depth', got {variable!r}")
+    tr = model.terms()
+    x0 = model.design_values(variable)
+    T = model.linking(variable=variable)
+    nm = x0.shape[0]
+    sel = np.arange(nm)
+    if kw.get("members") is not None:
+        sel = np.asarray(kw["members"], dtype=np.int64).reshape(-1)
+        if sel.size == 0 or np.any((sel < 0) | (sel >= nm)):
+            raise InputError(f"members: member indices must lie in 0..{nm - 1}, got {sel}")
+    D = kw.get("D")
+    if D is None:
+        D = getattr(model, "D", None)
+    if D is None:
+        D = np.zeros_like(model.M)
+    prefix = "A" if variable == "area" else "b"
+    lower = kw.get("lower", 0.0)
+    lower = 0.0 if lower is None else lower
+    return redesign_terms(
+        model.M,
+        D,
+        model.K,
+        kw["B"],
+        kw["H"],
+        kw["G"],
+        terms=tr.vectors,
+        kinds=np.where(tr.kind == "mass", 2, 0),
+        s=x0[sel],
+        T=T[:, sel],
+        lower=_select(lower, sel, nm, "lower"),
+        upper=_select(kw.get("upper"), sel, nm, "upper"),
+        R=kw.get("R"),
+        X0=kw.get("X0"),
+        method=kw.get("method", "exact"),
+        names=[f"{prefix}{i + 1}" for i in sel],
+        _structure=model,
+    )
+
+
+def _select(v: Any, sel: np.ndarray, nm: int, name: str) -> Any:
+    if v is None or np.ndim(v) == 0:
+        return v
+    arr = np.asarray(v, dtype=float).reshape(-1)
+    if arr.shape[0] == nm:
+        return arr[sel]
+    if arr.shape[0] == sel.shape[0]:
+        return arr
+    raise InputError(f"{name}: expected {nm} (members) or {sel.shape[0]} entries, found {arr.shape}")
+
+
+def solve_problem(problem: Mapping[str, Any]) -> RedesignResult:
+    """Solve one sweep problem: ``pamix.redesign(problem["model"], **rest)``.
+
+    A :class:`LumpedStructure` goes to :func:`pamix.redesign`; a :mod:`pamix.fem` model
+    (anything with ``terms()``, ``linking()`` and ``design_values()``) to the FE adapter
+    (see :func:`_fe_redesign`). Exceptions propagate.
+    """
+    if not isinstance(problem, Mapping):
+        raise InputError(f"problem: expected a dict of redesign arguments, got {type(problem)}")
+    if "model" not in problem:
+        raise InputError("problem: the model must be given under the key 'model'")
+    kw = dict(problem)
+    model = kw.pop("model")
+    if isinstance(model, LumpedStructure):
+        return redesign(model, **kw)
+    if all(hasattr(model, a) for a in ("terms", "linking", "design_values")):
+        return _fe_redesign(model, **kw)
+    raise InputError(
+        f"model: expected a pamix.LumpedStructure or a pamix.fem model, got {type(model).__name__}"
+    )
+
+
+# --------------------------------------------------------------------------------------
+# Shared objects: handles resolved in the worker
+# --------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class _FileRef:
+    """Handle of an object pickled once to a file; resolved once per worker process."""
+
+    sweep: str
+    token: str
+    path: str
+
+
+#: Per-process cache of objects loaded from :class:`_FileRef` (only the current sweep's).
+_CACHE: dict[str, Any] = {"sweep": None, "objects": {}}
+
+
+def _resolve(v: Any) -> Any:
+    if not isinstance(v, _FileRef):
+        return v
+    if _CACHE["sweep"] != v.sweep:
+        _CACHE["sweep"], _CACHE["objects"] = v.sweep, {}
+    objs = _CACHE["objects"]
+    if v.token not in objs:
+        with open(v.path, "rb") as fh:
+            objs[v.token] = pickle.load(fh)
+    return objs[v.token]
+
+
+def _run_task(index: int, problem: dict[str, Any], remote: bool) -> SweepOutcome:
+    """Worker side: resolve the handles, solve, return the result or the exception."""
+    try:
+        prob = {k: _resolve(v) for k, v in problem.items()}
+        return solve_problem(prob)
+    except Exception as exc:  # a failed problem fails alone: its exception is its result
+        if hasattr(exc, "add_note"):
+            exc.add_note(f"pamix.sweep: problem {index}")
+        if remote:
+            try:
+                pickle.dumps(exc)
+            except Exception:
+                tb = "".join(traceback.format_exception(type(exc), exc, exc.__traceback__))
+                return SweepTaskError(
+                    f"problem {index}: {type(exc).__name__}: {exc} (not picklable)\n{tb}"
+                )
+        return exc
+
+
+# --------------------------------------------------------------------------------------
+# The sweep
+# --------------------------------------------------------------------------------------
+
+
+def _executor_kind(executor: Executor) -> str:
+    mod = type(executor).__module__ or ""
+    if mod.startswith("distributed") and hasattr(executor, "_client"):
+        return "dask"
+    if isinstance(executor, ProcessPoolExecutor):
+        return "process"
+    if isinstance(executor, ThreadPoolExecutor):
+        return "thread"
+    return "other"
+
+
+def _check_not_forking(executor: ProcessPoolExecutor) -> None:
+    """A pool that will fork *now* deadlocks: the Rust core's worker threads (rayon) do not
+    survive ``fork`` (a forked child waits forever on a lock held by a thread it lacks)."""
+    ctx = getattr(executor, "_mp_context", None)
+    method = ctx.get_start_method() if ctx is not None else None
+    started = bool(getattr(executor, "_processes", None))
+    if method == "fork" and not started:
+        raise InputError(
+            "executor: this ProcessPoolExecutor starts its workers with fork, which deadlocks "
+            "once pamix's Rust core has started its threads; use pamix.sweeps.process_pool(n) "
+            "or ProcessPoolExecutor(n, mp_context=multiprocessing.get_context('spawn'))"
+        )
+
+
+def _init_worker(threads: int | None) -> None:
+    if threads is not None:
+        os.environ["RAYON_NUM_THREADS"] = str(int(threads))
+
+
+def process_pool(max_workers: int | None = None, threads: int | None = 1) -> ProcessPoolExecutor:
+    """A ``ProcessPoolExecutor`` that is safe with pamix: ``spawn`` start method, and each
+    worker's Rust thread pool limited to ``threads`` (``RAYON_NUM_THREADS``; ``None`` leaves
+    it alone), so that ``max_workers`` workers do not oversubscribe the cores."""
+    import multiprocessing as mp
+
+    return ProcessPoolExecutor(
+        max_workers,
+        mp_context=mp.get_context("spawn"),
+        initializer=_init_worker,
+        initargs=(threads,),
+    )
+
+
+def _shared_ids(problems: Sequence[Mapping[str, Any]]) -> dict[int, int]:
+    """id -> number of problems that hold this object (model or a big numpy array)."""
+    count: dict[int, int] = {}
+    for p in problems:
+        seen = set()
+        for k, v in p.items():
+            big = isinstance(v, np.ndarray) and v.nbytes >= SHARE_MIN_BYTES
+            if (k == "model" or big) and id(v) not in seen:
+                seen.add(id(v))
+                count[id(v)] = count.get(id(v), 0) + 1
+    return count
+
+
+def _progress(total: int, enabled: bool, desc: str) -> Any:
+    from tqdm.auto import tqdm
+
+    return tqdm(total=total, disable=not enabled, desc=desc, unit="problem", leave=False)
+
+
+def sweep(
+    problems: Iterable[Mapping[str, Any]],
+    executor: Executor | None = None,
+    progress: bool = True,
+    *,
+    share: str = "auto",
+) -> list[SweepOutcome]:
+    """Run many redesigns; results in input order, a failed problem's exception in its slot.
+
+    Parameters
+    ----------
+    problems : iterable of dict
+        Each a dict of :func:`pamix.redesign` keyword arguments with the model under
+        ``"model"`` (a :class:`pamix.LumpedStructure` or a :mod:`pamix.fem` model).
+    executor : concurrent.futures.Executor, optional
+        ``None`` (default): serial, in this process. Otherwise any executor, e.g.
+        ``ProcessPoolExecutor(2)`` or ``dask.distributed.Client(...).get_executor()``.
+        The executor is not shut down.
+    progress : bool
+        Show a tqdm progress bar (on stderr; it removes itself when done).
+    share : {"auto", "none"}
+        ``"auto"``: objects shared by several problems travel to the workers once (module
+        docstring); ``"none"``: every task carries its own copy.
+
+    Returns
+    -------
+    list
+        One entry per problem: a :class:`pamix.RedesignResult`, or the exception the
+        problem raised (its notes name the problem index). Failures of the executor itself
+        (a worker died) give a :class:`SweepTaskError` or the executor's exception.
+
+    Raises
+    ------
+    InputError
+        ``problems`` is not a sequence of dicts with a ``"model"`` (checked before
+        anything runs), ``share`` unknown, or ``executor`` is not an Executor.
+
+    Examples
+    --------
+    >>> import pamix
+    >>> ex = pamix.examples.paper_example(1)
+    >>> probs = [dict(model=ex.structure, **ex.kwargs(), method=m) for m in ("exact", "bogus")]
+    >>> r = pamix.sweep(probs, progress=False)
+    >>> round(r[0].U, 6), type(r[1]).__name__
+    (0.000803, 'InputError')
+    """
+    probs = list(problems)
+    for i, p in enumerate(probs):
+        if not isinstance(p, Mapping):
+            raise InputError(f"problems[{i}]: expected a dict of redesign arguments, got {type(p)}")
+        if "model" not in p:
+            raise InputError(f"problems[{i}]: the model must be given under the key 'model'")
+    if share not in ("auto", "none"):
+        raise InputError(f"share: expected 'auto' or 'none', got {share!r}")
+    if executor is not None and not isinstance(executor, Executor):
+        raise InputError(
+            f"executor: expected a concurrent.futures.Executor, got {type(executor).__name__}"
+        )
+    n = len(probs)
+    results: list[SweepOutcome | None] = [None] * n
+    if executor is None:
+        with _progress(n, progress, "pamix.sweep") as bar:
+            for i, p in enumerate(probs):
+                results[i] = _run_task(i, dict(p), remote=False)
+                bar.update(1)
+        return results  # type: ignore[return-value]
+
+    kind = _executor_kind(executor)
+    if kind == "process":
+        _check_not_forking(executor)
+    counts = _shared_ids(probs) if share == "auto" else {}
+    shared = {k for k, c in counts.items() if c > 1}
+    handles: dict[int, Any] = {}
+    tmpdir: str | None = None
+    sweep_id = uuid.uuid4().hex
+    try:
+        if kind == "dask" and shared:
+            client = executor._client  # type: ignore[attr-defined]
+            objs = {}
+            for p in probs:
+                for v in p.values():
+                    if id(v) in shared:
+                        objs[id(v)] = v
+            for key, obj in objs.items():
+                handles[key] = client.scatter(obj, broadcast=True, hash=False)
+        elif kind == "process" and shared:
+            tmpdir = tempfile.mkdtemp(prefix="pamix-sweep-")
+            for p in probs:
+                for v in p.values():
+                    if id(v) in shared and id(v) not in handles:
+                        token = uuid.uuid4().hex
+                        path = os.path.join(tmpdir, token + ".pkl")
+                        with open(path, "wb") as fh:
+                            pickle.dump(v, fh, protocol=pickle.HIGHEST_PROTOCOL)
+                        handles[id(v)] = _FileRef(sweep_id, token, path)
+        remote = kind != "thread"
+        futures: list[Future] = []
+        for i, p in enumerate(probs):
+            payload = {k: handles.get(id(v), v) for k, v in p.items()}
+            futures.append(executor.submit(_run_task, i, payload, remote))
+        index = {id(f): i for i, f in enumerate(futures)}
+        from concurrent.futures import as_completed
+
+        with _progress(n, progress, f"pamix.sweep ({kind})") as bar:
+            for f in as_completed(futures):
+                i = index[id(f)]
+                try:
+                    results[i] = f.result()
+                except Exception as exc:  # the executor failed (worker died, pickling, ...)
+                    if hasattr(exc, "add_note"):
+                        exc.add_note(f"pamix.sweep: problem {i} (executor failure)")
+                    results[i] = exc
+                bar.update(1)
+    finally:
+        handles.clear()
+        if tmpdir is not None:
+            shutil.rmtree(tmpdir, ignore_errors=True)
+    return results  # type: ignore[return-value]
+
+
+# --------------------------------------------------------------------------------------
+# Building problem lists
+# --------------------------------------------------------------------------------------
+
+
+def expand(
+    base: Mapping[str, Any],
+    variations: Sequence[Mapping[str, Any]] | None = None,
+    grid: Mapping[str, Sequence[Any]] | None = None,
+) -> list[dict[str, Any]]:
+    """Problems from a base problem: one per variation, times the Cartesian grid.
+
+    Each variation (a dict) overrides keys of ``base``; ``grid`` maps keys to lists of
+    values, and every combination is taken (the last key varies fastest). With neither,
+    the result is ``[base]``.
+
+    >>> [p["method"] for p in expand({"method": "exact"}, grid={"method": ["a", "b"]})]
+    ['a', 'b']
+    """
+    import itertools
+
+    vars_ = list(variations) if variations else [{}]
+    keys = list(grid) if grid else []
+    for k in keys:
+        if isinstance(grid[k], (str, bytes)) or not isinstance(grid[k], Sequence):  # type: ignore[index]
+            raise InputError(f"grid.{k}: expected a list of values")
+    combos = list(itertools.product(*(grid[k] for k in keys))) if keys else [()]  # type: ignore[index]
+    out = []
+    for v in vars_:
+        if not isinstance(v, Mapping):
+            raise InputError(f"variations: each variation must be a dict, got {type(v)}")
+        for c in combos:
+            p = dict(base)
+            p.update(v)
+            p.update(dict(zip(keys, c)))
+            out.append(p)
+    return out
