@@ -444,7 +444,11 @@ class RobustnessReport:
             ("active power U", f"{b.power:.4g}", f"{a.power:.4g}"),
             ("gain interval (κ_lo, κ_hi)", iv(b.gain_interval), iv(a.gain_interval)),
             ("gain margin min(κ_hi, 1/κ_lo)", gm(b), gm(a)),
-            ("open-loop abscissa max Re λ", f"{b.open_loop_abscissa:.3g}", f"{a.open_loop_abscissa:.3g}"),
+            (
+                "open-loop abscissa max Re λ",
+                f"{b.open_loop_abscissa:.3g}",
+                f"{a.open_loop_abscissa:.3g}",
+            ),
         ]
         for e in self.errors:
             cells = []
@@ -456,9 +460,7 @@ class RobustnessReport:
             rows.append((f"unstable, ±{100 * e:g}% errors", cells[0], cells[1]))
         for e in self.errors:
             only_b, only_a = self.discordant[e]
-            rows.append(
-                (f"  only this loop unstable, {100 * e:g}%", f"{only_b}", f"{only_a}")
-            )
+            rows.append((f"  only this loop unstable, {100 * e:g}%", f"{only_b}", f"{only_a}"))
         rows += [
             ("H2, ideal disturbance [0; M⁻¹]", f"{b.h2:.6g}", f"{a.h2:.6g}"),
             ("H∞, ideal disturbance", f"{b.hinf:.6g}", f"{a.hinf:.6g}"),

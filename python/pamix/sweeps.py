@@ -166,7 +166,9 @@ def _select(v: Any, sel: np.ndarray, nm: int, name: str) -> Any:
         return arr[sel]
     if arr.shape[0] == sel.shape[0]:
         return arr
-    raise InputError(f"{name}: expected {nm} (members) or {sel.shape[0]} entries, found {arr.shape}")
+    raise InputError(
+        f"{name}: expected {nm} (members) or {sel.shape[0]} entries, found {arr.shape}"
+    )
 
 
 def solve_problem(problem: Mapping[str, Any]) -> RedesignResult:

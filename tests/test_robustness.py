@@ -1,0 +1,219 @@
+"""res.robustness(): gain margins against closed forms, H2/H∞ against closed forms and
+scipy, Monte-Carlo counts against an independent per-sample loop, before = after norms."""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+import pytest
+
+import pamix
+from pamix import control
+from pamix.robustness import (
+    EXACT_MAX_STATES,
+    _describe,
+    _state_matrices,
+    h2_norm,
+    hinf_norm,
+    robustness_cli_report,
+    stability_interval,
+)
+
+
+def _sdof(m: float, d: float, k: float, g1: float, g2: float) -> tuple[np.ndarray, np.ndarray]:
+    """m q'' + d q' + k q = u, u = [g1 g2] (q, q'): A_open and W = B_s G H."""
+    A = np.array([[0.0, 1.0], [-k / m, -d / m]])
+    W = np.array([[0.0, 0.0], [g1 / m, g2 / m]])
+    return A, W
+
+
+@pytest.mark.parametrize("method", ["exact", "scan"])
+def test_gain_interval_of_one_mass_in_closed_form(method: str) -> None:
+    # stiffness k − κ g1 > 0 ⇔ κ < k/g1 = 2; damping d + κ·1 > 0 ⇔ κ > 0.2 (d = −0.2)
+    lo, hi = stability_interval(*_sdof(1.0, -0.2, 1.0, 0.5, -1.0), method=method)
+    assert lo == pytest.approx(0.2, rel=1e-9) and hi == pytest.approx(2.0, rel=1e-9)
+    # damped open loop, stabilising feedback: stable for every κ tried
+    lo, hi = stability_interval(*_sdof(2.0, 0.1, 1.0, -1.0, -0.5), method=method)
+    assert lo == 0.0 and hi == math.inf
+    with pytest.raises(pamix.InputError, match="not asymptotically stable"):
+        stability_interval(*_sdof(1.0, -1.0, 1.0, 0.0, 0.1), method=method)
+
+
+def test_gain_interval_with_a_crossing_at_nonzero_frequency() -> None:
+    """Example 1 after redesign: an oscillatory mode crosses at κ ≈ 33 (ω ≈ 1.28 rad/s);
+    the exact (Kronecker) and the scan method agree, and the crossing is where they say."""
+    res = pamix.examples.paper_example(1).run()
+    p = res.plant("redesigned")
+    A, W = _state_matrices(p.M, p.D, p.K, p.B, p.G, p.H)
+    lo_e, hi_e = stability_interval(A, W, "exact")
+    lo_s, hi_s = stability_interval(A, W, "scan")
+    assert lo_e == lo_s == 0.0
+    assert hi_e == pytest.approx(hi_s, rel=1e-8) and 10 < hi_e < 100
+    for k, stable in ((hi_e * (1 - 1e-6), True), (hi_e * (1 + 1e-6), False)):
+        lam = np.linalg.eigvals(A + k * W)
+        assert bool(lam.real.max() < 0) == stable
+    lam = np.linalg.eigvals(A + hi_e * W)
+    crossing = lam[np.argmax(lam.real)]
+    assert abs(crossing.real) < 1e-7 and abs(crossing.imag) > 0.5
+
+
+def test_h2_and_hinf_of_one_mass_in_closed_form() -> None:
+    m, d, k = 2.0, 0.3, 5.0
+    A = np.array([[0.0, 1.0], [-k / m, -d / m]])
+    Bw = np.array([[0.0], [1.0 / m]])
+    # white-noise force of unit intensity: E q² = 1/(2dk), E q'² = 1/(2dm)
+    assert h2_norm(A, Bw) == pytest.approx(math.sqrt(1 / (2 * d * k) + 1 / (2 * d * m)), rel=1e-10)
+    from scipy.optimize import minimize_scalar
+
+    def neg(w: float) -> float:
+        return -math.sqrt(1 + w * w) / abs(k - m * w * w + 1j * d * w)
+
+    w0 = math.sqrt(k / m)
+    best = minimize_scalar(
+        neg, bounds=(0.5 * w0, 1.5 * w0), method="bounded", options={"xatol": 1e-12}
+    )
+    hinf, wpk = hinf_norm(A, Bw)
+    assert hinf == pytest.approx(-best.fun, rel=1e-8)
+    assert wpk == pytest.approx(best.x, rel=1e-4)
+
+
+def test_hinf_against_scipy_frequency_grid_on_a_random_loop() -> None:
+    rng = np.random.default_rng(3)
+    A = rng.standard_normal((8, 8))
+    A -= (np.linalg.eigvals(A).real.max() + 0.05) * np.eye(8)
+    Bw = rng.standard_normal((8, 3))
+    hinf, wpk = hinf_norm(A, Bw)
+    w = np.concatenate([np.linspace(0, 20, 20001), [wpk]])
+    grid = max(
+        np.linalg.svd(np.linalg.solve(1j * x * np.eye(8) - A, Bw), compute_uv=False)[0] for x in w
+    )
+    assert grid <= hinf * (1 + 1e-8) and grid >= hinf * (1 - 1e-8)
+    import scipy.linalg as sl
+
+    X = sl.solve_continuous_lyapunov(A, -Bw @ Bw.T)
+    assert h2_norm(A, Bw) == pytest.approx(math.sqrt(np.trace(X)), rel=1e-9)
+
+
+@pytest.fixture(scope="module")
+def reports() -> dict:
+    out = {}
+    t0 = time.perf_counter()
+    for n in (1, 2, 3):
+        res = pamix.examples.paper_example(n).run()
+        out[n] = (res, res.robustness(seed=0, samples=1000, errors=(0.01, 0.05, 0.10)))
+    out["seconds"] = time.perf_counter() - t0
+    return out
+
+
+def test_examples_1_to_3_norms_equal_before_and_after(reports: dict) -> None:
+    for n in (1, 2, 3):
+        res, rep = reports[n]
+        b, a = rep.before, rep.after
+        assert a.h2 == pytest.approx(b.h2, rel=1e-9)  # the ideal loop is kept
+        assert a.hinf == pytest.approx(b.hinf, rel=1e-7)
+        assert a.abscissa == pytest.approx(b.abscissa, rel=1e-9)
+        assert b.power == res.U0 and a.power == res.U and a.power < b.power
+        X = res.X  # the redesign's own state correlation: H2² = trace X (X0 = BwBwᵀ)
+        assert b.h2**2 == pytest.approx(np.trace(X), rel=1e-9)
+        assert set(b.unstable_fraction) == {0.01, 0.05, 0.10}
+    # masses change in Example 1 (m3 10 → 5): a force on the lighter structure moves it more
+    b, a = reports[1][1].before, reports[1][1].after
+    assert b.h2_own_mass == pytest.approx(b.h2, rel=1e-12)
+    assert a.h2_own_mass > 1.5 * b.h2_own_mass
+
+
+def test_examples_take_seconds(reports: dict) -> None:
+    assert reports["seconds"] < 20.0  # typically < 1 s (3 examples × 1000 samples × 3 levels)
+
+
+def test_example1_is_half_of_example2(reports: dict) -> None:
+    """Example 1's optimum is Example 2's scaled by 1/2 (the trivial direction, m3 10 → 5):
+    every scale-free robustness figure is the same, U is 4x smaller."""
+    r1, p1 = reports[1]
+    r2, p2 = reports[2]
+    assert np.allclose(r1.values, 0.5 * r2.values, rtol=1e-6, atol=1e-9)
+    assert r1.U == pytest.approx(r2.U / 4, rel=1e-6)
+    assert p1.after.gain_interval[1] == pytest.approx(p2.after.gain_interval[1], rel=1e-6)
+    assert p1.after.unstable_count == p2.after.unstable_count
+
+
+def _independent_counts(res: pamix.RedesignResult, seed: int, samples: int, e: float) -> tuple:
+    """Per-sample loop with LumpedStructure and pamix.control.state_space (no batching)."""
+    st0 = res._original
+    st1 = res.structure
+    xi = np.random.default_rng(seed).uniform(-1.0, 1.0, size=(samples, st0.values.size))
+    counts = []
+    for st, G in ((st0, res.plant("original").G), (st1, res.Ga)):
+        v = st.values
+        nk, nd, _ = st.sizes
+        bad = 0
+        for s in range(samples):
+            w = v * (1 + e * xi[s])
+            p = pamix.LumpedStructure(st.Bk, w[:nk], st.Bd, w[nk : nk + nd], st.Bm, w[nk + nd :])
+            A, Bs = control.state_space(p.M, p.D, p.K, res.plant("original").B)
+            lam = np.linalg.eigvals(A + Bs @ G @ res.plant("original").H)
+            bad += bool(lam.real.max() >= -1e-12 * np.abs(lam).max())
+        counts.append(bad)
+    return tuple(counts)
+
+
+def test_monte_carlo_counts_match_an_independent_loop() -> None:
+    res = pamix.examples.paper_example(3).run()
+    rep = res.robustness(seed=7, samples=300, errors=(0.5, 0.9))
+    for e in (0.5, 0.9):
+        before, after = _independent_counts(res, 7, 300, e)
+        assert rep.before.unstable_count[e] == before
+        assert rep.after.unstable_count[e] == after
+    assert rep.before.unstable_count[0.9] > 0  # the test can fail: something is unstable
+    again = res.robustness(seed=7, samples=300, errors=(0.5, 0.9))
+    assert again.before.unstable_count == rep.before.unstable_count
+
+
+def test_fe_elements_rebuild_both_plants() -> None:
+    from pamix.studies import placement_problems, truss_tower
+    from pamix.sweeps import solve_problem
+
+    truss, D = truss_tower(1, 3)
+    probs, pairs, _ = placement_problems(truss, D, nodes=[6, 7])
+    res = solve_problem(probs[0])
+    assert res.reduction > 0.05
+    for group in ("term", "member"):
+        el, w0, w1 = _describe(res, group)
+        for w, which in ((w0, "original"), (w1, "redesigned")):
+            M, Dm, K = el.matrices(w[None, :])
+            p = res.plant(which)
+            scale = np.abs(p.K).max()
+            assert np.abs(M[0] - p.M).max() <= 1e-12 * np.abs(p.M).max()
+            assert np.abs(K[0] - p.K).max() <= 1e-12 * scale
+            assert np.array_equal(Dm[0], p.D)
+    el, _, _ = _describe(res, "member")
+    assert el.n_groups == 2 * truss.members.shape[0]  # one stiffness, one mass factor each
+    rep = res.robustness(samples=200, errors=(0.05, 0.5), group="member")
+    assert rep.after.h2 == pytest.approx(rep.before.h2, rel=1e-8)
+    assert rep.before.unstable_count.keys() == {0.05, 0.5}
+    assert res.plant("original").M.shape[0] * 2 > EXACT_MAX_STATES  # the scan path ran
+
+
+def test_table_plot_cli_and_bad_input(tmp_path: object, reports: dict) -> None:
+    res, rep = reports[3]
+    txt = rep.table()
+    for key in ("gain margin", "unstable, ±5% errors", "H2, ideal", "before (G)", "after (Ga)"):
+        assert key in txt
+    png = tmp_path / "rob.png"  # type: ignore[operator]
+    rep.plot(str(png))
+    assert png.stat().st_size > 10_000
+    assert "gain interval" in robustness_cli_report(res, samples=50)
+    for kw, arg in (
+        ({"samples": 0}, "samples"),
+        ({"errors": (1.5,)}, "errors"),
+        ({"errors": "x"}, "errors"),
+        ({"distribution": "cauchy"}, "distribution"),
+        ({"group": "node"}, "group"),
+        ({"gain_method": "fast"}, "gain_method"),
+    ):
+        with pytest.raises(pamix.InputError, match=arg):
+            res.robustness(**kw)
+    normal = res.robustness(samples=100, distribution="normal", errors=(0.3,))
+    assert normal.distribution == "normal"
