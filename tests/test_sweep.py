@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import pickle
 from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -251,3 +252,69 @@ def test_dask_fe_sweep_equals_serial(dask_client) -> None:  # noqa: ANN001
     ser = pamix.sweep(probs, progress=False)
     for a, b in zip(ser, par):
         _same(a, b)
+
+
+# ---- CLI: pamix sweep SWEEP.toml -----------------------------------------------------------
+
+
+def test_cli_sweep_file(tmp_path, capsys) -> None:  # noqa: ANN001
+    from pamix.cli import main
+
+    f = tmp_path / "s.toml"
+    f.write_text(
+        '[base]\nexample = 1\n[grid]\nmethod = ["exact", "algorithm2"]\n'
+        '[[variation]]\nlabel = "paper"\n[[variation]]\nlabel = "bad"\nlower = {m9 = 1}\n'
+    )
+    out = tmp_path / "r.csv"
+    rc = main(["sweep", str(f), "--no-progress", "--out", str(out)])
+    text = capsys.readouterr().out
+    assert rc == 1  # two problems failed
+    assert "paper; method=exact" in text and "unknown element 'm9'" in text
+    assert "4 problems, 2 failed" in text
+    rows = out.read_text().splitlines()
+    assert len(rows) == 5 and rows[1].startswith("0,paper; method=exact,optimal,0.279")
+    f.write_text('[base]\nexample = 2\n[grid]\nmethod = ["exact"]\n')
+    assert main(["sweep", str(f), "--no-progress", "--robustness", "--samples", "50"]) == 0
+    text = capsys.readouterr().out
+    assert "gain margin" in text and "98.85%" in text
+
+
+def test_cli_sweep_inline_model_and_errors(tmp_path, capsys, monkeypatch) -> None:  # noqa: ANN001
+    import sys
+    import types
+
+    from pamix.cli import main
+
+    inline = str(Path(__file__).resolve().parents[1] / "examples" / "sweep_inline.toml")
+    rc = main(["sweep", inline, "--no-progress", "--workers", "2"])
+    text = capsys.readouterr().out
+    assert rc == 1 and "6 problems, 3 failed" in text and "60.71%" in text
+    f = tmp_path / "s.toml"
+    for body, msg in (
+        ("[base]\nmethod = 1\n", "no model"),
+        ("[base]\nexample = 1\nk = [1]\n", "one of example"),
+        ("[base]\nk = [1.0]\n", "needs Bk"),
+        ("[base]\nmodel = 'frame.toml'\n", "pamix.modelfile"),
+        ("[oops]\n", "unknown top-level"),
+        ("[base\n", "not valid TOML"),
+    ):
+        f.write_text(body)
+        assert main(["sweep", str(f), "--no-progress"]) == 2, body
+        assert msg in capsys.readouterr().err, body
+    assert main(["sweep", str(tmp_path / "missing.toml")]) == 2
+    # with the other helper's pamix.modelfile present, model = "file" is loaded lazily by it
+    ex = pamix.examples.paper_example(1)
+    seen = []
+
+    def load(path: str) -> dict:
+        seen.append(path)
+        return dict(model=ex.structure, **ex.kwargs())
+
+    fake = types.ModuleType("pamix.modelfile")
+    fake.load = load  # type: ignore[attr-defined]
+    monkeypatch.setitem(sys.modules, "pamix.modelfile", fake)
+    monkeypatch.setattr(pamix, "modelfile", fake, raising=False)
+    f.write_text("[base]\nmodel = 'frame.toml'\n[grid]\nmethod = ['exact', 'algorithm1']\n")
+    assert main(["sweep", str(f), "--no-progress"]) == 0
+    assert seen == [str(tmp_path / "frame.toml")]  # loaded once, relative to the sweep file
+    assert "99.71%" in capsys.readouterr().out

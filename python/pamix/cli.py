@@ -137,6 +137,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     ex.set_defaults(func=cmd_examples)
     add_scaling_parser(sub)
+    from .cli_sweep import add_parser as add_sweep_parser  # issue 14: pamix sweep SWEEP.toml
+
+    add_sweep_parser(sub)
     return p
 
 
