@@ -217,3 +217,15 @@ def test_table_plot_cli_and_bad_input(tmp_path: object, reports: dict) -> None:
             res.robustness(**kw)
     normal = res.robustness(samples=100, distribution="normal", errors=(0.3,))
     assert normal.distribution == "normal"
+
+
+def test_mcnemar_p_value() -> None:
+    res = pamix.examples.paper_example(3).run()
+    rep = res.robustness(samples=10, errors=(0.1,))
+    rep.discordant = {0.1: (0, 0)}
+    assert rep.paired_p_value(0.1) == 1.0
+    rep.discordant = {0.1: (0, 10)}  # 2 · 0.5¹⁰
+    assert rep.paired_p_value(0.1) == pytest.approx(2 / 1024)
+    rep.discordant = {0.1: (3, 5)}  # 2 · (1 + 8 + 28 + 56) / 256
+    assert rep.paired_p_value(0.1) == pytest.approx(2 * 93 / 256)
+    assert "McNemar" in rep.table()

@@ -429,6 +429,18 @@ class RobustnessReport:
     gain_method: str = "auto"
     seconds: float = 0.0
 
+    def paired_p_value(self, error: float) -> float:
+        """Exact two-sided McNemar test on the paired samples at ``error``: the probability,
+        if both loops were equally robust, of a split of the discordant samples (only one
+        loop unstable) at least this uneven. 1.0 when no sample is discordant."""
+        b, a = self.discordant[error]
+        n = a + b
+        if n == 0:
+            return 1.0
+        k = min(a, b)
+        tail = sum(math.comb(n, i) for i in range(k + 1)) / 2.0**n
+        return min(1.0, 2.0 * tail)
+
     def table(self) -> str:
         """A plain-text table of before vs after."""
         b, a = self.before, self.after
@@ -460,7 +472,13 @@ class RobustnessReport:
             rows.append((f"unstable, ±{100 * e:g}% errors", cells[0], cells[1]))
         for e in self.errors:
             only_b, only_a = self.discordant[e]
-            rows.append((f"  only this loop unstable, {100 * e:g}%", f"{only_b}", f"{only_a}"))
+            rows.append(
+                (
+                    f"  only this loop unstable, {100 * e:g}% (McNemar p)",
+                    f"{only_b}",
+                    f"{only_a} (p = {self.paired_p_value(e):.2g})",
+                )
+            )
         rows += [
             ("H2, ideal disturbance [0; M⁻¹]", f"{b.h2:.6g}", f"{a.h2:.6g}"),
             ("H∞, ideal disturbance", f"{b.hinf:.6g}", f"{a.hinf:.6g}"),
@@ -483,8 +501,8 @@ class RobustnessReport:
         return self.table()
 
     def plot(self, path: str | None = None, kappa: Sequence[float] | None = None) -> Any:
-        """Two panels: unstable fraction vs error (95 % intervals), and the spectral abscissa
-        of the loop vs the gain factor κ. Saves to ``path`` when given; returns the figure.
+        """Two panels: unstable fraction vs error (95 % intervals), and the least damping
+        ratio min(−Re λ/|λ|) of the loop vs the gain factor κ (negative: unstable). Saves to ``path`` when given; returns the figure.
         Needs matplotlib."""
         import matplotlib
 
@@ -514,13 +532,15 @@ class RobustnessReport:
         for x, c, loop in ((self.before, "C0", self._loops[0]), (self.after, "C1", self._loops[1])):
             A, W = loop
             with _one_blas_thread():
-                ab = _abscissa(A[None] + ks[:, None, None] * W[None])
-            ax2.semilogx(ks, ab, color=c, label=f"{x.label}: margin {x.gain_margin:.3g}")
+                lam = np.linalg.eigvals(A[None] + ks[:, None, None] * W[None])
+            zeta = np.min(-lam.real / np.maximum(np.abs(lam), 1e-300), axis=-1)
+            ax2.semilogx(ks, 100 * zeta, color=c, label=f"{x.label}: margin {x.gain_margin:.3g}")
         ax2.axhline(0.0, color="k", lw=0.8)
         ax2.axvline(1.0, color="0.6", lw=0.8, ls="--")
         ax2.set_xlabel("gain factor κ")
-        ax2.set_ylabel("max Re λ of A_open + κ B_s G H")
-        ax2.set_title("gain scaling")
+        ax2.set_yscale("symlog", linthresh=0.1)
+        ax2.set_ylabel("least damping ratio of A_open + κ B_s G H (%)")
+        ax2.set_title("gain scaling (unstable below 0)")
         ax2.legend()
         fig.tight_layout()
         if path is not None:

@@ -44,6 +44,8 @@ __all__ = [
     "placement_study",
     "PlacementRow",
     "PlacementStudy",
+    "robustness_cases",
+    "robustness_summary",
 ]
 
 
@@ -251,3 +253,70 @@ def placement_study(
     rows.sort(key=lambda row: (not row.ok, -row.reduction, row.nodes))
     name = "serial" if executor is None else type(executor).__name__
     return PlacementStudy(rows, results, pairs, model, D, t1 - t0, t2 - t1, name, failures)
+
+
+# --------------------------------------------------------------------------------------
+# Robustness of the paper's examples and of the placement study (docs/robustness.md)
+# --------------------------------------------------------------------------------------
+
+
+def robustness_cases(bays: int = 2, stories: int = 6) -> list[tuple[str, Any]]:
+    """``(name, RedesignResult)`` for the paper's Examples 1–3, Example 4 (both geometries
+    of :mod:`pamix.example4`, member depths, the paper's first-order law) and the best
+    placement of :func:`placement_study` on a ``bays`` × ``stories`` truss tower."""
+    from .example4 import build
+    from .examples import paper_example
+    from .sweeps import solve_problem
+
+    cases: list[tuple[str, Any]] = []
+    for n in (1, 2, 3):
+        cases.append((f"Example {n}", paper_example(n).run()))
+    for geometry in ("frame", "braced"):
+        ex = build(geometry=geometry)
+        prob = dict(
+            model=ex.model,
+            variables="depth",
+            D=ex.D,
+            B=ex.B,
+            H=ex.H,
+            G=ex.G,
+            X0=ex.X0,
+            lower=0.0,
+        )
+        cases.append((f"Example 4 ({geometry})", solve_problem(prob)))
+    st = placement_study(bays, stories)
+    row = st.rows[0]
+    name = f"truss {bays}x{stories}, actuators at nodes {row.nodes[0] + 1},{row.nodes[1] + 1}"
+    cases.append((name, st.best()))
+    return cases
+
+
+def robustness_summary(reports: Sequence[tuple[str, Any, Any]]) -> str:
+    """One line per case from ``(name, result, report)``: power, gain margins, unstable
+    fractions before → after, and the H2 consistency check."""
+    if not reports:
+        return ""
+    errs = reports[0][2].errors
+    head = (
+        f"{'case':<34} {'U0':>9} {'U':>9} {'saved':>7} {'GM before':>10} {'GM after':>9}"
+        + "".join(f" {'unst. ' + format(100 * e, 'g') + '%':>13}" for e in errs)
+        + f" {'H2 rel.diff':>11}"
+    )
+    lines = [head]
+
+    def gm(x: Any) -> str:
+        g = x.gain_margin
+        return "inf" if g == float("inf") else f"{g:.3g}"
+
+    for name, res, rep in reports:
+        b, a = rep.before, rep.after
+        cells = "".join(
+            f" {100 * b.unstable_fraction[e]:>5.1f}→{100 * a.unstable_fraction[e]:<5.1f}%"
+            for e in errs
+        )
+        dh = abs(a.h2 - b.h2) / b.h2
+        lines.append(
+            f"{name:<34} {res.U0:>9.4g} {res.U:>9.4g} {100 * res.reduction:>6.2f}% "
+            f"{gm(b):>10} {gm(a):>9}{cells} {dh:>11.1e}"
+        )
+    return "\n".join(lines)
