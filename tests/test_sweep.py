@@ -318,3 +318,26 @@ def test_cli_sweep_inline_model_and_errors(tmp_path, capsys, monkeypatch) -> Non
     assert main(["sweep", str(f), "--no-progress"]) == 0
     assert seen == [str(tmp_path / "frame.toml")]  # loaded once, relative to the sweep file
     assert "99.71%" in capsys.readouterr().out
+
+
+def test_results_come_back_linked_to_the_callers_shared_objects(dask_client, monkeypatch) -> None:  # noqa: ANN001
+    monkeypatch.setattr(pamix.sweeps, "SHARE_MIN_BYTES", 1024)  # H (4.6 KB) is shared too
+    truss, D = truss_tower(1, 3)
+    probs, _, _ = placement_problems(truss, D, nodes=[2, 3, 4])
+    H = probs[0]["H"]
+    ser = pamix.sweep(probs, progress=False)
+    with process_pool(2) as pool:
+        par = pamix.sweep(probs, executor=pool, progress=False)
+    dsk = pamix.sweep(probs, executor=dask_client.get_executor(), progress=False)
+    for a, b, c in zip(ser, par, dsk):
+        _same(a, b)
+        _same(a, c)
+        for r in (a, b, c):
+            assert r._original is truss and r._in.H is H
+            assert r._in.terms is truss.terms().vectors  # the model's own array
+    from pamix.sweeps import _pack, _registry
+
+    reg = _registry(truss, "t") | _registry(H, "h")
+    packed = len(_pack(par[0], reg).data)
+    # no model, H, terms on the way back: at least the model's own size is saved
+    assert packed <= len(pickle.dumps(par[0])) - len(pickle.dumps(truss))

@@ -29,7 +29,12 @@ to the workers once, not once per problem:
 * Any other executor: objects are sent with every task (always correct; slower for big
   models). Pass ``share="none"`` to force this for the executors above too.
 
-Problems are submitted grouped as given (no reordering); the result list is in input order.
+On the way back, a result that references a shared object (``res._original`` is the
+model; ``res._in`` holds H and the model's term vectors) is pickled in the worker with
+those objects as persistent ids and re-linked to the caller's objects: the result does not
+carry a copy of the model back, and ``res._original is model`` as in a serial run.
+
+Problems are submitted in the order given; the result list is in input order.
 """
 
 from __future__ import annotations
@@ -62,7 +67,7 @@ __all__ = [
 
 #: numpy arrays at least this large that are the same object in several problems are sent
 #: to the workers once (like the model).
-SHARE_MIN_BYTES: int = 64 * 1024
+SHARE_MIN_BYTES: int = 16 * 1024
 
 #: What a slot of :func:`sweep`'s result holds.
 SweepOutcome = Union[RedesignResult, BaseException]
@@ -223,23 +228,112 @@ def _resolve(v: Any) -> Any:
     return objs[v.token]
 
 
-def _run_task(index: int, problem: dict[str, Any], remote: bool) -> SweepOutcome:
-    """Worker side: resolve the handles, solve, return the result or the exception."""
+def _registry(obj: Any, token: str, names: Sequence[str] | None = None) -> dict[str, Any]:
+    """Sub-token -> object for a shared object and the numpy arrays it holds directly
+    (attributes, and values of dict attributes such as a model's ``_raw``). A result that
+    references any of them (``res._original``, ``res._in.H``, ``res._in.terms``) sends a
+    token back instead of a copy. ``names`` restricts to the parent's sub-tokens."""
+    out = {token: obj}
+    attrs = getattr(obj, "__dict__", None)
+    if isinstance(attrs, dict):
+        for a, v in attrs.items():
+            if isinstance(v, np.ndarray):
+                out[f"{token}/{a}"] = v
+            elif isinstance(v, dict):
+                for k, x in v.items():
+                    if isinstance(x, np.ndarray) and isinstance(k, str):
+                        out[f"{token}/{a}/{k}"] = x
+    if names is not None:
+        keep = set(names)
+        out = {k: v for k, v in out.items() if k in keep}
+    return out
+
+
+class _Packed:
+    """A result pickled in the worker with the shared objects as persistent ids."""
+
+    __slots__ = ("data",)
+
+    def __init__(self, data: bytes) -> None:
+        self.data = data
+
+    def __reduce__(self) -> tuple[Any, tuple[bytes]]:
+        return (_Packed, (self.data,))
+
+
+def _pack(value: Any, registry: dict[str, Any]) -> _Packed:
+    import io
+
+    by_id = {id(v): k for k, v in registry.items()}
+    by_mem = {}
+    for k, v in registry.items():
+        if isinstance(v, np.ndarray) and _array_key(v) is not None:
+            by_mem[_array_key(v)] = k
+    buf = io.BytesIO()
+
+    class P(pickle.Pickler):
+        def persistent_id(self, obj: Any) -> str | None:  # noqa: D102
+            pid = by_id.get(id(obj))
+            if pid is None and isinstance(obj, np.ndarray) and by_mem:
+                pid = by_mem.get(_array_key(obj))
+            return pid
+
+    P(buf, protocol=pickle.HIGHEST_PROTOCOL).dump(value)
+    return _Packed(buf.getvalue())
+
+
+def _array_key(a: np.ndarray) -> tuple[int, tuple[int, ...], tuple[int, ...], str] | None:
+    """Memory identity of an array: two arrays with the same key show the same bytes
+    (``np.asarray`` of an unpickled array returns a new view of the same memory)."""
+    if a.size == 0:
+        return None
+    return (a.__array_interface__["data"][0], a.shape, a.strides, a.dtype.str)
+
+
+def _unpack(packed: _Packed, registry: dict[str, Any]) -> Any:
+    import io
+
+    class U(pickle.Unpickler):
+        def persistent_load(self, pid: Any) -> Any:  # noqa: D102
+            return registry[pid]
+
+    return U(io.BytesIO(packed.data)).load()
+
+
+def _run_task(
+    index: int,
+    problem: dict[str, Any],
+    remote: bool,
+    shared: dict[str, tuple[str, list[str]]] | None = None,
+) -> Any:
+    """Worker side: resolve the handles, solve, return the result or the exception.
+
+    With ``shared`` (problem key -> (token, sub-tokens)) the outcome is returned
+    :class:`_Packed`, the shared objects replaced by their tokens."""
     try:
         prob = {k: _resolve(v) for k, v in problem.items()}
-        return solve_problem(prob)
+    except Exception as exc:
+        return SweepTaskError(f"problem {index}: a shared input could not be loaded ({exc})")
+    try:
+        out: Any = solve_problem(prob)
     except Exception as exc:  # a failed problem fails alone: its exception is its result
         if hasattr(exc, "add_note"):
             exc.add_note(f"pamix.sweep: problem {index}")
+        out = exc
         if remote:
             try:
                 pickle.dumps(exc)
             except Exception:
                 tb = "".join(traceback.format_exception(type(exc), exc, exc.__traceback__))
-                return SweepTaskError(
+                out = SweepTaskError(
                     f"problem {index}: {type(exc).__name__}: {exc} (not picklable)\n{tb}"
                 )
-        return exc
+    if remote and shared:
+        reg: dict[str, Any] = {}
+        for key, (token, names) in shared.items():
+            reg.update(_registry(prob[key], token, names))
+        return _pack(out, reg)
+    return out
 
 
 # --------------------------------------------------------------------------------------
@@ -383,6 +477,15 @@ def sweep(
     counts = _shared_ids(probs) if share == "auto" else {}
     shared = {k for k, c in counts.items() if c > 1}
     handles: dict[int, Any] = {}
+    tokens: dict[int, str] = {id_: uuid.uuid4().hex for id_ in shared}
+    registry: dict[str, Any] = {}
+    subnames: dict[int, list[str]] = {}
+    for p in probs:
+        for v in p.values():
+            if id(v) in shared and id(v) not in subnames:
+                reg = _registry(v, tokens[id(v)])
+                registry.update(reg)
+                subnames[id(v)] = list(reg)
     tmpdir: str | None = None
     sweep_id = uuid.uuid4().hex
     try:
@@ -400,7 +503,7 @@ def sweep(
             for p in probs:
                 for v in p.values():
                     if id(v) in shared and id(v) not in handles:
-                        token = uuid.uuid4().hex
+                        token = tokens[id(v)]
                         path = os.path.join(tmpdir, token + ".pkl")
                         with open(path, "wb") as fh:
                             pickle.dump(v, fh, protocol=pickle.HIGHEST_PROTOCOL)
@@ -409,7 +512,8 @@ def sweep(
         futures: list[Future] = []
         for i, p in enumerate(probs):
             payload = {k: handles.get(id(v), v) for k, v in p.items()}
-            futures.append(executor.submit(_run_task, i, payload, remote))
+            back = {k: (tokens[id(v)], subnames[id(v)]) for k, v in p.items() if id(v) in shared}
+            futures.append(executor.submit(_run_task, i, payload, remote, back or None))
         index = {id(f): i for i, f in enumerate(futures)}
         from concurrent.futures import as_completed
 
@@ -417,7 +521,8 @@ def sweep(
             for f in as_completed(futures):
                 i = index[id(f)]
                 try:
-                    results[i] = f.result()
+                    out = f.result()
+                    results[i] = _unpack(out, registry) if isinstance(out, _Packed) else out
                 except Exception as exc:  # the executor failed (worker died, pickling, ...)
                     if hasattr(exc, "add_note"):
                         exc.add_note(f"pamix.sweep: problem {i} (executor failure)")
@@ -425,6 +530,7 @@ def sweep(
                 bar.update(1)
     finally:
         handles.clear()
+        registry.clear()
         if tmpdir is not None:
             shutil.rmtree(tmpdir, ignore_errors=True)
     return results  # type: ignore[return-value]
