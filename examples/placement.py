@@ -58,6 +58,9 @@ def main() -> int:
     ap.add_argument("--samples", type=int, default=1000, help="robustness Monte-Carlo samples")
     args = ap.parse_args()
 
+    import os
+
+    print(f"load average before: {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
     serial = placement_study(args.bays, args.stories)
     print(serial.table())
 
@@ -66,8 +69,15 @@ def main() -> int:
     if args.scheduler:
         client, cluster = Client(args.scheduler), None
     else:
+        # one thread per worker everywhere: the Rust core (rayon) and BLAS would otherwise
+        # each start one thread per core in every worker and oversubscribe the machine
+        one = {"RAYON_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"}
         cluster = LocalCluster(
-            n_workers=args.workers, processes=True, threads_per_worker=1, dashboard_address=None
+            n_workers=args.workers,
+            processes=True,
+            threads_per_worker=1,
+            dashboard_address=None,
+            env=one,
         )
         client = Client(cluster)
     try:
@@ -108,6 +118,7 @@ def main() -> int:
         f"\nrobustness of the best placement (nodes {row.nodes[0] + 1}, {row.nodes[1] + 1}; "
         f"{100 * row.reduction:.2f} % less power):"
     )
+    print(f"load average after: {os.getloadavg()[0]:.2f}")
     rep = best.robustness(samples=args.samples)
     print(rep.table())
     print(f"({rep.seconds:.1f} s)")

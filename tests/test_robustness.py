@@ -167,6 +167,19 @@ def test_monte_carlo_counts_match_an_independent_loop() -> None:
         assert rep.before.unstable_count[e] == before
         assert rep.after.unstable_count[e] == after
     assert rep.before.unstable_count[0.9] > 0  # the test can fail: something is unstable
+    # gain-entry errors: the second draw of the same generator, nominal structure
+    rng = np.random.default_rng(7)
+    rng.uniform(-1.0, 1.0, size=(300, res._original.values.size))
+    xg = rng.uniform(-1.0, 1.0, size=(300,) + res.Ga.shape)
+    for e in (0.5, 0.9):
+        for x, p in ((rep.before, res.plant("original")), (rep.after, res.plant("redesigned"))):
+            A, Bs = control.state_space(p.M, p.D, p.K, p.B)
+            bad = 0
+            for s in range(300):
+                lam = np.linalg.eigvals(A + Bs @ (p.G * (1 + e * xg[s])) @ p.H)
+                bad += bool(lam.real.max() >= -1e-12 * np.abs(lam).max())
+            assert x.gain_unstable_count[e] == bad
+    assert rep.before.gain_unstable_count[0.9] > 0
     again = res.robustness(seed=7, samples=300, errors=(0.5, 0.9))
     assert again.before.unstable_count == rep.before.unstable_count
 

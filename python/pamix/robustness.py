@@ -42,6 +42,14 @@ Unstable fraction under element errors (Monte-Carlo)
     description are not perturbed: for FE models the damping matrix D (the paper's
     design-independent damping) and any part of M, K not covered by the terms.
 
+Unstable fraction under gain errors ("misdirected control")
+    The paper's argument for its conjecture: "a large amount of control power, even slightly
+    misdirected (due to modeling errors in the control design), can more easily destabilize
+    the closed-loop system". Every entry of the gain (G before, Ga after) is multiplied by
+    :math:`1 + \epsilon\,\xi_{ij}` (same distribution, a second independent draw, the same
+    :math:`\xi` for both loops), the structure kept nominal:
+    ``gain_unstable_fraction``, ``gain_discordant``.
+
 :math:`H_2` and :math:`H_\infty` norms
     From disturbance forces to the states :math:`x = (q, \dot q)` (C = I). ``h2``/``hinf``
     use the ideal loop's disturbance channel :math:`B_w = [0; M^{-1}]` of the *original*
@@ -393,6 +401,13 @@ class LoopRobustness:
     hinf_own_mass: float
     abscissa: float
     open_loop_abscissa: float
+    gain_unstable_count: dict[float, int] = field(default_factory=dict)
+
+    @property
+    def gain_unstable_fraction(self) -> dict[float, float]:
+        """Fraction of samples unstable when every entry of the gain (G, resp. Ga) is off by
+        the relative error level ("misdirected control", the paper's argument)."""
+        return {e: c / self.samples for e, c in self.gain_unstable_count.items()}
 
     @property
     def gain_margin(self) -> float:
@@ -426,14 +441,16 @@ class RobustnessReport:
     distribution: str
     elements: str
     discordant: dict[float, tuple[int, int]] = field(default_factory=dict)
+    gain_discordant: dict[float, tuple[int, int]] = field(default_factory=dict)
     gain_method: str = "auto"
     seconds: float = 0.0
 
-    def paired_p_value(self, error: float) -> float:
+    def paired_p_value(self, error: float, kind: str = "elements") -> float:
         """Exact two-sided McNemar test on the paired samples at ``error``: the probability,
         if both loops were equally robust, of a split of the discordant samples (only one
-        loop unstable) at least this uneven. 1.0 when no sample is discordant."""
-        b, a = self.discordant[error]
+        loop unstable) at least this uneven. 1.0 when no sample is discordant.
+        ``kind``: "elements" (structure errors) or "gain" (gain-entry errors)."""
+        b, a = (self.discordant if kind == "elements" else self.gain_discordant)[error]
         n = a + b
         if n == 0:
             return 1.0
@@ -477,6 +494,22 @@ class RobustnessReport:
                     f"  only this loop unstable, {100 * e:g}% (McNemar p)",
                     f"{only_b}",
                     f"{only_a} (p = {self.paired_p_value(e):.2g})",
+                )
+            )
+        for e in self.errors if self.gain_discordant else ():
+            cells = []
+            for x in (b, a):
+                k = x.gain_unstable_count[e]
+                lo, hi = _wilson(k, x.samples)
+                cells.append(f"{100 * k / x.samples:.1f}% [{100 * lo:.1f}, {100 * hi:.1f}]")
+            rows.append((f"unstable, ±{100 * e:g}% gain-entry errors", cells[0], cells[1]))
+        for e in self.errors if self.gain_discordant else ():
+            only_b, only_a = self.gain_discordant[e]
+            rows.append(
+                (
+                    f"  only this loop unstable, {100 * e:g}% (McNemar p)",
+                    f"{only_b}",
+                    f"{only_a} (p = {self.paired_p_value(e, 'gain'):.2g})",
                 )
             )
         rows += [
@@ -586,6 +619,29 @@ def _unstable_counts(
     return out
 
 
+def _gain_unstable(
+    A: np.ndarray,
+    MB: np.ndarray,
+    G: np.ndarray,
+    H: np.ndarray,
+    xg: np.ndarray,
+    errors: Sequence[float],
+) -> dict[float, np.ndarray]:
+    """Per error level, which samples of A + [0; M⁻¹B] (G ∘ (1 + ε Ξ)) H are unstable."""
+    S = xg.shape[0]
+    n = A.shape[0] // 2
+    out: dict[float, np.ndarray] = {}
+    for e in errors:
+        flags = np.empty(S, dtype=bool)
+        for s0 in range(0, S, _CHUNK):
+            Gs = G[None] * (1.0 + e * xg[s0 : s0 + _CHUNK])
+            As = np.repeat(A[None], Gs.shape[0], axis=0)
+            As[:, n:, :] += MB[None] @ Gs @ H[None]
+            flags[s0 : s0 + Gs.shape[0]] = _abscissa(As) >= 0
+        out[float(e)] = flags
+    return out
+
+
 def robustness(
     res: Any,
     seed: int = 0,
@@ -648,11 +704,16 @@ def robustness(
         xi = rng.uniform(-1.0, 1.0, size=(int(samples), el.n_groups))
     else:
         xi = rng.standard_normal(size=(int(samples), el.n_groups))
+    gshape = (int(samples),) + p0.G.shape
+    xg = (
+        rng.uniform(-1.0, 1.0, gshape) if distribution == "uniform" else rng.standard_normal(gshape)
+    )
     nq = p0.M.shape[0]
     Bw_ideal = np.vstack([np.zeros((nq, nq)), np.linalg.inv(p0.M)])
     loops = []
     figures = []
     flags = []
+    gflags = []
     with _one_blas_thread():
         for label, p, w, U in (
             ("before", p0, w_before, res.U0),
@@ -664,6 +725,8 @@ def robustness(
             interval = stability_interval(A, W, gain_method)
             fl = _unstable_counts(el, w, xi, errs, p.B, p.G @ p.H, distribution)
             flags.append(fl)
+            fg = _gain_unstable(A, np.linalg.solve(p.M, p.B), p.G, p.H, xg, errs)
+            gflags.append(fg)
             Bw_own = np.vstack([np.zeros((nq, nq)), np.linalg.inv(p.M)])
             hinf, wpk = hinf_norm(Acl, Bw_ideal)
             figures.append(
@@ -680,10 +743,18 @@ def robustness(
                     hinf_own_mass=hinf_norm(Acl, Bw_own)[0],
                     abscissa=float(np.linalg.eigvals(Acl).real.max()),
                     open_loop_abscissa=float(np.linalg.eigvals(A).real.max()),
+                    gain_unstable_count={e: int(fg[e].sum()) for e in errs},
                 )
             )
     disc = {
         e: (int(np.sum(flags[0][e] & ~flags[1][e])), int(np.sum(flags[1][e] & ~flags[0][e])))
+        for e in errs
+    }
+    gdisc = {
+        e: (
+            int(np.sum(gflags[0][e] & ~gflags[1][e])),
+            int(np.sum(gflags[1][e] & ~gflags[0][e])),
+        )
         for e in errs
     }
     return RobustnessReport(
@@ -695,6 +766,7 @@ def robustness(
         distribution=distribution,
         elements=el.description,
         discordant=disc,
+        gain_discordant=gdisc,
         gain_method=gain_method,
         seconds=time.perf_counter() - t0,
         _loops=(loops[0], loops[1]),

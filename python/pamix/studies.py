@@ -293,13 +293,15 @@ def robustness_cases(bays: int = 2, stories: int = 6) -> list[tuple[str, Any]]:
 
 def robustness_summary(reports: Sequence[tuple[str, Any, Any]]) -> str:
     """One line per case from ``(name, result, report)``: power, gain margins, unstable
-    fractions before → after, and the H2 consistency check."""
+    fractions before → after (element errors, then gain-entry errors), and the H2
+    consistency check."""
     if not reports:
         return ""
     errs = reports[0][2].errors
     head = (
         f"{'case':<34} {'U0':>9} {'U':>9} {'saved':>7} {'GM before':>10} {'GM after':>9}"
         + "".join(f" {'unst. ' + format(100 * e, 'g') + '%':>13}" for e in errs)
+        + "".join(f" {'gain-err ' + format(100 * e, 'g') + '%':>13}" for e in errs)
         + f" {'H2 rel.diff':>11}"
     )
     lines = [head]
@@ -312,6 +314,9 @@ def robustness_summary(reports: Sequence[tuple[str, Any, Any]]) -> str:
         b, a = rep.before, rep.after
         cells = "".join(
             f" {100 * b.unstable_fraction[e]:>5.1f}→{100 * a.unstable_fraction[e]:<5.1f}%"
+            for e in errs
+        ) + "".join(
+            f" {100 * b.gain_unstable_fraction[e]:>5.1f}→{100 * a.gain_unstable_fraction[e]:<5.1f}%"
             for e in errs
         )
         dh = abs(a.h2 - b.h2) / b.h2
