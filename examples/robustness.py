@@ -3,7 +3,7 @@
     PYTHONPATH=python python examples/robustness.py [--samples 1000] [--plots docs/img]
 
 Prints a one-line summary per case for the error levels 1, 5, 10 % and, for a wider view,
-30 % and 60 %, then every full table (docs/robustness.md shows the output).
+30 % and 60 %, then every full table (docs/robustness.md shows the output). Takes about 2 minutes.
 """
 
 from __future__ import annotations
@@ -33,15 +33,14 @@ def main() -> int:
             print(f"  {name}: {time.perf_counter() - t:.2f} s", flush=True)
         print(robustness_summary(reps))
         print()
-        if errors[0] == 0.01:
-            for name, _, rep in reps:
-                print(f"=== {name}")
-                print(rep.table())
-                print()
-                if args.plots:
-                    os.makedirs(args.plots, exist_ok=True)
-                    slug = "".join(c if c.isalnum() else "_" for c in name.lower()).strip("_")
-                    rep.plot(os.path.join(args.plots, f"robustness_{slug}.png"))
+        for name, _, rep in reps:
+            print(f"=== {name}")
+            print(rep.table())
+            print()
+            if args.plots and errors[0] == 0.01:
+                os.makedirs(args.plots, exist_ok=True)
+                slug = "".join(c if c.isalnum() else "_" for c in name.lower()).strip("_")
+                rep.plot(os.path.join(args.plots, f"robustness_{slug}.png"))
     return 0
 
 
