@@ -28,6 +28,8 @@ def _problems() -> list[dict]:
         lo[-1] = m3
         out.append(dict(model=ex.structure, B=ex.B, H=ex.H, G=ex.G, lower=lo.copy()))
     out.insert(5, dict(model=ex.structure, B=ex.B, H=ex.H, G=ex.G[:, :4]))  # wrong G shape
+    ex2 = pamix.examples.paper_example(2)
+    out.append(dict(model=ex2.structure, **ex2.kwargs()))  # a model used by one problem only
     return out
 
 
@@ -65,7 +67,7 @@ def test_serial_sweep_is_redesign_in_order_and_fails_alone(serial: list) -> None
         kw = {k: v for k, v in p.items() if k != "model"}
         _same(pamix.redesign(p["model"], **kw), r)
     # the bounds variations did something: m3 >= 6, 7 cost more power than m3 >= 5
-    assert serial[-2].U > serial[0].U and serial[-1].U > serial[-2].U
+    assert serial[-3].U > serial[0].U and serial[-2].U > serial[-3].U
 
 
 def test_pickle_round_trips_exactly(serial: list) -> None:

@@ -20,7 +20,9 @@ Objects shared by several problems — the model, and numpy arrays of at least
 to the workers once, not once per problem:
 
 * Dask (``Client.get_executor()``): ``client.scatter(obj, broadcast=True, hash=False)``;
-  the tasks carry the scattered futures, which Dask resolves on the worker.
+  the tasks carry the scattered futures, which Dask resolves on the worker. A model used
+  by one problem only is scattered too (without broadcast), so that no model passes
+  through the scheduler inside a task.
 * ``ProcessPoolExecutor`` (and its subclasses): each shared object is pickled once to a
   temporary file; the tasks carry a small handle (a token and the path) and each worker
   process unpickles the object on first use and keeps it in a per-process cache
@@ -476,6 +478,10 @@ def sweep(
         _check_not_forking(executor)
     counts = _shared_ids(probs) if share == "auto" else {}
     shared = {k for k, c in counts.items() if c > 1}
+    if kind == "dask" and share == "auto":
+        # a model used once still goes by scatter (not inside the task graph, which passes
+        # through the scheduler); only the ones used several times are broadcast
+        shared |= {id(p["model"]) for p in probs}
     handles: dict[int, Any] = {}
     tokens: dict[int, str] = {id_: uuid.uuid4().hex for id_ in shared}
     registry: dict[str, Any] = {}
@@ -497,7 +503,8 @@ def sweep(
                     if id(v) in shared:
                         objs[id(v)] = v
             for key, obj in objs.items():
-                handles[key] = client.scatter(obj, broadcast=True, hash=False)
+                many = counts.get(key, 0) > 1
+                handles[key] = client.scatter(obj, broadcast=many, hash=False)
         elif kind == "process" and shared:
             tmpdir = tempfile.mkdtemp(prefix="pamix-sweep-")
             for p in probs:
