@@ -98,9 +98,11 @@ def test_pickle_round_trips_exactly(serial: list) -> None:
 def test_process_pool_equals_serial_and_guards_fork(serial: list) -> None:
     with process_pool(2) as pool:
         par = pamix.sweep(_problems(), executor=pool, progress=False)
-    for a, b in zip(serial, par):
+        par3 = pamix.sweep(_problems(), executor=pool, progress=False, chunksize=3)
+    for a, b, c in zip(serial, par, par3):
         _same(a, b)
-    assert isinstance(par[BAD], pamix.InputError)
+        _same(a, c)
+    assert isinstance(par[BAD], pamix.InputError) and isinstance(par3[BAD], pamix.InputError)
     import multiprocessing as mp
 
     with ProcessPoolExecutor(2, mp_context=mp.get_context("fork")) as pool:
@@ -179,6 +181,9 @@ def test_bad_input_is_rejected_before_running() -> None:
         pamix.sweep([3], progress=False)
     with pytest.raises(pamix.InputError, match="executor"):
         pamix.sweep([], executor=object(), progress=False)  # type: ignore[arg-type]
+    for bad in (0, 1.5, True):
+        with pytest.raises(pamix.InputError, match="chunksize"):
+            pamix.sweep([], chunksize=bad, progress=False)  # type: ignore[arg-type]
     with pytest.raises(pamix.InputError, match="share"):
         pamix.sweep([], share="some", progress=False)
     r = pamix.sweep([{"model": "frame.toml"}], progress=False)
@@ -239,7 +244,14 @@ def test_dask_local_cluster_equals_serial_bit_for_bit(serial: list, dask_client)
     assert isinstance(par[BAD], pamix.InputError)
     assert any("problem 5" in n for n in getattr(par[BAD], "__notes__", ["problem 5"]))
     # the model went by scatter (tasks carry a Future); each worker process imported pamix
-    assert all(isinstance(args[1]["model"], Future) for args in submitted)
+    assert all(isinstance(args[0][0][1]["model"], Future) for args in submitted)
+    assert len(submitted) == len(serial)  # chunksize 1: one task per problem
+    chunked = pamix.sweep(
+        _problems(), executor=dask_client.get_executor(), progress=False, chunksize=4
+    )
+    for a, b in zip(serial, chunked):
+        _same(a, b)
+    assert isinstance(chunked[BAD], pamix.InputError)
     pids = dask_client.run(lambda: __import__("os").getpid())
     assert len(set(pids.values())) == 2
 

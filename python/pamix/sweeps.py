@@ -302,6 +302,11 @@ def _unpack(packed: _Packed, registry: dict[str, Any]) -> Any:
     return U(io.BytesIO(packed.data)).load()
 
 
+def _run_chunk(items: list[tuple[int, dict[str, Any], Any]], remote: bool) -> list[Any]:
+    """Worker side: several problems in one task (``sweep(..., chunksize=k)``)."""
+    return [_run_task(i, p, remote, back) for i, p, back in items]
+
+
 def _run_task(
     index: int,
     problem: dict[str, Any],
@@ -412,6 +417,7 @@ def sweep(
     progress: bool = True,
     *,
     share: str = "auto",
+    chunksize: int = 1,
 ) -> list[SweepOutcome]:
     """Run many redesigns; results in input order, a failed problem's exception in its slot.
 
@@ -429,6 +435,10 @@ def sweep(
     share : {"auto", "none"}
         ``"auto"``: objects shared by several problems travel to the workers once (module
         docstring); ``"none"``: every task carries its own copy.
+    chunksize : int
+        Problems per task (consecutive ones; default 1). Larger chunks divide the per-task
+        overhead of the executor (a few ms on Dask) at the cost of coarser load balance;
+        the results are the same. Ignored when serial.
 
     Returns
     -------
@@ -458,6 +468,9 @@ def sweep(
             raise InputError(f"problems[{i}]: expected a dict of redesign arguments, got {type(p)}")
         if "model" not in p:
             raise InputError(f"problems[{i}]: the model must be given under the key 'model'")
+    if isinstance(chunksize, bool) or not isinstance(chunksize, (int, np.integer)) or chunksize < 1:
+        raise InputError(f"chunksize: expected a positive integer, got {chunksize!r}")
+    chunksize = int(chunksize)
     if share not in ("auto", "none"):
         raise InputError(f"share: expected 'auto' or 'none', got {share!r}")
     if executor is not None and not isinstance(executor, Executor):
@@ -516,25 +529,33 @@ def sweep(
                             pickle.dump(v, fh, protocol=pickle.HIGHEST_PROTOCOL)
                         handles[id(v)] = _FileRef(sweep_id, token, path)
         remote = kind != "thread"
-        futures: list[Future] = []
+        items = []
         for i, p in enumerate(probs):
             payload = {k: handles.get(id(v), v) for k, v in p.items()}
             back = {k: (tokens[id(v)], subnames[id(v)]) for k, v in p.items() if id(v) in shared}
-            futures.append(executor.submit(_run_task, i, payload, remote, back or None))
-        index = {id(f): i for i, f in enumerate(futures)}
+            items.append((i, payload, back or None))
+        futures: list[Future] = []
+        chunks: list[list[int]] = []
+        for c0 in range(0, n, chunksize):
+            chunk = items[c0 : c0 + chunksize]
+            chunks.append([it[0] for it in chunk])
+            futures.append(executor.submit(_run_chunk, chunk, remote))
+        index = {id(f): k for k, f in enumerate(futures)}
         from concurrent.futures import as_completed
 
         with _progress(n, progress, f"pamix.sweep ({kind})") as bar:
             for f in as_completed(futures):
-                i = index[id(f)]
+                idx = chunks[index[id(f)]]
                 try:
-                    out = f.result()
-                    results[i] = _unpack(out, registry) if isinstance(out, _Packed) else out
+                    outs = f.result()
+                    for i, out in zip(idx, outs):
+                        results[i] = _unpack(out, registry) if isinstance(out, _Packed) else out
                 except Exception as exc:  # the executor failed (worker died, pickling, ...)
                     if hasattr(exc, "add_note"):
-                        exc.add_note(f"pamix.sweep: problem {i} (executor failure)")
-                    results[i] = exc
-                bar.update(1)
+                        exc.add_note(f"pamix.sweep: problems {idx} (executor failure)")
+                    for i in idx:
+                        results[i] = exc
+                bar.update(len(idx))
     finally:
         handles.clear()
         registry.clear()
