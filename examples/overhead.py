@@ -30,7 +30,13 @@ def cpu() -> float:
     return s.ru_utime + s.ru_stime + c.ru_utime + c.ru_stime
 
 
+_PLACEMENT: list[dict] = []
+
+
 def problems(n: int) -> list[dict]:
+    """n tiny problems (Example 1), or the first n of the truss placement study."""
+    if _PLACEMENT:
+        return _PLACEMENT[:n]
     ex = pamix.examples.paper_example(1)
     return [dict(model=ex.structure, **ex.kwargs()) for _ in range(n)]
 
@@ -72,10 +78,24 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--tasks", type=int, default=400)
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument(
+        "--placement",
+        action="store_true",
+        help="the 153 redesigns of the truss placement study instead (~20 ms each); also "
+        "prints the speed-up expected on an idle machine from the CPU times",
+    )
     args = ap.parse_args()
+    if args.placement:
+        from pamix.studies import placement_problems, truss_tower
+
+        t, D = truss_tower(2, 6)
+        _PLACEMENT.extend(placement_problems(t, D)[0])
+        args.tasks = min(args.tasks, len(_PLACEMENT))
     n, w = args.tasks, args.workers
     probs = problems(n)
     pamix.sweep(probs[:20], progress=False)
+    if args.placement:
+        os.environ["RAYON_NUM_THREADS"] = "1"  # too late for this process's pool: see docs
     c0, t0 = cpu(), time.perf_counter()
     pamix.sweep(probs, progress=False)
     ser_wall, ser_cpu = time.perf_counter() - t0, cpu() - c0
@@ -93,6 +113,9 @@ def main() -> int:
             "overhead "
             f"{1e3 * oh_wall:.2f} ms (wall) / {1e3 * oh_cpu:.2f} ms (CPU, all processes) per problem"
         )
+        if args.placement:
+            est = ser_cpu / max((full - base) / w, 1e-9)
+            print(f"         speed-up expected on {w} idle cores from CPU time: {est:.2f}x")
     return 0
 
 
