@@ -557,9 +557,14 @@ class RedesignResult:
         )
 
     # --- sweeps and robustness (issue 14) ---
-    def robustness(self, seed: int = 0, samples: int = 1000, errors=(0.01, 0.05, 0.10), **kw):  # noqa: ANN001, ANN003, ANN201, B006
-        """Gain margin, Monte-Carlo element errors, H2/H∞ before vs after: :func:`pamix.robustness.robustness`."""
-        from .robustness import robustness; return robustness(self, seed=seed, samples=samples, errors=errors, **kw)  # fmt: skip  # noqa: E702, I001
+    def robustness(
+        self, seed: int = 0, samples: int = 1000, errors: Any = (0.01, 0.05, 0.10), **options: Any
+    ) -> Any:
+        """Gain margin, Monte-Carlo element/gain errors, H2/H∞, before vs after the redesign:
+        see :func:`pamix.robustness.robustness` (returns a ``RobustnessReport``)."""
+        from .robustness import robustness
+
+        return robustness(self, seed=seed, samples=samples, errors=errors, **options)
 
 
 def _closed_loop(M, D, K, B, G, H) -> np.ndarray:  # noqa: ANN001
