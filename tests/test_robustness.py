@@ -207,6 +207,19 @@ def test_fe_elements_rebuild_both_plants() -> None:
     assert rep.after.h2 == pytest.approx(rep.before.h2, rel=1e-8)
     assert rep.before.unstable_count.keys() == {0.05, 0.5}
     assert res.plant("original").M.shape[0] * 2 > EXACT_MAX_STATES  # the scan path ran
+    # a result that does not keep its model (pamix.redesign of an FE model on main today)
+    import copy
+
+    bare = copy.copy(res)
+    bare._original = None
+    with pytest.raises(pamix.InputError, match="model=truss"):
+        bare.robustness(samples=10)
+    again = bare.robustness(samples=200, errors=(0.05, 0.5), group="member", model=truss)
+    assert again.after.unstable_count == rep.after.unstable_count
+    assert again.before.gain_interval == rep.before.gain_interval
+    other, _ = truss_tower(1, 2)
+    with pytest.raises(pamix.InputError, match="model: its terms"):
+        bare.robustness(samples=10, model=other)
 
 
 def test_table_plot_cli_and_bad_input(tmp_path: object, reports: dict) -> None:

@@ -319,11 +319,14 @@ class _Elements:
         return out[0], out[1], out[2]
 
 
-def _describe(res: Any, group: str) -> tuple[_Elements, np.ndarray, np.ndarray]:
-    """The element description of a RedesignResult: (elements, w_before, w_after)."""
+def _describe(res: Any, group: str, model: Any = None) -> tuple[_Elements, np.ndarray, np.ndarray]:
+    """The element description of a RedesignResult: (elements, w_before, w_after).
+
+    ``model`` (optional) is the structure that was redesigned, for results that do not keep
+    it (``res._original`` is None)."""
     from .redesign import LumpedStructure
 
-    orig = getattr(res, "_original", None)
+    orig = getattr(res, "_original", None) if model is None else model
     inp = res._in
     if group not in ("term", "member"):
         raise InputError(f"group: expected 'term' or 'member', got {group!r}")
@@ -344,7 +347,7 @@ def _describe(res: Any, group: str) -> tuple[_Elements, np.ndarray, np.ndarray]:
         tr = orig.terms()
         vec = np.asarray(tr.vectors, dtype=float)
         if vec.shape != inp.terms.shape or not np.array_equal(vec, inp.terms):
-            raise InputError("res: the model's terms differ from the terms of the redesign")
+            raise InputError("model: its terms differ from the terms of the redesign")
         kinds = np.asarray(inp.kinds, dtype=np.int64)
         w0 = np.asarray(tr.weights, dtype=float)
         Mf = inp.M - _sum_terms(vec, w0, kinds == 2)
@@ -361,7 +364,8 @@ def _describe(res: Any, group: str) -> tuple[_Elements, np.ndarray, np.ndarray]:
         return el, w0, w0 + np.asarray(res.w, dtype=float)
     raise InputError(
         "res: robustness needs the element description — a redesign of a "
-        "pamix.LumpedStructure or of a pamix.fem model (its terms)"
+        "pamix.LumpedStructure or of a pamix.fem model (its terms); for a result that does "
+        "not keep its model pass it: res.robustness(model=truss)"
     )
 
 
@@ -651,6 +655,7 @@ def robustness(
     distribution: str = "uniform",
     group: str = "term",
     gain_method: str = "auto",
+    model: Any = None,
 ) -> RobustnessReport:
     """Robustness before (original structure, G) and after (redesigned structure, Ga).
 
@@ -670,6 +675,9 @@ def robustness(
         FE models: one random factor per elementary term, or per member and kind.
     gain_method : {"auto", "exact", "scan"}
         See :func:`stability_interval`.
+    model : optional
+        The structure that was redesigned (default ``res._original``); needed for results
+        that do not keep it. Its terms must be the redesign's.
 
     Returns
     -------
@@ -697,7 +705,7 @@ def robustness(
         raise InputError(f"distribution: expected 'uniform' or 'normal', got {distribution!r}")
     if gain_method not in ("auto", "exact", "scan"):
         raise InputError(f"gain_method: expected 'auto', 'exact' or 'scan', got {gain_method!r}")
-    el, w_before, w_after = _describe(res, group)
+    el, w_before, w_after = _describe(res, group, model)
     p0, p1 = res.plant("original"), res.plant("redesigned")
     rng = np.random.default_rng(seed)
     if distribution == "uniform":

@@ -178,12 +178,21 @@ def _select(v: Any, sel: np.ndarray, nm: int, name: str) -> Any:
     )
 
 
+def _redesign_takes_fe() -> bool:
+    """Whether :func:`pamix.redesign` takes FE models itself (its ``variables`` keyword)."""
+    import inspect
+
+    return "variables" in inspect.signature(redesign).parameters
+
+
 def solve_problem(problem: Mapping[str, Any]) -> RedesignResult:
     """Solve one sweep problem: ``pamix.redesign(problem["model"], **rest)``.
 
     A :class:`LumpedStructure` goes to :func:`pamix.redesign`; a :mod:`pamix.fem` model
-    (anything with ``terms()``, ``linking()`` and ``design_values()``) to the FE adapter
-    (see :func:`_fe_redesign`). Exceptions propagate.
+    (anything with ``terms()``, ``linking()`` and ``design_values()``) too once
+    ``pamix.redesign`` takes FE models (its ``variables`` keyword), else to the FE adapter
+    (see :func:`_fe_redesign`); the result keeps the model as ``res._original``.
+    Exceptions propagate.
     """
     if not isinstance(problem, Mapping):
         raise InputError(f"problem: expected a dict of redesign arguments, got {type(problem)}")
@@ -194,7 +203,12 @@ def solve_problem(problem: Mapping[str, Any]) -> RedesignResult:
     if isinstance(model, LumpedStructure):
         return redesign(model, **kw)
     if all(hasattr(model, a) for a in ("terms", "linking", "design_values")):
-        return _fe_redesign(model, **kw)
+        if not _redesign_takes_fe():
+            return _fe_redesign(model, **kw)
+        res = redesign(model, **kw)
+        if getattr(res, "_original", None) is None:
+            res._original = model  # robustness() needs the element description
+        return res
     raise InputError(
         f"model: expected a pamix.LumpedStructure or a pamix.fem model, got {type(model).__name__}"
     )
