@@ -166,9 +166,11 @@ def test_fe_problems_match_direct_redesign_terms() -> None:
         assert direct.U == r.U and np.array_equal(direct.delta, r.delta)
         assert r.check()
     # members restricts the design variables; bad keywords fail in their slot
-    p = dict(probs[0], members=[0, 1])
+    p = dict(probs[0], members=[0, 1], lower=0.2, upper=[5.0, 4.0])
     r = solve_problem(p)
     assert r.delta.shape == (2,) and r.names == ["A1", "A2"]
+    r = pamix.sweep([dict(p, upper=[5.0] * 10)], progress=False)[0]
+    assert isinstance(r, pamix.InputError) and "upper" in str(r)
     bad = pamix.sweep([dict(probs[0], law="cubic"), dict(probs[0], colour=1)], progress=False)
     assert isinstance(bad[0], pamix.InputError) and "law" in str(bad[0])
     assert isinstance(bad[1], pamix.InputError) and "colour" in str(bad[1])

@@ -166,16 +166,17 @@ def _fe_redesign(model: Any, **kw: Any) -> RedesignResult:
 
 
 def _select(v: Any, sel: np.ndarray, nm: int, name: str) -> Any:
-    if v is None or np.ndim(v) == 0:
+    """Bounds as ``pamix.redesign`` takes them: a scalar, a dict by name (A1.., b1..), or an
+    array over the *selected* members (all members when ``members`` is not given)."""
+    if v is None or isinstance(v, dict) or np.ndim(v) == 0:
         return v
     arr = np.asarray(v, dtype=float).reshape(-1)
-    if arr.shape[0] == nm:
-        return arr[sel]
-    if arr.shape[0] == sel.shape[0]:
-        return arr
-    raise InputError(
-        f"{name}: expected {nm} (members) or {sel.shape[0]} entries, found {arr.shape}"
-    )
+    if arr.shape[0] != sel.shape[0]:
+        raise InputError(
+            f"{name}: expected {sel.shape[0]} entries (one per member that may change), "
+            f"found {arr.shape[0]}"
+        )
+    return arr
 
 
 def _redesign_takes_fe() -> bool:
