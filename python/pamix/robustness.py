@@ -538,7 +538,8 @@ class RobustnessReport:
         return self.table()
 
     def plot(self, path: str | None = None, kappa: Sequence[float] | None = None) -> Any:
-        """Two panels: unstable fraction vs error (95 % intervals), and the least damping
+        """Two panels: unstable fraction vs error for element and gain-entry errors (95 %
+        intervals), and the least damping
         ratio min(−Re λ/|λ|) of the loop vs the gain factor κ (negative: unstable). Saves to ``path`` when given; returns the figure.
         Needs matplotlib."""
         import matplotlib
@@ -550,21 +551,29 @@ class RobustnessReport:
         fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(10, 4))
         e = np.array(self.errors) * 100
         for x, c in ((self.before, "C0"), (self.after, "C1")):
-            f = np.array([x.unstable_fraction[k] for k in self.errors]) * 100
-            ci = np.array([x.unstable_interval(k) for k in self.errors]) * 100
-            ax1.errorbar(
-                e,
-                f,
-                yerr=[f - ci[:, 0], ci[:, 1] - f],
-                marker="o",
-                capsize=3,
-                color=c,
-                label=f"{x.label}: U = {x.power:.3g}",
-            )
-        ax1.set_xlabel("relative element error (%)")
+            for counts, ls, what in (
+                (x.unstable_count, "-", "elements"),
+                (x.gain_unstable_count, "--", "gain entries"),
+            ):
+                if not counts:
+                    continue
+                k = np.array([counts[e] for e in self.errors])
+                f = 100 * k / x.samples
+                ci = 100 * np.array([_wilson(int(v), x.samples) for v in k])
+                ax1.errorbar(
+                    e,
+                    f,
+                    yerr=[f - ci[:, 0], ci[:, 1] - f],
+                    marker="o",
+                    ls=ls,
+                    capsize=3,
+                    color=c,
+                    label=f"{x.label} (U = {x.power:.3g}), {what}",
+                )
+        ax1.set_xlabel("relative error level ε (%)")
         ax1.set_ylabel("unstable samples (%)")
-        ax1.set_title("Monte-Carlo element errors")
-        ax1.legend()
+        ax1.set_title("Monte-Carlo errors (solid: elements, dashed: gains)")
+        ax1.legend(fontsize=7)
         ks = np.logspace(-2, 2, 161) if kappa is None else np.asarray(kappa, dtype=float)
         for x, c, loop in ((self.before, "C0", self._loops[0]), (self.after, "C1", self._loops[1])):
             A, W = loop
