@@ -5,7 +5,7 @@ A *problem* is a dict of :func:`pamix.redesign` keyword arguments with the model
 
     problems = [{"model": st, "B": B, "H": H, "G": G, "lower": lo} for lo in bounds]
     results = pamix.sweep(problems)                                  # serial
-    with ProcessPoolExecutor(2) as ex:
+    with pamix.sweeps.process_pool(2) as ex:                         # spawn, not fork
         results = pamix.sweep(problems, executor=ex)                 # local processes
     with dask.distributed.Client(address) as client:
         results = pamix.sweep(problems, executor=client.get_executor())  # a Dask cluster
@@ -443,7 +443,7 @@ def sweep(
         ``"model"`` (a :class:`pamix.LumpedStructure` or a :mod:`pamix.fem` model).
     executor : concurrent.futures.Executor, optional
         ``None`` (default): serial, in this process. Otherwise any executor, e.g.
-        ``ProcessPoolExecutor(2)`` or ``dask.distributed.Client(...).get_executor()``.
+        :func:`process_pool` ``(2)`` or ``dask.distributed.Client(...).get_executor()``.
         The executor is not shut down.
     progress : bool
         Show a tqdm progress bar (on stderr; it removes itself when done).
@@ -466,7 +466,9 @@ def sweep(
     ------
     InputError
         ``problems`` is not a sequence of dicts with a ``"model"`` (checked before
-        anything runs), ``share`` unknown, or ``executor`` is not an Executor.
+        anything runs), ``share`` unknown, ``chunksize`` not a positive integer,
+        ``executor`` not an Executor, or a ``ProcessPoolExecutor`` that would fork its
+        workers now (that deadlocks after the Rust core started its threads).
 
     Examples
     --------
