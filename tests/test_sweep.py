@@ -357,3 +357,19 @@ def test_results_come_back_linked_to_the_callers_shared_objects(dask_client, mon
     packed = len(_pack(par[0], reg).data)
     # no model, H, terms on the way back: at least the model's own size is saved
     assert packed <= len(pickle.dumps(par[0])) - len(pickle.dumps(truss))
+
+
+def test_unpicklable_exception_becomes_sweep_task_error(monkeypatch) -> None:  # noqa: ANN001
+    import pamix.sweeps as sw
+
+    class Local(Exception):  # a local class: cannot be pickled back from a worker
+        pass
+
+    def boom(problem: dict) -> None:
+        raise Local("no pickle")
+
+    monkeypatch.setattr(sw, "solve_problem", boom)
+    out = sw._run_task(3, {"model": 1}, remote=True)
+    assert isinstance(out, pamix.SweepTaskError)
+    assert "problem 3: Local: no pickle (not picklable)" in str(out)
+    assert isinstance(sw._run_task(3, {"model": 1}, remote=False), Local)  # in-process: as is
