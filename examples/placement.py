@@ -56,6 +56,7 @@ def main() -> int:
     ap.add_argument("--workers", type=int, default=2, help="local cluster worker processes")
     ap.add_argument("--scheduler", default=None, help="address of an existing Dask scheduler")
     ap.add_argument("--samples", type=int, default=1000, help="robustness Monte-Carlo samples")
+    ap.add_argument("--chunksize", type=int, default=4, help="redesigns per Dask task")
     args = ap.parse_args()
 
     import os
@@ -84,13 +85,14 @@ def main() -> int:
         nw = len(client.scheduler_info()["workers"])
         executor = client.get_executor()
         placement_study(1, 2, executor=executor)  # warm-up: imports on every worker
-        par = placement_study(args.bays, args.stories, executor=executor)
+        par = placement_study(args.bays, args.stories, executor=executor, chunksize=args.chunksize)
         equal = all(same(a, b) for a, b in zip(serial.results, par.results))
         print(
             f"\nserial {serial.seconds:.2f} s (controllers {serial.seconds_controllers:.2f} s, "
             f"redesigns {serial.seconds_redesign:.2f} s); Dask with {nw} workers "
             f"{par.seconds:.2f} s (controllers {par.seconds_controllers:.2f} s, redesigns "
-            f"{par.seconds_redesign:.2f} s): speed-up {serial.seconds / par.seconds:.2f}x; "
+            f"{par.seconds_redesign:.2f} s, chunksize {args.chunksize}): speed-up "
+            f"{serial.seconds / par.seconds:.2f}x; "
             f"same results bit for bit: {equal}"
         )
         ts, tp, oh = overhead(executor, nw)

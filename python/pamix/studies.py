@@ -207,6 +207,7 @@ def placement_study(
     r: float = 1.0,
     lower: float = 0.2,
     upper: float = 5.0,
+    chunksize: int = 1,
 ) -> PlacementStudy:
     """Rank every pair of actuated nodes of a truss tower by the power the redesign saves.
 
@@ -224,6 +225,8 @@ def placement_study(
         LQR control weight R = r I.
     lower, upper : float
         Area bounds as multiples of the current areas.
+    chunksize : int
+        Redesigns per task (:func:`pamix.sweep`).
 
     Returns
     -------
@@ -235,7 +238,7 @@ def placement_study(
     t0 = time.perf_counter()
     problems, pairs, fails = placement_problems(model, D, nodes, r, lower, upper, executor)
     t1 = time.perf_counter()
-    results = sweep(problems, executor=executor, progress=progress)
+    results = sweep(problems, executor=executor, progress=progress, chunksize=chunksize)
     t2 = time.perf_counter()
     rows = []
     failures = [f"{type(e).__name__}: {e}" for e in fails]
