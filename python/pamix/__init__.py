@@ -66,3 +66,8 @@ from .interop import MatrixModel  # noqa: E402
 from .results_io import load_result, save_result  # noqa: E402
 
 __all__ += ["modelfile", "interop", "MatrixModel", "load_result", "save_result"]
+
+# design sweeps and robustness (issue 14): `pamix.sweep(problems, executor=None)`
+from .sweeps import SweepTaskError, sweep  # noqa: E402, F401
+
+__all__ += ["sweep", "SweepTaskError"]

@@ -548,6 +548,9 @@ def build_parser() -> argparse.ArgumentParser:
     sh.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors")
     sh.set_defaults(func=cmd_show)
     add_scaling_parser(sub)
+    from .cli_sweep import add_parser as add_sweep_parser  # issue 14: pamix sweep SWEEP.toml
+
+    add_sweep_parser(sub)
     return p
 
 

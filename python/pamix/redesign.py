@@ -674,6 +674,16 @@ class RedesignResult:
 
         return plot_overview(self, path, **kw)
 
+    # --- sweeps and robustness (issue 14) ---
+    def robustness(
+        self, seed: int = 0, samples: int = 1000, errors: Any = (0.01, 0.05, 0.10), **options: Any
+    ) -> Any:
+        """Gain margin, Monte-Carlo element/gain errors, H2/H∞, before vs after the redesign:
+        see :func:`pamix.robustness.robustness` (returns a ``RobustnessReport``)."""
+        from .robustness import robustness
+
+        return robustness(self, seed=seed, samples=samples, errors=errors, **options)
+
 
 def _names(v: list[str], n: int = 10) -> str:
     if not v:
