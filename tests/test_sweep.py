@@ -310,7 +310,7 @@ def test_cli_sweep_inline_model_and_errors(tmp_path, capsys, monkeypatch) -> Non
         ("[base]\nmethod = 1\n", "no model"),
         ("[base]\nexample = 1\nk = [1]\n", "one of example"),
         ("[base]\nk = [1.0]\n", "needs Bk"),
-        ("[base]\nmodel = 'frame.toml'\n", "pamix.modelfile"),
+        ("[base]\nmodel = 'frame.toml'\n", "cannot read the model file"),
         ("[oops]\n", "unknown top-level"),
         ("[base\n", "not valid TOML"),
     ):

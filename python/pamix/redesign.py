@@ -1036,9 +1036,9 @@ def _fe_variables(
 
 def redesign(
     model: Any,
-    B: object,
-    H: object,
-    G: object,
+    B: object = None,
+    H: object = None,
+    G: object = None,
     lower: object = None,
     upper: object = None,
     R: object = None,
@@ -1108,6 +1108,17 @@ def redesign(
     >>> bool(res.check())
     True
     """
+    from .fem import _Model
+    from .interop import MatrixModel, redesign_matrix
+
+    if not isinstance(model, (LumpedStructure, _Model, MatrixModel)):
+        raise InputError(
+            "model: expected a pamix.LumpedStructure, pamix.fem.Truss, pamix.fem.Frame2D or "
+            f"pamix.MatrixModel, got {type(model).__name__} (model files: pamix.modelfile.load)"
+        )
+    for name, v in (("B", B), ("H", H), ("G", G)):
+        if v is None:
+            raise InputError(f"{name}: required (actuators B, sensors H, the ideal gain G)")
     if law not in ("linear", "exact"):
         raise InputError(f"law: expected 'linear' or 'exact', got {law!r}")
     if isinstance(model, LumpedStructure):
@@ -1142,9 +1153,6 @@ def redesign(
             **options,
         )
         return res
-    from .fem import _Model
-    from .interop import MatrixModel, redesign_matrix
-
     if isinstance(model, MatrixModel):
         return redesign_matrix(
             model,
@@ -1162,12 +1170,6 @@ def redesign(
             law,
             allow_degenerate=allow_degenerate,
             **options,
-        )
-    if not isinstance(model, _Model):
-        raise InputError(
-            "model: expected a pamix.LumpedStructure, pamix.fem.Truss, pamix.fem.Frame2D or "
-            "pamix.MatrixModel, "
-            f"got {type(model).__name__}"
         )
     var, idx, names = _fe_variables(model, variables, members)
     nq = model.n_dofs
