@@ -139,3 +139,14 @@ def test_progress_helper() -> None:
         b.update(1)
         b.set_postfix_str("x")
     assert np.isclose(sum(progress([0.5, 0.25], disable=None)), 0.75)
+
+
+def test_redesign_robustness_report(capsys: pytest.CaptureFixture[str]) -> None:
+    pytest.importorskip("scipy")
+    path = str(Path(pamix.__file__).parent / "models" / "example2.toml")
+    assert main(["redesign", path, "--robustness"]) == 0
+    out = capsys.readouterr().out
+    assert "gain margin" in out and "before (G)" in out and "H2, ideal disturbance" in out
+    assert main(["redesign", path, "--robustness", "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert "gain margin" in doc["robustness"]

@@ -299,12 +299,21 @@ def cmd_redesign(args: argparse.Namespace) -> int:
     if args.plots:
         for i, path in enumerate(_plots(res, args.plots, mf.model)):
             files[f"picture {i + 1}"] = path
+    robust = None
+    if getattr(args, "robustness", False):
+        from .robustness import robustness_cli_report
+
+        robust = robustness_cli_report(res)
     if out.json:
         doc = {"model": mf.path, "title": mf.title, **summary, "seconds": seconds, "files": files}
+        if robust is not None:
+            doc["robustness"] = robust
         print(json.dumps(doc, indent=1, allow_nan=False))
     out(f"{mf.title or mf.path}")
     out(res.summary())
     out(_changes_table(res))
+    if robust is not None:
+        out(robust)
     out(f"check: {'ok' if ok else 'FAILED'}  ({seconds:.3g} s)")
     if not ok and not out.quiet:
         print("\n".join(summary["check"]["failures"]), file=sys.stderr)
@@ -530,6 +539,12 @@ def build_parser() -> argparse.ArgumentParser:
         "--plots",
         metavar="DIR",
         help="the three pictures as DIR/changes.png, DIR/structure.png, DIR/response.png",
+    )
+    rd.add_argument(
+        "--robustness",
+        action="store_true",
+        help="also measure robustness before and after (gain margin, Monte-Carlo element "
+        "errors, H2/H-inf; pamix.robustness, needs scipy)",
     )
     rd.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors")
     rd.set_defaults(func=cmd_redesign)
