@@ -409,6 +409,9 @@ class RedesignResult:
         self.products: str = str(raw["products"])
         self.scales: dict[str, Any] = dict(raw["scales"])
         self.timings: dict[str, float] = {k: float(v) for k, v in dict(raw["timings"]).items()}
+        #: "linear" (first-order section law) or "exact"; QP solves of the exact law
+        self.law: str = "linear"
+        self.law_iterations: int = max(1, int(raw.get("law_iterations", 0)))
         self.names: list[str] = list(inputs.names)
         self.variables: list[str] = self.names
         self.movable: list[str] = [n for n, m in zip(self.names, raw["movable"]) if m]
@@ -777,6 +780,7 @@ def redesign_terms(
     allow_degenerate: bool = False,
     _structure: Any = None,
     _labels: list[str] | None = None,
+    _law: dict[str, np.ndarray] | None = None,
     **options: Any,
 ) -> RedesignResult:
     r"""Minimum-active-power redesign over elementary rank-one terms (the generic entry).
@@ -918,6 +922,7 @@ def redesign_terms(
         x0=X0m,
         names=nm,
         method=method,
+        **(_law or {}),
         **options,
     )
     inputs = _Inputs(Mm, Dm, Km, Bm_, Hm, Gm, A, kv, Tdense, sv, lo, hi, nm)
@@ -1183,7 +1188,12 @@ def redesign(
     labels = _dof_labels(model)
 
     def solve(
-        T: np.ndarray, s_: np.ndarray, lo_: np.ndarray, hi_: np.ndarray, names_: list[str]
+        T: np.ndarray,
+        s_: np.ndarray,
+        lo_: np.ndarray,
+        hi_: np.ndarray,
+        names_: list[str],
+        law_arrays: dict[str, np.ndarray] | None = None,
     ) -> RedesignResult:
         return redesign_terms(
             model.M,
@@ -1205,6 +1215,7 @@ def redesign(
             allow_degenerate=allow_degenerate,
             _structure=model,
             _labels=labels,
+            _law=law_arrays,
             **options,
         )
 
@@ -1212,70 +1223,16 @@ def redesign(
         res = solve(model.linking(variable=var)[:, idx], s, lo, hi, names)
         res.law = "linear"
         return res
-    return _exact_law(model, var, idx, names, tr, lo, hi, solve)
-
-
-def _exact_law(
-    model: Any,
-    var: str,
-    idx: np.ndarray,
-    names: list[str],
-    tr: Any,
-    lo: np.ndarray,
-    hi: np.ndarray,
-    solve: Any,
-    max_iter: int = 30,
-) -> RedesignResult:
-    r"""The exact section law by re-linearisation (``law="exact"`` of :func:`redesign`).
-
-    At iterate x_k the term weights are w(x) ≈ w(x_k) + T_k (x − x_k); the constant part
-    c_k = w(x_k) − w(x_0) − T_k (x_k − x_0) enters the same QP as one extra variable fixed
-    to 1 (bounds [1, 1]), so the change of the terms is exactly w(x_k+1) − w(x_0) to first
-    order at x_k. Stop when the variables have stopped moving (max |Δx| ≤ 1e-10 (1 + max
-    |x|)); the last solve's self-check then certifies the closed loop of the exact weights.
-    """
-    from .errors import ConvergenceError
-
-    x0_all = model.design_values(var)
-    w0 = tr.weights
-    s = x0_all[idx]
-    x = s.copy()
-    x_prev = None
-    res: RedesignResult | None = None
-    n_solves = 0
-    for _ in range(max_iter):
-        n_solves += 1
-        xa = x0_all.copy()
-        xa[idx] = np.maximum(x, 0.0)
-        Tk = model.linking(xa, variable=var)[:, idx]
-        dw = model.term_weights(xa, variable=var) - w0
-        ck = dw - Tk @ (xa[idx] - s)
-        Taug = np.hstack([Tk, ck[:, None]])
-        res = solve(
-            Taug,
-            np.concatenate([s, [0.0]]),
-            np.concatenate([lo, [1.0]]),
-            np.concatenate([hi, [1.0]]),
-            [*names, "(exact-law constant)"],
-        )
-        x_new = s + res.delta[: idx.size]
-        step = np.inf if x_prev is None else float(np.max(np.abs(x_new - x)))
-        x_prev, x = x, x_new
-        if step <= 1e-10 * (1.0 + float(np.max(np.abs(x)))):
-            break
-    else:
-        raise ConvergenceError(
-            f"law: the exact section law did not settle in {max_iter} re-linearisations"
-        )
-    assert res is not None
-    n = idx.size
-    res.delta = res.delta[:n]
-    res.names = res.variables = names
-    res.movable = [m for m in res.movable if m in names]
-    res.s, res.lower, res.upper = s, lo, hi
-    res._in.s, res._in.lower, res._in.upper, res._in.names = s, lo, hi, names
-    for key in ("lambda_lower", "lambda_upper"):
-        res.kkt[key] = np.asarray(res.kkt[key])[:n]
+    # the exact section law w_t(x) = w0_t (x_m/x0_m)^p_t, re-linearised in the core
+    # (rust/src/redesign/law.rs): one call; the loop and its stopping test live there
+    x0_all, power = model._law(var)
+    arrays = {
+        "law_member": np.asarray(tr.member, dtype=np.int64),
+        "law_power": np.asarray(power, dtype=np.float64),
+        "law_w0": np.asarray(tr.weights, dtype=np.float64),
+        "law_x0": np.asarray(x0_all, dtype=np.float64),
+        "law_vars": np.asarray(idx, dtype=np.int64),
+    }
+    res = solve(model.linking(variable=var)[:, idx], s, lo, hi, names, arrays)
     res.law = "exact"
-    res.law_iterations = n_solves
     return res

@@ -206,7 +206,8 @@ fn redesign_defaults(py: Python<'_>) -> PyResult<Bound<'_, pyo3::types::PyDict>>
 #[pyo3(signature = (m, d, k, b, h, g, terms, kinds, t_rows, t_cols, t_vals, n_vars, identity,
     s, lower, upper, r=None, x0=None, names=None, method="exact", rank_tol=None, max_iter=None,
     alpha=None, eps=None, printed=None, rho0=None, rho_max=None, check_stability=None,
-    subspace=None, products=None, check_tol=None, accept_failed=None))]
+    subspace=None, products=None, check_tol=None, accept_failed=None,
+    law_member=None, law_power=None, law_w0=None, law_x0=None, law_vars=None, law_max_iter=30))]
 #[allow(clippy::too_many_arguments)]
 fn redesign_terms<'py>(
     py: Python<'py>,
@@ -242,6 +243,12 @@ fn redesign_terms<'py>(
     products: Option<&str>,
     check_tol: Option<f64>,
     accept_failed: Option<bool>,
+    law_member: Option<numpy::PyReadonlyArray1<'py, i64>>,
+    law_power: Option<numpy::PyReadonlyArray1<'py, f64>>,
+    law_w0: Option<numpy::PyReadonlyArray1<'py, f64>>,
+    law_x0: Option<numpy::PyReadonlyArray1<'py, f64>>,
+    law_vars: Option<numpy::PyReadonlyArray1<'py, i64>>,
+    law_max_iter: usize,
 ) -> PyResult<Bound<'py, pyo3::types::PyDict>> {
     use crate::assembly::Linking;
     use crate::redesign::{Method, Options, Problem, Products, Strategy};
@@ -317,7 +324,33 @@ fn redesign_terms<'py>(
         check_tol: check_tol.unwrap_or(def.check_tol),
         accept_failed: accept_failed.unwrap_or(def.accept_failed),
     };
-    let out = interruptible(py, move || {
+    let index = |name: &str, a: &numpy::PyReadonlyArray1<'py, i64>| -> PyResult<Vec<usize>> {
+        a.as_array()
+            .iter()
+            .map(|&v| {
+                usize::try_from(v)
+                    .map_err(|_| PyValueError::new_err(format!("{name}: negative index {v}")))
+            })
+            .collect()
+    };
+    let law = match (law_member, law_power, law_w0, law_x0, law_vars) {
+        (Some(m), Some(pw), Some(w0), Some(x0v), Some(v)) => {
+            Some(crate::redesign::law::SectionLaw {
+                member: index("law_member", &m)?,
+                power: to_vec("law_power", &pw, false)?,
+                w0: to_vec("law_w0", &w0, false)?,
+                x0: to_vec("law_x0", &x0v, false)?,
+                vars: index("law_vars", &v)?,
+            })
+        }
+        (None, None, None, None, None) => None,
+        _ => {
+            return Err(PyValueError::new_err(
+                "law: give all of law_member, law_power, law_w0, law_x0, law_vars or none",
+            ))
+        }
+    };
+    let (out, law_iterations) = interruptible(py, move || {
         let p = Problem {
             m: mm.as_ref(),
             d: dd.as_ref(),
@@ -335,9 +368,13 @@ fn redesign_terms<'py>(
             x0: xx0.as_ref().map(|x| x.as_ref()),
             names,
         };
-        crate::redesign::redesign(&p, &opts)
+        match &law {
+            Some(l) => crate::redesign::law::redesign_exact_law(&p, l, &opts, law_max_iter),
+            None => crate::redesign::redesign(&p, &opts).map(|o| (o, 0)),
+        }
     })?;
     let dct = pyo3::types::PyDict::new(py);
+    dct.set_item("law_iterations", law_iterations)?;
     dct.set_item("method", out.method.name())?;
     dct.set_item("g", vec_to_numpy(py, &out.g))?;
     dct.set_item("w", vec_to_numpy(py, &out.w))?;

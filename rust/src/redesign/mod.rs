@@ -27,6 +27,7 @@
 pub mod algorithm1;
 pub mod algorithm2;
 pub mod exact;
+pub mod law;
 pub mod subspace;
 pub mod units;
 
