@@ -74,8 +74,15 @@ def redesign_terms(
     products: str | None = None,
     check_tol: float | None = None,
     accept_failed: bool | None = None,
+    law_member: _I | None = None,
+    law_power: _F | None = None,
+    law_w0: _F | None = None,
+    law_x0: _F | None = None,
+    law_vars: _I | None = None,
+    law_max_iter: int = 30,
 ) -> dict[str, Any]:
-    """The redesign pipeline over elementary terms; the dict behind pamix.RedesignResult."""
+    """The redesign pipeline over elementary terms (with ``law_*``: the exact section law by
+    re-linearisation); the dict behind pamix.RedesignResult."""
 
 def assemble_power_qp(ahat: _F, lam: _F, y: _F, r: _F, g: _F) -> tuple[_F, _F, float]:
     """(P, q, U0) of the Hadamard assembly P = (ÂᵀRÂ) ∘ (Λ Y Λᵀ)."""
