@@ -172,7 +172,11 @@ pub fn closed_loop(
     let mut kd = Mat::<f64>::zeros(nq, 2 * nq);
     kd.as_mut().submatrix_mut(0, 0, nq, nq).copy_from(k);
     kd.as_mut().submatrix_mut(0, nq, nq, nq).copy_from(d);
-    let bgh = b * gain * h;
+    let nx = h.ncols();
+    let h_identity = h.nrows() == nx
+        && (0..nx).all(|j| (0..nx).all(|i| h.read(i, j) == if i == j { 1.0 } else { 0.0 }));
+    // full-state feedback (H = I, the common case): skip the n_x³ product with the identity
+    let bgh = if h_identity { b * gain } else { b * gain * h };
     let lower = minv * (&bgh - &kd);
     let mut acl = Mat::<f64>::zeros(2 * nq, 2 * nq);
     for i in 0..nq {
@@ -201,7 +205,7 @@ impl Plant {
                 "M: the structure has no coordinates (n_q = 0)",
             ));
         }
-        require_spd("M", m)?;
+        check::symmetric("M", m)?;
         check::shape("D", d, Some(nq), Some(nq))?;
         check::symmetric("D", d)?;
         check::shape("K", k, Some(nq), Some(nq))?;
@@ -272,19 +276,39 @@ impl Plant {
             }
         }
         if !mass.is_empty() {
-            let am = Mat::<f64>::from_fn(mass.len(), nq, |r, i| a.read(i, mass[r]));
-            let mut rows = Mat::<f64>::zeros(mass.len(), 2 * nq);
-            matmul(
-                rows.as_mut(),
-                am.as_ref(),
-                self.acc.as_ref(),
-                None,
-                1.0,
-                crate::lyapunov::default_parallelism(),
-            );
-            for (r, &t) in mass.iter().enumerate() {
-                for j in 0..2 * nq {
-                    lr[(t, j)] = rows.read(r, j);
+            // Mass terms touch a few coordinates (FE element DOFs, one lumped mass): the rows
+            // a_tᵀ acc from the non-zeros of a_t (rows of acc read contiguously from accᵀ),
+            // one GEMM when the terms are dense.
+            let nnz: usize = mass
+                .iter()
+                .map(|&t| (0..nq).filter(|&i| a.read(i, t) != 0.0).count())
+                .sum();
+            if nnz * 8 < mass.len() * nq {
+                let acct = self.acc.transpose().to_owned(); // n_x × n_q: column i = row i of acc
+                for &t in &mass {
+                    for i in (0..nq).filter(|&i| a.read(i, t) != 0.0) {
+                        let ai = a.read(i, t);
+                        let col = acct.col(i);
+                        for j in 0..2 * nq {
+                            lr[(t, j)] += ai * col.read(j);
+                        }
+                    }
+                }
+            } else {
+                let am = Mat::<f64>::from_fn(mass.len(), nq, |r, i| a.read(i, mass[r]));
+                let mut rows = Mat::<f64>::zeros(mass.len(), 2 * nq);
+                matmul(
+                    rows.as_mut(),
+                    am.as_ref(),
+                    self.acc.as_ref(),
+                    None,
+                    1.0,
+                    crate::lyapunov::default_parallelism(),
+                );
+                for (r, &t) in mass.iter().enumerate() {
+                    for j in 0..2 * nq {
+                        lr[(t, j)] = rows.read(r, j);
+                    }
                 }
             }
         }

@@ -87,11 +87,37 @@ impl Scales {
         for &(t, v, x) in &link.entries {
             by_var[v].push((t, x));
         }
+        // Gram entries from the non-zeros of ã_t and from l̃ᵀ (rows of l̃ as contiguous columns)
+        let nz: Vec<Vec<(usize, f64)>> = (0..at.ncols())
+            .map(|t| {
+                (0..at.nrows())
+                    .filter_map(|i| {
+                        let v = at.read(i, t);
+                        (v != 0.0).then_some((i, v))
+                    })
+                    .collect()
+            })
+            .collect();
+        let ltt = lt.transpose().to_owned();
         let dot_a = |t: usize, u: usize| -> f64 {
-            (0..at.nrows()).map(|i| at.read(i, t) * at.read(i, u)).sum()
+            let (x, y) = (&nz[t], &nz[u]);
+            let (mut i, mut j, mut s) = (0, 0, 0.0);
+            while i < x.len() && j < y.len() {
+                match x[i].0.cmp(&y[j].0) {
+                    std::cmp::Ordering::Less => i += 1,
+                    std::cmp::Ordering::Greater => j += 1,
+                    std::cmp::Ordering::Equal => {
+                        s += x[i].1 * y[j].1;
+                        i += 1;
+                        j += 1;
+                    }
+                }
+            }
+            s
         };
         let dot_l = |t: usize, u: usize| -> f64 {
-            (0..lt.ncols()).map(|j| lt.read(t, j) * lt.read(u, j)).sum()
+            let (x, y) = (ltt.col(t), ltt.col(u));
+            (0..x.nrows()).map(|j| x.read(j) * y.read(j)).sum()
         };
         (0..nv)
             .map(|v| {
