@@ -688,7 +688,7 @@ pub fn rows(p: &Problem<'_>, ideal: &Ideal) -> Rows {
     let (coord, omega) = Scales::frame(plant.m.as_ref(), plant.acc.as_ref());
     let at = units::scale_terms(p.terms, &coord);
     let lt = units::scale_state_rows(lr.as_ref(), &coord, omega);
-    let nz_terms = (0..at.ncols())
+    let nz_terms: Vec<Vec<(usize, f64)>> = (0..at.ncols())
         .map(|t| {
             (0..at.nrows())
                 .filter_map(|i| {
@@ -698,7 +698,7 @@ pub fn rows(p: &Problem<'_>, ideal: &Ideal) -> Rows {
                 .collect()
         })
         .collect();
-    let var = Scales::variables(at.as_ref(), lt.as_ref(), &p.link, &p.s);
+    let var = Scales::variables(&nz_terms, lt.as_ref(), &p.link, &p.s);
     Rows {
         lr,
         ahat,

@@ -216,21 +216,7 @@ enum Row {
 
 fn dot(a: &Row, b: &Row) -> f64 {
     match (a, b) {
-        (Row::Sparse(x), Row::Sparse(y)) => {
-            let (mut i, mut j, mut s) = (0, 0, 0.0);
-            while i < x.len() && j < y.len() {
-                match x[i].0.cmp(&y[j].0) {
-                    std::cmp::Ordering::Less => i += 1,
-                    std::cmp::Ordering::Greater => j += 1,
-                    std::cmp::Ordering::Equal => {
-                        s += x[i].1 * y[j].1;
-                        i += 1;
-                        j += 1;
-                    }
-                }
-            }
-            s
-        }
+        (Row::Sparse(x), Row::Sparse(y)) => super::units::sparse_dot(x, y),
         (Row::Sparse(x), Row::Dense(y)) | (Row::Dense(y), Row::Sparse(x)) => {
             x.iter().map(|&(i, v)| v * y[i]).sum()
         }

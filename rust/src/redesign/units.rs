@@ -73,11 +73,11 @@ impl Scales {
         }
     }
 
-    /// σ_j = 1/‖F̃_j‖_F over the design variables, from the scaled terms ã_t = S⁻¹a_t
-    /// (n_q × n_t) and rows l̃_t (n_t × 2n_q): ‖F̃_j‖² = Σ_{t,s} T_tj T_sj (ã_tᵀã_s)(l̃_tᵀl̃_s).
+    /// σ_j = 1/‖F̃_j‖_F over the design variables, from the non-zeros of the scaled terms
+    /// ã_t = S⁻¹a_t and the rows l̃_t (n_t × 2n_q): ‖F̃_j‖² = Σ_{t,s} T_tj T_sj (ã_tᵀã_s)(l̃_tᵀl̃_s).
     /// A variable that moves nothing (‖F̃_j‖ = 0) gets σ_j = max(|s_j|, 1).
     pub fn variables(
-        at: MatRef<'_, f64>,
+        nz: &[Vec<(usize, f64)>],
         lt: MatRef<'_, f64>,
         link: &Linking,
         s: &[f64],
@@ -88,33 +88,8 @@ impl Scales {
             by_var[v].push((t, x));
         }
         // Gram entries from the non-zeros of ã_t and from l̃ᵀ (rows of l̃ as contiguous columns)
-        let nz: Vec<Vec<(usize, f64)>> = (0..at.ncols())
-            .map(|t| {
-                (0..at.nrows())
-                    .filter_map(|i| {
-                        let v = at.read(i, t);
-                        (v != 0.0).then_some((i, v))
-                    })
-                    .collect()
-            })
-            .collect();
         let ltt = lt.transpose().to_owned();
-        let dot_a = |t: usize, u: usize| -> f64 {
-            let (x, y) = (&nz[t], &nz[u]);
-            let (mut i, mut j, mut s) = (0, 0, 0.0);
-            while i < x.len() && j < y.len() {
-                match x[i].0.cmp(&y[j].0) {
-                    std::cmp::Ordering::Less => i += 1,
-                    std::cmp::Ordering::Greater => j += 1,
-                    std::cmp::Ordering::Equal => {
-                        s += x[i].1 * y[j].1;
-                        i += 1;
-                        j += 1;
-                    }
-                }
-            }
-            s
-        };
+        let dot_a = |t: usize, u: usize| -> f64 { sparse_dot(&nz[t], &nz[u]) };
         let dot_l = |t: usize, u: usize| -> f64 {
             let (x, y) = (ltt.col(t), ltt.col(u));
             (0..x.nrows()).map(|j| x.read(j) * y.read(j)).sum()
@@ -137,6 +112,23 @@ impl Scales {
             })
             .collect()
     }
+}
+
+/// Dot product of two sparse vectors given as (index, value) pairs sorted by index.
+pub fn sparse_dot(x: &[(usize, f64)], y: &[(usize, f64)]) -> f64 {
+    let (mut i, mut j, mut s) = (0, 0, 0.0);
+    while i < x.len() && j < y.len() {
+        match x[i].0.cmp(&y[j].0) {
+            std::cmp::Ordering::Less => i += 1,
+            std::cmp::Ordering::Greater => j += 1,
+            std::cmp::Ordering::Equal => {
+                s += x[i].1 * y[j].1;
+                i += 1;
+                j += 1;
+            }
+        }
+    }
+    s
 }
 
 /// ã = S⁻¹ a (n_q × n_t).
