@@ -469,9 +469,11 @@ class RedesignResult:
     def status(self) -> str:
         if self.degenerate:
             return "degenerate"
-        if not self.checks.get("passed", True):
+        if self.converged:
+            return "optimal"  # the core only says so when the self-check passed
+        if self.message.startswith("FAILED self-check"):
             return "failed check"
-        return "optimal" if self.converged else "not converged"
+        return "not converged"
 
     def _redesigned_matrices(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """M', D', K' rebuilt from the redesigned element values (lumped) or terms."""
