@@ -152,3 +152,35 @@ def test_singular_after_rounding() -> None:
     Z = orthogonal(6, 9)
     with pytest.raises(pamix.SingularProblemError):
         pamix.lyap(Z @ D @ Z.T, spd(6, 3))
+
+
+def test_one_schur_form_serves_many_right_hand_sides() -> None:
+    import time
+
+    rng = np.random.default_rng(11)
+    n = 300
+    A = rng.standard_normal((n, n)) / np.sqrt(n) - 1.5 * np.eye(n)
+    Qs = [(lambda r: r @ r.T)(rng.standard_normal((n, n))) for _ in range(3)]
+    s = pamix.LyapunovSolver(A)
+    assert s.n == n and np.isclose(s.max_re_eig, np.linalg.eigvals(A).real.max(), atol=1e-12)
+    for Q in Qs:
+        X = s.solve(Q)
+        assert np.array_equal(X, pamix.lyap(A, Q))  # the same bits as a fresh solve
+        assert np.array_equal(pamix.lyap(s, Q), X)
+        assert pamix.lyap_residual(A, X, Q) <= 1e-12
+    X, info = s.solve(Qs[0], full_output=True)
+    assert info["residual"] <= 1e-12
+    t0 = time.perf_counter()
+    for Q in Qs:
+        pamix.lyap(A, Q)
+    fresh = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    for Q in Qs:
+        s.solve(Q)
+    reused = time.perf_counter() - t0
+    assert reused < fresh  # the Schur form is most of a solve
+    with pytest.raises(pamix.InputError, match="Q"):
+        s.solve(np.eye(n + 1))
+    with pytest.raises(pamix.InputError, match="A"):
+        pamix.LyapunovSolver(np.ones((2, 3)))
+    assert "LyapunovSolver(n=300" in repr(s)

@@ -23,7 +23,7 @@ from .errors import (
     PamixError,
     SingularProblemError,
 )
-from .lyapunov import lyap, lyap_residual
+from .lyapunov import LyapunovSolver, lyap, lyap_residual
 from .redesign import (
     CheckReport,
     LumpedStructure,
@@ -39,6 +39,7 @@ __version__: str = _core.__version__
 __all__ = [
     "lyap",
     "lyap_residual",
+    "LyapunovSolver",
     "LumpedStructure",
     "RedesignResult",
     "CheckReport",

@@ -6,7 +6,7 @@ Every function raises ``ValueError`` (pamix.InputError and friends) on bad input
 ``RuntimeError`` subclasses on numerical failure.
 """
 
-from typing import Any
+from typing import Any, final
 
 import numpy as np
 from numpy.typing import NDArray
@@ -17,6 +17,7 @@ _I = NDArray[np.int64]
 __all__ = [
     "__version__",
     "lyap",
+    "LyapunovSolver",
     "lyap_residual",
     "redesign_terms",
     "redesign_defaults",
@@ -31,6 +32,17 @@ __version__: str
 
 def lyap(a: _F, q: _F, full_output: bool = False) -> Any:
     """X solving A X + X Aᵀ + Q = 0 (Bartels–Stewart on faer); (X, info) with full_output."""
+
+@final
+class LyapunovSolver:
+    """The real Schur form of one A, for many Lyapunov right-hand sides."""
+
+    def __new__(cls, a: _F) -> LyapunovSolver: ...
+    @property
+    def n(self) -> int: ...
+    @property
+    def max_re_eig(self) -> float: ...
+    def solve(self, q: _F, full_output: bool = False) -> Any: ...
 
 def lyap_balanced(a: _F, q: _F) -> _F:
     """Lyapunov solve after diagonal balancing of A (structural models)."""

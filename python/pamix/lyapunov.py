@@ -9,7 +9,7 @@ import numpy as np
 from . import _core
 from ._validate import as_matrix
 
-__all__ = ["lyap", "lyap_residual"]
+__all__ = ["lyap", "lyap_residual", "LyapunovSolver"]
 
 
 def lyap(A: object, Q: object, full_output: bool = False) -> Any:
@@ -20,8 +20,9 @@ def lyap(A: object, Q: object, full_output: bool = False) -> Any:
 
     Parameters
     ----------
-    A : (n, n) array_like
-        Real square matrix. The solution is unique iff :math:`\lambda_i + \lambda_j \ne 0`
+    A : (n, n) array_like or LyapunovSolver
+        Real square matrix (or a :class:`LyapunovSolver`, whose Schur form is reused). The
+        solution is unique iff :math:`\lambda_i + \lambda_j \ne 0`
         for all eigenvalues of ``A`` (always true when ``A`` is stable).
     Q : (n, n) array_like
         Real symmetric matrix (relative asymmetry at most 1e-10).
@@ -67,11 +68,56 @@ def lyap(A: object, Q: object, full_output: bool = False) -> Any:
     >>> bool(np.allclose(A @ X + X @ A.T + np.eye(2), 0))
     True
     """
+    if isinstance(A, LyapunovSolver):
+        return A.solve(Q, full_output)
     a = as_matrix("A", A)
     if a.shape[0] != a.shape[1]:
         raise_square("A", a)
     q = as_matrix("Q", Q, (a.shape[0], a.shape[0]))
     return _core.lyap(a, q, full_output)
+
+
+class LyapunovSolver:
+    r"""The real Schur form of one A, computed once, for many equations
+    :math:`A X + X A^T + Q = 0` (``pamix.lyap(solver, Q)`` or ``solver.solve(Q)``).
+
+    The Schur form is two thirds of a Lyapunov solve; every further right-hand side costs
+    the two congruences and the quasi-triangular solve only. Each solve checks its residual
+    as :func:`lyap` does.
+
+    Parameters
+    ----------
+    A : (n, n) array_like
+        Real square matrix (finite).
+
+    Examples
+    --------
+    >>> import numpy as np, pamix
+    >>> s = pamix.LyapunovSolver(np.array([[-1.0, 2.0], [0.0, -3.0]]))
+    >>> X1, X2 = s.solve(np.eye(2)), pamix.lyap(s, 2 * np.eye(2))
+    >>> bool(np.allclose(X2, 2 * X1)), round(s.max_re_eig, 12)
+    (True, -1.0)
+    """
+
+    def __init__(self, A: object) -> None:
+        a = as_matrix("A", A)
+        if a.shape[0] != a.shape[1]:
+            raise_square("A", a)
+        self._core = _core.LyapunovSolver(a)
+        self.n: int = int(a.shape[0])
+
+    @property
+    def max_re_eig(self) -> float:
+        """Largest real part of the eigenvalues of A (from its Schur form)."""
+        return float(self._core.max_re_eig)
+
+    def solve(self, Q: object, full_output: bool = False) -> Any:
+        """X solving A X + X Aᵀ + Q = 0 (``(X, info)`` with ``full_output``, as :func:`lyap`)."""
+        q = as_matrix("Q", Q, (self.n, self.n))
+        return self._core.solve(q, full_output)
+
+    def __repr__(self) -> str:
+        return f"LyapunovSolver(n={self.n}, max_re_eig={self.max_re_eig:.4g})"
 
 
 def lyap_residual(A: object, X: object, Q: object) -> float:

@@ -157,98 +157,134 @@ pub fn lyap_with(
     q: MatRef<'_, f64>,
     opts: &LyapOptions,
 ) -> Result<(Mat<f64>, LyapInfo)> {
-    let n = check::square("A", a)?;
-    check::finite("A", a)?;
-    check::shape("Q", q, Some(n), Some(n))?;
-    check::symmetric("Q", q)?;
-    let mut info = LyapInfo {
-        max_re_eig: f64::NEG_INFINITY,
-        ..LyapInfo::default()
-    };
-    if n == 0 {
-        return Ok((Mat::zeros(0, 0), info));
+    LyapSolver::new(a, opts)?.solve(q, opts)
+}
+
+/// A Lyapunov solver for one A: its real Schur form, computed once, serves every right-hand
+/// side (`lqr`'s Newton steps with a repeated closed loop, OVC, repeated redesigns of one
+/// loop). [`lyap_with`] is `LyapSolver::new(a)?.solve(q)`.
+pub struct LyapSolver {
+    a: Mat<f64>,
+    schur: crate::schur::RealSchur,
+    t_schur: f64,
+}
+
+impl LyapSolver {
+    /// Check A (square, finite) and compute its real Schur form A = U T Uᵀ.
+    pub fn new(a: MatRef<'_, f64>, opts: &LyapOptions) -> Result<LyapSolver> {
+        let n = check::square("A", a)?;
+        check::finite("A", a)?;
+        crate::guard::require("lyap", crate::guard::lyap_bytes(n))?;
+        crate::guard::check()?;
+        let t0 = Instant::now();
+        let schur = real_schur(a, opts.parallelism)?;
+        let t_schur = t0.elapsed().as_secs_f64();
+        crate::guard::check()?;
+        Ok(LyapSolver {
+            a: a.to_owned(),
+            schur,
+            t_schur,
+        })
     }
-    let par = opts.parallelism;
-    crate::guard::require("lyap", crate::guard::lyap_bytes(n))?;
-    crate::guard::check()?;
 
-    let t0 = Instant::now();
-    let schur = real_schur(a, par)?;
-    info.t_schur = t0.elapsed().as_secs_f64();
-    crate::guard::check()?;
-    let (t, u) = (schur.t.as_ref(), schur.z.as_ref());
-    info.max_re_eig = schur.max_re_eig();
-
-    // C = −Uᵀ Q U, upper triangle (the kernel reads only that).
-    let t0 = Instant::now();
-    let mut w = Mat::<f64>::zeros(n, n);
-    matmul(w.as_mut(), q, u, None, 1.0, par);
-    let mut y = Mat::<f64>::zeros(n, n);
-    triangular::matmul(
-        y.as_mut(),
-        BlockStructure::TriangularUpper,
-        u.transpose(),
-        BlockStructure::Rectangular,
-        w.as_ref(),
-        BlockStructure::Rectangular,
-        None,
-        -1.0,
-        par,
-    );
-    info.t_transform = t0.elapsed().as_secs_f64();
-    crate::guard::check()?;
-
-    let t0 = Instant::now();
-    let ctx = Ctx {
-        smin: opts.singular_pivot * f64::EPSILON * a.norm_l2(),
-        par,
-        what: "A",
-    };
-    trlyap(t, y.as_mut(), &ctx)?;
-    info.t_solve = t0.elapsed().as_secs_f64();
-    crate::guard::check()?;
-
-    // X = U Y Uᵀ, upper triangle, mirrored.
-    let t0 = Instant::now();
-    matmul(w.as_mut(), u, y.as_ref(), None, 1.0, par);
-    let mut x = y; // reuse the storage
-    triangular::matmul(
-        x.as_mut(),
-        BlockStructure::TriangularUpper,
-        w.as_ref(),
-        BlockStructure::Rectangular,
-        u.transpose(),
-        BlockStructure::Rectangular,
-        None,
-        1.0,
-        par,
-    );
-    mirror_upper(x.as_mut());
-    info.t_back = t0.elapsed().as_secs_f64();
-
-    let t0 = Instant::now();
-    if !x.norm_l2().is_finite() {
-        return Err(Error::numerical(
-            "A: the Lyapunov solution overflowed (λi + λj nearly zero relative to ‖Q‖?)",
-        ));
+    /// The order n of A.
+    pub fn n(&self) -> usize {
+        self.a.nrows()
     }
-    let (na, nx, nq) = (a.norm_l2(), x.norm_l2(), q.norm_l2());
-    info.cond_lower = if nq > 0.0 { 2.0 * na * nx / nq } else { 0.0 };
-    if info.cond_lower > CONDITION_MAX {
-        return Err(Error::singular(format!(
-            "A: the Lyapunov equation is singular to working precision: its condition number is at least 2‖A‖‖X‖/‖Q‖ = {:.2e} > {:.1e} = 0.1/ε (eigenvalues with λi + λj ≈ 0, or extreme non-normality)",
-            info.cond_lower, CONDITION_MAX
-        )));
+
+    /// Largest real part of the eigenvalues of A (from its Schur form).
+    pub fn max_re_eig(&self) -> f64 {
+        self.schur.max_re_eig()
     }
-    info.residual = residual_sym(a, x.as_ref(), q, par);
-    info.t_residual = t0.elapsed().as_secs_f64();
-    if info.residual.is_nan() || info.residual > opts.residual_tol {
-        return Err(Error::numerical(format!(
-            "A: Lyapunov solution rejected: relative residual {:.3e} > tolerance {:.1e} (A badly conditioned: λi + λj nearly zero?)",
-            info.residual, opts.residual_tol
-        )));
+
+    /// Solve A X + X Aᵀ + Q = 0 with the stored Schur form (module docs for the checks).
+    pub fn solve(&self, q: MatRef<'_, f64>, opts: &LyapOptions) -> Result<(Mat<f64>, LyapInfo)> {
+        let a = self.a.as_ref();
+        let n = a.nrows();
+        check::shape("Q", q, Some(n), Some(n))?;
+        check::symmetric("Q", q)?;
+        let mut info = LyapInfo {
+            max_re_eig: f64::NEG_INFINITY,
+            ..LyapInfo::default()
+        };
+        if n == 0 {
+            return Ok((Mat::zeros(0, 0), info));
+        }
+        let par = opts.parallelism;
+        info.t_schur = self.t_schur;
+        let (t, u) = (self.schur.t.as_ref(), self.schur.z.as_ref());
+        info.max_re_eig = self.schur.max_re_eig();
+        // C = −Uᵀ Q U, upper triangle (the kernel reads only that).
+        let t0 = Instant::now();
+        let mut w = Mat::<f64>::zeros(n, n);
+        matmul(w.as_mut(), q, u, None, 1.0, par);
+        let mut y = Mat::<f64>::zeros(n, n);
+        triangular::matmul(
+            y.as_mut(),
+            BlockStructure::TriangularUpper,
+            u.transpose(),
+            BlockStructure::Rectangular,
+            w.as_ref(),
+            BlockStructure::Rectangular,
+            None,
+            -1.0,
+            par,
+        );
+        info.t_transform = t0.elapsed().as_secs_f64();
+        crate::guard::check()?;
+
+        let t0 = Instant::now();
+        let ctx = Ctx {
+            smin: opts.singular_pivot * f64::EPSILON * a.norm_l2(),
+            par,
+            what: "A",
+        };
+        trlyap(t, y.as_mut(), &ctx)?;
+        info.t_solve = t0.elapsed().as_secs_f64();
+        crate::guard::check()?;
+
+        // X = U Y Uᵀ, upper triangle, mirrored.
+        let t0 = Instant::now();
+        matmul(w.as_mut(), u, y.as_ref(), None, 1.0, par);
+        let mut x = y; // reuse the storage
+        triangular::matmul(
+            x.as_mut(),
+            BlockStructure::TriangularUpper,
+            w.as_ref(),
+            BlockStructure::Rectangular,
+            u.transpose(),
+            BlockStructure::Rectangular,
+            None,
+            1.0,
+            par,
+        );
+        mirror_upper(x.as_mut());
+        info.t_back = t0.elapsed().as_secs_f64();
+
+        let t0 = Instant::now();
+        if !x.norm_l2().is_finite() {
+            return Err(Error::numerical(
+                "A: the Lyapunov solution overflowed (λi + λj nearly zero relative to ‖Q‖?)",
+            ));
+        }
+        let (na, nx, nq) = (a.norm_l2(), x.norm_l2(), q.norm_l2());
+        info.cond_lower = if nq > 0.0 { 2.0 * na * nx / nq } else { 0.0 };
+        if info.cond_lower > CONDITION_MAX {
+            return Err(Error::singular(format!(
+                "A: the Lyapunov equation is singular to working precision: its condition number is at least 2‖A‖‖X‖/‖Q‖ = {:.2e} > {:.1e} = 0.1/ε (eigenvalues with λi + λj ≈ 0, or extreme non-normality)",
+                info.cond_lower, CONDITION_MAX
+            )));
+        }
+        info.residual = residual_sym(a, x.as_ref(), q, par);
+        info.t_residual = t0.elapsed().as_secs_f64();
+        if info.residual.is_nan() || info.residual > opts.residual_tol {
+            return Err(Error::numerical(format!(
+                "A: Lyapunov solution rejected: relative residual {:.3e} > tolerance {:.1e} (A badly conditioned: λi + λj nearly zero?)",
+                info.residual, opts.residual_tol
+            )));
+        }
+        Ok((x, info))
     }
-    Ok((x, info))
 }
 
 /// X of a closed loop that must be stable: A X + X Aᵀ + Q = 0 with A's stability read off

@@ -97,7 +97,30 @@ fn to_numpy<'py>(py: Python<'py>, m: MatRef<'_, f64>) -> Bound<'py, PyArray2<f64
     arr.to_pyarray(py)
 }
 
-/// lyap(A, Q, full_output=False) -> X, or (X, info) with the solve's quality and timings.
+/// X, or (X, info) with the solve's quality and timings.
+fn lyap_output(
+    py: Python<'_>,
+    x: &Mat<f64>,
+    info: &crate::lyapunov::LyapInfo,
+    full_output: bool,
+) -> PyResult<PyObject> {
+    let xa = to_numpy(py, x.as_ref());
+    if !full_output {
+        return Ok(xa.into_any().unbind());
+    }
+    let d = PyDict::new(py);
+    d.set_item("residual", info.residual)?;
+    d.set_item("condition_lower_bound", info.cond_lower)?;
+    d.set_item("max_re_eig", info.max_re_eig)?;
+    d.set_item("t_schur", info.t_schur)?;
+    d.set_item("t_transform", info.t_transform)?;
+    d.set_item("t_solve", info.t_solve)?;
+    d.set_item("t_back", info.t_back)?;
+    d.set_item("t_residual", info.t_residual)?;
+    Ok((xa, d).into_pyobject(py)?.into_any().unbind())
+}
+
+/// lyap(A, Q, full_output=False) -> X, or (X, info).
 #[pyfunction]
 #[pyo3(name = "lyap", signature = (a, q, full_output=false))]
 fn py_lyap<'py>(
@@ -115,20 +138,55 @@ fn py_lyap<'py>(
             &crate::lyapunov::LyapOptions::default(),
         )
     })?;
-    let xa = to_numpy(py, x.as_ref());
-    if !full_output {
-        return Ok(xa.into_any().unbind());
+    lyap_output(py, &x, &info, full_output)
+}
+
+/// LyapunovSolver(A): the real Schur form of A once; solve(Q) for every right-hand side.
+#[pyclass(name = "LyapunovSolver", module = "pamix._core", frozen)]
+struct PyLyapSolver {
+    inner: std::sync::Arc<crate::lyapunov::LyapSolver>,
+}
+
+#[pymethods]
+impl PyLyapSolver {
+    #[new]
+    fn new(py: Python<'_>, a: PyReadonlyArray2<'_, f64>) -> PyResult<Self> {
+        let a = to_mat("A", &a)?;
+        let s = interruptible(py, move || {
+            crate::lyapunov::LyapSolver::new(a.as_ref(), &crate::lyapunov::LyapOptions::default())
+        })?;
+        Ok(Self {
+            inner: std::sync::Arc::new(s),
+        })
     }
-    let d = PyDict::new(py);
-    d.set_item("residual", info.residual)?;
-    d.set_item("condition_lower_bound", info.cond_lower)?;
-    d.set_item("max_re_eig", info.max_re_eig)?;
-    d.set_item("t_schur", info.t_schur)?;
-    d.set_item("t_transform", info.t_transform)?;
-    d.set_item("t_solve", info.t_solve)?;
-    d.set_item("t_back", info.t_back)?;
-    d.set_item("t_residual", info.t_residual)?;
-    Ok((xa, d).into_pyobject(py)?.into_any().unbind())
+
+    /// The order n of A.
+    #[getter]
+    fn n(&self) -> usize {
+        self.inner.n()
+    }
+
+    /// Largest real part of the eigenvalues of A (from its Schur form).
+    #[getter]
+    fn max_re_eig(&self) -> f64 {
+        self.inner.max_re_eig()
+    }
+
+    /// solve(Q, full_output=False) -> X solving A X + X Aᵀ + Q = 0, or (X, info).
+    #[pyo3(signature = (q, full_output=false))]
+    fn solve<'py>(
+        &self,
+        py: Python<'py>,
+        q: PyReadonlyArray2<'py, f64>,
+        full_output: bool,
+    ) -> PyResult<PyObject> {
+        let q = to_mat("Q", &q)?;
+        let inner = self.inner.clone();
+        let (x, info) = interruptible(py, move || {
+            inner.solve(q.as_ref(), &crate::lyapunov::LyapOptions::default())
+        })?;
+        lyap_output(py, &x, &info, full_output)
+    }
 }
 
 /// lyap_residual(A, X, Q) -> ‖AX+XAᵀ+Q‖_F / (2‖A‖_F‖X‖_F + ‖Q‖_F).
@@ -706,6 +764,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     faer::set_global_parallelism(crate::lyapunov::default_parallelism());
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add_function(wrap_pyfunction!(py_lyap, m)?)?;
+    m.add_class::<PyLyapSolver>()?;
     m.add_function(wrap_pyfunction!(py_lyap_residual, m)?)?;
     // redesign
     m.add_function(wrap_pyfunction!(redesign_terms, m)?)?;
