@@ -113,8 +113,7 @@ pub fn pinv_full_row_rank(name: &str, h: MatRef<'_, f64>) -> Result<(Mat<f64>, M
             "{name}: must have full row rank (independent sensors), but it has more rows ({nz}) than columns ({nx})"
         )));
     }
-    if nz == nx && (0..nx).all(|j| (0..nx).all(|i| h.read(i, j) == if i == j { 1.0 } else { 0.0 }))
-    {
+    if is_identity(h) {
         // H = I (full-state feedback): no factorisation needed.
         return Ok((Mat::identity(nx, nx), Mat::identity(nx, nx)));
     }
@@ -172,11 +171,12 @@ pub fn closed_loop(
     let mut kd = Mat::<f64>::zeros(nq, 2 * nq);
     kd.as_mut().submatrix_mut(0, 0, nq, nq).copy_from(k);
     kd.as_mut().submatrix_mut(0, nq, nq, nq).copy_from(d);
-    let nx = h.ncols();
-    let h_identity = h.nrows() == nx
-        && (0..nx).all(|j| (0..nx).all(|i| h.read(i, j) == if i == j { 1.0 } else { 0.0 }));
     // full-state feedback (H = I, the common case): skip the n_x³ product with the identity
-    let bgh = if h_identity { b * gain } else { b * gain * h };
+    let bgh = if is_identity(h) {
+        b * gain
+    } else {
+        b * gain * h
+    };
     let lower = minv * (&bgh - &kd);
     let mut acl = Mat::<f64>::zeros(2 * nq, 2 * nq);
     for i in 0..nq {
@@ -314,6 +314,13 @@ impl Plant {
         }
         lr
     }
+}
+
+/// Whether `a` is exactly the identity (full-state measurement H = I takes shortcuts).
+pub fn is_identity(a: MatRef<'_, f64>) -> bool {
+    a.nrows() == a.ncols()
+        && (0..a.ncols())
+            .all(|j| (0..a.nrows()).all(|i| a.read(i, j) == if i == j { 1.0 } else { 0.0 }))
 }
 
 /// a ← (a + aᵀ)/2 in place.

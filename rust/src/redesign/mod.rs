@@ -36,7 +36,7 @@ use crate::check;
 use crate::error::{Error, Result};
 use crate::lyapunov;
 use crate::structure::{
-    pinv_full_column_rank, pinv_full_row_rank, require_spd, term_sum, Kind, Plant,
+    is_identity, pinv_full_column_rank, pinv_full_row_rank, require_spd, term_sum, Kind, Plant,
 };
 use faer::{Mat, MatRef, Side};
 use std::time::Instant;
@@ -553,12 +553,6 @@ fn validate(p: &Problem<'_>, o: &Options) -> Result<(Plant, Vec<String>)> {
     Ok((plant, names))
 }
 
-fn is_identity(a: MatRef<'_, f64>) -> bool {
-    a.nrows() == a.ncols()
-        && (0..a.ncols())
-            .all(|j| (0..a.nrows()).all(|i| a.read(i, j) == if i == j { 1.0 } else { 0.0 }))
-}
-
 fn fro_dot(a: MatRef<'_, f64>, b: MatRef<'_, f64>) -> f64 {
     let mut s = 0.0;
     for j in 0..a.ncols() {
@@ -582,6 +576,9 @@ pub struct Ideal {
     pub bp: Mat<f64>,
     /// H⁺ (n_x × n_z), None when H = I.
     pub hp: Option<Mat<f64>>,
+    /// The frame's coordinate scales S and frequency ω_c ([`units`]), computed once here.
+    pub coord: Vec<f64>,
+    pub omega: f64,
 }
 
 impl Ideal {
@@ -651,6 +648,8 @@ pub fn ideal_loop(p: &Problem<'_>, o: &Options) -> Result<Ideal> {
         u0: 0.0,
         bp,
         hp,
+        coord,
+        omega,
     };
     let rg = mm(ideal.r.as_ref(), p.g);
     ideal.u0 = fro_dot(mm(rg.as_ref(), ideal.y()).as_ref(), p.g);
@@ -685,7 +684,7 @@ pub fn rows(p: &Problem<'_>, ideal: &Ideal) -> Rows {
     let lr = plant.term_rows(p.terms, &p.kinds);
     let ahat = mm(ideal.bp.as_ref(), p.terms);
     let lam = ideal.hp.as_ref().map(|hp| mm(lr.as_ref(), hp.as_ref()));
-    let (coord, omega) = Scales::frame(plant.m.as_ref(), plant.acc.as_ref());
+    let (coord, omega) = (ideal.coord.clone(), ideal.omega);
     let at = units::scale_terms(p.terms, &coord);
     let lt = units::scale_state_rows(lr.as_ref(), &coord, omega);
     let nz_terms: Vec<Vec<(usize, f64)>> = (0..at.ncols())
