@@ -6,7 +6,7 @@
 //!     cargo bench -p pamix-bench --bench lyapunov -- lyap/500     # one size
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use faer::linalg::matmul::matmul;
-use faer::Mat;
+use faer::{Accum, Mat};
 use std::time::Duration;
 
 use pamix_bench as common;
@@ -42,12 +42,35 @@ fn bench_phases(c: &mut Criterion) {
     let s = pamix::schur::real_schur(a.as_ref(), par).expect("schur");
     g.bench_function("gemm_nxn", |b| {
         let mut w = Mat::<f64>::zeros(n, n);
-        b.iter(|| matmul(w.as_mut(), q.as_ref(), s.z.as_ref(), None, 1.0, par))
+        b.iter(|| {
+            matmul(
+                w.as_mut(),
+                Accum::Replace,
+                q.as_ref(),
+                s.z.as_ref(),
+                1.0,
+                par,
+            )
+        })
     });
     let mut w = Mat::<f64>::zeros(n, n);
-    matmul(w.as_mut(), q.as_ref(), s.z.as_ref(), None, 1.0, par);
+    matmul(
+        w.as_mut(),
+        Accum::Replace,
+        q.as_ref(),
+        s.z.as_ref(),
+        1.0,
+        par,
+    );
     let mut rhs = Mat::<f64>::zeros(n, n);
-    matmul(rhs.as_mut(), s.z.transpose(), w.as_ref(), None, -1.0, par);
+    matmul(
+        rhs.as_mut(),
+        Accum::Replace,
+        s.z.transpose(),
+        w.as_ref(),
+        -1.0,
+        par,
+    );
     g.bench_function("triangular_solve", |b| {
         b.iter(|| {
             pamix::sylvester::lyap_quasi_triangular(s.t.as_ref(), rhs.as_ref()).expect("solve")

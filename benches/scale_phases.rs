@@ -56,8 +56,8 @@ pub fn truss(bays: usize, stories: usize, zeta: f64) -> Truss {
         let l = (dx * dx + dy * dy).sqrt();
         for (n, sg) in [(a, 1.0), (b, -1.0)] {
             if let Some(c) = free(n) {
-                bk.write(2 * c, e, sg * dx / l);
-                bk.write(2 * c + 1, e, sg * dy / l);
+                bk[(2 * c, e)] = sg * dx / l;
+                bk[(2 * c + 1, e)] = sg * dy / l;
             }
         }
         k[e] = 1.0 / l;
@@ -70,9 +70,9 @@ pub fn truss(bays: usize, stories: usize, zeta: f64) -> Truss {
     let nt = 2 * nm + nq;
     let terms = Mat::from_fn(nq, nt, |i, t| {
         if t < nm {
-            bk.read(i, t)
+            bk[(i, t)]
         } else if t < 2 * nm {
-            bk.read(i, t - nm)
+            bk[(i, t - nm)]
         } else if i == t - 2 * nm {
             1.0
         } else {

@@ -15,36 +15,35 @@ pub fn chain(m: usize, zeta: f64, seed: u64) -> (Mat<f64>, Mat<f64>) {
     let mut kk = Mat::<f64>::zeros(m, m);
     for i in 0..m {
         let right = if i + 1 < m { k[i + 1] } else { 0.0 };
-        kk.write(i, i, k[i] + right);
+        kk[(i, i)] = k[i] + right;
         if i + 1 < m {
-            kk.write(i, i + 1, -k[i + 1]);
-            kk.write(i + 1, i, -k[i + 1]);
+            kk[(i, i + 1)] = -k[i + 1];
+            kk[(i + 1, i)] = -k[i + 1];
         }
     }
     // modal damping D = M Φ diag(2ζω) Φᵀ M, Φ mass-normalised
     let mi: Vec<f64> = mass.iter().map(|v| 1.0 / v.sqrt()).collect();
-    let ks = Mat::<f64>::from_fn(m, m, |i, j| mi[i] * kk.read(i, j) * mi[j]);
-    let evd = ks.selfadjoint_eigendecomposition(faer::Side::Lower);
-    let (w2, v) = (evd.s(), evd.u());
-    let phi = Mat::<f64>::from_fn(m, m, |i, j| mi[i] * v.read(i, j));
+    let ks = Mat::<f64>::from_fn(m, m, |i, j| mi[i] * kk[(i, j)] * mi[j]);
+    let (w2, v) = pamix::structure::sym_eigen(ks.as_ref(), "K").expect("eigenvalues of K");
+    let phi = Mat::<f64>::from_fn(m, m, |i, j| mi[i] * v[(i, j)]);
     let g = Mat::<f64>::from_fn(m, m, |i, j| {
-        phi.read(i, j) * 2.0 * zeta * w2.column_vector().read(j).max(0.0).sqrt()
+        phi[(i, j)] * 2.0 * zeta * w2[j].max(0.0).sqrt()
     });
-    let mphi = Mat::<f64>::from_fn(m, m, |i, j| mass[i] * phi.read(i, j));
+    let mphi = Mat::<f64>::from_fn(m, m, |i, j| mass[i] * phi[(i, j)]);
     let d = &g * mphi.transpose();
-    let d = Mat::<f64>::from_fn(m, m, |i, j| mass[i] * d.read(i, j));
+    let d = Mat::<f64>::from_fn(m, m, |i, j| mass[i] * d[(i, j)]);
     let n = 2 * m;
     let mut a = Mat::<f64>::zeros(n, n);
     for (i, mi) in mass.iter().enumerate() {
-        a.write(i, m + i, 1.0);
+        a[(i, m + i)] = 1.0;
         for j in 0..m {
-            a.write(m + i, j, -kk.read(i, j) / mi);
-            a.write(m + i, m + j, -0.5 * (d.read(i, j) + d.read(j, i)) / mi);
+            a[(m + i, j)] = -kk[(i, j)] / mi;
+            a[(m + i, m + j)] = -0.5 * (d[(i, j)] + d[(j, i)]) / mi;
         }
     }
     let mut q = Mat::<f64>::zeros(n, n);
     for (i, mi) in mass.iter().enumerate() {
-        q.write(m + i, m + i, 1.0 / (mi * mi));
+        q[(m + i, m + i)] = 1.0 / (mi * mi);
     }
     (a, q)
 }
@@ -56,7 +55,7 @@ pub fn random_stable(n: usize, seed: u64) -> (Mat<f64>, Mat<f64>) {
     let s = 3.4 / (n as f64).sqrt();
     let mut a = Mat::from_fn(n, n, |_, _| (rng.gen::<f64>() - 0.5) * s);
     for i in 0..n {
-        a.write(i, i, a.read(i, i) - 2.5);
+        a[(i, i)] = a[(i, i)] - 2.5;
     }
     let c = Mat::from_fn(n, n, |_, _| rng.gen::<f64>() - 0.5);
     let q = &c * c.transpose();

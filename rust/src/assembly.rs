@@ -12,17 +12,17 @@
 use crate::structure::symmetrize;
 use faer::linalg::matmul::matmul;
 use faer::linalg::matmul::triangular::{matmul as tri_matmul, BlockStructure};
-use faer::{Mat, MatRef, Parallelism};
+use faer::{Accum, Mat, MatRef, Par};
 
-/// Parallelism used by the big products.
-pub fn par() -> Parallelism<'static> {
+/// Par used by the big products.
+pub fn par() -> Par {
     crate::lyapunov::default_parallelism()
 }
 
 /// out = lhs · rhs (dense).
 pub fn mm(lhs: MatRef<'_, f64>, rhs: MatRef<'_, f64>) -> Mat<f64> {
     let mut out = Mat::<f64>::zeros(lhs.nrows(), rhs.ncols());
-    matmul(out.as_mut(), lhs, rhs, None, 1.0, par());
+    matmul(out.as_mut(), Accum::Replace, lhs, rhs, 1.0, par());
     out
 }
 
@@ -38,17 +38,17 @@ pub fn sym_product(lhs: MatRef<'_, f64>, rhs: MatRef<'_, f64>) -> Mat<f64> {
     tri_matmul(
         out.as_mut(),
         BlockStructure::TriangularLower,
+        Accum::Replace,
         lhs,
         BlockStructure::Rectangular,
         rhs.transpose(),
         BlockStructure::Rectangular,
-        None,
         1.0,
         par(),
     );
     for j in 0..n {
         for i in 0..j {
-            out[(i, j)] = out.read(j, i);
+            out[(i, j)] = out[(j, i)];
         }
     }
     out
@@ -68,7 +68,7 @@ pub fn lam_y_lamt(lam: MatRef<'_, f64>, y: MatRef<'_, f64>) -> (Mat<f64>, Mat<f6
     for t in 0..nt {
         let mut r = Vec::new();
         for k in 0..nz {
-            let v = lam.read(t, k);
+            let v = lam[(t, k)];
             if v != 0.0 {
                 r.push((k, v));
                 if r.len() > limit {
@@ -91,7 +91,7 @@ pub fn lam_y_lamt(lam: MatRef<'_, f64>, y: MatRef<'_, f64>) -> (Mat<f64>, Mat<f6
     }
     // Λ Y, stored transposed (n_z × n_t) so every sparse row is a sum of contiguous columns
     let mut lyt = Mat::<f64>::zeros(nz, nt);
-    let lam_d = Mat::<f64>::from_fn(dense.len(), nz, |i, k| lam.read(dense[i], k));
+    let lam_d = Mat::<f64>::from_fn(dense.len(), nz, |i, k| lam[(dense[i], k)]);
     if !dense.is_empty() {
         let ydt = mm(y, lam_d.transpose()); // Y Λ_Dᵀ = (Λ_D Y)ᵀ
         for (c, &t) in dense.iter().enumerate() {
@@ -103,7 +103,7 @@ pub fn lam_y_lamt(lam: MatRef<'_, f64>, y: MatRef<'_, f64>) -> (Mat<f64>, Mat<f6
             let src = y.col(k);
             let mut dst = lyt.as_mut().col_mut(t);
             for i in 0..nz {
-                dst.write(i, dst.read(i) + v * src.read(i));
+                dst[i] = dst[i] + v * src[i];
             }
         }
     }
@@ -121,7 +121,7 @@ pub fn lam_y_lamt(lam: MatRef<'_, f64>, y: MatRef<'_, f64>) -> (Mat<f64>, Mat<f6
             let src = ly.col(k);
             let mut dst = p.as_mut().col_mut(t);
             for i in 0..nt {
-                dst.write(i, dst.read(i) + v * src.read(i));
+                dst[i] = dst[i] + v * src[i];
             }
         }
     }
@@ -156,7 +156,7 @@ pub fn power_qp(
     let p1 = mm(ar.as_ref(), ra.as_ref());
     for j in 0..nt {
         for i in j..nt {
-            let v = p.read(i, j) * 0.5 * (p1.read(i, j) + p1.read(j, i));
+            let v = p[(i, j)] * 0.5 * (p1[(i, j)] + p1[(j, i)]);
             p[(i, j)] = v;
             p[(j, i)] = v;
         }
@@ -166,14 +166,14 @@ pub fn power_qp(
     let w = mm(ar.as_ref(), rg.as_ref()); // n_t × n_z
     let nz = lam.ncols();
     let q: Vec<f64> = (0..nt)
-        .map(|t| (0..nz).map(|z| w.read(t, z) * ly.read(t, z)).sum())
+        .map(|t| (0..nz).map(|z| w[(t, z)] * ly[(t, z)]).sum())
         .collect();
     // U0 = trace(R G Y Gᵀ) = Σ (RG) ∘ (G Y)
     let gy = mm(g, y);
     let mut u0 = 0.0;
     for j in 0..gy.ncols() {
         for i in 0..gy.nrows() {
-            u0 += rg.read(i, j) * gy.read(i, j);
+            u0 += rg[(i, j)] * gy[(i, j)];
         }
     }
     PowerQp { p, q, u0 }
@@ -209,13 +209,13 @@ pub fn constraint_gram(
         .filter(|&t| aperp.col(t).norm_l2() > PROJECTION_ZERO_RTOL * anorm[t])
         .collect();
     if !idx1.is_empty() {
-        let ap = Mat::<f64>::from_fn(nq, idx1.len(), |i, c| aperp.read(i, idx1[c]));
-        let l1 = Mat::<f64>::from_fn(idx1.len(), nx, |r, j| lr.read(idx1[r], j));
+        let ap = Mat::<f64>::from_fn(nq, idx1.len(), |i, c| aperp[(i, idx1[c])]);
+        let l1 = Mat::<f64>::from_fn(idx1.len(), nx, |r, j| lr[(idx1[r], j)]);
         let g_a = gram_rows(ap.transpose());
         let g_l = gram_rows(l1.as_ref());
         for (cj, &j) in idx1.iter().enumerate() {
             for (ci, &i) in idx1.iter().enumerate() {
-                ete[(i, j)] += g_a.read(ci, cj) * g_l.read(ci, cj);
+                ete[(i, j)] += g_a[(ci, cj)] * g_l[(ci, cj)];
             }
         }
     }
@@ -231,13 +231,13 @@ pub fn constraint_gram(
             })
             .collect();
         if !idx2.is_empty() {
-            let a2 = Mat::<f64>::from_fn(ab.nrows(), idx2.len(), |i, c| ab.read(i, idx2[c]));
-            let l2 = Mat::<f64>::from_fn(idx2.len(), nx, |r, j| lperp.read(idx2[r], j));
+            let a2 = Mat::<f64>::from_fn(ab.nrows(), idx2.len(), |i, c| ab[(i, idx2[c])]);
+            let l2 = Mat::<f64>::from_fn(idx2.len(), nx, |r, j| lperp[(idx2[r], j)]);
             let g_a = gram_rows(a2.transpose());
             let g_l = gram_rows(l2.as_ref());
             for (cj, &j) in idx2.iter().enumerate() {
                 for (ci, &i) in idx2.iter().enumerate() {
-                    ete[(i, j)] += g_a.read(ci, cj) * g_l.read(ci, cj);
+                    ete[(i, j)] += g_a[(ci, cj)] * g_l[(ci, cj)];
                 }
             }
         }
@@ -314,13 +314,13 @@ impl Linking {
         let mut st = Mat::<f64>::zeros(nt, self.n_vars);
         for &(t, v, x) in &self.entries {
             for i in 0..nt {
-                st[(i, v)] += x * s.read(i, t);
+                st[(i, v)] += x * s[(i, t)];
             }
         }
         let mut out = Mat::<f64>::zeros(self.n_vars, self.n_vars);
         for &(t, v, x) in &self.entries {
             for j in 0..self.n_vars {
-                out[(v, j)] += x * st.read(t, j);
+                out[(v, j)] += x * st[(t, j)];
             }
         }
         symmetrize(&mut out);
@@ -364,17 +364,17 @@ mod tests {
         for t in 0..nt {
             for i in 0..nu {
                 for j in 0..nz {
-                    ga[(i, j)] += w[t] * ahat.read(i, t) * lam.read(t, j);
+                    ga[(i, j)] += w[t] * ahat[(i, t)] * lam[(t, j)];
                 }
             }
         }
         let m = &r * &ga * &y * ga.transpose();
-        let u_direct: f64 = (0..nu).map(|i| m.read(i, i)).sum();
+        let u_direct: f64 = (0..nu).map(|i| m[(i, i)]).sum();
         let mut u = qp.u0;
         for i in 0..nt {
             u += 2.0 * qp.q[i] * w[i];
             for j in 0..nt {
-                u += w[i] * qp.p.read(i, j) * w[j];
+                u += w[i] * qp.p[(i, j)] * w[j];
             }
         }
         assert!((u - u_direct).abs() < 1e-12 * u_direct.abs().max(1.0));
@@ -387,7 +387,7 @@ mod tests {
         // rows 0..30 sparse (2 nonzeros), the rest dense
         let lam = Mat::<f64>::from_fn(nt, nz, |t, k| {
             if t >= 30 || k == t % nz || k == (t * 7 + 3) % nz {
-                dense.read(t, k)
+                dense[(t, k)]
             } else {
                 0.0
             }

@@ -41,7 +41,7 @@ pub fn square(name: &str, a: MatRef<'_, f64>) -> Result<usize> {
 pub fn finite(name: &str, a: MatRef<'_, f64>) -> Result<()> {
     for j in 0..a.ncols() {
         for i in 0..a.nrows() {
-            let v = a.read(i, j);
+            let v = a[(i, j)];
             if !v.is_finite() {
                 return Err(Error::input(format!(
                     "{name}: entry ({i}, {j}) is not finite ({v})"
@@ -63,7 +63,7 @@ pub fn asymmetry(a: MatRef<'_, f64>) -> f64 {
     let mut d = 0.0;
     for j in 0..n {
         for i in 0..j {
-            let e = a.read(i, j) - a.read(j, i);
+            let e = a[(i, j)] - a[(j, i)];
             d += 2.0 * e * e;
         }
     }

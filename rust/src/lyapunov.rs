@@ -20,7 +20,7 @@ use crate::schur::real_schur;
 use crate::sylvester::{trlyap, Ctx};
 use faer::linalg::matmul::matmul;
 use faer::linalg::matmul::triangular::{self, BlockStructure};
-use faer::{Mat, MatMut, MatRef, Parallelism};
+use faer::{Accum, Mat, MatMut, MatRef, Par};
 use std::time::Instant;
 
 /// Default largest accepted relative residual of the computed X.
@@ -39,20 +39,20 @@ pub const CONDITION_MAX: f64 = 0.1 / f64::EPSILON;
 /// machine has cores, whatever size rayon's pool has (RAYON_NUM_THREADS). The split of the
 /// work — and so the order of every floating-point sum — then depends on the machine only,
 /// not on the thread count: results are the same bits with 1 thread or 8.
-pub fn default_parallelism() -> Parallelism<'static> {
+pub fn default_parallelism() -> Par {
     let n = std::thread::available_parallelism().map_or(1, |n| n.get());
     if n > 1 {
-        Parallelism::Rayon(n)
+        Par::rayon(n)
     } else {
-        Parallelism::None
+        Par::Seq
     }
 }
 
 /// Options of [`lyap_with`].
 #[derive(Clone, Copy)]
 pub struct LyapOptions {
-    /// Parallelism of the matrix products and of the Schur factorisation.
-    pub parallelism: Parallelism<'static>,
+    /// Par of the matrix products and of the Schur factorisation.
+    pub parallelism: Par,
     /// Refuse (error `Numerical`) an X whose relative residual exceeds this; `f64::INFINITY`
     /// accepts any finite X (the residual is still computed and reported).
     pub residual_tol: f64,
@@ -102,8 +102,8 @@ pub fn residual(a: MatRef<'_, f64>, x: MatRef<'_, f64>, q: MatRef<'_, f64>) -> f
     let n = a.nrows();
     let par = default_parallelism();
     let mut r = q.to_owned();
-    matmul(r.as_mut(), a, x, Some(1.0), 1.0, par);
-    matmul(r.as_mut(), x, a.transpose(), Some(1.0), 1.0, par);
+    matmul(r.as_mut(), Accum::Add, a, x, 1.0, par);
+    matmul(r.as_mut(), Accum::Add, x, a.transpose(), 1.0, par);
     let den = 2.0 * a.norm_l2() * x.norm_l2() + q.norm_l2();
     let _ = n;
     if den == 0.0 {
@@ -114,19 +114,14 @@ pub fn residual(a: MatRef<'_, f64>, x: MatRef<'_, f64>, q: MatRef<'_, f64>) -> f
 }
 
 /// The same residual for a symmetric X, with one product: A X + X Aᵀ = W + Wᵀ, W = A X.
-fn residual_sym(
-    a: MatRef<'_, f64>,
-    x: MatRef<'_, f64>,
-    q: MatRef<'_, f64>,
-    par: Parallelism,
-) -> f64 {
+fn residual_sym(a: MatRef<'_, f64>, x: MatRef<'_, f64>, q: MatRef<'_, f64>, par: Par) -> f64 {
     let n = a.nrows();
     let mut w = Mat::<f64>::zeros(n, n);
-    matmul(w.as_mut(), a, x, None, 1.0, par);
+    matmul(w.as_mut(), Accum::Replace, a, x, 1.0, par);
     let mut s = 0.0;
     for j in 0..n {
         for i in 0..n {
-            let v = w.read(i, j) + w.read(j, i) + q.read(i, j);
+            let v = w[(i, j)] + w[(j, i)] + q[(i, j)];
             s += v * v;
         }
     }
@@ -217,16 +212,16 @@ impl LyapSolver {
         // C = −Uᵀ Q U, upper triangle (the kernel reads only that).
         let t0 = Instant::now();
         let mut w = Mat::<f64>::zeros(n, n);
-        matmul(w.as_mut(), q, u, None, 1.0, par);
+        matmul(w.as_mut(), Accum::Replace, q, u, 1.0, par);
         let mut y = Mat::<f64>::zeros(n, n);
         triangular::matmul(
             y.as_mut(),
             BlockStructure::TriangularUpper,
+            Accum::Replace,
             u.transpose(),
             BlockStructure::Rectangular,
             w.as_ref(),
             BlockStructure::Rectangular,
-            None,
             -1.0,
             par,
         );
@@ -245,16 +240,16 @@ impl LyapSolver {
 
         // X = U Y Uᵀ, upper triangle, mirrored.
         let t0 = Instant::now();
-        matmul(w.as_mut(), u, y.as_ref(), None, 1.0, par);
+        matmul(w.as_mut(), Accum::Replace, u, y.as_ref(), 1.0, par);
         let mut x = y; // reuse the storage
         triangular::matmul(
             x.as_mut(),
             BlockStructure::TriangularUpper,
+            Accum::Replace,
             w.as_ref(),
             BlockStructure::Rectangular,
             u.transpose(),
             BlockStructure::Rectangular,
-            None,
             1.0,
             par,
         );
@@ -338,7 +333,7 @@ mod tests {
         let s = 1.0 / (n as f64).sqrt();
         let mut a = Mat::from_fn(n, n, |_, _| (r.gen::<f64>() - 0.5) * 3.4 * s);
         for i in 0..n {
-            a.write(i, i, a.read(i, i) - 2.5);
+            a[(i, i)] = a[(i, i)] - 2.5;
         }
         a
     }
@@ -358,22 +353,22 @@ mod tests {
         while k + 1 < n {
             let sig = 0.01 + r.gen::<f64>();
             let om = 0.5 + 3.0 * r.gen::<f64>();
-            d.write(k, k, -sig);
-            d.write(k + 1, k + 1, -sig);
-            d.write(k, k + 1, om);
-            d.write(k + 1, k, -om);
+            d[(k, k)] = -sig;
+            d[(k + 1, k + 1)] = -sig;
+            d[(k, k + 1)] = om;
+            d[(k + 1, k)] = -om;
             // a little upper coupling for non-normality
             if k + 2 < n {
-                d.write(k, k + 2, r.gen::<f64>());
+                d[(k, k + 2)] = r.gen::<f64>();
             }
             k += 2;
         }
         if k < n {
-            d.write(k, k, -1.0);
+            d[(k, k)] = -1.0;
         }
         let g = Mat::from_fn(n, n, |_, _| r.gen::<f64>() - 0.5);
         let qr = g.qr();
-        let qm = qr.compute_q();
+        let qm = qr.compute_Q();
         &qm * &d * qm.transpose()
     }
 
@@ -416,25 +411,25 @@ mod tests {
             let n = 2 * m;
             let mut kmat = Mat::<f64>::zeros(m, m);
             for i in 0..m {
-                kmat.write(i, i, if i + 1 < m { 2.0 } else { 1.0 });
+                kmat[(i, i)] = if i + 1 < m { 2.0 } else { 1.0 };
                 if i + 1 < m {
-                    kmat.write(i, i + 1, -1.0);
-                    kmat.write(i + 1, i, -1.0);
+                    kmat[(i, i + 1)] = -1.0;
+                    kmat[(i + 1, i)] = -1.0;
                 }
             }
             let w1 = std::f64::consts::PI / (2.0 * m as f64 + 1.0); // ≈ first frequency
             let c = 2.0 * 0.005 / w1;
             let mut a = Mat::<f64>::zeros(n, n);
             for i in 0..m {
-                a.write(i, m + i, 1.0);
+                a[(i, m + i)] = 1.0;
                 for j in 0..m {
-                    a.write(m + i, j, -kmat.read(i, j));
-                    a.write(m + i, m + j, -c * kmat.read(i, j));
+                    a[(m + i, j)] = -kmat[(i, j)];
+                    a[(m + i, m + j)] = -c * kmat[(i, j)];
                 }
             }
             let mut q = Mat::<f64>::zeros(n, n);
             for i in m..n {
-                q.write(i, i, 1.0);
+                q[(i, i)] = 1.0;
             }
             check_solution(&a, &q, 1e-14);
         }
@@ -460,7 +455,7 @@ mod tests {
         let a = Mat::<f64>::from_fn(1, 1, |_, _| -2.0);
         let q = Mat::<f64>::from_fn(1, 1, |_, _| 3.0);
         let x = lyap(a.as_ref(), q.as_ref()).unwrap();
-        assert!((x.read(0, 0) - 0.75).abs() < 1e-15);
+        assert!((x[(0, 0)] - 0.75).abs() < 1e-15);
         let a0 = Mat::<f64>::zeros(1, 1);
         assert_eq!(
             lyap(a0.as_ref(), q.as_ref()).unwrap_err().kind,
@@ -494,13 +489,13 @@ mod tests {
         let n = 6;
         let mut d = Mat::<f64>::zeros(n, n);
         for (i, v) in [-1.0, 1.0, -2.0, 3.0].iter().enumerate() {
-            d.write(i, i, *v);
+            d[(i, i)] = *v;
         }
-        d.write(4, 5, 2.0);
-        d.write(5, 4, -2.0);
+        d[(4, 5)] = 2.0;
+        d[(5, 4)] = -2.0;
         let mut r = rng(9);
         let g = Mat::from_fn(n, n, |_, _| r.gen::<f64>() - 0.5);
-        let qm = g.qr().compute_q();
+        let qm = g.qr().compute_Q();
         let a = &qm * &d * qm.transpose();
         let q = spd(n, 3);
         assert_eq!(
@@ -519,24 +514,24 @@ mod tests {
             "{}",
             e.msg
         );
-        let a = Mat::<f64>::identity(3, 3) * faer::scale(-1.0);
+        let a = Mat::<f64>::identity(3, 3) * faer::Scale(-1.0);
         let e = lyap(a.as_ref(), q.as_ref()).unwrap_err();
         assert!(
             e.kind == ErrorKind::Input && e.msg.starts_with("Q:"),
             "{}",
             e.msg
         );
-        let mut a = Mat::<f64>::identity(2, 2) * faer::scale(-1.0);
-        a.write(0, 1, f64::NAN);
+        let mut a = Mat::<f64>::identity(2, 2) * faer::Scale(-1.0);
+        a[(0, 1)] = f64::NAN;
         let e = lyap(a.as_ref(), q.as_ref()).unwrap_err();
         assert!(
             e.kind == ErrorKind::Input && e.msg.starts_with("A:"),
             "{}",
             e.msg
         );
-        let a = Mat::<f64>::identity(2, 2) * faer::scale(-1.0);
+        let a = Mat::<f64>::identity(2, 2) * faer::Scale(-1.0);
         let mut q2 = q.clone();
-        q2.write(0, 1, 1.0);
+        q2[(0, 1)] = 1.0;
         let e = lyap(a.as_ref(), q2.as_ref()).unwrap_err();
         assert!(
             e.kind == ErrorKind::Input && e.msg.starts_with("Q:"),
@@ -557,23 +552,15 @@ mod tests {
         for j in 0..n {
             for i in 0..n {
                 for l in 0..n {
-                    k.write(
-                        i + j * n,
-                        l + j * n,
-                        k.read(i + j * n, l + j * n) + a.read(i, l),
-                    );
-                    k.write(
-                        i + j * n,
-                        i + l * n,
-                        k.read(i + j * n, i + l * n) + a.read(j, l),
-                    );
+                    k[(i + j * n, l + j * n)] += a[(i, l)];
+                    k[(i + j * n, i + l * n)] += a[(j, l)];
                 }
             }
         }
-        let rhs = Mat::<f64>::from_fn(nn, 1, |r, _| -q.read(r % n, r / n));
+        let rhs = Mat::<f64>::from_fn(nn, 1, |r, _| -q[(r % n, r / n)]);
         use faer::prelude::*;
         let sol = k.full_piv_lu().solve(&rhs);
-        let xr = Mat::<f64>::from_fn(n, n, |i, j| sol.read(i + j * n, 0));
+        let xr = Mat::<f64>::from_fn(n, n, |i, j| sol[(i + j * n, 0)]);
         assert!((&x - &xr).norm_l2() <= 1e-12 * xr.norm_l2());
     }
 

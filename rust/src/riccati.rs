@@ -25,7 +25,8 @@ use crate::check;
 use crate::error::{Error, Result};
 use crate::lyapunov::{lyap_with, LyapOptions};
 pub use crate::schur::spectral_abscissa;
-use faer::prelude::{SolverCore, SpSolver, SpSolverLstsq};
+use faer::linalg::solvers::DenseSolveCore;
+use faer::prelude::*;
 use faer::{Mat, MatRef, Side};
 
 /// Result of [`care`].
@@ -118,7 +119,7 @@ pub fn care_sign(
         }
         iterations += 1;
         let lu = z.partial_piv_lu();
-        let u = lu.compute_u();
+        let u = lu.U();
         let mut logdet = 0.0;
         for i in 0..n2 {
             let d = u[(i, i)].abs();
@@ -226,8 +227,8 @@ pub fn lyap_balanced_with(
     check::shape("Q", q, Some(a.nrows()), Some(a.nrows()))?;
     let d = balance(a);
     let n = a.nrows();
-    let ab = Mat::from_fn(n, n, |i, j| a.read(i, j) * d[j] / d[i]);
-    let qb = Mat::from_fn(n, n, |i, j| q.read(i, j) / (d[i] * d[j]));
+    let ab = Mat::from_fn(n, n, |i, j| a[(i, j)] * d[j] / d[i]);
+    let qb = Mat::from_fn(n, n, |i, j| q[(i, j)] / (d[i] * d[j]));
     let (xb, info) = lyap_with(ab.as_ref(), qb.as_ref(), opts)?;
     Ok((Mat::from_fn(n, n, |i, j| xb[(i, j)] * d[i] * d[j]), info))
 }
@@ -245,7 +246,7 @@ pub fn care_residual(
     p: MatRef<'_, f64>,
 ) -> Result<f64> {
     let ch = r
-        .cholesky(Side::Lower)
+        .llt(Side::Lower)
         .map_err(|_| Error::input("R: must be symmetric positive definite"))?;
     let bt_p = b.transpose() * p;
     let quad = bt_p.transpose() * ch.solve(&bt_p);
@@ -269,7 +270,7 @@ fn care_plain(
     // Inputs were checked by `care_with` before balancing.
     let (n, m) = (a.nrows(), b.ncols());
     let ch = r
-        .cholesky(Side::Lower)
+        .llt(Side::Lower)
         .map_err(|_| Error::input("R: must be symmetric positive definite"))?;
     if let Some(k0) = k0 {
         let acl = a - b * k0;
@@ -363,7 +364,7 @@ fn newton(
     b: MatRef<'_, f64>,
     q: MatRef<'_, f64>,
     r: MatRef<'_, f64>,
-    ch: &faer::linalg::solvers::Cholesky<f64>,
+    ch: &faer::linalg::solvers::Llt<f64>,
     mut k: Mat<f64>,
     mut p_old: Option<Mat<f64>>,
     tol: f64,
@@ -512,10 +513,10 @@ pub fn care_with(
         check::finite("K0", k)?;
     }
     let d = balance(a);
-    let ab = Mat::from_fn(n, n, |i, j| a.read(i, j) * d[j] / d[i]);
-    let bb = Mat::from_fn(n, m, |i, j| b.read(i, j) / d[i]);
-    let qb = Mat::from_fn(n, n, |i, j| q.read(i, j) * d[i] * d[j]);
-    let k0b = k0.map(|k| Mat::from_fn(m, n, |i, j| k.read(i, j) * d[j]));
+    let ab = Mat::from_fn(n, n, |i, j| a[(i, j)] * d[j] / d[i]);
+    let bb = Mat::from_fn(n, m, |i, j| b[(i, j)] / d[i]);
+    let qb = Mat::from_fn(n, n, |i, j| q[(i, j)] * d[i] * d[j]);
+    let k0b = k0.map(|k| Mat::from_fn(m, n, |i, j| k[(i, j)] * d[j]));
     let s = care_plain(
         ab.as_ref(),
         bb.as_ref(),

@@ -11,8 +11,8 @@
 use crate::check;
 use crate::error::{Error, Result};
 use faer::linalg::matmul::matmul;
-use faer::prelude::*;
-use faer::{Mat, MatRef, Side};
+use faer::linalg::solvers::DenseSolveCore;
+use faer::{Accum, Mat, MatRef, Side};
 
 /// What a term acts on.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -54,12 +54,12 @@ pub fn term_sum(a: MatRef<'_, f64>, kinds: &[Kind], w: &[f64], kind: Kind) -> Ma
         }
         let col = a.col(t);
         for j in 0..nq {
-            let aj = col.read(j) * wt;
+            let aj = col[j] * wt;
             if aj == 0.0 {
                 continue;
             }
             for i in 0..nq {
-                out[(i, j)] += col.read(i) * aj;
+                out[(i, j)] += col[i] * aj;
             }
         }
     }
@@ -80,22 +80,26 @@ pub fn pinv_full_column_rank(name: &str, b: MatRef<'_, f64>) -> Result<(Mat<f64>
             "{name}: must have full column rank, but it has more columns ({m}) than rows ({n})"
         )));
     }
-    let svd = b.thin_svd();
-    let s = svd.s_diagonal();
-    let smax = (0..m).map(|i| s.read(i)).fold(0.0, f64::max);
-    let smin = (0..m).map(|i| s.read(i)).fold(f64::INFINITY, f64::min);
+    let svd = b.thin_svd().map_err(|e| {
+        Error::numerical(format!(
+            "{name}: singular value decomposition failed ({e:?})"
+        ))
+    })?;
+    let s = svd.S();
+    let smax = (0..m).map(|i| s[i]).fold(0.0, f64::max);
+    let smin = (0..m).map(|i| s[i]).fold(f64::INFINITY, f64::min);
     if !(smax > 0.0) || smin <= RANK_RTOL * smax * (n.max(m) as f64) {
         return Err(Error::input(format!(
             "{name}: must have full column rank (independent actuators); smallest singular value {smin:.3e}, largest {smax:.3e}"
         )));
     }
-    let u = svd.u().to_owned(); // n × m orthonormal, range(B)
-    let v = svd.v();
+    let u = svd.U().to_owned(); // n × m orthonormal, range(B)
+    let v = svd.V();
     // B⁺ = V S⁻¹ Uᵀ
     let pinv = Mat::<f64>::from_fn(m, n, |i, j| {
         let mut acc = 0.0;
         for k in 0..m {
-            acc += v.read(i, k) * u.read(j, k) / s.read(k);
+            acc += v[(i, k)] * u[(j, k)] / s[k];
         }
         acc
     });
@@ -152,7 +156,7 @@ pub fn require_spd(name: &str, a: MatRef<'_, f64>) -> Result<()> {
     if a.nrows() == 0 {
         return Ok(());
     }
-    if a.cholesky(Side::Lower).is_err() {
+    if a.llt(Side::Lower).is_err() {
         return Err(Error::input(format!("{name}: must be positive definite")));
     }
     Ok(())
@@ -220,7 +224,7 @@ impl Plant {
         pinv_full_column_rank("B", b)?;
         pinv_full_row_rank("H", h)?;
         let chol = m
-            .cholesky(Side::Lower)
+            .llt(Side::Lower)
             .map_err(|_| Error::input("M: must be positive definite"))?;
         let minv = chol.inverse();
         let acl = closed_loop(minv.as_ref(), d, k, b, g, h);
@@ -264,12 +268,12 @@ impl Plant {
             match kinds[t] {
                 Kind::Stiffness => {
                     for i in 0..nq {
-                        lr[(t, i)] = a.read(i, t);
+                        lr[(t, i)] = a[(i, t)];
                     }
                 }
                 Kind::Damping => {
                     for i in 0..nq {
-                        lr[(t, nq + i)] = a.read(i, t);
+                        lr[(t, nq + i)] = a[(i, t)];
                     }
                 }
                 Kind::Mass => {}
@@ -281,33 +285,33 @@ impl Plant {
             // one GEMM when the terms are dense.
             let nnz: usize = mass
                 .iter()
-                .map(|&t| (0..nq).filter(|&i| a.read(i, t) != 0.0).count())
+                .map(|&t| (0..nq).filter(|&i| a[(i, t)] != 0.0).count())
                 .sum();
             if nnz * 8 < mass.len() * nq {
                 let acct = self.acc.transpose().to_owned(); // n_x × n_q: column i = row i of acc
                 for &t in &mass {
-                    for i in (0..nq).filter(|&i| a.read(i, t) != 0.0) {
-                        let ai = a.read(i, t);
+                    for i in (0..nq).filter(|&i| a[(i, t)] != 0.0) {
+                        let ai = a[(i, t)];
                         let col = acct.col(i);
                         for j in 0..2 * nq {
-                            lr[(t, j)] += ai * col.read(j);
+                            lr[(t, j)] += ai * col[j];
                         }
                     }
                 }
             } else {
-                let am = Mat::<f64>::from_fn(mass.len(), nq, |r, i| a.read(i, mass[r]));
+                let am = Mat::<f64>::from_fn(mass.len(), nq, |r, i| a[(i, mass[r])]);
                 let mut rows = Mat::<f64>::zeros(mass.len(), 2 * nq);
                 matmul(
                     rows.as_mut(),
+                    Accum::Replace,
                     am.as_ref(),
                     self.acc.as_ref(),
-                    None,
                     1.0,
                     crate::lyapunov::default_parallelism(),
                 );
                 for (r, &t) in mass.iter().enumerate() {
                     for j in 0..2 * nq {
-                        lr[(t, j)] = rows.read(r, j);
+                        lr[(t, j)] = rows[(r, j)];
                     }
                 }
             }
@@ -320,7 +324,7 @@ impl Plant {
 pub fn is_identity(a: MatRef<'_, f64>) -> bool {
     a.nrows() == a.ncols()
         && (0..a.ncols())
-            .all(|j| (0..a.nrows()).all(|i| a.read(i, j) == if i == j { 1.0 } else { 0.0 }))
+            .all(|j| (0..a.nrows()).all(|i| a[(i, j)] == if i == j { 1.0 } else { 0.0 }))
 }
 
 /// a ← (a + aᵀ)/2 in place.
@@ -328,11 +332,26 @@ pub fn symmetrize(a: &mut Mat<f64>) {
     let n = a.nrows();
     for j in 0..n {
         for i in 0..j {
-            let v = 0.5 * (a.read(i, j) + a.read(j, i));
+            let v = 0.5 * (a[(i, j)] + a[(j, i)]);
             a[(i, j)] = v;
             a[(j, i)] = v;
         }
     }
+}
+
+/// Eigenvalues (ascending) and orthonormal eigenvectors (columns) of the symmetric matrix
+/// `a`, whose lower triangle is read. `what` names the matrix in the error when the
+/// eigenvalue iteration fails (non-finite entries or no convergence).
+pub fn sym_eigen(a: MatRef<'_, f64>, what: &str) -> Result<(Vec<f64>, Mat<f64>)> {
+    let evd = a.self_adjoint_eigen(Side::Lower).map_err(|e| {
+        Error::numerical(format!(
+            "{what}: symmetric eigenvalue solver failed ({e:?})"
+        ))
+    })?;
+    let n = a.nrows();
+    let s = evd.S();
+    let w = (0..n).map(|i| s[i]).collect();
+    Ok((w, evd.U().to_owned()))
 }
 
 #[cfg(test)]

@@ -13,7 +13,7 @@ use crate::error::{Error, Result};
 use crate::schur::{quasi_blocks, real_schur};
 use faer::linalg::matmul::matmul;
 use faer::linalg::matmul::triangular::{self, BlockStructure};
-use faer::{Mat, MatMut, MatRef, Parallelism};
+use faer::{Accum, Mat, MatMut, MatRef, Par};
 
 /// Largest block dimension solved by the unblocked base case.
 pub const BASE: usize = 48;
@@ -23,7 +23,7 @@ pub const BASE: usize = 48;
 pub(crate) struct Ctx<'a> {
     /// A pivot of a 1×1/2×2/4×4 base system with |pivot| ≤ `smin` means λi + λj ≈ 0.
     pub smin: f64,
-    pub par: Parallelism<'static>,
+    pub par: Par,
     /// Start of the error message on a singular system (names the arguments).
     pub what: &'a str,
 }
@@ -32,7 +32,7 @@ pub(crate) struct Ctx<'a> {
 fn split_point(t: MatRef<'_, f64>) -> usize {
     let n = t.nrows();
     let mut k = n / 2;
-    if k > 0 && k < n && t.read(k, k - 1) != 0.0 {
+    if k > 0 && k < n && t[(k, k - 1)] != 0.0 {
         k += 1;
     }
     k
@@ -104,7 +104,7 @@ fn to_local(a: MatRef<'_, f64>) -> Vec<f64> {
     let mut v = Vec::with_capacity(m * n);
     for j in 0..n {
         for i in 0..m {
-            v.push(a.read(i, j));
+            v.push(a[(i, j)]);
         }
     }
     v
@@ -189,7 +189,7 @@ fn base_sylv_view(
     base_sylv(&al, m, &ab, &bl, p, &bb, &mut yl, ctx)?;
     for j in 0..p {
         for i in 0..m {
-            y.write(i, j, yl[i + j * m]);
+            y[(i, j)] = yl[i + j * m];
         }
     }
     Ok(())
@@ -216,7 +216,7 @@ pub(crate) fn trsyl(
         let (s11, s12, _, s22) = s.split_at(k, k);
         let (mut y1, mut y2) = y.rb_mut().split_at_row_mut(k);
         trsyl(s22, t, y2.rb_mut(), ctx)?;
-        matmul(y1.rb_mut(), s12, y2.rb(), Some(1.0), -1.0, ctx.par);
+        matmul(y1.rb_mut(), Accum::Add, s12, y2.rb(), -1.0, ctx.par);
         trsyl(s11, t, y1, ctx)
     } else {
         let k = split_point(t);
@@ -225,9 +225,9 @@ pub(crate) fn trsyl(
         trsyl(s, t22, y2.rb_mut(), ctx)?;
         matmul(
             y1.rb_mut(),
+            Accum::Add,
             y2.rb(),
             t12.transpose(),
-            Some(1.0),
             -1.0,
             ctx.par,
         );
@@ -253,8 +253,8 @@ pub(crate) fn trlyap(t: MatRef<'_, f64>, mut y: MatMut<'_, f64>, ctx: &Ctx<'_>) 
         for j in 0..n {
             for i in 0..=j {
                 let v = 0.5 * (yl[i + j * n] + yl[j + i * n]);
-                y.write(i, j, v);
-                y.write(j, i, v);
+                y[(i, j)] = v;
+                y[(j, i)] = v;
             }
         }
         return Ok(());
@@ -265,28 +265,28 @@ pub(crate) fn trlyap(t: MatRef<'_, f64>, mut y: MatMut<'_, f64>, ctx: &Ctx<'_>) 
     // (2,2): T22 Y22 + Y22 T22ᵀ = R22
     trlyap(t22, y22.rb_mut(), ctx)?;
     // (1,2): T11 Y12 + Y12 T22ᵀ = R12 − T12 Y22
-    matmul(y12.rb_mut(), t12, y22.rb(), Some(1.0), -1.0, ctx.par);
+    matmul(y12.rb_mut(), Accum::Add, t12, y22.rb(), -1.0, ctx.par);
     trsyl(t11, t22, y12.rb_mut(), ctx)?;
     // (1,1): T11 Y11 + Y11 T11ᵀ = R11 − T12 Y12ᵀ − Y12 T12ᵀ (upper triangle only)
     triangular::matmul(
         y11.rb_mut(),
         BlockStructure::TriangularUpper,
+        Accum::Add,
         t12,
         BlockStructure::Rectangular,
         y12.rb().transpose(),
         BlockStructure::Rectangular,
-        Some(1.0),
         -1.0,
         ctx.par,
     );
     triangular::matmul(
         y11.rb_mut(),
         BlockStructure::TriangularUpper,
+        Accum::Add,
         y12.rb(),
         BlockStructure::Rectangular,
         t12.transpose(),
         BlockStructure::Rectangular,
-        Some(1.0),
         -1.0,
         ctx.par,
     );
@@ -319,8 +319,8 @@ pub(crate) fn mirror_upper(mut y: MatMut<'_, f64>) {
     let n = y.nrows();
     for j in 0..n {
         for i in j + 1..n {
-            let v = y.read(j, i);
-            y.write(i, j, v);
+            let v = y[(j, i)];
+            y[(i, j)] = v;
         }
     }
 }
@@ -347,18 +347,39 @@ pub fn sylvester(a: MatRef<'_, f64>, b: MatRef<'_, f64>, c: MatRef<'_, f64>) -> 
     let sa = real_schur(a, par)?;
     let sb = real_schur(b.transpose(), par)?;
     let mut w = Mat::<f64>::zeros(m, p);
-    matmul(w.as_mut(), c, sb.z.as_ref(), None, 1.0, par);
+    matmul(w.as_mut(), Accum::Replace, c, sb.z.as_ref(), 1.0, par);
     let mut y = Mat::<f64>::zeros(m, p);
-    matmul(y.as_mut(), sa.z.transpose(), w.as_ref(), None, -1.0, par);
+    matmul(
+        y.as_mut(),
+        Accum::Replace,
+        sa.z.transpose(),
+        w.as_ref(),
+        -1.0,
+        par,
+    );
     let ctx = Ctx {
         smin: crate::lyapunov::SINGULAR_PIVOT * f64::EPSILON * (a.norm_l2() + b.norm_l2()),
         par,
         what: "A, B",
     };
     trsyl(sa.t.as_ref(), sb.t.as_ref(), y.as_mut(), &ctx)?;
-    matmul(w.as_mut(), sa.z.as_ref(), y.as_ref(), None, 1.0, par);
+    matmul(
+        w.as_mut(),
+        Accum::Replace,
+        sa.z.as_ref(),
+        y.as_ref(),
+        1.0,
+        par,
+    );
     let mut x = Mat::<f64>::zeros(m, p);
-    matmul(x.as_mut(), w.as_ref(), sb.z.transpose(), None, 1.0, par);
+    matmul(
+        x.as_mut(),
+        Accum::Replace,
+        w.as_ref(),
+        sb.z.transpose(),
+        1.0,
+        par,
+    );
     if !x.norm_l2().is_finite() {
         return Err(Error::numerical("A, B: the Sylvester solution overflowed"));
     }
@@ -378,8 +399,8 @@ mod tests {
     fn sylvester_random_sizes() {
         let mut rng = TestRng::seed_from_u64(7);
         for (m, p) in [(1, 1), (1, 5), (7, 3), (60, 130), (130, 60), (101, 99)] {
-            let a = rand_mat(m, m, &mut rng) - Mat::<f64>::identity(m, m) * faer::scale(3.0);
-            let b = rand_mat(p, p, &mut rng) - Mat::<f64>::identity(p, p) * faer::scale(3.0);
+            let a = rand_mat(m, m, &mut rng) - Mat::<f64>::identity(m, m) * faer::Scale(3.0);
+            let b = rand_mat(p, p, &mut rng) - Mat::<f64>::identity(p, p) * faer::Scale(3.0);
             let c = rand_mat(m, p, &mut rng);
             let x = sylvester(a.as_ref(), b.as_ref(), c.as_ref()).unwrap();
             let r = &a * &x + &x * &b + &c;
@@ -391,7 +412,7 @@ mod tests {
     #[test]
     fn sylvester_singular() {
         let a = Mat::<f64>::from_fn(2, 2, |i, j| if i == j { 1.0 } else { 0.0 });
-        let b = a.clone() * faer::scale(-1.0);
+        let b = a.clone() * faer::Scale(-1.0);
         let c = Mat::<f64>::identity(2, 2);
         let e = sylvester(a.as_ref(), b.as_ref(), c.as_ref()).unwrap_err();
         assert_eq!(e.kind, crate::ErrorKind::Singular);

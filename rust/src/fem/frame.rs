@@ -253,7 +253,7 @@ mod tests {
         let nf = m.dofs.len();
         let tip = m.dofs.iter().position(|&d| d == (n, 1)).unwrap();
         let f = faer::Mat::from_fn(nf, 1, |r, _| if r == tip { 1.0 } else { 0.0 });
-        use faer::prelude::SpSolver;
+        use faer::prelude::*;
         let u: faer::Mat<f64> = m.k.partial_piv_lu().solve(&f);
         let exact = l * l * l / (3.0 * 2.0 * 0.5);
         assert!((u[(tip, 0)] - exact).abs() < 1e-10 * exact);

@@ -300,9 +300,9 @@ fn check_mechanism(k: &Mat<f64>, dofs: &[(usize, usize)], dpn: usize) -> Result<
         s[i] = 1.0 / d.sqrt();
     }
     let ks = Mat::from_fn(n, n, |i, j| k[(i, j)] * s[i] * s[j]);
-    match ks.cholesky(Side::Lower) {
-        Err(e) => {
-            let i = e.non_positive_definite_minor.saturating_sub(1).min(n - 1);
+    match ks.llt(Side::Lower) {
+        Err(faer::linalg::solvers::LltError::NonPositivePivot { index }) => {
+            let i = index.min(n - 1);
             Err(Error::input(format!(
                 "mechanism: K is singular after the supports; the structure can move freely at {} \
                  (add members or supports)",
@@ -310,7 +310,7 @@ fn check_mechanism(k: &Mat<f64>, dofs: &[(usize, usize)], dpn: usize) -> Result<
             )))
         }
         Ok(ch) => {
-            let l = ch.compute_l();
+            let l = ch.L();
             for i in 0..n {
                 let p = l[(i, i)] * l[(i, i)];
                 if p < MECHANISM_TOL {

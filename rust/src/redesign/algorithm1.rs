@@ -18,7 +18,7 @@
 
 use super::{Options, Reduced, Solve};
 use crate::error::Result;
-use faer::{Mat, Side};
+use faer::Mat;
 
 pub fn solve(red: &Reduced<'_>, o: &Options) -> Result<Solve> {
     let nv = red.s.len();
@@ -28,14 +28,12 @@ pub fn solve(red: &Reduced<'_>, o: &Options) -> Result<Solve> {
     let m = list.len();
     let max_iter = if o.max_iter > 0 { o.max_iter } else { 20_000 };
     // pseudo-inverse of H (PSD; zero curvature directions have zero slope)
-    let evd = h.selfadjoint_eigendecomposition(Side::Lower);
-    let ev = evd.s().column_vector();
-    let u = evd.u();
-    let emax = (0..nf).map(|i| ev.read(i)).fold(0.0, f64::max);
+    let (ev, u) = crate::structure::sym_eigen(h.as_ref(), "Algorithm 1: reduced Hessian")?;
+    let emax = (0..nf).map(|i| ev[i]).fold(0.0, f64::max);
     let hpinv = Mat::<f64>::from_fn(nf, nf, |i, j| {
         (0..nf)
-            .filter(|&k| ev.read(k) > 1e-12 * emax)
-            .map(|k| u.read(i, k) * u.read(j, k) / ev.read(k))
+            .filter(|&k| ev[k] > 1e-12 * emax)
+            .map(|k| u[(i, k)] * u[(j, k)] / ev[k])
             .sum()
     });
     let smax = red.s.iter().fold(0.0f64, |a, &b| a.max(b.abs()));
@@ -85,10 +83,10 @@ pub fn solve(red: &Reduced<'_>, o: &Options) -> Result<Solve> {
         iterations = it + 1;
         // y = H⁺(Aᵀλ − c)
         let rhs: Vec<f64> = (0..nf)
-            .map(|k| (0..m).map(|i| a.read(i, k) * lam[i]).sum::<f64>() - c[k])
+            .map(|k| (0..m).map(|i| a[(i, k)] * lam[i]).sum::<f64>() - c[k])
             .collect();
         let y: Vec<f64> = (0..nf)
-            .map(|i| (0..nf).map(|j| hpinv.read(i, j) * rhs[j]).sum())
+            .map(|i| (0..nf).map(|j| hpinv[(i, j)] * rhs[j]).sum())
             .collect();
         g = red.g_of(&y);
         lam_used.clone_from(&lam);

@@ -19,7 +19,7 @@
 use super::exact::eqp;
 use super::{Options, Reduced, Solve};
 use crate::error::{Error, Result};
-use faer::prelude::*;
+use faer::linalg::solvers::Solve as _;
 use faer::{Mat, Side};
 
 pub fn solve(red: &Reduced<'_>, o: &Options) -> Result<Solve> {
@@ -38,10 +38,10 @@ pub fn solve(red: &Reduced<'_>, o: &Options) -> Result<Solve> {
     let pscale = full.p.norm_l2().max(f64::MIN_POSITIVE);
     let escale = ete.norm_l2();
     let ew = if escale > 0.0 { pscale / escale } else { 0.0 };
-    let pdmax = (0..nv).map(|i| full.p.read(i, i)).fold(0.0, f64::max);
+    let pdmax = (0..nv).map(|i| full.p[(i, i)]).fold(0.0, f64::max);
     let wb: Vec<f64> = (0..nv)
         .map(|i| {
-            let d = full.p.read(i, i);
+            let d = full.p[(i, i)];
             if d > 1e-12 * pdmax {
                 d
             } else if pdmax > 0.0 {
@@ -67,7 +67,7 @@ pub fn solve(red: &Reduced<'_>, o: &Options) -> Result<Solve> {
         for _ in 0..max_inner {
             iterations += 1;
             let mut p1 =
-                Mat::<f64>::from_fn(nv, nv, |i, j| full.p.read(i, j) + rho * ew * ete.read(i, j));
+                Mat::<f64>::from_fn(nv, nv, |i, j| full.p[(i, j)] + rho * ew * ete[(i, j)]);
             let mut r1: Vec<f64> = full.q.iter().map(|x| -x).collect();
             for j in 0..nv {
                 let wz = if o.printed { 1.0 } else { rho * wb[j] };
@@ -82,11 +82,11 @@ pub fn solve(red: &Reduced<'_>, o: &Options) -> Result<Solve> {
                 }
             }
             let rhs = Mat::<f64>::from_fn(nv, 1, |i, _| r1[i]);
-            let sol = match p1.cholesky(Side::Lower) {
+            let sol = match p1.llt(Side::Lower) {
                 Ok(ch) => ch.solve(&rhs),
                 Err(_) => p1.full_piv_lu().solve(&rhs),
             };
-            g = (0..nv).map(|i| sol.read(i, 0)).collect();
+            g = (0..nv).map(|i| sol[(i, 0)]).collect();
             if !g.iter().all(|x| x.is_finite()) {
                 return Err(Error::numerical(format!(
                     "algorithm2: P1 is singular at rho = {rho:.1e} (the paper assumes it invertible)"

@@ -15,7 +15,7 @@
 
 use crate::error::{Error, Result};
 use faer::linalg::triangular_solve::solve_upper_triangular_in_place;
-use faer::{Mat, MatRef, Parallelism, Side};
+use faer::{Mat, MatRef, Par};
 
 /// Outcome of the active-set QP.
 #[derive(Debug, Clone)]
@@ -38,7 +38,7 @@ fn norm(a: &[f64]) -> f64 {
 
 fn matvec(h: MatRef<'_, f64>, y: &[f64]) -> Vec<f64> {
     (0..h.nrows())
-        .map(|i| (0..h.ncols()).map(|j| h.read(i, j) * y[j]).sum())
+        .map(|i| (0..h.ncols()).map(|j| h[(i, j)] * y[j]).sum())
         .collect()
 }
 
@@ -58,10 +58,10 @@ fn factor_working(a: MatRef<'_, f64>, w: &[usize], n: usize) -> WorkingFactor {
             r: Mat::<f64>::zeros(0, 0),
         };
     }
-    let awt = Mat::<f64>::from_fn(n, k, |i, c| a.read(w[c], i));
+    let awt = Mat::<f64>::from_fn(n, k, |i, c| a[(w[c], i)]);
     let qr = awt.qr();
-    let q = qr.compute_q();
-    let r = qr.compute_thin_r();
+    let q = qr.compute_Q();
+    let r = qr.thin_R().to_owned();
     let nb = q.as_ref().submatrix(0, k, n, n - k).to_owned();
     let q1 = q.as_ref().submatrix(0, 0, n, k).to_owned();
     WorkingFactor { nb, q1, r }
@@ -99,19 +99,17 @@ pub fn active_set(
             if nf > 0 {
                 let hr = nb.transpose() * h * nb;
                 let gr: Vec<f64> = (0..nf)
-                    .map(|j| (0..n).map(|i| nb.read(i, j) * grad[i]).sum())
+                    .map(|j| (0..n).map(|i| nb[(i, j)] * grad[i]).sum())
                     .collect();
-                let evd = hr.selfadjoint_eigendecomposition(Side::Lower);
-                let s = evd.s().column_vector();
-                let u = evd.u();
+                let (s, u) = crate::structure::sym_eigen(hr.as_ref(), "exact QP: reduced Hessian")?;
                 // coefficients in the eigenbasis
                 let mut coef = vec![0.0; nf];
                 let mut zero_part = vec![0.0; nf];
                 let mut zero_norm2 = 0.0;
                 for k in 0..nf {
-                    let gk: f64 = (0..nf).map(|j| u.read(j, k) * gr[j]).sum();
-                    if s.read(k) > curv_tol {
-                        coef[k] = -gk / s.read(k);
+                    let gk: f64 = (0..nf).map(|j| u[(j, k)] * gr[j]).sum();
+                    if s[k] > curv_tol {
+                        coef[k] = -gk / s[k];
                     } else {
                         zero_part[k] = -gk;
                         zero_norm2 += gk * gk;
@@ -123,10 +121,10 @@ pub fn active_set(
                 }
                 // p = nb · u · coef
                 let uc: Vec<f64> = (0..nf)
-                    .map(|j| (0..nf).map(|k| u.read(j, k) * coef[k]).sum())
+                    .map(|j| (0..nf).map(|k| u[(j, k)] * coef[k]).sum())
                     .collect();
                 for (i, pi) in p.iter_mut().enumerate() {
-                    *pi = (0..nf).map(|j| nb.read(i, j) * uc[j]).sum();
+                    *pi = (0..nf).map(|j| nb[(i, j)] * uc[j]).sum();
                 }
             }
             let pn = norm(&p);
@@ -140,9 +138,9 @@ pub fn active_set(
                         continue;
                     }
                     let ai = a.row(i);
-                    let ap: f64 = (0..n).map(|j| ai.read(j) * p[j]).sum();
+                    let ap: f64 = (0..n).map(|j| ai[j] * p[j]).sum();
                     if ap < -1e-14 * rn[i] * pn {
-                        let ay: f64 = (0..n).map(|j| ai.read(j) * y[j]).sum();
+                        let ay: f64 = (0..n).map(|j| ai[j] * y[j]).sum();
                         let step = (ay - b[i]).max(0.0) / (-ap);
                         if step < alpha {
                             alpha = step;
@@ -171,16 +169,15 @@ pub fn active_set(
         }
         // at the minimum on the working set: multipliers A_Wᵀ λ = grad
         let k = w.len();
-        let mut lam = Mat::<f64>::from_fn(k, 1, |i, _| {
-            (0..n).map(|j| fac.q1.read(j, i) * grad[j]).sum()
-        });
+        let mut lam =
+            Mat::<f64>::from_fn(k, 1, |i, _| (0..n).map(|j| fac.q1[(j, i)] * grad[j]).sum());
         if k > 0 {
-            solve_upper_triangular_in_place(fac.r.as_ref(), lam.as_mut(), Parallelism::None);
+            solve_upper_triangular_in_place(fac.r.as_ref(), lam.as_mut(), Par::Seq);
         }
         let lam_tol = 1e-10 * gscale;
         let mut worst: Option<(usize, f64)> = None;
         for c_i in 0..k {
-            let v = lam.read(c_i, 0) * rn[w[c_i]];
+            let v = lam[(c_i, 0)] * rn[w[c_i]];
             if v < -lam_tol && worst.is_none_or(|(_, wv)| v < wv) {
                 worst = Some((c_i, v));
             }
@@ -189,7 +186,7 @@ pub fn active_set(
             None => {
                 let mut lambda = vec![0.0; m];
                 for c_i in 0..k {
-                    lambda[w[c_i]] = lam.read(c_i, 0).max(0.0);
+                    lambda[w[c_i]] = lam[(c_i, 0)].max(0.0);
                 }
                 return Ok(QpSolution {
                     y,
@@ -226,7 +223,7 @@ pub fn phase1(
     let mut aa = Mat::<f64>::zeros(m + 1, n + 1);
     for i in 0..m {
         for j in 0..n {
-            aa[(i, j)] = a.read(i, j);
+            aa[(i, j)] = a[(i, j)];
         }
         aa[(i, n)] = rn[i];
     }
@@ -275,16 +272,16 @@ pub fn eqp(
     let mut yp = vec![0.0; n];
     if k > 0 {
         let rmin = (0..k)
-            .map(|i| fac.r.read(i, i).abs())
+            .map(|i| fac.r[(i, i)].abs())
             .fold(f64::INFINITY, f64::min);
-        let rmax = (0..k).map(|i| fac.r.read(i, i).abs()).fold(0.0, f64::max);
+        let rmax = (0..k).map(|i| fac.r[(i, i)].abs()).fold(0.0, f64::max);
         if !(rmin > 1e-12 * rmax) {
             return Err(Error::numerical("the active bounds are linearly dependent"));
         }
         let mut t = Mat::<f64>::from_fn(k, 1, |i, _| b[w[i]]);
-        solve_lower_triangular_in_place(fac.r.as_ref().transpose(), t.as_mut(), Parallelism::None);
+        solve_lower_triangular_in_place(fac.r.as_ref().transpose(), t.as_mut(), Par::Seq);
         for (i, yi) in yp.iter_mut().enumerate() {
-            *yi = (0..k).map(|j| fac.q1.read(i, j) * t.read(j, 0)).sum();
+            *yi = (0..k).map(|j| fac.q1[(i, j)] * t[(j, 0)]).sum();
         }
     }
     let nb = fac.nb.as_ref();
@@ -294,34 +291,30 @@ pub fn eqp(
         let grad0: Vec<f64> = matvec(h, &yp).iter().zip(c).map(|(x, y)| x + y).collect();
         let hr = nb.transpose() * h * nb;
         let gr: Vec<f64> = (0..nf)
-            .map(|j| (0..n).map(|i| nb.read(i, j) * grad0[i]).sum())
+            .map(|j| (0..n).map(|i| nb[(i, j)] * grad0[i]).sum())
             .collect();
-        let evd = hr.selfadjoint_eigendecomposition(Side::Lower);
-        let s = evd.s().column_vector();
-        let u = evd.u();
-        let smax = (0..nf).map(|i| s.read(i)).fold(0.0, f64::max);
+        let (s, u) = crate::structure::sym_eigen(hr.as_ref(), "exact QP: reduced Hessian")?;
+        let smax = (0..nf).map(|i| s[i]).fold(0.0, f64::max);
         let mut uc = vec![0.0; nf];
         for kk in 0..nf {
-            let sk = s.read(kk);
+            let sk = s[kk];
             if sk > 1e-12 * smax.max(f64::MIN_POSITIVE) {
-                let gk: f64 = (0..nf).map(|j| u.read(j, kk) * gr[j]).sum();
+                let gk: f64 = (0..nf).map(|j| u[(j, kk)] * gr[j]).sum();
                 for (j, ucj) in uc.iter_mut().enumerate() {
-                    *ucj -= u.read(j, kk) * gk / sk;
+                    *ucj -= u[(j, kk)] * gk / sk;
                 }
             }
         }
         for (i, yi) in y.iter_mut().enumerate() {
-            *yi += (0..nf).map(|j| nb.read(i, j) * uc[j]).sum::<f64>();
+            *yi += (0..nf).map(|j| nb[(i, j)] * uc[j]).sum::<f64>();
         }
     }
     let grad: Vec<f64> = matvec(h, &y).iter().zip(c).map(|(x, y)| x + y).collect();
-    let mut lam = Mat::<f64>::from_fn(k, 1, |i, _| {
-        (0..n).map(|j| fac.q1.read(j, i) * grad[j]).sum()
-    });
+    let mut lam = Mat::<f64>::from_fn(k, 1, |i, _| (0..n).map(|j| fac.q1[(j, i)] * grad[j]).sum());
     if k > 0 {
-        solve_upper_triangular_in_place(fac.r.as_ref(), lam.as_mut(), Parallelism::None);
+        solve_upper_triangular_in_place(fac.r.as_ref(), lam.as_mut(), Par::Seq);
     }
-    Ok((y, (0..k).map(|i| lam.read(i, 0)).collect()))
+    Ok((y, (0..k).map(|i| lam[(i, 0)]).collect()))
 }
 
 /// The exact optimum (module docs).

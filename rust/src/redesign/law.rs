@@ -166,13 +166,13 @@ fn trim(mut out: Outcome, nv: usize) -> Outcome {
     out.kkt.lambda_lower.truncate(nv);
     out.kkt.lambda_upper.truncate(nv);
     out.scales.var.truncate(nv);
-    let sub = |m: &Mat<f64>| Mat::from_fn(nv, nv, |i, j| m.read(i, j));
+    let sub = |m: &Mat<f64>| Mat::from_fn(nv, nv, |i, j| m[(i, j)]);
     out.p = out.p.as_ref().map(sub);
     out.ete = out.ete.as_ref().map(sub);
     if let Some(q) = out.q.as_mut() {
         q.truncate(nv);
     }
     let b = &out.basis;
-    out.basis = Mat::from_fn(nv, b.ncols(), |i, k| b.read(i, k));
+    out.basis = Mat::from_fn(nv, b.ncols(), |i, k| b[(i, k)]);
     out
 }

@@ -361,7 +361,7 @@ impl Reduced<'_> {
         }
         let a = Mat::<f64>::from_fn(list.len(), nf, |i, k| {
             let bd = list[i];
-            let v = self.z.read(bd.var, k);
+            let v = self.z[(bd.var, k)];
             if bd.upper {
                 -v
             } else {
@@ -384,14 +384,14 @@ impl Reduced<'_> {
     /// g = Z y.
     pub fn g_of(&self, y: &[f64]) -> Vec<f64> {
         (0..self.z.nrows())
-            .map(|i| (0..self.z.ncols()).map(|k| self.z.read(i, k) * y[k]).sum())
+            .map(|i| (0..self.z.ncols()).map(|k| self.z[(i, k)] * y[k]).sum())
             .collect()
     }
 
     /// y = Zᵀ g.
     pub fn y_of(&self, g: &[f64]) -> Vec<f64> {
         (0..self.z.ncols())
-            .map(|k| (0..self.z.nrows()).map(|i| self.z.read(i, k) * g[i]).sum())
+            .map(|k| (0..self.z.nrows()).map(|i| self.z[(i, k)] * g[i]).sum())
             .collect()
     }
 
@@ -405,7 +405,7 @@ impl Reduced<'_> {
                     u += 2.0 * f.q[i] * g[i];
                     let mut pg = 0.0;
                     for j in 0..n {
-                        pg += f.p.read(i, j) * g[j];
+                        pg += f.p[(i, j)] * g[j];
                     }
                     u += g[i] * pg;
                 }
@@ -416,7 +416,7 @@ impl Reduced<'_> {
                 for a in 0..nf {
                     u += 2.0 * self.c[a] * y[a];
                     for b in 0..nf {
-                        u += y[a] * self.h.read(a, b) * y[b];
+                        u += y[a] * self.h[(a, b)] * y[b];
                     }
                 }
             }
@@ -557,7 +557,7 @@ fn fro_dot(a: MatRef<'_, f64>, b: MatRef<'_, f64>) -> f64 {
     let mut s = 0.0;
     for j in 0..a.ncols() {
         for i in 0..a.nrows() {
-            s += a.read(i, j) * b.read(i, j);
+            s += a[(i, j)] * b[(i, j)];
         }
     }
     s
@@ -602,8 +602,8 @@ pub fn ideal_loop(p: &Problem<'_>, o: &Options) -> Result<Ideal> {
     let tx: Vec<f64> = (0..nx)
         .map(|j| 1.0 / Scales::state_factor(&coord, omega, j))
         .collect();
-    let acl_t = Mat::<f64>::from_fn(nx, nx, |i, j| tx[i] * plant.acl.read(i, j) / tx[j]);
-    let x0_t = Mat::<f64>::from_fn(nx, nx, |i, j| tx[i] * x0.read(i, j) * tx[j]);
+    let acl_t = Mat::<f64>::from_fn(nx, nx, |i, j| tx[i] * plant.acl[(i, j)] / tx[j]);
+    let x0_t = Mat::<f64>::from_fn(nx, nx, |i, j| tx[i] * x0[(i, j)] * tx[j]);
     let xt = if o.check_stability {
         lyapunov::lyap_stable(
             acl_t.as_ref(),
@@ -620,7 +620,7 @@ pub fn ideal_loop(p: &Problem<'_>, o: &Options) -> Result<Ideal> {
     };
     drop(acl_t);
     drop(x0_t);
-    let mut x = Mat::<f64>::from_fn(nx, nx, |i, j| xt.read(i, j) / (tx[i] * tx[j]));
+    let mut x = Mat::<f64>::from_fn(nx, nx, |i, j| xt[(i, j)] / (tx[i] * tx[j]));
     drop(xt);
     drop(x0);
     crate::structure::symmetrize(&mut x);
@@ -691,7 +691,7 @@ pub fn rows(p: &Problem<'_>, ideal: &Ideal) -> Rows {
         .map(|t| {
             (0..at.nrows())
                 .filter_map(|i| {
-                    let v = at.read(i, t);
+                    let v = at[(i, t)];
                     (v != 0.0).then_some((i, v))
                 })
                 .collect()
@@ -713,7 +713,7 @@ pub fn rows(p: &Problem<'_>, ideal: &Ideal) -> Rows {
 pub fn feasible_subspace(p: &Problem<'_>, rows: &Rows, o: &Options) -> Result<subspace::Subspace> {
     let sc = &rows.scales;
     let nq = p.b.nrows();
-    let bt = Mat::from_fn(nq, p.b.ncols(), |i, j| p.b.read(i, j) / sc.coord[i]);
+    let bt = Mat::from_fn(nq, p.b.ncols(), |i, j| p.b[(i, j)] / sc.coord[i]);
     let (_, ub) = pinv_full_column_rank("B", bt.as_ref())?;
     let vh = if p.h.nrows() < p.h.ncols() {
         let ht = units::scale_state_rows(p.h, &sc.coord, sc.omega);
@@ -769,7 +769,7 @@ pub struct Products4 {
 fn w_of(p: &Problem<'_>, rows: &Rows, v: &[f64]) -> Mat<f64> {
     let w = p.link.apply(v);
     let nu = rows.ahat.nrows();
-    let aw = Mat::<f64>::from_fn(nu, w.len(), |i, t| rows.ahat.read(i, t) * w[t]);
+    let aw = Mat::<f64>::from_fn(nu, w.len(), |i, t| rows.ahat[(i, t)] * w[t]);
     mm(aw.as_ref(), rows.lam())
 }
 
@@ -810,7 +810,7 @@ pub fn reduce(
         Products::MatrixFree => {
             let ws: Vec<Mat<f64>> = (0..nf)
                 .map(|k| {
-                    let v: Vec<f64> = (0..nv).map(|j| sg[j] * z.read(j, k)).collect();
+                    let v: Vec<f64> = (0..nv).map(|j| sg[j] * z[(j, k)]).collect();
                     w_of(p, rows, &v)
                 })
                 .collect();
@@ -847,13 +847,13 @@ pub fn reduce(
             let pv = p.link.congruence(qp.p.as_ref());
             drop(qp.p);
             let qv = p.link.apply_t(&qp.q);
-            let ph = Mat::<f64>::from_fn(nv, nv, |i, j| sg[i] * pv.read(i, j) * sg[j] / u_ref);
+            let ph = Mat::<f64>::from_fn(nv, nv, |i, j| sg[i] * pv[(i, j)] * sg[j] / u_ref);
             let qh: Vec<f64> = (0..nv).map(|i| sg[i] * qv[i] / u_ref).collect();
             let pz = mm(ph.as_ref(), z);
             let mut h = mm(z.transpose(), pz.as_ref());
             crate::structure::symmetrize(&mut h);
             let c: Vec<f64> = (0..nf)
-                .map(|k| (0..nv).map(|i| z.read(i, k) * qh[i]).sum())
+                .map(|k| (0..nv).map(|i| z[(i, k)] * qh[i]).sum())
                 .collect();
             let ete = sub.ete.take();
             Ok(Products4 {
@@ -876,7 +876,7 @@ pub fn certificate(red: &Reduced<'_>, sol: &Solve) -> Kkt {
     let g = &sol.g;
     let proj = |v: &[f64]| -> Vec<f64> {
         (0..nf)
-            .map(|k| (0..nv).map(|i| z.read(i, k) * v[i]).sum())
+            .map(|k| (0..nv).map(|i| z[(i, k)] * v[i]).sum())
             .collect()
     };
     // Zᵀ P̂ ĝ: from the full P̂ when formed (Algorithm 2's iterates may leave the subspace),
@@ -884,14 +884,14 @@ pub fn certificate(red: &Reduced<'_>, sol: &Solve) -> Kkt {
     let zpg: Vec<f64> = match red.full {
         Some(f) => {
             let pg: Vec<f64> = (0..nv)
-                .map(|i| (0..nv).map(|j| f.p.read(i, j) * g[j]).sum())
+                .map(|i| (0..nv).map(|j| f.p[(i, j)] * g[j]).sum())
                 .collect();
             proj(&pg)
         }
         None => {
             let y = red.y_of(g);
             (0..nf)
-                .map(|a| (0..nf).map(|b| red.h.read(a, b) * y[b]).sum())
+                .map(|a| (0..nf).map(|b| red.h[(a, b)] * y[b]).sum())
                 .collect()
         }
     };
@@ -932,7 +932,7 @@ pub fn certificate(red: &Reduced<'_>, sol: &Solve) -> Kkt {
     let equality = match red.full.and_then(|f| f.ete.as_ref()) {
         Some(ete) => {
             let eg: f64 = (0..nv)
-                .map(|i| g[i] * (0..nv).map(|j| ete.read(i, j) * g[j]).sum::<f64>())
+                .map(|i| g[i] * (0..nv).map(|j| ete[(i, j)] * g[j]).sum::<f64>())
                 .sum();
             let gn = nrm(g);
             if gn > 0.0 {
@@ -980,13 +980,13 @@ pub fn self_check(
     let k2 = &plant.k + term_sum(p.terms, &p.kinds, w, Kind::Stiffness);
     // M' ≻ 0, in the frame where M has unit diagonal.
     let mt = Mat::<f64>::from_fn(nq, nq, |i, j| {
-        0.5 * (m2.read(i, j) + m2.read(j, i)) / (sc.coord[i] * sc.coord[j])
+        0.5 * (m2[(i, j)] + m2[(j, i)]) / (sc.coord[i] * sc.coord[j])
     });
-    out.mass_min_pivot = match mt.cholesky(Side::Lower) {
+    out.mass_min_pivot = match mt.llt(Side::Lower) {
         Ok(ch) => {
-            let l = ch.compute_l();
+            let l = ch.L();
             (0..nq)
-                .map(|i| l.read(i, i).powi(2))
+                .map(|i| l[(i, i)].powi(2))
                 .fold(f64::INFINITY, f64::min)
         }
         Err(_) => 0.0,
@@ -1001,13 +1001,9 @@ pub fn self_check(
         let cj = Scales::state_factor(&sc.coord, sc.omega, j);
         let blk = usize::from(j >= nq);
         for i in 0..nq {
-            let kd = if j < nq {
-                k2.read(i, j)
-            } else {
-                d2.read(i, j - nq)
-            };
-            let e = (bgah.read(i, j) - kd - macc.read(i, j)) * cj / sc.coord[i];
-            let r = macc.read(i, j) * cj / sc.coord[i];
+            let kd = if j < nq { k2[(i, j)] } else { d2[(i, j - nq)] };
+            let e = (bgah[(i, j)] - kd - macc[(i, j)]) * cj / sc.coord[i];
+            let r = macc[(i, j)] * cj / sc.coord[i];
             num[blk] += e * e;
             den[blk] += r * r;
         }
@@ -1184,12 +1180,12 @@ pub fn redesign(p: &Problem<'_>, o: &Options) -> Result<Outcome> {
         converged = false;
         message = format!("FAILED self-check: {what} (solver: {message})");
     }
-    let basis = Mat::from_fn(nv, z.ncols(), |i, k| sg[i] * z.read(i, k));
+    let basis = Mat::from_fn(nv, z.ncols(), |i, k| sg[i] * z[(i, k)]);
     let ete_user = prod
         .full
         .as_ref()
         .and_then(|f| f.ete.as_ref())
-        .map(|e| Mat::<f64>::from_fn(nv, nv, |i, j| e.read(i, j) / (sg[i] * sg[j])));
+        .map(|e| Mat::<f64>::from_fn(nv, nv, |i, j| e[(i, j)] / (sg[i] * sg[j])));
     let (p_user, q_user) = match prod.p_user {
         Some((pp, qq)) => (Some(pp), Some(qq)),
         None => (None, None),

@@ -32,7 +32,8 @@ use crate::error::{Error, Result};
 use faer::linalg::matmul::matmul;
 use faer::prelude::*;
 use faer::sparse::SparseColMat;
-use faer::{Mat, MatRef, Parallelism, Side};
+use faer::sparse::Triplet;
+use faer::{Accum, Mat, MatRef, Par, Side};
 
 /// Default rank tolerance on the eigenvalues of the scaled constraint Gram ÊᵀÊ.
 pub const DEFAULT_RANK_TOL: f64 = 1e-10;
@@ -124,7 +125,7 @@ pub struct Subspace {
 pub fn coordinate_selection(b: MatRef<'_, f64>) -> Option<Vec<bool>> {
     let mut act = vec![false; b.nrows()];
     for j in 0..b.ncols() {
-        let nzr: Vec<usize> = (0..b.nrows()).filter(|&i| b.read(i, j) != 0.0).collect();
+        let nzr: Vec<usize> = (0..b.nrows()).filter(|&i| b[(i, j)] != 0.0).collect();
         if nzr.len() != 1 || act[nzr[0]] {
             return None;
         }
@@ -134,12 +135,7 @@ pub fn coordinate_selection(b: MatRef<'_, f64>) -> Option<Vec<bool>> {
 }
 
 /// The feasible subspace by the chosen strategy (Auto must be resolved by the caller).
-pub fn feasible(
-    inp: &Input<'_>,
-    strategy: Strategy,
-    rank_tol: f64,
-    par: Parallelism<'_>,
-) -> Result<Subspace> {
+pub fn feasible(inp: &Input<'_>, strategy: Strategy, rank_tol: f64, par: Par) -> Result<Subspace> {
     if !(rank_tol > 0.0 && rank_tol < 1.0) {
         return Err(Error::input(format!(
             "rank_tol: must lie in (0, 1), got {rank_tol}"
@@ -161,7 +157,7 @@ fn dense(inp: &Input<'_>, rank_tol: f64) -> Result<Subspace> {
     let nv = ete_v.nrows();
     let sg = inp.sigma;
     let ete = Mat::<f64>::from_fn(nv, nv, |i, j| {
-        0.5 * sg[i] * sg[j] * (ete_v.read(i, j) + ete_v.read(j, i))
+        0.5 * sg[i] * sg[j] * (ete_v[(i, j)] + ete_v[(j, i)])
     });
     if !ete.norm_l2().is_finite() {
         return Err(Error::numerical(
@@ -183,8 +179,7 @@ fn dense(inp: &Input<'_>, rank_tol: f64) -> Result<Subspace> {
             ete: Some(ete),
         });
     }
-    let evd = ete.selfadjoint_eigendecomposition(Side::Lower);
-    let w: Vec<f64> = (0..nv).map(|i| evd.s().column_vector().read(i)).collect();
+    let (w, evu) = crate::structure::sym_eigen(ete.as_ref(), "feasible subspace: constraint Gram")?;
     let mut order: Vec<usize> = (0..nv).collect();
     order.sort_by(|&x, &y| w[x].total_cmp(&w[y]));
     info.lambda_max = w[order[nv - 1]].max(0.0);
@@ -201,7 +196,7 @@ fn dense(inp: &Input<'_>, rank_tol: f64) -> Result<Subspace> {
     if r < nv {
         info.smallest_kept = w[order[r]];
     }
-    let z = Mat::from_fn(nv, r, |i, j| evd.u().read(i, keep[j]));
+    let z = Mat::from_fn(nv, r, |i, j| evu[(i, keep[j])]);
     Ok(Subspace {
         z,
         info,
@@ -254,13 +249,13 @@ impl Csc {
         let mut y = Mat::<f64>::zeros(self.n, x.ncols());
         for k in 0..x.ncols() {
             for c in 0..self.n {
-                let xc = x.read(c, k);
+                let xc = x[(c, k)];
                 if xc == 0.0 {
                     continue;
                 }
                 for p in self.ptr[c]..self.ptr[c + 1] {
                     let r = self.idx[p];
-                    y.write(r, k, y.read(r, k) + self.val[p] * xc);
+                    y[(r, k)] = y[(r, k)] + self.val[p] * xc;
                 }
             }
         }
@@ -280,7 +275,7 @@ impl Rng {
 }
 
 fn orthonormalize(v: Mat<f64>) -> Mat<f64> {
-    v.qr().compute_thin_q()
+    v.qr().compute_thin_Q()
 }
 
 /// Sort by (col, row) and add duplicates: deterministic summation order.
@@ -296,12 +291,7 @@ fn merge(mut trip: Vec<(usize, usize, f64)>) -> Vec<(usize, usize, f64)> {
     merged
 }
 
-fn structured(
-    inp: &Input<'_>,
-    act: &[bool],
-    rank_tol: f64,
-    par: Parallelism<'_>,
-) -> Result<Subspace> {
+fn structured(inp: &Input<'_>, act: &[bool], rank_tol: f64, par: Par) -> Result<Subspace> {
     use crate::structure::Kind;
     let nq = inp.at.nrows();
     let nt = inp.at.ncols();
@@ -319,12 +309,12 @@ fn structured(
             Kind::Stiffness | Kind::Damping => Row::Sparse(
                 (0..nx)
                     .filter_map(|j| {
-                        let v = lt.read(t, j);
+                        let v = lt[(t, j)];
                         (v != 0.0).then_some((j, v))
                     })
                     .collect(),
             ),
-            Kind::Mass => Row::Dense((0..nx).map(|j| lt.read(t, j)).collect()),
+            Kind::Mass => Row::Dense((0..nx).map(|j| lt[(t, j)]).collect()),
         })
         .collect();
     // (I − H̃⁺H̃) l̃_t for the terms at actuated coordinates, when H is not square.
@@ -335,20 +325,20 @@ fn structured(
                 if prow[t].is_some() {
                     continue;
                 }
-                let l = Mat::from_fn(nx, 1, |j, _| lt.read(t, j));
+                let l = Mat::from_fn(nx, 1, |j, _| lt[(t, j)]);
                 let mut c = Mat::<f64>::zeros(vh.ncols(), 1);
                 matmul(
                     c.as_mut(),
+                    Accum::Replace,
                     vh.transpose(),
                     l.as_ref(),
-                    None,
                     1.0,
-                    Parallelism::None,
+                    Par::Seq,
                 );
                 let mut pl = Mat::<f64>::zeros(nx, 1);
-                matmul(pl.as_mut(), vh, c.as_ref(), None, 1.0, Parallelism::None);
+                matmul(pl.as_mut(), Accum::Replace, vh, c.as_ref(), 1.0, Par::Seq);
                 prow[t] = Some(Row::Dense(
-                    (0..nx).map(|j| l.read(j, 0) - pl.read(j, 0)).collect(),
+                    (0..nx).map(|j| l[(j, 0)] - pl[(j, 0)]).collect(),
                 ));
             }
         }
@@ -410,9 +400,9 @@ fn structured(
         if n == 0.0 {
             break;
         }
-        v = Mat::from_fn(nv, 1, |i, _| v.read(i, 0) / n);
+        v = Mat::from_fn(nv, 1, |i, _| v[(i, 0)] / n);
         let w = ete.mul(v.as_ref());
-        lmax = (0..nv).map(|i| v.read(i, 0) * w.read(i, 0)).sum::<f64>();
+        lmax = (0..nv).map(|i| v[(i, 0)] * w[(i, 0)]).sum::<f64>();
         v = w;
     }
     if !lmax.is_finite() {
@@ -439,9 +429,9 @@ fn structured(
         });
     }
     let tau = rank_tol;
-    let shifted: Vec<(usize, usize, f64)> = merged
+    let shifted: Vec<Triplet<usize, usize, f64>> = merged
         .iter()
-        .map(|&(r, c, v)| (r, c, if r == c { v + tau } else { v }))
+        .map(|&(r, c, v)| Triplet::new(r, c, if r == c { v + tau } else { v }))
         .collect();
     let smat = SparseColMat::<usize, f64>::try_new_from_triplets(nv, nv, &shifted)
         .map_err(|e| Error::numerical(format!("subspace: sparse EᵀE assembly failed: {e:?}")))?;
@@ -461,28 +451,42 @@ fn structured(
         let mut tm = Mat::<f64>::zeros(bsz, bsz);
         matmul(
             tm.as_mut(),
+            Accum::Replace,
             q.transpose(),
             ay.as_ref(),
-            None,
             1.0,
-            Parallelism::None,
+            Par::Seq,
         );
-        let tm = Mat::from_fn(bsz, bsz, |i, j| 0.5 * (tm.read(i, j) + tm.read(j, i)));
-        let evd = tm.selfadjoint_eigendecomposition(Side::Lower);
+        let tm = Mat::from_fn(bsz, bsz, |i, j| 0.5 * (tm[(i, j)] + tm[(j, i)]));
+        let (theta, evu) =
+            crate::structure::sym_eigen(tm.as_ref(), "feasible subspace: Rayleigh–Ritz")?;
         let mut order: Vec<usize> = (0..bsz).collect();
-        let theta: Vec<f64> = (0..bsz).map(|i| evd.s().column_vector().read(i)).collect();
         order.sort_by(|&a, &b| theta[a].total_cmp(&theta[b]));
-        let u = Mat::from_fn(bsz, bsz, |i, j| evd.u().read(i, order[j]));
+        let u = Mat::from_fn(bsz, bsz, |i, j| evu[(i, order[j])]);
         let th: Vec<f64> = order.iter().map(|&j| theta[j]).collect();
         let mut vn = Mat::<f64>::zeros(nv, bsz);
-        matmul(vn.as_mut(), q.as_ref(), u.as_ref(), None, 1.0, par);
+        matmul(
+            vn.as_mut(),
+            Accum::Replace,
+            q.as_ref(),
+            u.as_ref(),
+            1.0,
+            par,
+        );
         let mut an = Mat::<f64>::zeros(nv, bsz);
-        matmul(an.as_mut(), ay.as_ref(), u.as_ref(), None, 1.0, par);
+        matmul(
+            an.as_mut(),
+            Accum::Replace,
+            ay.as_ref(),
+            u.as_ref(),
+            1.0,
+            par,
+        );
         let r = th.iter().filter(|&&x| x <= tau).count();
         let res: Vec<f64> = (0..bsz)
             .map(|j| {
                 (0..nv)
-                    .map(|i| (an.read(i, j) - th[j] * vn.read(i, j)).powi(2))
+                    .map(|i| (an[(i, j)] - th[j] * vn[(i, j)]).powi(2))
                     .sum::<f64>()
                     .sqrt()
             })
@@ -495,7 +499,7 @@ fn structured(
             let old = vb.clone();
             vb = orthonormalize(Mat::from_fn(nv, nb, |i, j| {
                 if j < bsz {
-                    old.read(i, j)
+                    old[(i, j)]
                 } else {
                     rng.next()
                 }
@@ -516,7 +520,7 @@ fn structured(
                 if r < bsz {
                     info.smallest_kept = th[r];
                 }
-                let z = Mat::from_fn(nv, r, |i, j| vb.read(i, j));
+                let z = Mat::from_fn(nv, r, |i, j| vb[(i, j)]);
                 return Ok(Subspace { z, info, ete: None });
             }
             done_extra = true;

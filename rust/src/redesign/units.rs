@@ -45,11 +45,11 @@ impl Scales {
     /// S and ω_c from the mass matrix and the ideal acceleration map acc (n_q × 2n_q).
     pub fn frame(m: MatRef<'_, f64>, acc: MatRef<'_, f64>) -> (Vec<f64>, f64) {
         let nq = m.nrows();
-        let s: Vec<f64> = (0..nq).map(|i| m.read(i, i).max(0.0).sqrt()).collect();
+        let s: Vec<f64> = (0..nq).map(|i| m[(i, i)].max(0.0).sqrt()).collect();
         let mut f2 = 0.0;
         for j in 0..nq {
             for i in 0..nq {
-                let v = s[i] * acc.read(i, j) / s[j];
+                let v = s[i] * acc[(i, j)] / s[j];
                 f2 += v * v;
             }
         }
@@ -92,7 +92,7 @@ impl Scales {
         let dot_a = |t: usize, u: usize| -> f64 { sparse_dot(&nz[t], &nz[u]) };
         let dot_l = |t: usize, u: usize| -> f64 {
             let (x, y) = (ltt.col(t), ltt.col(u));
-            (0..x.nrows()).map(|j| x.read(j) * y.read(j)).sum()
+            (0..x.nrows()).map(|j| x[j] * y[j]).sum()
         };
         (0..nv)
             .map(|v| {
@@ -134,7 +134,7 @@ pub fn sparse_dot(x: &[(usize, f64)], y: &[(usize, f64)]) -> f64 {
 /// ã = S⁻¹ a (n_q × n_t).
 pub fn scale_terms(terms: MatRef<'_, f64>, coord: &[f64]) -> Mat<f64> {
     Mat::from_fn(terms.nrows(), terms.ncols(), |i, t| {
-        terms.read(i, t) / coord[i]
+        terms[(i, t)] / coord[i]
     })
 }
 
@@ -143,5 +143,5 @@ pub fn scale_state_rows(rows: MatRef<'_, f64>, coord: &[f64], omega: f64) -> Mat
     let c: Vec<f64> = (0..rows.ncols())
         .map(|j| Scales::state_factor(coord, omega, j))
         .collect();
-    Mat::from_fn(rows.nrows(), rows.ncols(), |i, j| rows.read(i, j) * c[j])
+    Mat::from_fn(rows.nrows(), rows.ncols(), |i, j| rows[(i, j)] * c[j])
 }

@@ -1,0 +1,232 @@
+//! Real Schur factorisation  A = Z T Zᵀ  (T upper quasi-triangular, Z orthogonal).
+//!
+//! pamix's own implementation on faer's public kernels (faer keeps its real Schur form
+//! private):
+//! 1. blocked Householder reduction to Hessenberg form H = Q₀ᵀ A Q₀ and the explicit Q₀
+//!    from its block reflectors ([`hessenberg`]);
+//! 2. the small-bulge multishift QR iteration with aggressive early deflation
+//!    (Braman, Byers and Mathias 2002), in the structure of LAPACK's xLAQR0/3/5
+//!    ([`multishift`]): chains of 3×3 bulges chased in windows whose orthogonal
+//!    transformation is accumulated and applied to the rest of H and to Z by GEMM; the AED
+//!    window is reduced recursively (or by the double-shift QR of [`lahqr`] below
+//!    [`multishift::NMIN`]), reordered by block swaps ([`reorder`]) and returned to
+//!    Hessenberg form;
+//! 3. every 2×2 block standardised (complex-conjugate pair, equal diagonal), as LAPACK's
+//!    dlanv2 does, so that the quasi-triangular solves see the same shapes as LAPACK's.
+//!
+//! Deterministic: the work split depends on the parallelism passed in, not on timing.
+
+pub mod lahqr;
+pub mod multishift;
+pub mod reorder;
+pub mod small;
+
+use crate::error::{Error, Result};
+use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
+use faer::linalg::evd::hessenberg::{hessenberg_in_place, hessenberg_in_place_scratch};
+use faer::linalg::householder::{
+    apply_block_householder_on_the_left_in_place_scratch,
+    apply_block_householder_on_the_left_in_place_with_conj,
+};
+use faer::linalg::qr::no_pivoting::factor::recommended_block_size;
+use faer::{Conj, Mat, MatRef, Par};
+use std::time::Instant;
+
+/// A real Schur factorisation `A = Z T Zᵀ`.
+///
+/// `t` is upper quasi-triangular: exactly zero below the first subdiagonal, and its
+/// subdiagonal is non-zero only at the first row of a 2×2 diagonal block; two 2×2
+/// blocks never overlap (checked). `blocks` lists the diagonal blocks as `(start, size)`.
+#[derive(Debug, Clone)]
+pub struct RealSchur {
+    pub t: Mat<f64>,
+    pub z: Mat<f64>,
+    pub blocks: Vec<(usize, usize)>,
+}
+
+/// Wall time of the two phases of [`real_schur_timed`], in seconds.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct SchurTimes {
+    /// Hessenberg reduction and the explicit Q₀.
+    pub hessenberg: f64,
+    /// Multishift QR iteration (accumulating into Z).
+    pub qr: f64,
+}
+
+/// Largest real part of the eigenvalues of `a` (faer's eigenvalue solver; no Schur vectors).
+///
+/// NaN if the eigenvalue iteration fails.
+pub fn spectral_abscissa(a: MatRef<'_, f64>) -> f64 {
+    match a.eigenvalues() {
+        Ok(ev) => ev.iter().map(|z| z.re).fold(f64::NEG_INFINITY, f64::max),
+        Err(_) => f64::NAN,
+    }
+}
+
+impl RealSchur {
+    /// Largest real part of the eigenvalues (the spectral abscissa), from the diagonal blocks.
+    pub fn max_re_eig(&self) -> f64 {
+        let t = &self.t;
+        self.blocks
+            .iter()
+            .map(|&(k, size)| {
+                if size == 1 {
+                    t[(k, k)]
+                } else {
+                    let (a, b, c, d) = (t[(k, k)], t[(k, k + 1)], t[(k + 1, k)], t[(k + 1, k + 1)]);
+                    let disc = 0.25 * (a - d) * (a - d) + b * c;
+                    0.5 * (a + d) + if disc > 0.0 { disc.sqrt() } else { 0.0 }
+                }
+            })
+            .fold(f64::NEG_INFINITY, f64::max)
+    }
+}
+
+/// Diagonal blocks `(start, size)` (size 1 or 2) of an upper quasi-triangular matrix,
+/// read from its subdiagonal. Errors if two non-zero subdiagonal entries are adjacent
+/// (a 3×3 unreduced block: the QR iteration did not finish).
+pub fn quasi_blocks(t: MatRef<'_, f64>) -> Result<Vec<(usize, usize)>> {
+    let n = t.nrows();
+    let mut blocks = Vec::with_capacity(n);
+    let mut k = 0;
+    while k < n {
+        if k + 1 < n && t[(k + 1, k)] != 0.0 {
+            if k + 2 < n && t[(k + 2, k + 1)] != 0.0 {
+                return Err(Error::numerical(format!(
+                    "A: real Schur form has an unreduced block at rows {k}..{} (QR iteration incomplete)",
+                    k + 2
+                )));
+            }
+            blocks.push((k, 2));
+            k += 2;
+        } else {
+            blocks.push((k, 1));
+            k += 1;
+        }
+    }
+    Ok(blocks)
+}
+
+/// Hessenberg reduction H = Q₀ᵀ A Q₀ of a copy of `a`, and the explicit Q₀.
+///
+/// faer's blocked reduction; Q₀ = H₀H₁…H_{n−2} is formed by applying the block reflectors
+/// to the identity from the left in reverse order, each block touching only the trailing
+/// part it acts on. Entries of H below the subdiagonal are set to zero.
+pub fn hessenberg(a: MatRef<'_, f64>, par: Par) -> (Mat<f64>, Mat<f64>) {
+    let n = a.nrows();
+    let mut h = a.to_owned();
+    let mut q = Mat::<f64>::identity(n, n);
+    if n <= 2 {
+        return (h, q);
+    }
+    let bs = recommended_block_size::<f64>(n - 1, n - 1).min(n - 1);
+    let mut hh = Mat::<f64>::zeros(bs, n - 1);
+    let req = StackReq::any_of(&[
+        hessenberg_in_place_scratch::<f64>(n, bs, par, Default::default()),
+        apply_block_householder_on_the_left_in_place_scratch::<f64>(n - 1, bs, n - 1),
+    ]);
+    let mut buf = MemBuffer::new(req);
+    let stack = MemStack::new(&mut buf);
+    hessenberg_in_place(h.as_mut(), hh.as_mut(), par, stack, Default::default());
+    {
+        let basis = h.as_ref().submatrix(1, 0, n - 1, n - 1);
+        let size = n - 1;
+        let nb = hh.nrows();
+        let mut j = size;
+        let mut block = size % nb;
+        if block == 0 {
+            block = nb;
+        }
+        while j > 0 {
+            let jp = j - block;
+            block = nb;
+            let ess = basis.submatrix(jp, jp, size - jp, j - jp);
+            let fac = hh.as_ref().submatrix(0, jp, j - jp, j - jp);
+            let target = q
+                .as_mut()
+                .submatrix_mut(1 + jp, 1 + jp, size - jp, size - jp);
+            apply_block_householder_on_the_left_in_place_with_conj(
+                ess,
+                fac,
+                Conj::No,
+                target,
+                par,
+                stack,
+            );
+            j = jp;
+        }
+    }
+    for j in 0..n {
+        for i in j + 2..n {
+            h[(i, j)] = 0.0;
+        }
+    }
+    (h, q)
+}
+
+/// Compute the real Schur factorisation of a finite square matrix.
+///
+/// Errors: `Convergence` if the QR iteration does not converge (the iteration limit is
+/// 30 sweeps per eigenvalue, as LAPACK's).
+pub fn real_schur(a: MatRef<'_, f64>, par: Par) -> Result<RealSchur> {
+    real_schur_timed(a, par).map(|(s, _)| s)
+}
+
+/// [`real_schur`] with the wall time of its two phases.
+pub fn real_schur_timed(a: MatRef<'_, f64>, par: Par) -> Result<(RealSchur, SchurTimes)> {
+    let n = a.nrows();
+    debug_assert_eq!(n, a.ncols());
+    if n <= 1 {
+        let s = RealSchur {
+            t: a.to_owned(),
+            z: Mat::identity(n, n),
+            blocks: (0..n).map(|k| (k, 1)).collect(),
+        };
+        return Ok((s, SchurTimes::default()));
+    }
+    let t0 = Instant::now();
+    let (mut h, mut z) = hessenberg(a, par);
+    let t1 = Instant::now();
+    multishift::multishift_qr(h.as_mut(), z.as_mut(), par, multishift::QrParams::default())
+        .map_err(|i| {
+            Error::convergence(format!(
+                "A: the QR iteration for the real Schur form did not converge (eigenvalue {i})"
+            ))
+        })?;
+    for j in 0..n {
+        for i in j + 2..n {
+            h[(i, j)] = 0.0;
+        }
+    }
+    let times = SchurTimes {
+        hessenberg: (t1 - t0).as_secs_f64(),
+        qr: t1.elapsed().as_secs_f64(),
+    };
+    let blocks = quasi_blocks(h.as_ref())?;
+    Ok((RealSchur { t: h, z, blocks }, times))
+}
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::testutil::TestRng;
+
+    fn rand_mat(n: usize, seed: u64) -> Mat<f64> {
+        let mut rng = TestRng::seed_from_u64(seed);
+        Mat::from_fn(n, n, |_, _| rng.gen::<f64>() - 0.5)
+    }
+
+    #[test]
+    fn schur_reconstructs() {
+        for (n, seed) in [(2, 1), (3, 2), (10, 3), (40, 4), (150, 5), (300, 6)] {
+            let a = rand_mat(n, seed);
+            let s = real_schur(a.as_ref(), Par::Seq).unwrap();
+            let rec = &s.z * &s.t * s.z.transpose();
+            let err = (&rec - &a).norm_l2() / a.norm_l2();
+            assert!(err < 1e-14 * n as f64, "n={n} err={err}");
+            let orth = (s.z.transpose() * &s.z - Mat::<f64>::identity(n, n)).norm_l2();
+            assert!(orth < 1e-14 * n as f64, "n={n} orth={orth}");
+            let covered: usize = s.blocks.iter().map(|b| b.1).sum();
+            assert_eq!(covered, n);
+        }
+    }
+}
