@@ -23,7 +23,7 @@ from .errors import (
     PamixError,
     SingularProblemError,
 )
-from .lyapunov import LyapunovSolver, lyap, lyap_residual
+from .lyapunov import LyapunovSolver, lyap, lyap_residual, schur
 from .redesign import (
     CheckReport,
     LumpedStructure,
@@ -40,6 +40,7 @@ __all__ = [
     "lyap",
     "lyap_residual",
     "LyapunovSolver",
+    "schur",
     "LumpedStructure",
     "RedesignResult",
     "CheckReport",

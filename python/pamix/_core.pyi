@@ -19,6 +19,7 @@ __all__ = [
     "lyap",
     "LyapunovSolver",
     "lyap_residual",
+    "schur",
     "redesign_terms",
     "redesign_defaults",
     "assemble_power_qp",
@@ -46,6 +47,9 @@ class LyapunovSolver:
 
 def lyap_balanced(a: _F, q: _F) -> _F:
     """Lyapunov solve after diagonal balancing of A (structural models)."""
+
+def schur(a: _F) -> tuple[_F, _F, dict[str, float]]:
+    """(T, Z, times): real Schur form A = Z T Zᵀ (pamix's multishift QR)."""
 
 def lyap_residual(a: _F, x: _F, q: _F) -> float:
     """‖AX + XAᵀ + Q‖_F / (2‖A‖_F‖X‖_F + ‖Q‖_F)."""

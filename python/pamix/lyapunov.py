@@ -9,7 +9,7 @@ import numpy as np
 from . import _core
 from ._validate import as_matrix
 
-__all__ = ["lyap", "lyap_residual", "LyapunovSolver"]
+__all__ = ["lyap", "lyap_residual", "LyapunovSolver", "schur"]
 
 
 def lyap(A: object, Q: object, full_output: bool = False) -> Any:
@@ -118,6 +118,59 @@ class LyapunovSolver:
 
     def __repr__(self) -> str:
         return f"LyapunovSolver(n={self.n}, max_re_eig={self.max_re_eig:.4g})"
+
+
+def schur(A: object, full_output: bool = False) -> Any:
+    r"""Real Schur factorisation :math:`A = Z T Z^T` (pamix's own, on the Rust core).
+
+    Parameters
+    ----------
+    A : (n, n) array_like
+        Real, finite, square matrix.
+    full_output : bool
+        Also return a dict with the seconds of the two phases (``t_hessenberg``: reduction
+        to Hessenberg form and the explicit orthogonal factor; ``t_qr``: the multishift QR
+        iteration).
+
+    Returns
+    -------
+    T : (n, n) ndarray
+        Upper quasi-triangular: zero below the subdiagonal; 1×1 blocks are the real
+        eigenvalues, 2×2 blocks are standardised (equal diagonal entries, off-diagonal
+        entries of opposite sign) and hold a complex-conjugate pair — LAPACK's convention.
+    Z : (n, n) ndarray
+        Orthogonal.
+    info : dict
+        Only with ``full_output=True``.
+
+    Raises
+    ------
+    InputError
+        ``A`` not square or not finite.
+    ConvergenceError
+        The QR iteration did not converge (30 sweeps per eigenvalue, as LAPACK).
+
+    Notes
+    -----
+    Blocked Householder reduction to Hessenberg form (faer), then the small-bulge
+    multishift QR iteration with aggressive early deflation (Braman, Byers and Mathias
+    2002) in the structure of LAPACK's xLAQR0/3/5, with the orthogonal updates applied by
+    matrix products. This is the factorisation behind :func:`lyap` and
+    :class:`LyapunovSolver`. Deterministic: the same bits on every run.
+
+    Examples
+    --------
+    >>> import numpy as np, pamix
+    >>> A = np.array([[1.0, 2.0], [-3.0, 1.0]])
+    >>> T, Z = pamix.schur(A)
+    >>> bool(np.allclose(Z @ T @ Z.T, A)), bool(np.allclose(Z.T @ Z, np.eye(2)))
+    (True, True)
+    """
+    a = as_matrix("A", A)
+    if a.shape[0] != a.shape[1]:
+        raise_square("A", a)
+    t, z, info = _core.schur(a)
+    return (t, z, info) if full_output else (t, z)
 
 
 def lyap_residual(A: object, X: object, Q: object) -> float:

@@ -189,6 +189,25 @@ impl PyLyapSolver {
     }
 }
 
+/// schur(A) -> (T, Z, info): pamix's real Schur form A = Z T Zᵀ, with its phase times.
+#[pyfunction]
+#[pyo3(name = "schur")]
+fn py_schur<'py>(py: Python<'py>, a: PyReadonlyArray2<'py, f64>) -> PyResult<PyObject> {
+    let a = to_mat("A", &a)?;
+    let (s, times) = interruptible(py, move || {
+        let n = crate::check::square("A", a.as_ref())?;
+        crate::check::finite("A", a.as_ref())?;
+        crate::guard::require("schur", crate::guard::lyap_bytes(n))?;
+        crate::schur::real_schur_timed(a.as_ref(), crate::lyapunov::default_parallelism())
+    })?;
+    let d = PyDict::new(py);
+    d.set_item("t_hessenberg", times.hessenberg)?;
+    d.set_item("t_qr", times.qr)?;
+    let t = to_numpy(py, s.t.as_ref());
+    let z = to_numpy(py, s.z.as_ref());
+    Ok((t, z, d).into_pyobject(py)?.into_any().unbind())
+}
+
 /// lyap_residual(A, X, Q) -> ‖AX+XAᵀ+Q‖_F / (2‖A‖_F‖X‖_F + ‖Q‖_F).
 #[pyfunction]
 #[pyo3(name = "lyap_residual")]
@@ -766,6 +785,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(py_lyap, m)?)?;
     m.add_class::<PyLyapSolver>()?;
     m.add_function(wrap_pyfunction!(py_lyap_residual, m)?)?;
+    m.add_function(wrap_pyfunction!(py_schur, m)?)?;
     // redesign
     m.add_function(wrap_pyfunction!(redesign_terms, m)?)?;
     m.add_function(wrap_pyfunction!(redesign_defaults, m)?)?;

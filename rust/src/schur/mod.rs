@@ -185,7 +185,24 @@ pub fn real_schur_timed(a: MatRef<'_, f64>, par: Par) -> Result<(RealSchur, Schu
         return Ok((s, SchurTimes::default()));
     }
     let t0 = Instant::now();
-    let (mut h, mut z) = hessenberg(a, par);
+    // As LAPACK's dgees: a matrix whose largest entry is outside [smlnum, 1/smlnum]
+    // (smlnum = √safmin/ε ≈ 6.7e-139) is scaled by a power of two first (exact), so that
+    // squares of its entries neither underflow nor overflow in the QR iteration.
+    let amax = (0..n)
+        .flat_map(|j| (0..n).map(move |i| (i, j)))
+        .fold(0.0f64, |m, (i, j)| m.max(a[(i, j)].abs()));
+    let smlnum = f64::MIN_POSITIVE.sqrt() / f64::EPSILON;
+    let scale = if amax > 0.0 && (amax < smlnum || amax > 1.0 / smlnum) {
+        2f64.powi(-(amax.log2().round() as i32).clamp(-1000, 1000))
+    } else {
+        1.0
+    };
+    let (mut h, mut z) = if scale == 1.0 {
+        hessenberg(a, par)
+    } else {
+        let scaled = Mat::from_fn(n, n, |i, j| a[(i, j)] * scale);
+        hessenberg(scaled.as_ref(), par)
+    };
     let t1 = Instant::now();
     multishift::multishift_qr(h.as_mut(), z.as_mut(), par, multishift::QrParams::default())
         .map_err(|i| {
@@ -196,6 +213,14 @@ pub fn real_schur_timed(a: MatRef<'_, f64>, par: Par) -> Result<(RealSchur, Schu
     for j in 0..n {
         for i in j + 2..n {
             h[(i, j)] = 0.0;
+        }
+    }
+    if scale != 1.0 {
+        let inv = 1.0 / scale;
+        for j in 0..n {
+            for i in 0..(j + 2).min(n) {
+                h[(i, j)] *= inv;
+            }
         }
     }
     let times = SchurTimes {
