@@ -1,9 +1,12 @@
-//! Criterion benches of `pamix::lyapunov::lyap` on lightly damped chains (ζ = 0.5 %) of
-//! 100 … 2,000 states, and a phase breakdown (Schur, C = UᵀQU, quasi-triangular solve,
-//! X = UYUᵀ) at 1,000 states.
+//! Criterion benches of `pamix::lyapunov::lyap` and of pamix's real Schur form alone
+//! (`pamix::schur::real_schur`) on lightly damped chains (ζ = 0.5 %) of 100 … 2,000 states,
+//! and a phase breakdown (Schur, C = UᵀQU, quasi-triangular solve, X = UYUᵀ) at 1,000
+//! states. The comparison with LAPACK, scipy and SLICOT in one process is
+//! `python benches/lyapunov_vs_peers.py`.
 //!
 //!     cargo bench -p pamix-bench --bench lyapunov                 # all sizes (2,000 states: 10 samples)
 //!     cargo bench -p pamix-bench --bench lyapunov -- lyap/500     # one size
+//!     cargo bench -p pamix-bench --bench lyapunov -- schur/       # the Schur form alone
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use faer::linalg::matmul::matmul;
 use faer::{Accum, Mat};
@@ -24,6 +27,25 @@ fn bench_sizes(c: &mut Criterion) {
         }
         g.bench_with_input(BenchmarkId::from_parameter(n), &n, |b, _| {
             b.iter(|| pamix::lyapunov::lyap(a.as_ref(), q.as_ref()).expect("lyap"))
+        });
+    }
+    g.finish();
+}
+
+fn bench_schur(c: &mut Criterion) {
+    let par = pamix::lyapunov::default_parallelism();
+    let mut g = c.benchmark_group("schur");
+    for n in [100usize, 500, 1000, 2000] {
+        let (a, _) = common::chain(n / 2, 0.005, 0);
+        if n >= 1000 {
+            g.sample_size(10);
+            g.measurement_time(Duration::from_secs(if n >= 2000 { 45 } else { 15 }));
+        } else {
+            g.sample_size(20);
+            g.measurement_time(Duration::from_secs(5));
+        }
+        g.bench_with_input(BenchmarkId::from_parameter(n), &n, |b, _| {
+            b.iter(|| pamix::schur::real_schur(a.as_ref(), par).expect("schur"))
         });
     }
     g.finish();
@@ -79,5 +101,5 @@ fn bench_phases(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, bench_sizes, bench_phases);
+criterion_group!(benches, bench_sizes, bench_schur, bench_phases);
 criterion_main!(benches);
