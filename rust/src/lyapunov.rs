@@ -211,20 +211,8 @@ impl LyapSolver {
         info.max_re_eig = self.schur.max_re_eig();
         // C = −Uᵀ Q U, upper triangle (the kernel reads only that).
         let t0 = Instant::now();
-        let mut w = Mat::<f64>::zeros(n, n);
-        matmul(w.as_mut(), Accum::Replace, q, u, 1.0, par);
         let mut y = Mat::<f64>::zeros(n, n);
-        triangular::matmul(
-            y.as_mut(),
-            BlockStructure::TriangularUpper,
-            Accum::Replace,
-            u.transpose(),
-            BlockStructure::Rectangular,
-            w.as_ref(),
-            BlockStructure::Rectangular,
-            -1.0,
-            par,
-        );
+        congruence_upper(q, u, y.as_mut(), par);
         info.t_transform = t0.elapsed().as_secs_f64();
         crate::guard::check()?;
 
@@ -240,6 +228,7 @@ impl LyapSolver {
 
         // X = U Y Uᵀ, upper triangle, mirrored.
         let t0 = Instant::now();
+        let mut w = Mat::<f64>::zeros(n, n);
         matmul(w.as_mut(), Accum::Replace, u, y.as_ref(), 1.0, par);
         let mut x = y; // reuse the storage
         triangular::matmul(
@@ -280,6 +269,59 @@ impl LyapSolver {
         }
         Ok((x, info))
     }
+}
+
+/// `dst` ← −Uᵀ Q U on and above the diagonal (below it: unspecified), Q symmetric.
+///
+/// Only the rows and columns of Q that are not identically zero (its support S, r of the n)
+/// take part: −U_Sᵀ (Q_SS U_S) with U_S the rows S of U, 2r²n + r n² flops instead of
+/// 3n³; a diagonal Q_SS is a row scaling (r n). Structural covariances are like that: the
+/// default X₀ = diag(0, M⁻¹M⁻ᵀ) and B Bᵀ with force inputs have no position rows.
+fn congruence_upper(q: MatRef<'_, f64>, u: MatRef<'_, f64>, dst: MatMut<'_, f64>, par: Par) {
+    let n = q.nrows();
+    let support: Vec<usize> = (0..n)
+        .filter(|&i| (0..n).any(|j| q[(i, j)] != 0.0))
+        .collect();
+    let r = support.len();
+    let diagonal = support
+        .iter()
+        .all(|&i| support.iter().all(|&j| i == j || q[(i, j)] == 0.0));
+    let product = |dst: MatMut<'_, f64>, lhs: MatRef<'_, f64>, rhs: MatRef<'_, f64>| {
+        triangular::matmul(
+            dst,
+            BlockStructure::TriangularUpper,
+            Accum::Replace,
+            lhs,
+            BlockStructure::Rectangular,
+            rhs,
+            BlockStructure::Rectangular,
+            -1.0,
+            par,
+        )
+    };
+    if r == n && !diagonal {
+        let mut w = Mat::<f64>::zeros(n, n);
+        matmul(w.as_mut(), Accum::Replace, q, u, 1.0, par);
+        product(dst, u.transpose(), w.as_ref());
+        return;
+    }
+    let us = Mat::<f64>::from_fn(r, n, |k, j| u[(support[k], j)]);
+    let w = if diagonal {
+        Mat::<f64>::from_fn(r, n, |k, j| q[(support[k], support[k])] * us[(k, j)])
+    } else {
+        let qs = Mat::<f64>::from_fn(r, r, |k, l| q[(support[k], support[l])]);
+        let mut w = Mat::<f64>::zeros(r, n);
+        matmul(
+            w.as_mut(),
+            Accum::Replace,
+            qs.as_ref(),
+            us.as_ref(),
+            1.0,
+            par,
+        );
+        w
+    };
+    product(dst, us.transpose(), w.as_ref());
 }
 
 /// X of a closed loop that must be stable: A X + X Aᵀ + Q = 0 with A's stability read off
@@ -336,6 +378,49 @@ mod tests {
             a[(i, i)] = a[(i, i)] - 2.5;
         }
         a
+    }
+
+    #[test]
+    fn congruence_exploits_support_and_diagonal() {
+        let n = 40;
+        let u = crate::schur::real_schur(random_stable(n, 5).as_ref(), Par::Seq)
+            .unwrap()
+            .z;
+        let full = spd(n, 6);
+        let half = Mat::from_fn(n, n, |i, j| {
+            if i >= n / 2 && j >= n / 2 {
+                full[(i, j)]
+            } else {
+                0.0
+            }
+        });
+        let diag_part = Mat::from_fn(n, n, |i, j| {
+            if i == j && i % 3 != 0 {
+                1.0 + i as f64
+            } else {
+                0.0
+            }
+        });
+        let diag_full = Mat::from_fn(n, n, |i, j| if i == j { 2.0 } else { 0.0 });
+        let zero = Mat::<f64>::zeros(n, n);
+        for (name, q) in [
+            ("full", &full),
+            ("half", &half),
+            ("diag_part", &diag_part),
+            ("diag_full", &diag_full),
+            ("zero", &zero),
+        ] {
+            let mut c = Mat::<f64>::zeros(n, n);
+            congruence_upper(q.as_ref(), u.as_ref(), c.as_mut(), Par::Seq);
+            let r = -(u.transpose() * q * &u);
+            let mut err = 0.0f64;
+            for j in 0..n {
+                for i in 0..=j {
+                    err = err.max((c[(i, j)] - r[(i, j)]).abs());
+                }
+            }
+            assert!(err <= 1e-13 * (1.0 + q.norm_l2()), "{name}: {err:e}");
+        }
     }
 
     fn spd(n: usize, seed: u64) -> Mat<f64> {
