@@ -53,14 +53,22 @@ pub struct SchurTimes {
     pub qr: f64,
 }
 
-/// Largest real part of the eigenvalues of `a` (faer's eigenvalue solver; no Schur vectors).
+/// Largest real part of the eigenvalues of `a`, from its Schur form computed without Schur
+/// vectors (about a third of the work of [`real_schur`]).
 ///
-/// NaN if the eigenvalue iteration fails.
+/// NaN if the QR iteration fails or `a` is not finite.
 pub fn spectral_abscissa(a: MatRef<'_, f64>) -> f64 {
-    match a.eigenvalues() {
-        Ok(ev) => ev.iter().map(|z| z.re).fold(f64::NEG_INFINITY, f64::max),
+    if !(0..a.ncols()).all(|j| (0..a.nrows()).all(|i| a[(i, j)].is_finite())) {
+        return f64::NAN;
+    }
+    match schur_impl(a, default_par(), false) {
+        Ok((s, _)) => s.max_re_eig(),
         Err(_) => f64::NAN,
     }
+}
+
+fn default_par() -> Par {
+    crate::lyapunov::default_parallelism()
 }
 
 impl RealSchur {
@@ -113,9 +121,18 @@ pub fn quasi_blocks(t: MatRef<'_, f64>) -> Result<Vec<(usize, usize)>> {
 /// to the identity from the left in reverse order, each block touching only the trailing
 /// part it acts on. Entries of H below the subdiagonal are set to zero.
 pub fn hessenberg(a: MatRef<'_, f64>, par: Par) -> (Mat<f64>, Mat<f64>) {
+    hessenberg_impl(a, par, true)
+}
+
+/// [`hessenberg`]; without `want_q` the returned Q is 0 × n.
+fn hessenberg_impl(a: MatRef<'_, f64>, par: Par, want_q: bool) -> (Mat<f64>, Mat<f64>) {
     let n = a.nrows();
     let mut h = a.to_owned();
-    let mut q = Mat::<f64>::identity(n, n);
+    let mut q = if want_q {
+        Mat::<f64>::identity(n, n)
+    } else {
+        Mat::<f64>::zeros(0, n)
+    };
     if n <= 2 {
         return (h, q);
     }
@@ -128,7 +145,7 @@ pub fn hessenberg(a: MatRef<'_, f64>, par: Par) -> (Mat<f64>, Mat<f64>) {
     let mut buf = MemBuffer::new(req);
     let stack = MemStack::new(&mut buf);
     hessenberg_in_place(h.as_mut(), hh.as_mut(), par, stack, Default::default());
-    {
+    if want_q {
         let basis = h.as_ref().submatrix(1, 0, n - 1, n - 1);
         let size = n - 1;
         let nb = hh.nrows();
@@ -174,6 +191,11 @@ pub fn real_schur(a: MatRef<'_, f64>, par: Par) -> Result<RealSchur> {
 
 /// [`real_schur`] with the wall time of its two phases.
 pub fn real_schur_timed(a: MatRef<'_, f64>, par: Par) -> Result<(RealSchur, SchurTimes)> {
+    schur_impl(a, par, true)
+}
+
+/// The factorisation; without `want_z` the returned Z is 0 × n (eigenvalues only).
+fn schur_impl(a: MatRef<'_, f64>, par: Par, want_z: bool) -> Result<(RealSchur, SchurTimes)> {
     let n = a.nrows();
     debug_assert_eq!(n, a.ncols());
     if n <= 1 {
@@ -198,10 +220,10 @@ pub fn real_schur_timed(a: MatRef<'_, f64>, par: Par) -> Result<(RealSchur, Schu
         1.0
     };
     let (mut h, mut z) = if scale == 1.0 {
-        hessenberg(a, par)
+        hessenberg_impl(a, par, want_z)
     } else {
         let scaled = Mat::from_fn(n, n, |i, j| a[(i, j)] * scale);
-        hessenberg(scaled.as_ref(), par)
+        hessenberg_impl(scaled.as_ref(), par, want_z)
     };
     let t1 = Instant::now();
     multishift::multishift_qr(h.as_mut(), z.as_mut(), par, multishift::QrParams::default())
@@ -238,6 +260,26 @@ mod tests {
     fn rand_mat(n: usize, seed: u64) -> Mat<f64> {
         let mut rng = TestRng::seed_from_u64(seed);
         Mat::from_fn(n, n, |_, _| rng.gen::<f64>() - 0.5)
+    }
+
+    #[test]
+    fn abscissa_without_vectors_matches() {
+        for (n, seed) in [(1, 1), (2, 2), (9, 3), (80, 4), (260, 5)] {
+            let a = rand_mat(n, seed);
+            let full = real_schur(a.as_ref(), Par::Seq).unwrap().max_re_eig();
+            let quick = spectral_abscissa(a.as_ref());
+            let ev = a.eigenvalues().unwrap();
+            let faer = ev.iter().map(|z| z.re).fold(f64::NEG_INFINITY, f64::max);
+            let tol = 1e-12 * a.norm_l2();
+            assert!((full - quick).abs() <= tol, "n={n}: {full} vs {quick}");
+            assert!(
+                (faer - quick).abs() <= 1e-8 * a.norm_l2(),
+                "n={n}: {faer} vs {quick}"
+            );
+        }
+        let mut bad = rand_mat(4, 9);
+        bad[(1, 2)] = f64::NAN;
+        assert!(spectral_abscissa(bad.as_ref()).is_nan());
     }
 
     #[test]
