@@ -147,11 +147,16 @@ class LumpedStructure:
         self._Bk, self._Bd, self._Bm = bk, bd, bm
         self._k, self._d, self._m = kv, dv, mv
         M = self.M
-        try:
-            np.linalg.cholesky(M)
-            ok = np.linalg.eigvalsh(M).min() > 1e-13 * max(np.abs(M).max(), 1e-300)
-        except np.linalg.LinAlgError:
-            ok = False
+        floor = 1e-13 * max(np.abs(M).max(), 1e-300)
+        diag = np.diag(M)
+        if np.count_nonzero(M) == np.count_nonzero(diag):
+            # point masses on their own coordinates: M is diagonal, its diagonal is its spectrum
+            ok = bool(diag.min() > floor)
+        else:
+            try:
+                ok = bool(np.linalg.eigvalsh(M).min() > floor)
+            except np.linalg.LinAlgError:
+                ok = False
         if not ok:
             raise InputError(
                 "m: the masses give a mass matrix M = Bm diag(m) Bmᵀ that is not positive "
