@@ -53,8 +53,10 @@ def lyap(A: object, Q: object, full_output: bool = False) -> Any:
 
     Notes
     -----
-    Bartels–Stewart on the Rust core (faer): real Schur form :math:`A = U T U^T`
-    (Hessenberg reduction + multishift QR), :math:`C = U^T Q U`, a recursive quasi-triangular
+    Bartels–Stewart on the Rust core: pamix's own real Schur form :math:`A = U T U^T`
+    (:func:`schur`: blocked Hessenberg reduction + small-bulge multishift QR with
+    aggressive early deflation), :math:`C = U^T Q U` (from the rows and columns of ``Q``
+    that are not zero; upper triangle only), a recursive quasi-triangular
     solve of :math:`T Y + Y T^T + C = 0` whose work is matrix products (level 3),
     :math:`X = U Y U^T` (exactly symmetric), then the relative residual
     :math:`\|AX + XA^T + Q\|_F / (2\|A\|_F\|X\|_F + \|Q\|_F)`. The GIL is released and both
