@@ -766,11 +766,28 @@ pub struct Products4 {
 }
 
 /// W(v) = Â diag(T v) Λ (n_u × n_z) for a change v of the design variables (user units).
-fn w_of(p: &Problem<'_>, rows: &Rows, v: &[f64]) -> Mat<f64> {
-    let w = p.link.apply(v);
+/// W_k = Â diag(T v_k) Λ for every direction v_k (the rows of one stacked product).
+///
+/// One GEMM for all directions, with only the terms some direction moves: Λ (n_t × n_z)
+/// is read once, not once per direction (a GEMM with 3 rows per direction would repack it
+/// every time).
+fn w_of_all(p: &Problem<'_>, rows: &Rows, vs: &[Vec<f64>]) -> Vec<Mat<f64>> {
     let nu = rows.ahat.nrows();
-    let aw = Mat::<f64>::from_fn(nu, w.len(), |i, t| rows.ahat[(i, t)] * w[t]);
-    mm(aw.as_ref(), rows.lam())
+    let ws: Vec<Vec<f64>> = vs.iter().map(|v| p.link.apply(v)).collect();
+    let nt = ws.first().map_or(0, |w| w.len());
+    let moved: Vec<usize> = (0..nt)
+        .filter(|&t| ws.iter().any(|w| w[t] != 0.0))
+        .collect();
+    let lam = rows.lam();
+    let aw = Mat::<f64>::from_fn(nu * ws.len(), moved.len(), |r, k| {
+        let (dir, i) = (r / nu, r % nu);
+        rows.ahat[(i, moved[k])] * ws[dir][moved[k]]
+    });
+    let lam_moved = Mat::<f64>::from_fn(moved.len(), lam.ncols(), |k, j| lam[(moved[k], j)]);
+    let all = mm(aw.as_ref(), lam_moved.as_ref());
+    (0..ws.len())
+        .map(|dir| all.as_ref().subrows(dir * nu, nu).to_owned())
+        .collect()
 }
 
 /// Phase 4: the reduced QP (explicit or matrix-free products), scaled (module docs).
@@ -808,24 +825,34 @@ pub fn reduce(
     let (nv, nf) = (z.nrows(), z.ncols());
     match products {
         Products::MatrixFree => {
-            let ws: Vec<Mat<f64>> = (0..nf)
-                .map(|k| {
-                    let v: Vec<f64> = (0..nv).map(|j| sg[j] * z[(j, k)]).collect();
-                    w_of(p, rows, &v)
-                })
+            let vs: Vec<Vec<f64>> = (0..nf)
+                .map(|k| (0..nv).map(|j| sg[j] * z[(j, k)]).collect())
                 .collect();
-            let y = ideal.y();
-            let rgy = mm(mm(ideal.r.as_ref(), p.g).as_ref(), y);
+            let ws = w_of_all(p, rows, &vs);
+            // [R G; R W_1; …; R W_f] · Y in one product (Y is read once, not f + 1 times).
+            let nu = p.g.nrows();
+            let r = ideal.r.as_ref();
+            let rg = mm(r, p.g);
+            let rws: Vec<Mat<f64>> = ws.iter().map(|w| mm(r, w.as_ref())).collect();
+            let stacked = Mat::<f64>::from_fn(nu * (nf + 1), p.g.ncols(), |i, j| {
+                let (blk, row) = (i / nu, i % nu);
+                if blk == 0 {
+                    rg[(row, j)]
+                } else {
+                    rws[blk - 1][(row, j)]
+                }
+            });
+            let sy = mm(stacked.as_ref(), ideal.y());
+            let block = |b: usize| sy.as_ref().subrows(b * nu, nu);
             let mut h = Mat::<f64>::zeros(nf, nf);
             let mut c = vec![0.0; nf];
             for k in 0..nf {
-                let rwy = mm(mm(ideal.r.as_ref(), ws[k].as_ref()).as_ref(), y);
                 for l in 0..=k {
-                    let v = fro_dot(ws[l].as_ref(), rwy.as_ref()) / u_ref;
+                    let v = fro_dot(ws[l].as_ref(), block(k + 1)) / u_ref;
                     h[(l, k)] = v;
                     h[(k, l)] = v;
                 }
-                c[k] = fro_dot(ws[k].as_ref(), rgy.as_ref()) / u_ref;
+                c[k] = fro_dot(ws[k].as_ref(), block(0)) / u_ref;
             }
             Ok(Products4 {
                 h,
@@ -1148,7 +1175,7 @@ pub fn redesign(p: &Problem<'_>, o: &Options) -> Result<Outcome> {
     }
     let w = p.link.apply(&g);
     // Ga = G + Â diag(w) Λ   (paper Eq. 24)
-    let ga = p.g.to_owned() + w_of(p, &rows, &g);
+    let ga = p.g.to_owned() + &w_of_all(p, &rows, std::slice::from_ref(&g))[0];
     let rga = mm(ideal.r.as_ref(), ga.as_ref());
     let u = fro_dot(mm(rga.as_ref(), ideal.y()).as_ref(), ga.as_ref());
     let checks = self_check(p, &ideal, &rows, &g, &w, ga.as_ref(), u, u_qp, o.check_tol);
