@@ -103,7 +103,7 @@ pub fn lam_y_lamt(lam: MatRef<'_, f64>, y: MatRef<'_, f64>) -> (Mat<f64>, Mat<f6
             let src = y.col(k);
             let mut dst = lyt.as_mut().col_mut(t);
             for i in 0..nz {
-                dst[i] = dst[i] + v * src[i];
+                dst[i] += v * src[i];
             }
         }
     }
@@ -121,7 +121,7 @@ pub fn lam_y_lamt(lam: MatRef<'_, f64>, y: MatRef<'_, f64>) -> (Mat<f64>, Mat<f6
             let src = ly.col(k);
             let mut dst = p.as_mut().col_mut(t);
             for i in 0..nt {
-                dst[i] = dst[i] + v * src[i];
+                dst[i] += v * src[i];
             }
         }
     }

@@ -375,7 +375,7 @@ mod tests {
         let s = 1.0 / (n as f64).sqrt();
         let mut a = Mat::from_fn(n, n, |_, _| (r.gen::<f64>() - 0.5) * 3.4 * s);
         for i in 0..n {
-            a[(i, i)] = a[(i, i)] - 2.5;
+            a[(i, i)] -= 2.5;
         }
         a
     }

@@ -255,7 +255,7 @@ impl Csc {
                 }
                 for p in self.ptr[c]..self.ptr[c + 1] {
                     let r = self.idx[p];
-                    y[(r, k)] = y[(r, k)] + self.val[p] * xc;
+                    y[(r, k)] += self.val[p] * xc;
                 }
             }
         }
