@@ -96,6 +96,7 @@ def redesign_terms(
     law_x0: _F | None = None,
     law_vars: _I | None = None,
     law_max_iter: int = 30,
+    x_ideal: _F | None = None,
 ) -> dict[str, Any]:
     """The redesign pipeline over elementary terms (with ``law_*``: the exact section law by
     re-linearisation); the dict behind pamix.RedesignResult."""

@@ -30,6 +30,7 @@ corrections of the OCR'd rules and the option ``printed=True`` that restores the
 
 from __future__ import annotations
 
+import hashlib
 import warnings
 from dataclasses import dataclass, field
 from typing import Any, NamedTuple
@@ -414,6 +415,8 @@ class RedesignResult:
         self.products: str = str(raw["products"])
         self.scales: dict[str, Any] = dict(raw["scales"])
         self.timings: dict[str, float] = {k: float(v) for k, v in dict(raw["timings"]).items()}
+        #: fingerprint of the ideal closed loop (M, D, K, B, G, H, X0) for ``reuse=``
+        self.loop_key: str = str(raw.get("loop_key", ""))
         #: "linear" (first-order section law) or "exact"; QP solves of the exact law
         self.law: str = "linear"
         self.law_iterations: int = max(1, int(raw.get("law_iterations", 0)))
@@ -766,6 +769,19 @@ def _linking(T: object, nt: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, in
     )
 
 
+def _loop_key(*arrays: np.ndarray | None) -> str:
+    """Fingerprint of the arrays that define the ideal closed loop (shapes and bits)."""
+    h = hashlib.blake2b(digest_size=16)
+    for a in arrays:
+        if a is None:
+            h.update(b"default")
+            continue
+        c = np.ascontiguousarray(a, dtype=np.float64)
+        h.update(repr(c.shape).encode())
+        h.update(c.tobytes())
+    return h.hexdigest()
+
+
 def redesign_terms(
     M: object,
     D: object,
@@ -788,6 +804,7 @@ def redesign_terms(
     _structure: Any = None,
     _labels: list[str] | None = None,
     _law: dict[str, np.ndarray] | None = None,
+    reuse: RedesignResult | None = None,
     **options: Any,
 ) -> RedesignResult:
     r"""Minimum-active-power redesign over elementary rank-one terms (the generic entry).
@@ -832,6 +849,12 @@ def redesign_terms(
         Names of the design variables for messages (default g[i]).
     allow_degenerate : bool
         Return a degenerate answer (M' singular) instead of raising.
+    reuse : RedesignResult, optional
+        An earlier result of the same ideal closed loop (the same M, D, K, B, G, H and X0,
+        compared bit for bit; R, the bounds, the variables and the method may differ): its
+        X is reused instead of solving the Lyapunov equation again, after checking that it
+        solves this loop's equation (relative residual ≤ 1e-10). At 2,000 states this
+        skips ~4/5 of the time. :class:`InputError` if the loop differs.
     **options
         ``rank_tol`` (feasible-subspace rank tolerance on the eigenvalues of the
         nondimensional, variable-scaled constraint Gram ÊᵀÊ, default 1e-10: README
@@ -908,6 +931,18 @@ def redesign_terms(
     hi = _bounds("upper", upper, nv, np.inf, nm)
     Rm = None if R is None else as_matrix("R", R, (Bm_.shape[1], Bm_.shape[1]))
     X0m = None if X0 is None else as_matrix("X0", X0, (2 * nq, 2 * nq))
+    key = _loop_key(Mm, Dm, Km, Bm_, Hm, Gm, X0m)
+    x_ideal = None
+    if reuse is not None:
+        if not isinstance(reuse, RedesignResult):
+            raise InputError(f"reuse: expected a pamix.RedesignResult, got {type(reuse).__name__}")
+        if reuse.loop_key != key:
+            raise InputError(
+                "reuse: the earlier result is of a different ideal closed loop "
+                "(M, D, K, B, G, H or X0 differ); only R, the bounds, the variables and "
+                "the method may change"
+            )
+        x_ideal = reuse.X
     raw = _core.redesign_terms(
         Mm,
         Dm,
@@ -930,8 +965,10 @@ def redesign_terms(
         names=nm,
         method=method,
         **(_law or {}),
+        x_ideal=x_ideal,
         **options,
     )
+    raw["loop_key"] = key
     inputs = _Inputs(Mm, Dm, Km, Bm_, Hm, Gm, A, kv, Tdense, sv, lo, hi, nm)
     res = RedesignResult(raw, inputs, _structure)
     _warn_quality(res, _labels)

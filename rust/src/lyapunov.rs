@@ -114,7 +114,12 @@ pub fn residual(a: MatRef<'_, f64>, x: MatRef<'_, f64>, q: MatRef<'_, f64>) -> f
 }
 
 /// The same residual for a symmetric X, with one product: A X + X Aᵀ = W + Wᵀ, W = A X.
-fn residual_sym(a: MatRef<'_, f64>, x: MatRef<'_, f64>, q: MatRef<'_, f64>, par: Par) -> f64 {
+pub(crate) fn residual_sym(
+    a: MatRef<'_, f64>,
+    x: MatRef<'_, f64>,
+    q: MatRef<'_, f64>,
+    par: Par,
+) -> f64 {
     let n = a.nrows();
     let mut w = Mat::<f64>::zeros(n, n);
     matmul(w.as_mut(), Accum::Replace, a, x, 1.0, par);

@@ -284,7 +284,7 @@ fn redesign_defaults(py: Python<'_>) -> PyResult<Bound<'_, pyo3::types::PyDict>>
     s, lower, upper, r=None, x0=None, names=None, method="exact", rank_tol=None, max_iter=None,
     alpha=None, eps=None, printed=None, rho0=None, rho_max=None, check_stability=None,
     subspace=None, products=None, check_tol=None, accept_failed=None,
-    law_member=None, law_power=None, law_w0=None, law_x0=None, law_vars=None, law_max_iter=30))]
+    law_member=None, law_power=None, law_w0=None, law_x0=None, law_vars=None, law_max_iter=30, x_ideal=None))]
 #[allow(clippy::too_many_arguments)]
 fn redesign_terms<'py>(
     py: Python<'py>,
@@ -326,6 +326,7 @@ fn redesign_terms<'py>(
     law_x0: Option<numpy::PyReadonlyArray1<'py, f64>>,
     law_vars: Option<numpy::PyReadonlyArray1<'py, i64>>,
     law_max_iter: usize,
+    x_ideal: Option<PyReadonlyArray2<'py, f64>>,
 ) -> PyResult<Bound<'py, pyo3::types::PyDict>> {
     use crate::assembly::Linking;
     use crate::redesign::{Method, Options, Problem, Products, Strategy};
@@ -427,7 +428,9 @@ fn redesign_terms<'py>(
             ))
         }
     };
+    let known_x = x_ideal.map(|x| to_mat("reuse X", &x)).transpose()?;
     let (out, law_iterations) = interruptible(py, move || {
+        let known = known_x.as_ref().map(|x| x.as_ref());
         let p = Problem {
             m: mm.as_ref(),
             d: dd.as_ref(),
@@ -446,8 +449,8 @@ fn redesign_terms<'py>(
             names,
         };
         match &law {
-            Some(l) => crate::redesign::law::redesign_exact_law(&p, l, &opts, law_max_iter),
-            None => crate::redesign::redesign(&p, &opts).map(|o| (o, 0)),
+            Some(l) => crate::redesign::law::redesign_exact_law(&p, l, &opts, law_max_iter, known),
+            None => crate::redesign::redesign_with(&p, &opts, known).map(|o| (o, 0)),
         }
     })?;
     let dct = pyo3::types::PyDict::new(py);

@@ -11,7 +11,7 @@
 //! exact law's to first order in that step, and the last solve's self-check certifies the
 //! closed loop of exactly those weights.
 
-use super::{redesign, Options, Outcome, Problem};
+use super::{redesign_with, Options, Outcome, Problem};
 use crate::assembly::Linking;
 use crate::error::{Error, Result};
 use faer::Mat;
@@ -74,6 +74,7 @@ pub fn redesign_exact_law(
     law: &SectionLaw,
     o: &Options,
     max_iter: usize,
+    known_x: Option<faer::MatRef<'_, f64>>,
 ) -> Result<(Outcome, usize)> {
     let nt = p.terms.ncols();
     let nv = p.s.len();
@@ -95,6 +96,8 @@ pub fn redesign_exact_law(
     let s = &p.s;
     let mut x = s.clone();
     let mut first = true;
+    // The closed loop is the same in every re-linearisation: one Lyapunov solve serves all.
+    let mut x_ideal: Option<Mat<f64>> = known_x.map(|x| x.to_owned());
     for it in 1..=max_iter.max(1) {
         crate::guard::check()?;
         let mut xa = law.x0.clone();
@@ -135,7 +138,10 @@ pub fn redesign_exact_law(
             x0: p.x0,
             names: Some(ext_names(&names)),
         };
-        let out = redesign(&step_problem, o)?;
+        let out = redesign_with(&step_problem, o, x_ideal.as_ref().map(|x| x.as_ref()))?;
+        if x_ideal.is_none() {
+            x_ideal = Some(out.x.clone());
+        }
         let x_new: Vec<f64> = (0..nv).map(|j| s[j] + out.g[j]).collect();
         let step = x_new
             .iter()

@@ -589,6 +589,20 @@ impl Ideal {
 
 /// Phase 1: validate, X from the ideal closed loop (proving it stable), Y, U0.
 pub fn ideal_loop(p: &Problem<'_>, o: &Options) -> Result<Ideal> {
+    ideal_loop_with(p, o, None)
+}
+
+/// [`ideal_loop`], optionally with the X of an earlier solve of the same closed loop
+/// (`known`, user units): the Lyapunov solve is then replaced by a check that `known`
+/// solves it — relative residual ≤ [`lyapunov::RESIDUAL_TOL`] in the balanced frame, else
+/// `Input` error. The stability proof is the earlier solve's (the caller vouches that the
+/// loop is the same: the exact-law iterations, or `pamix.redesign(reuse=)`, which compares
+/// the inputs).
+pub fn ideal_loop_with(
+    p: &Problem<'_>,
+    o: &Options,
+    known: Option<MatRef<'_, f64>>,
+) -> Result<Ideal> {
     let (plant, names) = validate(p, o)?;
     let x0 = match p.x0 {
         Some(x0) => x0.to_owned(),
@@ -604,7 +618,21 @@ pub fn ideal_loop(p: &Problem<'_>, o: &Options) -> Result<Ideal> {
         .collect();
     let acl_t = Mat::<f64>::from_fn(nx, nx, |i, j| tx[i] * plant.acl[(i, j)] / tx[j]);
     let x0_t = Mat::<f64>::from_fn(nx, nx, |i, j| tx[i] * x0[(i, j)] * tx[j]);
-    let xt = if o.check_stability {
+    let xt = if let Some(xk) = known {
+        check::shape("reuse X", xk, Some(nx), Some(nx))?;
+        check::finite("reuse X", xk)?;
+        check::symmetric("reuse X", xk)?;
+        let xt = Mat::<f64>::from_fn(nx, nx, |i, j| tx[i] * xk[(i, j)] * tx[j]);
+        let par = lyapunov::default_parallelism();
+        let res = lyapunov::residual_sym(acl_t.as_ref(), xt.as_ref(), x0_t.as_ref(), par);
+        if !(res <= lyapunov::RESIDUAL_TOL) {
+            return Err(Error::input(format!(
+                "reuse: the given X does not solve the Lyapunov equation of this ideal closed loop (relative residual {res:.2e} > {:.0e}): it belongs to a different M, D, K, B, G, H or X0",
+                lyapunov::RESIDUAL_TOL
+            )));
+        }
+        xt
+    } else if o.check_stability {
         lyapunov::lyap_stable(
             acl_t.as_ref(),
             x0_t.as_ref(),
@@ -1123,6 +1151,15 @@ pub fn working_memory(p: &Problem<'_>, o: &Options) -> f64 {
 
 /// Redesign: the whole pipeline of the module docs.
 pub fn redesign(p: &Problem<'_>, o: &Options) -> Result<Outcome> {
+    redesign_with(p, o, None)
+}
+
+/// [`redesign`] with the X of an earlier solve of the same closed loop ([`ideal_loop_with`]).
+pub fn redesign_with(
+    p: &Problem<'_>,
+    o: &Options,
+    known_x: Option<MatRef<'_, f64>>,
+) -> Result<Outcome> {
     let mut timings: Vec<(&'static str, f64)> = Vec::new();
     let mut clock = Instant::now();
     let mut lap = |name: &'static str, timings: &mut Vec<(&'static str, f64)>| {
@@ -1131,7 +1168,7 @@ pub fn redesign(p: &Problem<'_>, o: &Options) -> Result<Outcome> {
         crate::guard::check()
     };
     crate::guard::require("redesign", working_memory(p, o))?;
-    let ideal = ideal_loop(p, o)?;
+    let ideal = ideal_loop_with(p, o, known_x)?;
     lap("ideal_loop", &mut timings)?;
     let rows = rows(p, &ideal);
     lap("rows", &mut timings)?;
