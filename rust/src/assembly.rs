@@ -11,7 +11,7 @@
 
 use crate::structure::symmetrize;
 use faer::linalg::matmul::matmul;
-use faer::linalg::matmul::triangular::{matmul as tri_matmul, BlockStructure};
+use faer::linalg::matmul::triangular::{BlockStructure, matmul as tri_matmul};
 use faer::{Accum, Mat, MatRef, Par};
 
 /// Par used by the big products.
@@ -108,7 +108,7 @@ pub fn lam_y_lamt(lam: MatRef<'_, f64>, y: MatRef<'_, f64>) -> (Mat<f64>, Mat<f6
         }
     }
     let ly = lyt.transpose().to_owned(); // n_t × n_z
-                                         // P = (ΛY) Λᵀ: column t = Σ_k λ_tk (ΛY)[:, k] for sparse t; GEMM for the dense ones
+    // P = (ΛY) Λᵀ: column t = Σ_k λ_tk (ΛY)[:, k] for sparse t; GEMM for the dense ones
     let mut p = Mat::<f64>::zeros(nt, nt);
     if !dense.is_empty() {
         let pd = mm(ly.as_ref(), lam_d.transpose()); // n_t × n_D

@@ -68,11 +68,7 @@ pub fn asymmetry(a: MatRef<'_, f64>) -> f64 {
         }
     }
     let s = fro(a);
-    if s == 0.0 {
-        0.0
-    } else {
-        d.sqrt() / s
-    }
+    if s == 0.0 { 0.0 } else { d.sqrt() / s }
 }
 
 /// Default relative tolerance for "symmetric" inputs.

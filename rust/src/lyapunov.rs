@@ -17,7 +17,7 @@
 use crate::check;
 use crate::error::{Error, ErrorKind, Result};
 use crate::schur::real_schur;
-use crate::sylvester::{trlyap, Ctx};
+use crate::sylvester::{Ctx, trlyap};
 use faer::linalg::matmul::matmul;
 use faer::linalg::matmul::triangular::{self, BlockStructure};
 use faer::{Accum, Mat, MatMut, MatRef, Par};
@@ -41,11 +41,7 @@ pub const CONDITION_MAX: f64 = 0.1 / f64::EPSILON;
 /// not on the thread count: results are the same bits with 1 thread or 8.
 pub fn default_parallelism() -> Par {
     let n = std::thread::available_parallelism().map_or(1, |n| n.get());
-    if n > 1 {
-        Par::rayon(n)
-    } else {
-        Par::Seq
-    }
+    if n > 1 { Par::rayon(n) } else { Par::Seq }
 }
 
 /// Options of [`lyap_with`].
@@ -106,11 +102,7 @@ pub fn residual(a: MatRef<'_, f64>, x: MatRef<'_, f64>, q: MatRef<'_, f64>) -> f
     matmul(r.as_mut(), Accum::Add, x, a.transpose(), 1.0, par);
     let den = 2.0 * a.norm_l2() * x.norm_l2() + q.norm_l2();
     let _ = n;
-    if den == 0.0 {
-        0.0
-    } else {
-        r.norm_l2() / den
-    }
+    if den == 0.0 { 0.0 } else { r.norm_l2() / den }
 }
 
 /// The same residual for a symmetric X, with one product: A X + X Aᵀ = W + Wᵀ, W = A X.
@@ -131,11 +123,7 @@ pub(crate) fn residual_sym(
         }
     }
     let den = 2.0 * a.norm_l2() * x.norm_l2() + q.norm_l2();
-    if den == 0.0 {
-        0.0
-    } else {
-        s.sqrt() / den
-    }
+    if den == 0.0 { 0.0 } else { s.sqrt() / den }
 }
 
 fn mirror_upper(y: MatMut<'_, f64>) {
@@ -366,8 +354,8 @@ pub fn lyap_stable(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::testutil::TestRng;
     use crate::ErrorKind;
+    use crate::testutil::TestRng;
 
     fn rng(seed: u64) -> TestRng {
         TestRng::seed_from_u64(seed)
@@ -378,7 +366,7 @@ mod tests {
     fn random_stable(n: usize, seed: u64) -> Mat<f64> {
         let mut r = rng(seed);
         let s = 1.0 / (n as f64).sqrt();
-        let mut a = Mat::from_fn(n, n, |_, _| (r.gen::<f64>() - 0.5) * 3.4 * s);
+        let mut a = Mat::from_fn(n, n, |_, _| (r.uniform::<f64>() - 0.5) * 3.4 * s);
         for i in 0..n {
             a[(i, i)] -= 2.5;
         }
@@ -430,7 +418,7 @@ mod tests {
 
     fn spd(n: usize, seed: u64) -> Mat<f64> {
         let mut r = rng(seed);
-        let c = Mat::from_fn(n, n, |_, _| r.gen::<f64>() - 0.5);
+        let c = Mat::from_fn(n, n, |_, _| r.uniform::<f64>() - 0.5);
         &c * c.transpose()
     }
 
@@ -441,22 +429,22 @@ mod tests {
         let mut d = Mat::<f64>::zeros(n, n);
         let mut k = 0;
         while k + 1 < n {
-            let sig = 0.01 + r.gen::<f64>();
-            let om = 0.5 + 3.0 * r.gen::<f64>();
+            let sig = 0.01 + r.uniform::<f64>();
+            let om = 0.5 + 3.0 * r.uniform::<f64>();
             d[(k, k)] = -sig;
             d[(k + 1, k + 1)] = -sig;
             d[(k, k + 1)] = om;
             d[(k + 1, k)] = -om;
             // a little upper coupling for non-normality
             if k + 2 < n {
-                d[(k, k + 2)] = r.gen::<f64>();
+                d[(k, k + 2)] = r.uniform::<f64>();
             }
             k += 2;
         }
         if k < n {
             d[(k, k)] = -1.0;
         }
-        let g = Mat::from_fn(n, n, |_, _| r.gen::<f64>() - 0.5);
+        let g = Mat::from_fn(n, n, |_, _| r.uniform::<f64>() - 0.5);
         let qr = g.qr();
         let qm = qr.compute_Q();
         &qm * &d * qm.transpose()
@@ -584,7 +572,7 @@ mod tests {
         d[(4, 5)] = 2.0;
         d[(5, 4)] = -2.0;
         let mut r = rng(9);
-        let g = Mat::from_fn(n, n, |_, _| r.gen::<f64>() - 0.5);
+        let g = Mat::from_fn(n, n, |_, _| r.uniform::<f64>() - 0.5);
         let qm = g.qr().compute_Q();
         let a = &qm * &d * qm.transpose();
         let q = spd(n, 3);

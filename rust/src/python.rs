@@ -38,7 +38,7 @@ fn interruptible<T: Send + 'static>(
     f: impl FnOnce() -> crate::Result<T> + Send + 'static,
 ) -> PyResult<T> {
     use std::sync::atomic::{AtomicBool, Ordering};
-    use std::sync::{mpsc, Arc};
+    use std::sync::{Arc, mpsc};
     let token = Arc::new(AtomicBool::new(false));
     let (tx, rx) = mpsc::channel();
     let tok = token.clone();
@@ -72,7 +72,7 @@ fn interruptible<T: Send + 'static>(
                     Error::numerical(
                         "the solver thread stopped without an answer (a panic: please report it)",
                     ),
-                ))
+                ));
             }
         }
     }
@@ -425,7 +425,7 @@ fn redesign_terms<'py>(
         _ => {
             return Err(PyValueError::new_err(
                 "law: give all of law_member, law_power, law_w0, law_x0, law_vars or none",
-            ))
+            ));
         }
     };
     let known_x = x_ideal.map(|x| to_mat("reuse X", &x)).transpose()?;

@@ -23,7 +23,7 @@
 
 use crate::check;
 use crate::error::{Error, Result};
-use crate::lyapunov::{lyap_with, LyapOptions};
+use crate::lyapunov::{LyapOptions, lyap_with};
 pub use crate::schur::spectral_abscissa;
 use faer::linalg::solvers::DenseSolveCore;
 use faer::prelude::*;

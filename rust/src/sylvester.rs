@@ -392,7 +392,7 @@ mod tests {
     use crate::testutil::TestRng;
 
     fn rand_mat(m: usize, n: usize, rng: &mut TestRng) -> Mat<f64> {
-        Mat::from_fn(m, n, |_, _| rng.gen::<f64>() - 0.5)
+        Mat::from_fn(m, n, |_, _| rng.uniform::<f64>() - 0.5)
     }
 
     #[test]

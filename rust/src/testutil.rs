@@ -10,7 +10,7 @@ impl TestRng {
     }
 
     /// A uniform double in [0, 1) (53 random bits); `T` is always f64 (rand-like call sites).
-    pub fn gen<T: From<f64>>(&mut self) -> T {
+    pub fn uniform<T: From<f64>>(&mut self) -> T {
         self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
         let mut z = self.0;
         z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);

@@ -9,7 +9,7 @@
 //! Consistent mass, rank 6: the axial block ρAL/6 [2 1; 1 2] (split analytically) and the
 //! cubic-Hermite bending block ρAL/420 [156 22L 54 −13L; …] (split by a 4×4 symmetric eigen).
 
-use super::{assemble, check_positive, validate, Mesh, Model, Prop, Term, TermKind};
+use super::{Mesh, Model, Prop, Term, TermKind, assemble, check_positive, validate};
 use crate::error::{Error, Result};
 use nalgebra::{Matrix4, SMatrix, SVector, SymmetricEigen};
 

@@ -2,7 +2,7 @@
 //! direction), lumped mass ρAL/2 per translational DOF, or consistent mass
 //! ρAL/6 [2 1; 1 2] ⊗ I_dim.
 
-use super::{assemble, check_positive, validate, MassKind, Mesh, Model, Prop, Term, TermKind};
+use super::{MassKind, Mesh, Model, Prop, Term, TermKind, assemble, check_positive, validate};
 use crate::error::{Error, Result};
 use nalgebra::{SMatrix, SVector};
 

@@ -42,11 +42,7 @@ pub fn solve(red: &Reduced<'_>, o: &Options) -> Result<Solve> {
         .iter()
         .map(|bd| {
             let s = red.s[bd.var];
-            if s > 0.0 {
-                1.0 / s
-            } else {
-                1.0 / sref
-            }
+            if s > 0.0 { 1.0 / s } else { 1.0 / sref }
         })
         .collect();
     let dist: Vec<f64> = list

@@ -114,11 +114,7 @@ pub fn solve(red: &Reduced<'_>, o: &Options) -> Result<Solve> {
         let w: Vec<usize> = (0..list.len())
             .filter(|&i| {
                 let bd = list[i];
-                if bd.upper {
-                    zu[bd.var]
-                } else {
-                    zl[bd.var]
-                }
+                if bd.upper { zu[bd.var] } else { zl[bd.var] }
             })
             .collect();
         if let Ok((y, lw)) = eqp(h.as_ref(), &c, a.as_ref(), &b, &w) {

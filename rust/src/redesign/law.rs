@@ -11,7 +11,7 @@
 //! exact law's to first order in that step, and the last solve's self-check certifies the
 //! closed loop of exactly those weights.
 
-use super::{redesign_with, Options, Outcome, Problem};
+use super::{Options, Outcome, Problem, redesign_with};
 use crate::assembly::Linking;
 use crate::error::{Error, Result};
 use faer::Mat;

@@ -31,16 +31,16 @@ pub mod law;
 pub mod subspace;
 pub mod units;
 
-use crate::assembly::{mm, power_qp, Linking};
+use crate::assembly::{Linking, mm, power_qp};
 use crate::check;
 use crate::error::{Error, Result};
 use crate::lyapunov;
 use crate::structure::{
-    is_identity, pinv_full_column_rank, pinv_full_row_rank, require_spd, term_sum, Kind, Plant,
+    Kind, Plant, is_identity, pinv_full_column_rank, pinv_full_row_rank, require_spd, term_sum,
 };
 use faer::{Mat, MatRef, Side};
 use std::time::Instant;
-pub use subspace::{Strategy, DEFAULT_RANK_TOL};
+pub use subspace::{DEFAULT_RANK_TOL, Strategy};
 pub use units::Scales;
 
 /// Problems with at least this many terms take the large-problem strategies under "auto"
@@ -362,11 +362,7 @@ impl Reduced<'_> {
         let a = Mat::<f64>::from_fn(list.len(), nf, |i, k| {
             let bd = list[i];
             let v = self.z[(bd.var, k)];
-            if bd.upper {
-                -v
-            } else {
-                v
-            }
+            if bd.upper { -v } else { v }
         });
         let b = list
             .iter()
@@ -516,7 +512,7 @@ fn validate(p: &Problem<'_>, o: &Options) -> Result<(Plant, Vec<String>)> {
             return Err(Error::input(format!(
                 "names: expected {nv} names, found {}",
                 n.len()
-            )))
+            )));
         }
         None => (0..nv).map(|i| format!("g[{i}]")).collect(),
     };
@@ -639,8 +635,8 @@ pub fn ideal_loop_with(
             "the ideal closed loop A + B·G·H",
             |abscissa| {
                 format!(
-                "G: the ideal closed loop (M, D, K, B, G, H) is not asymptotically stable (largest real part of its eigenvalues {abscissa:.4e})"
-            )
+                    "G: the ideal closed loop (M, D, K, B, G, H) is not asymptotically stable (largest real part of its eigenvalues {abscissa:.4e})"
+                )
             },
         )?
     } else {
@@ -1083,11 +1079,7 @@ pub fn self_check(
         let v = p.s[j] + g[j];
         let scale = |b: f64| {
             let x = b.abs().max(p.s[j].abs());
-            if x > 0.0 {
-                x
-            } else {
-                sc.var[j]
-            }
+            if x > 0.0 { x } else { sc.var[j] }
         };
         let mut vj = 0.0f64;
         if p.lower[j].is_finite() {

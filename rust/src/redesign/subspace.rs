@@ -27,7 +27,7 @@
 
 #![allow(clippy::needless_range_loop)] // index loops over matrix rows read best here
 
-use crate::assembly::{constraint_gram, Linking};
+use crate::assembly::{Linking, constraint_gram};
 use crate::error::{Error, Result};
 use faer::linalg::matmul::matmul;
 use faer::prelude::*;
@@ -498,11 +498,7 @@ fn structured(inp: &Input<'_>, act: &[bool], rank_tol: f64, par: Par) -> Result<
             let nb = (2 * bsz).min(nv);
             let old = vb.clone();
             vb = orthonormalize(Mat::from_fn(nv, nb, |i, j| {
-                if j < bsz {
-                    old[(i, j)]
-                } else {
-                    rng.next()
-                }
+                if j < bsz { old[(i, j)] } else { rng.next() }
             }));
             bsz = nb;
             prev_r = usize::MAX;

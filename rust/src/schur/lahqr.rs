@@ -2,7 +2,8 @@
 //! Ahues–Tisseur deflation, exceptional shifts, standardised 2×2 blocks. Level-2 updates
 //! of the whole of `t` (wantt) and of all rows of `v`.
 
-use super::small::{larfg, standardize_block, Raw, SAFMIN, ULP};
+use super::small::refl_right_cols;
+use super::small::{Raw, SAFMIN, ULP, larfg, standardize_block};
 
 const KEXSH: usize = 10;
 
@@ -84,13 +85,13 @@ pub fn lahqr(t: Raw, v: Raw, ilo: usize, ihi: usize) -> Result<(), usize> {
             }
             kdefl += 1;
             let (h11, h12, h21, h22);
-            if kdefl % (2 * KEXSH) == 0 {
+            if kdefl.is_multiple_of(2 * KEXSH) {
                 let s = t.get(iu, iu - 1).abs() + t.get(iu - 1, iu - 2).abs();
                 h11 = 0.75 * s + t.get(iu, iu);
                 h12 = -0.4375 * s;
                 h21 = s;
                 h22 = h11;
-            } else if kdefl % KEXSH == 0 {
+            } else if kdefl.is_multiple_of(KEXSH) {
                 let s = t.get(l + 1, l).abs() + t.get(l + 2, l + 1).abs();
                 h11 = 0.75 * s + t.get(l, l);
                 h12 = -0.4375 * s;
@@ -191,42 +192,16 @@ pub fn lahqr(t: Raw, v: Raw, ilo: usize, ihi: usize) -> Result<(), usize> {
                         t.set(k + 2, j, t.get(k + 2, j) - sum * t3);
                     }
                     let jmax = (k + 3).min(iu);
-                    unsafe {
-                        let (c0, c1, c2) = (t.col(k), t.col(k + 1), t.col(k + 2));
-                        for j in 0..=jmax {
-                            let sum = *c0.add(j) + v2 * *c1.add(j) + v3 * *c2.add(j);
-                            *c0.add(j) -= sum * t1;
-                            *c1.add(j) -= sum * t2;
-                            *c2.add(j) -= sum * t3;
-                        }
-                        let (c0, c1, c2) = (v.col(k), v.col(k + 1), v.col(k + 2));
-                        for j in 0..v.nrows {
-                            let sum = *c0.add(j) + v2 * *c1.add(j) + v3 * *c2.add(j);
-                            *c0.add(j) -= sum * t1;
-                            *c1.add(j) -= sum * t2;
-                            *c2.add(j) -= sum * t3;
-                        }
-                    }
+                    refl_right_cols(t, k, 3, 0, jmax + 1, tau, [v2, v3]);
+                    refl_right_cols(v, k, 3, 0, v.nrows, tau, [v2, v3]);
                 } else {
                     for j in k..n {
                         let sum = t.get(k, j) + v2 * t.get(k + 1, j);
                         t.set(k, j, t.get(k, j) - sum * t1);
                         t.set(k + 1, j, t.get(k + 1, j) - sum * t2);
                     }
-                    unsafe {
-                        let (c0, c1) = (t.col(k), t.col(k + 1));
-                        for j in 0..=iu {
-                            let sum = *c0.add(j) + v2 * *c1.add(j);
-                            *c0.add(j) -= sum * t1;
-                            *c1.add(j) -= sum * t2;
-                        }
-                        let (c0, c1) = (v.col(k), v.col(k + 1));
-                        for j in 0..v.nrows {
-                            let sum = *c0.add(j) + v2 * *c1.add(j);
-                            *c0.add(j) -= sum * t1;
-                            *c1.add(j) -= sum * t2;
-                        }
-                    }
+                    refl_right_cols(t, k, 2, 0, iu + 1, tau, [v2, 0.0]);
+                    refl_right_cols(v, k, 2, 0, v.nrows, tau, [v2, 0.0]);
                 }
             }
         }

@@ -2,8 +2,10 @@
 //!
 //! pamix's own implementation on faer's public kernels (faer keeps its real Schur form
 //! private):
-//! 1. blocked Householder reduction to Hessenberg form H = Q₀ᵀ A Q₀ and the explicit Q₀
-//!    from its block reflectors ([`hessenberg`]);
+//! 1. blocked Householder reduction to Hessenberg form H = Q₀ᵀ A Q₀ in the structure of
+//!    LAPACK's xGEHRD/xLAHR2 (the memory-bound matrix–vector products of each panel split
+//!    over two threads, the trailing updates by GEMM), and the explicit Q₀ from its block
+//!    reflectors ([`hessenberg`]);
 //! 2. the small-bulge multishift QR iteration with aggressive early deflation
 //!    (Braman, Byers and Mathias 2002), in the structure of LAPACK's xLAQR0/3/5
 //!    ([`multishift`]): chains of 3×3 bulges chased in windows whose orthogonal
@@ -16,20 +18,17 @@
 //!
 //! Deterministic: the work split depends on the parallelism passed in, not on timing.
 
+// The kernels index rows and columns of raw column-major storage in explicit loops.
+#![allow(clippy::needless_range_loop, clippy::too_many_arguments)]
+
+pub mod hessenberg;
 pub mod lahqr;
 pub mod multishift;
 pub mod reorder;
 pub mod small;
 
 use crate::error::{Error, Result};
-use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
-use faer::linalg::evd::hessenberg::{hessenberg_in_place, hessenberg_in_place_scratch};
-use faer::linalg::householder::{
-    apply_block_householder_on_the_left_in_place_scratch,
-    apply_block_householder_on_the_left_in_place_with_conj,
-};
-use faer::linalg::qr::no_pivoting::factor::recommended_block_size;
-use faer::{Conj, Mat, MatRef, Par};
+use faer::{Mat, MatRef, Par};
 use std::time::Instant;
 
 /// A real Schur factorisation `A = Z T Zᵀ`.
@@ -115,11 +114,9 @@ pub fn quasi_blocks(t: MatRef<'_, f64>) -> Result<Vec<(usize, usize)>> {
     Ok(blocks)
 }
 
-/// Hessenberg reduction H = Q₀ᵀ A Q₀ of a copy of `a`, and the explicit Q₀.
-///
-/// faer's blocked reduction; Q₀ = H₀H₁…H_{n−2} is formed by applying the block reflectors
-/// to the identity from the left in reverse order, each block touching only the trailing
-/// part it acts on. Entries of H below the subdiagonal are set to zero.
+/// Hessenberg reduction H = Q₀ᵀ A Q₀ of a copy of `a`, and the explicit Q₀
+/// ([`hessenberg::reduce`], [`hessenberg::form_q`]). Entries of H below the subdiagonal are
+/// zero.
 pub fn hessenberg(a: MatRef<'_, f64>, par: Par) -> (Mat<f64>, Mat<f64>) {
     hessenberg_impl(a, par, true)
 }
@@ -128,56 +125,12 @@ pub fn hessenberg(a: MatRef<'_, f64>, par: Par) -> (Mat<f64>, Mat<f64>) {
 fn hessenberg_impl(a: MatRef<'_, f64>, par: Par, want_q: bool) -> (Mat<f64>, Mat<f64>) {
     let n = a.nrows();
     let mut h = a.to_owned();
-    let mut q = if want_q {
-        Mat::<f64>::identity(n, n)
+    let panels = hessenberg::reduce(h.as_mut(), par);
+    let q = if want_q {
+        hessenberg::form_q(n, &panels, par)
     } else {
         Mat::<f64>::zeros(0, n)
     };
-    if n <= 2 {
-        return (h, q);
-    }
-    let bs = recommended_block_size::<f64>(n - 1, n - 1).min(n - 1);
-    let mut hh = Mat::<f64>::zeros(bs, n - 1);
-    let req = StackReq::any_of(&[
-        hessenberg_in_place_scratch::<f64>(n, bs, par, Default::default()),
-        apply_block_householder_on_the_left_in_place_scratch::<f64>(n - 1, bs, n - 1),
-    ]);
-    let mut buf = MemBuffer::new(req);
-    let stack = MemStack::new(&mut buf);
-    hessenberg_in_place(h.as_mut(), hh.as_mut(), par, stack, Default::default());
-    if want_q {
-        let basis = h.as_ref().submatrix(1, 0, n - 1, n - 1);
-        let size = n - 1;
-        let nb = hh.nrows();
-        let mut j = size;
-        let mut block = size % nb;
-        if block == 0 {
-            block = nb;
-        }
-        while j > 0 {
-            let jp = j - block;
-            block = nb;
-            let ess = basis.submatrix(jp, jp, size - jp, j - jp);
-            let fac = hh.as_ref().submatrix(0, jp, j - jp, j - jp);
-            let target = q
-                .as_mut()
-                .submatrix_mut(1 + jp, 1 + jp, size - jp, size - jp);
-            apply_block_householder_on_the_left_in_place_with_conj(
-                ess,
-                fac,
-                Conj::No,
-                target,
-                par,
-                stack,
-            );
-            j = jp;
-        }
-    }
-    for j in 0..n {
-        for i in j + 2..n {
-            h[(i, j)] = 0.0;
-        }
-    }
     (h, q)
 }
 
@@ -259,7 +212,7 @@ mod tests {
 
     fn rand_mat(n: usize, seed: u64) -> Mat<f64> {
         let mut rng = TestRng::seed_from_u64(seed);
-        Mat::from_fn(n, n, |_, _| rng.gen::<f64>() - 0.5)
+        Mat::from_fn(n, n, |_, _| rng.uniform::<f64>() - 0.5)
     }
 
     #[test]

@@ -6,7 +6,7 @@
 
 use super::lahqr::{lahqr, negligible, smlnum_for};
 use super::reorder::{block_size_at, move_up};
-use super::small::{lanv2, larfg, quasi_eigs, Raw, ULP};
+use super::small::{Raw, ULP, lanv2, larfg, quasi_eigs};
 use faer::linalg::matmul::matmul;
 use faer::prelude::*;
 use faer::{Accum, Mat, MatMut, MatRef, Par};
@@ -17,7 +17,7 @@ use std::cell::RefCell;
 pub fn now() -> f64 {
     static CPU: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
     static T0: std::sync::OnceLock<std::time::Instant> = std::sync::OnceLock::new();
-    if *CPU.get_or_init(|| std::env::var("CPU_TIMERS").is_ok()) {
+    if *CPU.get_or_init(|| false) {
         std::fs::read_to_string("/proc/thread-self/schedstat")
             .ok()
             .and_then(|s| {
@@ -36,31 +36,22 @@ pub fn now() -> f64 {
 
 fn aed_lahqr_max() -> usize {
     static P: std::sync::OnceLock<usize> = std::sync::OnceLock::new();
-    *P.get_or_init(|| {
-        std::env::var("AED_LAHQR")
-            .ok()
-            .and_then(|s| s.parse().ok())
-            .unwrap_or(NMIN)
-    })
+    *P.get_or_init(|| NMIN)
 }
 
 fn ublk() -> usize {
     static P: std::sync::OnceLock<usize> = std::sync::OnceLock::new();
-    *P.get_or_init(|| {
-        std::env::var("UBLK")
-            .ok()
-            .and_then(|s| s.parse().ok())
-            .unwrap_or(10)
-    })
+    *P.get_or_init(|| 6)
+}
+/// The chase of one window, in rows of the window's GEMM updates (per bulge): balances the
+/// two threads' shares in the pipelined sweep.
+fn pipe_rows() -> usize {
+    static P: std::sync::OnceLock<usize> = std::sync::OnceLock::new();
+    *P.get_or_init(|| 22)
 }
 fn nstep_factor() -> f64 {
     static P: std::sync::OnceLock<f64> = std::sync::OnceLock::new();
-    *P.get_or_init(|| {
-        std::env::var("NSTEPF")
-            .ok()
-            .and_then(|s| s.parse().ok())
-            .unwrap_or(1.0)
-    })
+    *P.get_or_init(|| 1.0)
 }
 
 /// Blocks smaller than this go to the double-shift QR.
@@ -93,19 +84,11 @@ fn add_stat(f: impl FnOnce(&mut Stats)) {
     STATS.with(|s| f(&mut s.borrow_mut()));
 }
 
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, Default)]
 pub struct QrParams {
     /// shift count as a function of the active block size (0 = LAPACK's iparmq table)
     pub ns_override: usize,
     pub nw_override: usize,
-}
-impl Default for QrParams {
-    fn default() -> Self {
-        QrParams {
-            ns_override: 0,
-            nw_override: 0,
-        }
-    }
 }
 
 /// LAPACK iparmq-like number of shifts.
@@ -128,11 +111,7 @@ pub fn rec_shifts(nh: usize) -> usize {
     }
 }
 pub fn rec_window(nh: usize, ns: usize) -> usize {
-    if nh <= 500 {
-        ns
-    } else {
-        3 * ns / 2
-    }
+    if nh <= 500 { ns } else { 3 * ns / 2 }
 }
 
 #[allow(dead_code)]
@@ -202,8 +181,14 @@ fn u_blocks(ulo: &[usize], uhi: &[usize], p: usize) -> Vec<(usize, usize, usize,
     out
 }
 
+/// Flops of the sweep/AED GEMM updates (diagnostics; printed with FLOPS=1).
+pub static GEMM_FLOPS: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+fn count_flops(f: usize) {
+    GEMM_FLOPS.fetch_add(f as u64, std::sync::atomic::Ordering::Relaxed);
+}
+
 thread_local! {
-    static WORK: RefCell<Mat<f64>> = RefCell::new(Mat::new());
+    static WORK: RefCell<Mat<f64>> = const { RefCell::new(Mat::new()) };
 }
 fn with_work<R>(r: usize, c: usize, f: impl FnOnce(MatMut<'_, f64>) -> R) -> R {
     WORK.with(|w| {
@@ -217,12 +202,7 @@ fn with_work<R>(r: usize, c: usize, f: impl FnOnce(MatMut<'_, f64>) -> R) -> R {
 /// Row/column panel size of the cache-blocked window updates.
 fn panel() -> usize {
     static P: std::sync::OnceLock<usize> = std::sync::OnceLock::new();
-    *P.get_or_init(|| {
-        std::env::var("PANEL")
-            .ok()
-            .and_then(|s| s.parse().ok())
-            .unwrap_or(128)
-    })
+    *P.get_or_init(|| 256)
 }
 
 /// blk ← blk · U exploiting U's zero structure (column blocks with row ranges), in row
@@ -254,6 +234,7 @@ fn gemm_right_blocks(
         let mut x = blk.rb_mut().submatrix_mut(r, 0, rb, w);
         with_work(rb, w, |mut tmp| {
             for &(c0, c1, r0, r1) in blocks {
+                count_flops(2 * rb * (c1 - c0) * (r1 - r0));
                 matmul(
                     tmp.rb_mut().submatrix_mut(0, c0, rb, c1 - c0),
                     Accum::Replace,
@@ -296,6 +277,7 @@ fn gemm_left_t_blocks(
         let mut x = blk.rb_mut().submatrix_mut(0, c, w, cb);
         with_work(w, cb, |mut tmp| {
             for &(c0, c1, r0, r1) in blocks {
+                count_flops(2 * cb * (c1 - c0) * (r1 - r0));
                 matmul(
                     tmp.rb_mut().submatrix_mut(c0, 0, c1 - c0, cb),
                     Accum::Replace,
@@ -450,7 +432,7 @@ fn multishift_inner(
                 s.top_aed_defl += ld;
             }
         });
-        let kb2 = kbot as isize;
+        let kb2 = kbot;
         let do_sweep = ld == 0
             || (100 * ld <= nw * NIBBLE && (kb2 - ktop as isize + 1) > NMIN.min(nwmax) as isize);
         if do_sweep && kb2 >= ktop as isize + 2 {
@@ -459,7 +441,7 @@ fn multishift_inner(
             ns -= ns % 2;
             let mut shr: Vec<f64>;
             let mut shi: Vec<f64>;
-            if ndfl % KEXSH == 0 {
+            if ndfl.is_multiple_of(KEXSH) {
                 // exceptional shifts
                 shr = Vec::new();
                 shi = Vec::new();
@@ -654,11 +636,11 @@ fn aed(
     while ilst < ns {
         let bulge = ns >= 2 && tr.get(ns - 1, ns - 2) != 0.0;
         if !bulge {
-            let mut foo = tr.get(ns - 1, ns - 1).abs();
-            if foo == 0.0 {
-                foo = s.abs();
+            let mut tnorm = tr.get(ns - 1, ns - 1).abs();
+            if tnorm == 0.0 {
+                tnorm = s.abs();
             }
-            if (s * vr.get(0, ns - 1)).abs() <= smlnum.max(ULP * foo) {
+            if (s * vr.get(0, ns - 1)).abs() <= smlnum.max(ULP * tnorm) {
                 ns -= 1;
             } else {
                 let here = move_up(tr, vr, ns - 1, ilst);
@@ -666,15 +648,15 @@ fn aed(
                 ilst += 1;
             }
         } else {
-            let mut foo = tr.get(ns - 1, ns - 1).abs()
+            let mut tnorm = tr.get(ns - 1, ns - 1).abs()
                 + tr.get(ns - 1, ns - 2).abs().sqrt() * tr.get(ns - 2, ns - 1).abs().sqrt();
-            if foo == 0.0 {
-                foo = s.abs();
+            if tnorm == 0.0 {
+                tnorm = s.abs();
             }
             let sp = (s * vr.get(0, ns - 1))
                 .abs()
                 .max((s * vr.get(0, ns - 2)).abs());
-            if sp <= smlnum.max(ULP * foo) {
+            if sp <= smlnum.max(ULP * tnorm) {
                 ns -= 2;
             } else {
                 move_up(tr, vr, ns - 2, ilst);
@@ -747,7 +729,7 @@ fn aed(
             .copy_from(t.as_ref());
         apply_window(h, z, &v, kwtop, par);
         add_stat(|st| {
-            st.t_aed_gemm += (now() - t1);
+            st.t_aed_gemm += now() - t1;
         });
     }
     add_stat(|st| {
@@ -850,29 +832,102 @@ fn refl_left(h: Raw, r0: usize, len: usize, c0: usize, c1: usize, tau: f64, v: [
 /// Apply I − τ u uᵀ from the right to columns c0..c0+len of rows r0..r1.
 #[inline]
 fn refl_right(h: Raw, c0: usize, len: usize, r0: usize, r1: usize, tau: f64, v: [f64; 2]) {
+    super::small::refl_right_cols(h, c0, len, r0, r1, tau, v);
+}
+
+/// Deferred left updates of one chase step: column c (cstart ≤ c < c1) gets, bottom first,
+/// every reflector (r0, len, τ, v) of `refl` (sorted by decreasing r0) with r0 < c. The
+/// reflectors of neighbouring bulges share a row, so one column is a serial chain; four
+/// columns are processed together to overlap their chains.
+fn left_deferred(h: Raw, refl: &[(usize, usize, f64, [f64; 2])], cstart: usize, c1: usize) {
+    #[cfg(target_arch = "x86_64")]
+    if super::small::fma_available() {
+        // SAFETY: the CPU has AVX2 and FMA
+        return unsafe { left_deferred_fma(h, refl, cstart, c1) };
+    }
+    left_deferred_impl::<false>(h, refl, cstart, c1)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn left_deferred_fma(
+    h: Raw,
+    refl: &[(usize, usize, f64, [f64; 2])],
+    cstart: usize,
+    c1: usize,
+) {
+    left_deferred_impl::<true>(h, refl, cstart, c1)
+}
+
+#[inline(always)]
+fn fm<const FMA: bool>(a: f64, b: f64, c: f64) -> f64 {
+    if FMA { a.mul_add(b, c) } else { a * b + c }
+}
+
+/// One reflector on rows r0.. of the column at p.
+#[inline(always)]
+unsafe fn refl_col<const FMA: bool>(p: *mut f64, len: usize, tau: f64, v: [f64; 2]) {
     unsafe {
-        let a = h.col(c0);
-        let b = h.col(c0 + 1);
         if len == 3 {
-            let c = h.col(c0 + 2);
-            for r in r0..r1 {
-                let s = (*a.add(r) + v[0] * *b.add(r) + v[1] * *c.add(r)) * tau;
-                *a.add(r) -= s;
-                *b.add(r) -= s * v[0];
-                *c.add(r) -= s * v[1];
-            }
+            let (x, y, z) = (*p, *p.add(1), *p.add(2));
+            let s = fm::<FMA>(v[1], z, fm::<FMA>(v[0], y, x)) * tau;
+            *p = x - s;
+            *p.add(1) = fm::<FMA>(-s, v[0], y);
+            *p.add(2) = fm::<FMA>(-s, v[1], z);
         } else {
-            for r in r0..r1 {
-                let s = (*a.add(r) + v[0] * *b.add(r)) * tau;
-                *a.add(r) -= s;
-                *b.add(r) -= s * v[0];
+            let (x, y) = (*p, *p.add(1));
+            let s = fm::<FMA>(v[0], y, x) * tau;
+            *p = x - s;
+            *p.add(1) = fm::<FMA>(-s, v[0], y);
+        }
+    }
+}
+
+#[inline(always)]
+fn left_deferred_impl<const FMA: bool>(
+    h: Raw,
+    refl: &[(usize, usize, f64, [f64; 2])],
+    cstart: usize,
+    c1: usize,
+) {
+    let nr = refl.len();
+    // first(c): index of the first reflector active for column c (suffix refl[first..])
+    let first_for = |c: usize| refl.partition_point(|r| r.0 >= c);
+    let mut c = cstart;
+    unsafe {
+        while c + 4 <= c1 {
+            let f0 = first_for(c);
+            // extras of columns c+1..c+3 (active for them, not for c): bottom ones, first
+            for k in 1..4 {
+                let fk = first_for(c + k);
+                let col = h.col(c + k);
+                for &(r0, len, tau, v) in &refl[fk..f0] {
+                    refl_col::<FMA>(col.add(r0), len, tau, v);
+                }
             }
+            // common suffix, four columns interleaved
+            let (p0, p1, p2, p3) = (h.col(c), h.col(c + 1), h.col(c + 2), h.col(c + 3));
+            for &(r0, len, tau, v) in &refl[f0..nr] {
+                refl_col::<FMA>(p0.add(r0), len, tau, v);
+                refl_col::<FMA>(p1.add(r0), len, tau, v);
+                refl_col::<FMA>(p2.add(r0), len, tau, v);
+                refl_col::<FMA>(p3.add(r0), len, tau, v);
+            }
+            c += 4;
+        }
+        while c < c1 {
+            let f = first_for(c);
+            let col = h.col(c);
+            for &(r0, len, tau, v) in &refl[f..nr] {
+                refl_col::<FMA>(col.add(r0), len, tau, v);
+            }
+            c += 1;
         }
     }
 }
 
 /// One multishift QR sweep on the active block [ktop, kbot] with the given shifts (even
-/// count, conjugate pairs adjacent): nb = ns/2 bulges chased in a chain, three rows apart,
+/// count, conjugate pairs adjacent): nb = ns/2 bulges chased in a chain, two rows apart,
 /// in windows of `nstep` chase steps; each window's transformation U is accumulated and
 /// applied outside the window by GEMM.
 pub fn sweep(
@@ -895,37 +950,35 @@ pub fn sweep(
     if nb == 0 {
         return;
     }
-    let nstep = ((3.0 * nb as f64 * nstep_factor()) as usize).max(12) as isize;
+    // chain of nb bulges two rows apart (bulge m sits at k = krcol + 2m), moved nstep
+    // columns per window; the window spans the chain plus nstep (≈ 4·nb)
+    let nstep = ((2.0 * nb as f64 * nstep_factor()) as usize).max(8) as isize;
     let ktop_i = ktop as isize;
     let kbot_i = kbot as isize;
-    let kr_first = ktop_i - 1 - 3 * (nb as isize - 1);
+    let kr_first = ktop_i - 1 - 2 * (nb as isize - 1);
     let kr_last = kbot_i - 2;
     let mut kr0 = kr_first;
     let mut tl = 0.0;
     let mut tg = 0.0;
-    let wmax = (nstep as usize + 3 * nb + 5).min(kbot - ktop + 2);
+    let wmax = (nstep as usize + 2 * nb + 4).min(kbot - ktop + 2);
     let mut ubufs = [Mat::<f64>::zeros(wmax, wmax), Mat::<f64>::zeros(wmax, wmax)];
     // pipelining (two threads): the Z update of chunk i runs (partly) on a second thread
     // while the first chases the bulges of chunk i+1 (disjoint memory: Z vs H)
     // default on with ≥ 2 threads (NO_PIPE=1 disables). The row split is fixed (rows per bulge,
     // from the flop balance of the chase and the GEMM), not timed, so results are deterministic.
-    let pipelined = par.degree() > 1 && z.nrows() >= 256 && std::env::var("NO_PIPE").is_err();
+    let two = par.degree() > 1 && z.nrows() >= 256;
     type Blocks = Vec<(usize, usize, usize, usize)>;
     let mut pending: Option<(usize, usize, Blocks)> = None; // (w0, w, blocks) in ubufs[1 - cur]
-    let rows_b = {
-        let per = std::env::var("PIPE_ROWS")
-            .ok()
-            .and_then(|s| s.parse().ok())
-            .unwrap_or(40usize);
-        ((per * nb) / 8 * 8).clamp(64, z.nrows().max(64))
-    };
+    // previous step's reflector of each bulge: its right update of the row below the bulge
+    // (row k+3) is delayed to the next step, when that row's first two entries are still zero
+    let mut prev: Vec<(f64, [f64; 2])> = vec![(0.0, [0.0; 2]); nb];
     let mut chunk = 0usize;
     while kr0 <= kr_last {
         let t0 = now();
         let kr1 = (kr0 + nstep).min(kr_last + 1);
         let w0 = kr0.max(ktop_i) as usize;
-        let kmax = kr1 - 1 + 3 * (nb as isize - 1);
-        let w1 = ((kmax + 5).min(kbot_i + 1)) as usize;
+        let kmax = (kr1 - 1 + 2 * (nb as isize - 1)).min(kbot_i - 2);
+        let w1 = ((kmax + 4).min(kbot_i + 1)) as usize;
         let w = w1 - w0;
         let cur = chunk % 2;
         let (ucur, uprev) = {
@@ -944,14 +997,16 @@ pub fn sweep(
         let mut ulo: Vec<usize> = (0..w).collect();
         let mut uhi: Vec<usize> = (1..=w).collect();
         let hr = Raw::new(h.rb_mut());
-        let local = |ulo: &mut Vec<usize>, uhi: &mut Vec<usize>| {
-            // per chase step: reflectors of all bulges (bottom first), right updates at once,
-            // left updates deferred and applied column by column (bulges' rows are disjoint)
+        let prev = &mut prev;
+        let mut local = |ulo: &mut Vec<usize>, uhi: &mut Vec<usize>| {
+            // per chase step, bulges bottom first: delayed row, reflector, right update (rows
+            // up to k+3), left update of column k+1; the left updates of columns ≥ k+2 are
+            // deferred and applied column by column, bottom bulge first (row sets overlap)
             let mut refl: Vec<(usize, usize, f64, [f64; 2])> = Vec::with_capacity(nb);
             for krcol in kr0..kr1 {
                 refl.clear();
                 for m in (0..nb).rev() {
-                    let k = krcol + 3 * m as isize;
+                    let k = krcol + 2 * m as isize;
                     if k < ktop_i - 1 || k > kbot_i - 2 {
                         continue;
                     }
@@ -979,6 +1034,16 @@ pub fn sweep(
                             v = [vv[0], 0.0];
                             len = 2;
                         } else {
+                            // delayed right update of row k+3 by the previous reflector (which
+                            // acted on k..k+2); that row is (0, 0, h) in those columns
+                            let (pt, pv) = prev[m];
+                            if pt != 0.0 {
+                                let hh = hr.get(ku + 3, ku + 2);
+                                let s = pt * pv[1] * hh;
+                                hr.set(ku + 3, ku, -s);
+                                hr.set(ku + 3, ku + 1, -s * pv[0]);
+                                hr.set(ku + 3, ku + 2, hh - s * pv[1]);
+                            }
                             let (beta, t, vv) =
                                 larfg(hr.get(ku + 1, ku), [hr.get(ku + 2, ku), hr.get(ku + 3, ku)]);
                             hr.set(ku + 1, ku, beta);
@@ -989,13 +1054,16 @@ pub fn sweep(
                             len = 3;
                         }
                     }
+                    prev[m] = (tau, v);
                     if tau == 0.0 {
                         continue;
                     }
                     let r0 = (k + 1) as usize;
-                    // right: columns r0..r0+len, rows w0..=min(r0+len, kbot)
-                    let rmax = (r0 + len).min(kbot);
+                    // right: columns r0..r0+len, rows w0..=min(k+3, kbot)
+                    let rmax = (r0 + 2).min(kbot);
                     refl_right(hr, r0, len, w0, rmax + 1, tau, v);
+                    // left, column r0 (= k+1) now
+                    refl_left(hr, r0, len, r0, r0 + 1, tau, v);
                     // U ← U P on local columns (only rows that can be nonzero)
                     let c = r0 - w0;
                     let lo = (c..c + len).map(|j| ulo[j]).min().unwrap();
@@ -1010,72 +1078,90 @@ pub fn sweep(
                 if refl.is_empty() {
                     continue;
                 }
-                // left updates: refl is sorted by decreasing r0; column c gets every reflector
-                // with r0 <= c
-                refl.reverse();
-                let cstart = refl[0].0;
-                let mut active = 0;
-                unsafe {
-                    for c in cstart..w1 {
-                        while active < refl.len() && refl[active].0 <= c {
-                            active += 1;
-                        }
-                        let col = hr.col(c);
-                        for &(r0, len, tau, v) in &refl[..active] {
-                            let p = col.add(r0);
-                            if len == 3 {
-                                let s = (*p + v[0] * *p.add(1) + v[1] * *p.add(2)) * tau;
-                                *p -= s;
-                                *p.add(1) -= s * v[0];
-                                *p.add(2) -= s * v[1];
-                            } else {
-                                let s = (*p + v[0] * *p.add(1)) * tau;
-                                *p -= s;
-                                *p.add(1) -= s * v[0];
-                            }
-                        }
-                    }
-                }
+                // deferred left updates: refl is in bottom-first order (decreasing r0);
+                // column c gets, bottom first, every reflector with r0 + 1 <= c, i.e. a suffix
+                let cstart = refl[refl.len() - 1].0 + 1;
+                left_deferred(hr, &refl, cstart, w1);
             }
         };
+        let n = h.ncols();
+        let zr = z.nrows();
         match pending.take() {
             Some((pw0, pw, pblocks)) => {
-                let zr = z.nrows();
-                let r = rows_b.clamp(64.min(zr), zr);
+                // the previous window's U: first its left update of the columns this window
+                // adds (needed by the chase), then, overlapped with the chase, the rest: its
+                // left update of the columns beyond this window, its right update of the
+                // rows above it and of Z — all disjoint from this window's block of H
                 let up = uprev.as_ref().submatrix(0, 0, pw, pw);
-                let zs = z.rb_mut().submatrix_mut(0, pw0, zr, pw);
-                let (za, zb) = zs.split_at_row_mut(r);
-                rayon::join(
-                    || local(&mut ulo, &mut uhi),
-                    || gemm_right_blocks(up, &pblocks, za, Par::Seq),
-                );
+                let pw1 = pw0 + pw;
                 let t1 = now();
-                tl += t1 - t0;
-                gemm_right_blocks(up, &pblocks, zb, par);
+                if w1 > pw1 {
+                    gemm_left_t_blocks(
+                        up,
+                        &pblocks,
+                        h.rb_mut().submatrix_mut(pw0, pw1, pw, w1 - pw1),
+                        Par::Seq,
+                    );
+                }
                 tg += now() - t1;
+                let t2 = now();
+                let (left, right) = h.rb_mut().split_at_col_mut(w1);
+                let vert = left.submatrix_mut(0, pw0, pw0, pw);
+                let far = right.subrows_mut(pw0, pw);
+                let zs = z.rb_mut().submatrix_mut(0, pw0, zr, pw);
+                if two {
+                    // static split (deterministic): thread a chases, then takes the first ra
+                    // rows of Z; thread b the other rows of Z, the rows above and the far columns
+                    let c_rows = pipe_rows() * nb;
+                    let tot = zr + pw0 + (n - w1);
+                    let ra = (tot.saturating_sub(c_rows) / 2).min(zr) / 8 * 8;
+                    let (za, zb) = zs.split_at_row_mut(ra);
+                    let pb = &pblocks;
+                    rayon::join(
+                        || {
+                            local(&mut ulo, &mut uhi);
+                            gemm_right_blocks(up, pb, za, Par::Seq);
+                        },
+                        || {
+                            gemm_right_blocks(up, pb, zb, Par::Seq);
+                            gemm_right_blocks(up, pb, vert, Par::Seq);
+                            gemm_left_t_blocks(up, pb, far, Par::Seq);
+                        },
+                    );
+                    tl += now() - t2;
+                } else {
+                    gemm_right_blocks(up, &pblocks, zs, par);
+                    gemm_right_blocks(up, &pblocks, vert, par);
+                    gemm_left_t_blocks(up, &pblocks, far, par);
+                    let t3 = now();
+                    tg += t3 - t2;
+                    local(&mut ulo, &mut uhi);
+                    tl += now() - t3;
+                }
             }
             None => {
                 local(&mut ulo, &mut uhi);
                 tl += now() - t0;
             }
         }
-        let t1 = now();
         let blocks = u_blocks(&ulo, &uhi, ublk());
-        let n = h.ncols();
-        gemm_left_t_blocks(
-            u.rb(),
-            &blocks,
-            h.rb_mut().submatrix_mut(w0, w1, w, n - w1),
-            par,
-        );
-        gemm_right_blocks(u.rb(), &blocks, h.rb_mut().submatrix_mut(0, w0, w0, w), par);
-        if pipelined {
-            pending = Some((w0, w, blocks));
-        } else {
-            let zr = z.nrows();
+        if !two {
+            // one thread: apply this window's U at once
+            let t1 = now();
+            gemm_left_t_blocks(
+                u.rb(),
+                &blocks,
+                h.rb_mut().submatrix_mut(w0, w1, w, n - w1),
+                par,
+            );
+            gemm_right_blocks(u.rb(), &blocks, h.rb_mut().submatrix_mut(0, w0, w0, w), par);
             gemm_right_blocks(u.rb(), &blocks, z.rb_mut().submatrix_mut(0, w0, zr, w), par);
+            tg += now() - t1;
+            kr0 = kr1;
+            chunk += 1;
+            continue;
         }
-        tg += now() - t1;
+        pending = Some((w0, w, blocks));
         kr0 = kr1;
         chunk += 1;
     }
@@ -1083,7 +1169,16 @@ pub fn sweep(
         let t1 = now();
         let cur = chunk % 2;
         let up = ubufs[1 - cur].as_ref().submatrix(0, 0, pw, pw);
+        let n = h.ncols();
         let zr = z.nrows();
+        let pw1 = pw0 + pw;
+        gemm_left_t_blocks(
+            up,
+            &pblocks,
+            h.rb_mut().submatrix_mut(pw0, pw1, pw, n - pw1),
+            par,
+        );
+        gemm_right_blocks(up, &pblocks, h.rb_mut().submatrix_mut(0, pw0, pw0, pw), par);
         gemm_right_blocks(up, &pblocks, z.rb_mut().submatrix_mut(0, pw0, zr, pw), par);
         tg += now() - t1;
     }

@@ -3,7 +3,7 @@
 //! Sylvester equation A X − X B = C, take the QR factorisation of [X; −I], check the
 //! swap is backward stable, re-standardise the 2×2 blocks.
 
-use super::small::{standardize_block, Raw, SAFMIN, ULP};
+use super::small::{Raw, SAFMIN, ULP, standardize_block};
 
 /// Size (1 or 2) of the diagonal block starting at k.
 #[inline]

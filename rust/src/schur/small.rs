@@ -108,9 +108,7 @@ pub fn lanv2(
         // swap rows and columns
         cs = 0.0;
         sn = 1.0;
-        let temp = d;
-        d = a;
-        a = temp;
+        std::mem::swap(&mut d, &mut a);
         b = -c;
         c = 0.0;
     } else if (a - d) == 0.0 && b.signum() != c.signum() {
@@ -209,6 +207,9 @@ pub fn lanv2(
 }
 
 /// x ← c x + s y, y ← c y − s x over `len` elements with strides.
+///
+/// # Safety
+/// x and y must be valid for `len` elements at strides incx and incy and not overlap.
 #[inline]
 pub unsafe fn rot(len: usize, x: *mut f64, incx: usize, y: *mut f64, incy: usize, c: f64, s: f64) {
     unsafe {
@@ -277,5 +278,79 @@ pub fn quasi_eigs(t: Raw, lo: usize, hi: usize, re: &mut Vec<f64>, im: &mut Vec<
             im.push(0.0);
             k += 1;
         }
+    }
+}
+
+/// Apply I − u (t1, t2[, t3]) ᵀ-style reflector from the right to rows r0..r1 of the two or
+/// three adjacent columns c.. of `m`: with s = x + v0·y (+ v1·z):  x −= s·t1, y −= s·t2
+/// (, z −= s·t3), where (t1, t2, t3) = τ(1, v0, v1). Vectorised (AVX2/FMA when the CPU has
+/// it, chosen at run time; the same choice on every call, so results are reproducible).
+#[inline]
+pub fn refl_right_cols(m: Raw, c: usize, len: usize, r0: usize, r1: usize, tau: f64, v: [f64; 2]) {
+    if r1 <= r0 {
+        return;
+    }
+    let n = r1 - r0;
+    // SAFETY: the columns c..c+len are distinct (offsets ≥ ld ≥ nrows ≥ r1 apart), so the
+    // slices do not overlap
+    unsafe {
+        let x = std::slice::from_raw_parts_mut(m.col(c).add(r0), n);
+        let y = std::slice::from_raw_parts_mut(m.col(c + 1).add(r0), n);
+        #[cfg(target_arch = "x86_64")]
+        if fma_available() {
+            if len == 3 {
+                let z = std::slice::from_raw_parts_mut(m.col(c + 2).add(r0), n);
+                return refl3_fma(x, y, z, tau, v);
+            }
+            return refl2_fma(x, y, tau, v[0]);
+        }
+        if len == 3 {
+            let z = std::slice::from_raw_parts_mut(m.col(c + 2).add(r0), n);
+            refl3::<false>(x, y, z, tau, v);
+        } else {
+            refl2::<false>(x, y, tau, v[0]);
+        }
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+pub fn fma_available() -> bool {
+    static F: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
+    *F.get_or_init(|| is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma"))
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn refl3_fma(x: &mut [f64], y: &mut [f64], z: &mut [f64], tau: f64, v: [f64; 2]) {
+    refl3::<true>(x, y, z, tau, v)
+}
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn refl2_fma(x: &mut [f64], y: &mut [f64], tau: f64, v0: f64) {
+    refl2::<true>(x, y, tau, v0)
+}
+
+#[inline(always)]
+fn fmadd<const FMA: bool>(a: f64, b: f64, c: f64) -> f64 {
+    if FMA { a.mul_add(b, c) } else { a * b + c }
+}
+
+#[inline(always)]
+fn refl3<const FMA: bool>(x: &mut [f64], y: &mut [f64], z: &mut [f64], tau: f64, v: [f64; 2]) {
+    let (t1, t2, t3) = (tau, tau * v[0], tau * v[1]);
+    for ((a, b), c) in x.iter_mut().zip(y.iter_mut()).zip(z.iter_mut()) {
+        let s = fmadd::<FMA>(v[1], *c, fmadd::<FMA>(v[0], *b, *a));
+        *a = fmadd::<FMA>(-s, t1, *a);
+        *b = fmadd::<FMA>(-s, t2, *b);
+        *c = fmadd::<FMA>(-s, t3, *c);
+    }
+}
+#[inline(always)]
+fn refl2<const FMA: bool>(x: &mut [f64], y: &mut [f64], tau: f64, v0: f64) {
+    let (t1, t2) = (tau, tau * v0);
+    for (a, b) in x.iter_mut().zip(y.iter_mut()) {
+        let s = fmadd::<FMA>(v0, *b, *a);
+        *a = fmadd::<FMA>(-s, t1, *a);
+        *b = fmadd::<FMA>(-s, t2, *b);
     }
 }
