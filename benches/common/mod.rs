@@ -55,7 +55,7 @@ pub fn random_stable(n: usize, seed: u64) -> (Mat<f64>, Mat<f64>) {
     let s = 3.4 / (n as f64).sqrt();
     let mut a = Mat::from_fn(n, n, |_, _| (rng.gen::<f64>() - 0.5) * s);
     for i in 0..n {
-        a[(i, i)] = a[(i, i)] - 2.5;
+        a[(i, i)] -= 2.5;
     }
     let c = Mat::from_fn(n, n, |_, _| rng.gen::<f64>() - 0.5);
     let q = &c * c.transpose();
