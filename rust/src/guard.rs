@@ -4,10 +4,10 @@
 //! **Cancellation.** A caller (the Python binding) runs a solve on a worker thread with a
 //! token ([`with_token`]); the solve polls [`check`] at safe points (between the phases of the
 //! redesign pipeline, between the stages of a Lyapunov solve, in every recursion step of the
-//! quasi-triangular solve, between Newton steps) and returns an `Interrupted` error once the
-//! token is set. One call into a dependency (faer's Schur factorisation) cannot be
-//! interrupted; the binding therefore returns to the user at once and lets the worker stop at
-//! its next check.
+//! quasi-triangular solve, in every iteration of the Schur form's QR, between Newton steps)
+//! and returns an `Interrupted` error once the token is set. A single dense product or
+//! Hessenberg reduction cannot be interrupted; the binding therefore returns to the user at
+//! once and lets the worker stop at its next check.
 //!
 //! **Memory.** [`require`] compares an estimate of a solve's working memory with the memory
 //! the machine has available (`MemAvailable` in /proc/meminfo; no limit where that is

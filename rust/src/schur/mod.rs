@@ -181,9 +181,13 @@ fn schur_impl(a: MatRef<'_, f64>, par: Par, want_z: bool) -> Result<(RealSchur, 
     let t1 = Instant::now();
     multishift::multishift_qr(h.as_mut(), z.as_mut(), par, multishift::QrParams::default())
         .map_err(|i| {
-            Error::convergence(format!(
-                "A: the QR iteration for the real Schur form did not converge (eigenvalue {i})"
-            ))
+            if i == multishift::INTERRUPTED {
+                Error::new(crate::error::ErrorKind::Interrupted, "interrupted")
+            } else {
+                Error::convergence(format!(
+                    "A: the QR iteration for the real Schur form did not converge (eigenvalue {i})"
+                ))
+            }
         })?;
     for j in 0..n {
         for i in j + 2..n {

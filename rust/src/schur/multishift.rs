@@ -392,6 +392,9 @@ fn multishift_inner(
         if it > itmax {
             return Err(kbot as usize);
         }
+        if crate::guard::check().is_err() {
+            return Err(INTERRUPTED);
+        }
         let kb = kbot as usize;
         // locate the active block (deflate negligible subdiagonals on the way)
         let hr = Raw::new(h.rb_mut());
@@ -1188,3 +1191,6 @@ pub fn sweep(
     });
     let _ = block_size_at;
 }
+
+/// The error value of an iteration stopped by cancellation (`crate::guard`).
+pub const INTERRUPTED: usize = usize::MAX;
