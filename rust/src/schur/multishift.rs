@@ -12,26 +12,12 @@ use faer::prelude::*;
 use faer::{Accum, Mat, MatMut, MatRef, Par};
 use std::cell::RefCell;
 
-/// Phase clock: wall time, or this thread's on-CPU time when CPU_TIMERS is set (robust
-/// against other processes for single-threaded A/B runs).
+/// Phase clock (seconds since the first call), for the phase statistics.
 pub fn now() -> f64 {
-    static CPU: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
     static T0: std::sync::OnceLock<std::time::Instant> = std::sync::OnceLock::new();
-    if *CPU.get_or_init(|| false) {
-        std::fs::read_to_string("/proc/thread-self/schedstat")
-            .ok()
-            .and_then(|s| {
-                s.split_whitespace()
-                    .next()
-                    .and_then(|x| x.parse::<f64>().ok())
-            })
-            .map(|ns| ns * 1e-9)
-            .unwrap_or(0.0)
-    } else {
-        T0.get_or_init(std::time::Instant::now)
-            .elapsed()
-            .as_secs_f64()
-    }
+    T0.get_or_init(std::time::Instant::now)
+        .elapsed()
+        .as_secs_f64()
 }
 
 fn aed_lahqr_max() -> usize {
