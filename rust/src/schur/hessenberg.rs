@@ -277,6 +277,7 @@ pub fn reduce(a: MatMut<'_, f64>, par: Par) -> Vec<Panel> {
                 let sh = sh;
                 helper_loop(sh.0, sh.1, sh.2, sh.3)
             });
+            let _stop = StopOnDrop(&quit, h.thread().clone());
             let out = reduce_impl(
                 a,
                 par,
@@ -530,4 +531,15 @@ pub fn form_q(n: usize, panels: &[Panel], par: Par) -> Mat<f64> {
         );
     }
     q
+}
+
+/// Tells the Level-2 helper thread to stop when dropped — also on unwinding, so that the
+/// scope joining it cannot wait forever.
+struct StopOnDrop<'a>(&'a AtomicBool, std::thread::Thread);
+
+impl Drop for StopOnDrop<'_> {
+    fn drop(&mut self) {
+        self.0.store(true, Ordering::Release);
+        self.1.unpark();
+    }
 }
