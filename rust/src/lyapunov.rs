@@ -20,6 +20,7 @@ use crate::schur::real_schur;
 use crate::sylvester::{Ctx, trlyap};
 use faer::linalg::matmul::matmul;
 use faer::linalg::matmul::triangular::{self, BlockStructure};
+use faer::reborrow::ReborrowMut;
 use faer::{Accum, Mat, MatMut, MatRef, Par};
 use std::time::Instant;
 
@@ -114,7 +115,19 @@ pub(crate) fn residual_sym(
 ) -> f64 {
     let n = a.nrows();
     let mut w = Mat::<f64>::zeros(n, n);
-    matmul(w.as_mut(), Accum::Replace, a, x, 1.0, par);
+    residual_sym_in(a, x, q, par, w.as_mut())
+}
+
+/// [`residual_sym`] with `w` (n × n) as its workspace (no allocation).
+fn residual_sym_in(
+    a: MatRef<'_, f64>,
+    x: MatRef<'_, f64>,
+    q: MatRef<'_, f64>,
+    par: Par,
+    mut w: MatMut<'_, f64>,
+) -> f64 {
+    let n = a.nrows();
+    matmul(w.rb_mut(), Accum::Replace, a, x, 1.0, par);
     let mut s = 0.0;
     for j in 0..n {
         for i in 0..n {
@@ -252,7 +265,7 @@ impl LyapSolver {
                 info.cond_lower, CONDITION_MAX
             )));
         }
-        info.residual = residual_sym(a, x.as_ref(), q, par);
+        info.residual = residual_sym_in(a, x.as_ref(), q, par, w.as_mut());
         info.t_residual = t0.elapsed().as_secs_f64();
         if info.residual.is_nan() || info.residual > opts.residual_tol {
             return Err(Error::numerical(format!(
