@@ -220,6 +220,35 @@ mod tests {
     }
 
     #[test]
+    fn hessenberg_reduces_on_both_paths() {
+        // n = 600 with two threads takes the two-thread panel path, n = 100 the serial one
+        for (n, par) in [(100, Par::Seq), (600, Par::rayon(2)), (600, Par::Seq)] {
+            let a = rand_mat(n, 40 + n as u64);
+            let (h, q) = hessenberg(a.as_ref(), par);
+            for j in 0..n {
+                for i in j + 2..n {
+                    assert_eq!(h[(i, j)], 0.0);
+                }
+            }
+            let rec = &q * &h * q.transpose();
+            let err = (&rec - &a).norm_l2() / a.norm_l2();
+            let orth = (q.transpose() * &q - Mat::<f64>::identity(n, n)).norm_l2();
+            assert!(
+                err < 1e-14 * n as f64 && orth < 1e-14 * n as f64,
+                "n={n}: {err:e} {orth:e}"
+            );
+        }
+    }
+
+    #[test]
+    fn same_bits_every_run() {
+        let a = rand_mat(700, 77);
+        let s1 = real_schur(a.as_ref(), Par::rayon(2)).unwrap();
+        let s2 = real_schur(a.as_ref(), Par::rayon(2)).unwrap();
+        assert!(s1.t == s2.t && s1.z == s2.z);
+    }
+
+    #[test]
     fn abscissa_without_vectors_matches() {
         for (n, seed) in [(1, 1), (2, 2), (9, 3), (80, 4), (260, 5)] {
             let a = rand_mat(n, seed);
