@@ -12,8 +12,7 @@ use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
 /// Panel width (number of reflectors per block).
 fn block_size(n: usize) -> usize {
-    static P: std::sync::OnceLock<usize> = std::sync::OnceLock::new();
-    let b = *P.get_or_init(|| 32);
+    let b = 32;
     b.clamp(1, n.max(1))
 }
 
@@ -29,6 +28,11 @@ const PAR_ROWS: usize = 256;
 /// A second thread for the Level-2 products of the panels: it spins while a panel is being
 /// factored (the products come every few microseconds, too often for a pool's sleep/wake
 /// cycle) and parks during the GEMM updates, so at most two threads are busy at a time.
+/// Protocol: the owner writes `job` only while the helper is idle (done == seq), then
+/// publishes it by a Release store of seq + 1; the helper reads `job` after an Acquire load
+/// of the new seq and signals completion by a Release store to `done`, which the owner waits
+/// for (Acquire) before touching the job's memory again. Each row of y is computed by the
+/// same kernel whichever thread computes it, so results do not depend on the split timing.
 pub struct TeamRef<'s> {
     seq: &'s AtomicUsize,
     done: &'s AtomicUsize,
@@ -47,8 +51,7 @@ struct Job {
 }
 
 fn spin_limit() -> usize {
-    static P: std::sync::OnceLock<usize> = std::sync::OnceLock::new();
-    *P.get_or_init(|| 4000)
+    4000
 }
 
 fn helper_loop(
@@ -100,10 +103,7 @@ fn gemv_team(
     team: Option<&TeamRef<'_>>,
 ) {
     let m = a.nrows();
-    static SEQ: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
-    let seq = *SEQ.get_or_init(|| false);
     if let Some(t) = team
-        && !seq
         && m >= PAR_ROWS
         && a.row_stride() == 1
         && y.row_stride() == 1
@@ -145,7 +145,7 @@ fn gemv_team(
         }
         return;
     }
-    if !seq && team.is_none() && par.degree() > 1 && m >= PAR_ROWS {
+    if team.is_none() && par.degree() > 1 && m >= PAR_ROWS {
         let half = (m / 2).next_multiple_of(8).min(m);
         let (y0, y1) = y.split_at_row_mut(half);
         let (a0, a1) = a.split_at_row(half);
@@ -441,15 +441,6 @@ fn reduce_impl(mut a: MatMut<'_, f64>, par: Par, team: Option<TeamRef<'_>>) -> V
             );
         }
         let jt = j0 + nb; // first trailing column
-        // right update of the trailing columns, all rows: A[:, jt..] -= Y V[nb-1.., :]ᵀ
-        matmul(
-            a.rb_mut().submatrix_mut(0, jt, n, n - jt),
-            Accum::Add,
-            y.as_ref(),
-            v.as_ref().subrows(nb - 1, m - nb + 1).transpose(),
-            -1.0,
-            par,
-        );
         // right update of the panel columns j0+1..jt, rows 0..=j0
         if nb > 1 {
             matmul(
@@ -461,29 +452,17 @@ fn reduce_impl(mut a: MatMut<'_, f64>, par: Par, team: Option<TeamRef<'_>>) -> V
                 par,
             );
         }
-        // left update of the trailing columns, rows j0+1..: B -= V Tᵀ (Vᵀ B)
-        {
-            let mut b = a.rb_mut().submatrix_mut(j0 + 1, jt, m, n - jt);
-            let mut wm = Mat::<f64>::zeros(nb, n - jt);
-            matmul(
-                wm.as_mut(),
-                Accum::Replace,
-                v.as_ref().transpose(),
-                b.rb(),
-                1.0,
-                par,
-            );
-            let mut wt = Mat::<f64>::zeros(nb, n - jt);
-            matmul(
-                wt.as_mut(),
-                Accum::Replace,
-                t.as_ref().transpose(),
-                wm.as_ref(),
-                1.0,
-                par,
-            );
-            matmul(b.rb_mut(), Accum::Add, v.as_ref(), wt.as_ref(), -1.0, par);
-        }
+        // trailing columns: right update, all rows, A[:, jt..] -= Y V[nb-1.., :]ᵀ, then the
+        // left update of rows j0+1..: B -= V Tᵀ (Vᵀ B); per column half on two threads
+        trailing_update(
+            a.rb_mut().submatrix_mut(0, jt, n, n - jt),
+            y.as_ref(),
+            v.as_ref().subrows(nb - 1, m - nb + 1),
+            v.as_ref(),
+            t.as_ref(),
+            j0 + 1,
+            par,
+        );
         panels.push(Panel { j0, v, t });
         j0 += nb;
     }
@@ -501,36 +480,79 @@ pub fn form_q(n: usize, panels: &[Panel], par: Par) -> Mat<f64> {
     let mut q = Mat::<f64>::identity(n, n);
     for p in panels.iter().rev() {
         let m = n - p.j0 - 1;
-        let nb = p.v.ncols();
-        let mut qs = q.as_mut().submatrix_mut(p.j0 + 1, p.j0 + 1, m, m);
-        let mut wm = Mat::<f64>::zeros(nb, m);
-        matmul(
-            wm.as_mut(),
-            Accum::Replace,
-            p.v.as_ref().transpose(),
-            qs.rb(),
-            1.0,
-            par,
-        );
-        let mut wt = Mat::<f64>::zeros(nb, m);
-        matmul(
-            wt.as_mut(),
-            Accum::Replace,
-            p.t.as_ref(),
-            wm.as_ref(),
-            1.0,
-            par,
-        );
-        matmul(
-            qs.rb_mut(),
-            Accum::Add,
-            p.v.as_ref(),
-            wt.as_ref(),
-            -1.0,
-            par,
-        );
+        let qs = q.as_mut().submatrix_mut(p.j0 + 1, p.j0 + 1, m, m);
+        block_reflector_left(p.v.as_ref(), p.t.as_ref(), qs, par);
     }
     q
+}
+
+/// B ← (I − V T Vᵀ) B, the column halves of B on two threads (each half by three
+/// sequential GEMMs: one join instead of one per product).
+fn block_reflector_left(v: MatRef<'_, f64>, t: MatRef<'_, f64>, b: MatMut<'_, f64>, par: Par) {
+    let nc = b.ncols();
+    if par.degree() > 1 && nc >= 2 * PAR_ROWS {
+        let (b0, b1) = b.split_at_col_mut(nc / 2);
+        rayon::join(
+            || block_reflector_left(v, t, b0, Par::Seq),
+            || block_reflector_left(v, t, b1, Par::Seq),
+        );
+        return;
+    }
+    let nb = v.ncols();
+    let mut b = b;
+    let mut wm = Mat::<f64>::zeros(nb, nc);
+    matmul(wm.as_mut(), Accum::Replace, v.transpose(), b.rb(), 1.0, par);
+    let mut wt = Mat::<f64>::zeros(nb, nc);
+    matmul(wt.as_mut(), Accum::Replace, t, wm.as_ref(), 1.0, par);
+    matmul(b.rb_mut(), Accum::Add, v, wt.as_ref(), -1.0, par);
+}
+
+/// The trailing update of one panel on the columns of `b` (all n rows): b −= Y Vcᵀ (Vc: the
+/// rows of V belonging to these columns), then b[r0.., :] ← (I − V T Vᵀ)ᵀ b[r0.., :].
+fn trailing_update(
+    b: MatMut<'_, f64>,
+    y: MatRef<'_, f64>,
+    vc: MatRef<'_, f64>,
+    v: MatRef<'_, f64>,
+    t: MatRef<'_, f64>,
+    r0: usize,
+    par: Par,
+) {
+    let nc = b.ncols();
+    if par.degree() > 1 && nc >= 2 * PAR_ROWS {
+        let h = nc / 2;
+        let (b0, b1) = b.split_at_col_mut(h);
+        let (v0, v1) = vc.split_at_row(h);
+        rayon::join(
+            || trailing_update(b0, y, v0, v, t, r0, Par::Seq),
+            || trailing_update(b1, y, v1, v, t, r0, Par::Seq),
+        );
+        return;
+    }
+    let mut b = b;
+    matmul(b.rb_mut(), Accum::Add, y, vc.transpose(), -1.0, par);
+    let m = v.nrows();
+    let nb = v.ncols();
+    let mut bl = b.subrows_mut(r0, m);
+    let mut wm = Mat::<f64>::zeros(nb, nc);
+    matmul(
+        wm.as_mut(),
+        Accum::Replace,
+        v.transpose(),
+        bl.rb(),
+        1.0,
+        par,
+    );
+    let mut wt = Mat::<f64>::zeros(nb, nc);
+    matmul(
+        wt.as_mut(),
+        Accum::Replace,
+        t.transpose(),
+        wm.as_ref(),
+        1.0,
+        par,
+    );
+    matmul(bl.rb_mut(), Accum::Add, v, wt.as_ref(), -1.0, par);
 }
 
 /// Tells the Level-2 helper thread to stop when dropped — also on unwinding, so that the

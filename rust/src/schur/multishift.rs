@@ -21,23 +21,14 @@ pub fn now() -> f64 {
 }
 
 fn aed_lahqr_max() -> usize {
-    static P: std::sync::OnceLock<usize> = std::sync::OnceLock::new();
-    *P.get_or_init(|| NMIN)
+    NMIN
 }
 
 fn ublk() -> usize {
-    static P: std::sync::OnceLock<usize> = std::sync::OnceLock::new();
-    *P.get_or_init(|| 6)
-}
-/// The chase of one window, in rows of the window's GEMM updates (per bulge): balances the
-/// two threads' shares in the pipelined sweep.
-fn pipe_rows() -> usize {
-    static P: std::sync::OnceLock<usize> = std::sync::OnceLock::new();
-    *P.get_or_init(|| 22)
+    6
 }
 fn nstep_factor() -> f64 {
-    static P: std::sync::OnceLock<f64> = std::sync::OnceLock::new();
-    *P.get_or_init(|| 1.0)
+    1.5
 }
 
 /// Blocks smaller than this go to the double-shift QR.
@@ -187,8 +178,7 @@ fn with_work<R>(r: usize, c: usize, f: impl FnOnce(MatMut<'_, f64>) -> R) -> R {
 }
 /// Row/column panel size of the cache-blocked window updates.
 fn panel() -> usize {
-    static P: std::sync::OnceLock<usize> = std::sync::OnceLock::new();
-    *P.get_or_init(|| 256)
+    256
 }
 
 /// blk ← blk · U exploiting U's zero structure (column blocks with row ranges), in row
@@ -953,7 +943,7 @@ pub fn sweep(
     let mut ubufs = [Mat::<f64>::zeros(wmax, wmax), Mat::<f64>::zeros(wmax, wmax)];
     // pipelining (two threads): the Z update of chunk i runs (partly) on a second thread
     // while the first chases the bulges of chunk i+1 (disjoint memory: Z vs H)
-    // default on with ≥ 2 threads (NO_PIPE=1 disables). The row split is fixed (rows per bulge,
+    // default on with ≥ 2 threads. The row split is fixed (rows per bulge,
     // from the flop balance of the chase and the GEMM), not timed, so results are deterministic.
     let two = par.degree() > 1 && z.nrows() >= 256;
     type Blocks = Vec<(usize, usize, usize, usize)>;
@@ -986,6 +976,7 @@ pub fn sweep(
         let mut ulo: Vec<usize> = (0..w).collect();
         let mut uhi: Vec<usize> = (1..=w).collect();
         let hr = Raw::new(h.rb_mut());
+        let zraw = Raw::new(z.rb_mut());
         let prev = &mut prev;
         let mut local = |ulo: &mut Vec<usize>, uhi: &mut Vec<usize>| {
             // per chase step, bulges bottom first: delayed row, reflector, right update (rows
@@ -1099,23 +1090,75 @@ pub fn sweep(
                 let far = right.subrows_mut(pw0, pw);
                 let zs = z.rb_mut().submatrix_mut(0, pw0, zr, pw);
                 if two {
-                    // static split (deterministic): thread a chases, then takes the first ra
-                    // rows of Z; thread b the other rows of Z, the rows above and the far columns
-                    let c_rows = pipe_rows() * nb;
-                    let tot = zr + pw0 + (n - w1);
-                    let ra = (tot.saturating_sub(c_rows) / 2).min(zr) / 8 * 8;
-                    let (za, zb) = zs.split_at_row_mut(ra);
+                    // dynamic split: the GEMM work in fixed panels (Z rows, rows above, far
+                    // columns) taken from a shared counter by thread b at once and by thread a
+                    // after its chase; a panel's result does not depend on which thread
+                    // computes it, so the result is deterministic
+                    let _ = (vert, far, zs);
+                    let pbsz = panel();
+                    let nz_t = zr.div_ceil(pbsz);
+                    let nv_t = pw0.div_ceil(pbsz);
+                    let nf_t = (n - w1).div_ceil(pbsz);
+                    let ntask = nz_t + nv_t + nf_t;
+                    let next = std::sync::atomic::AtomicUsize::new(0);
                     let pb = &pblocks;
+                    let (hp, hld, zp, zld) = (hr.ptr as usize, hr.ld, zraw.ptr as usize, zraw.ld);
+                    let run = move |t: usize| {
+                        // SAFETY: the panels are disjoint from each other and from the block
+                        // of H the chase works on (rows/columns ≥ w0 and < w1)
+                        unsafe {
+                            let (hp, zp) = (hp as *mut f64, zp as *mut f64);
+                            if t < nz_t {
+                                let r = t * pbsz;
+                                let rb = pbsz.min(zr - r);
+                                let x = MatMut::from_raw_parts_mut(
+                                    zp.add(r + pw0 * zld),
+                                    rb,
+                                    pw,
+                                    1,
+                                    zld as isize,
+                                );
+                                gemm_right_blocks(up, pb, x, Par::Seq);
+                            } else if t < nz_t + nv_t {
+                                let r = (t - nz_t) * pbsz;
+                                let rb = pbsz.min(pw0 - r);
+                                let x = MatMut::from_raw_parts_mut(
+                                    hp.add(r + pw0 * hld),
+                                    rb,
+                                    pw,
+                                    1,
+                                    hld as isize,
+                                );
+                                gemm_right_blocks(up, pb, x, Par::Seq);
+                            } else {
+                                let c = (t - nz_t - nv_t) * pbsz;
+                                let cb = pbsz.min(n - w1 - c);
+                                let x = MatMut::from_raw_parts_mut(
+                                    hp.add(pw0 + (w1 + c) * hld),
+                                    pw,
+                                    cb,
+                                    1,
+                                    hld as isize,
+                                );
+                                gemm_left_t_blocks(up, pb, x, Par::Seq);
+                            }
+                        }
+                    };
+                    let worker = || {
+                        loop {
+                            let t = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                            if t >= ntask {
+                                break;
+                            }
+                            run(t);
+                        }
+                    };
                     rayon::join(
                         || {
                             local(&mut ulo, &mut uhi);
-                            gemm_right_blocks(up, pb, za, Par::Seq);
+                            worker();
                         },
-                        || {
-                            gemm_right_blocks(up, pb, zb, Par::Seq);
-                            gemm_right_blocks(up, pb, vert, Par::Seq);
-                            gemm_left_t_blocks(up, pb, far, Par::Seq);
-                        },
+                        worker,
                     );
                     tl += now() - t2;
                 } else {
