@@ -217,31 +217,9 @@ pub fn swap_blocks(t: Raw, v: Raw, j: usize, p: usize, q: usize) -> bool {
             t.set(j + r, c, buf[r]);
         }
     }
-    // columns j..j+w, rows 0..j : t · Q
-    for r in 0..j {
-        for c in 0..w {
-            let mut s = 0.0;
-            for l in 0..w {
-                s += t.get(r, j + l) * qm[l][c];
-            }
-            buf[c] = s;
-        }
-        for c in 0..w {
-            t.set(r, j + c, buf[c]);
-        }
-    }
-    for r in 0..v.nrows {
-        for c in 0..w {
-            let mut s = 0.0;
-            for l in 0..w {
-                s += v.get(r, j + l) * qm[l][c];
-            }
-            buf[c] = s;
-        }
-        for c in 0..w {
-            v.set(r, j + c, buf[c]);
-        }
-    }
+    // columns j..j+w, rows 0..j : t · Q; all rows of v: v · Q
+    mul_cols_right(t, j, j, w, &qm);
+    mul_cols_right(v, v.nrows, j, w, &qm);
     // the diagonal block itself
     for r in 0..w {
         for c in 0..w {
@@ -292,4 +270,21 @@ pub fn move_up(t: Raw, v: Raw, ifst: usize, ilst: usize) -> usize {
         nbf = nb_new;
     }
     here
+}
+
+/// Rows 0..rows, columns j..j+w of `x` ← themselves times the w × w matrix `qm` (w ≤ 4).
+fn mul_cols_right(x: Raw, rows: usize, j: usize, w: usize, qm: &[[f64; 4]; 4]) {
+    let mut buf = [0.0f64; 4];
+    for r in 0..rows {
+        for c in 0..w {
+            let mut s = 0.0;
+            for l in 0..w {
+                s += x.get(r, j + l) * qm[l][c];
+            }
+            buf[c] = s;
+        }
+        for c in 0..w {
+            x.set(r, j + c, buf[c]);
+        }
+    }
 }
