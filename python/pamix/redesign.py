@@ -1139,7 +1139,9 @@ def redesign(
         Return instead of raising when the optimum deletes the structure (M' singular).
     **options
         Solver options, see :func:`redesign_terms` (e.g. ``subspace``, ``products``,
-        ``rank_tol``, ``check_tol``, ``accept_failed``).
+        ``rank_tol``, ``check_tol``, ``accept_failed``), and ``reuse=earlier_result``: a
+        second redesign of the same ideal closed loop (other bounds, R, variables or
+        method) reuses its Lyapunov solution instead of solving again (checked).
 
     Returns
     -------
