@@ -275,7 +275,7 @@ fn care_plain(
     if let Some(k0) = k0 {
         let acl = a - b * k0;
         let s = spectral_abscissa(acl.as_ref());
-        if s >= 0.0 {
+        if s.is_nan() || s >= 0.0 {
             return Err(Error::input(format!(
                 "K0: A − B·K0 is not stable (max Re λ = {s:.3e}); Newton–Kleinman needs a stabilising start"
             )));
@@ -313,7 +313,7 @@ fn care_plain(
     }
     // Stable to working precision: −s above rounding of the eigenvalues (8 n ε ‖A‖_F).
     let s = spectral_abscissa(a);
-    if s >= -8.0 * n as f64 * f64::EPSILON * a.norm_l2() {
+    if s.is_nan() || s >= -8.0 * n as f64 * f64::EPSILON * a.norm_l2() {
         let why = match &why_not_sign {
             Some(w) => format!(
                 ". The sign-function start failed ({w}): (A, B) not stabilisable or (Q, A) not \
