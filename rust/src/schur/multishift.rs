@@ -225,48 +225,15 @@ fn gemm_right_blocks(
         r += rb;
     }
 }
-/// blk ← Uᵀ · blk exploiting U's zero structure, in column panels (two threads).
+/// blk ← Uᵀ · blk exploiting U's zero structure: [`gemm_right_blocks`] on the transpose
+/// (blkᵀ ← blkᵀ · U).
 fn gemm_left_t_blocks(
     u: MatRef<'_, f64>,
     blocks: &[(usize, usize, usize, usize)],
     blk: MatMut<'_, f64>,
     par: Par,
 ) {
-    let (w, m) = (blk.nrows(), blk.ncols());
-    if m == 0 || w == 0 {
-        return;
-    }
-    let pb = panel();
-    if par.degree() > 1 && m >= 2 * pb {
-        let half = m / 2;
-        let (a, b) = blk.split_at_col_mut(half);
-        rayon::join(
-            || gemm_left_t_blocks(u, blocks, a, Par::Seq),
-            || gemm_left_t_blocks(u, blocks, b, Par::Seq),
-        );
-        return;
-    }
-    let mut blk = blk;
-    let mut c = 0;
-    while c < m {
-        let cb = pb.min(m - c);
-        let mut x = blk.rb_mut().submatrix_mut(0, c, w, cb);
-        with_work(w, cb, |mut tmp| {
-            for &(c0, c1, r0, r1) in blocks {
-                count_flops(2 * cb * (c1 - c0) * (r1 - r0));
-                matmul(
-                    tmp.rb_mut().submatrix_mut(c0, 0, c1 - c0, cb),
-                    Accum::Replace,
-                    u.submatrix(r0, c0, r1 - r0, c1 - c0).transpose(),
-                    x.as_ref().submatrix(r0, 0, r1 - r0, cb),
-                    1.0,
-                    par,
-                );
-            }
-            x.copy_from(tmp.rb());
-        });
-        c += cb;
-    }
+    gemm_right_blocks(u, blocks, blk.transpose_mut(), par)
 }
 
 #[allow(clippy::too_many_arguments)]
