@@ -14,17 +14,31 @@ use std::time::Duration;
 
 use pamix_bench as common;
 
+/// Fewer, longer samples for the large sizes (seconds at 1,000 and at 2,000 states).
+fn sample_plan(
+    g: &mut criterion::BenchmarkGroup<'_, criterion::measurement::WallTime>,
+    n: usize,
+    secs_1000: u64,
+    secs_2000: u64,
+) {
+    if n >= 1000 {
+        g.sample_size(10);
+        g.measurement_time(Duration::from_secs(if n >= 2000 {
+            secs_2000
+        } else {
+            secs_1000
+        }));
+    } else {
+        g.sample_size(20);
+        g.measurement_time(Duration::from_secs(5));
+    }
+}
+
 fn bench_sizes(c: &mut Criterion) {
     let mut g = c.benchmark_group("lyap");
     for n in [100usize, 200, 500, 1000, 2000] {
         let (a, q) = common::chain(n / 2, 0.005, 0);
-        if n >= 1000 {
-            g.sample_size(10);
-            g.measurement_time(Duration::from_secs(if n >= 2000 { 60 } else { 20 }));
-        } else {
-            g.sample_size(20);
-            g.measurement_time(Duration::from_secs(5));
-        }
+        sample_plan(&mut g, n, 20, 60);
         g.bench_with_input(BenchmarkId::from_parameter(n), &n, |b, _| {
             b.iter(|| pamix::lyapunov::lyap(a.as_ref(), q.as_ref()).expect("lyap"))
         });
@@ -37,13 +51,7 @@ fn bench_schur(c: &mut Criterion) {
     let mut g = c.benchmark_group("schur");
     for n in [100usize, 500, 1000, 2000] {
         let (a, _) = common::chain(n / 2, 0.005, 0);
-        if n >= 1000 {
-            g.sample_size(10);
-            g.measurement_time(Duration::from_secs(if n >= 2000 { 45 } else { 15 }));
-        } else {
-            g.sample_size(20);
-            g.measurement_time(Duration::from_secs(5));
-        }
+        sample_plan(&mut g, n, 15, 45);
         g.bench_with_input(BenchmarkId::from_parameter(n), &n, |b, _| {
             b.iter(|| pamix::schur::real_schur(a.as_ref(), par).expect("schur"))
         });
