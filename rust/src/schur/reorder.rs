@@ -76,21 +76,7 @@ pub fn swap_blocks(t: Raw, v: Raw, j: usize, p: usize, q: usize) -> bool {
             return true;
         }
         let (cs, sn) = (t12 / r, g / r);
-        unsafe {
-            if j + 2 < n {
-                super::small::rot(
-                    n - j - 2,
-                    t.ptr.add(j + (j + 2) * t.ld),
-                    t.ld,
-                    t.ptr.add(j + 1 + (j + 2) * t.ld),
-                    t.ld,
-                    cs,
-                    sn,
-                );
-            }
-            super::small::rot(j, t.col(j), 1, t.col(j + 1), 1, cs, sn);
-            super::small::rot(v.nrows, v.col(j), 1, v.col(j + 1), 1, cs, sn);
-        }
+        super::small::rotate_pair(t, v, j, cs, sn);
         t.set(j, j, t22);
         t.set(j + 1, j + 1, t11);
         return true;

@@ -227,7 +227,6 @@ pub unsafe fn rot(len: usize, x: *mut f64, incx: usize, y: *mut f64, incy: usize
 /// the rest of `t` (columns k+2.., rows ..k) and to the columns k, k+1 of `v`.
 /// Returns the two eigenvalues (re1, im1, re2, im2).
 pub fn standardize_block(t: Raw, v: Raw, k: usize) -> (f64, f64, f64, f64) {
-    let n = t.ncols;
     let (a, b, c, d, r1, i1, r2, i2, cs, sn) = lanv2(
         t.get(k, k),
         t.get(k, k + 1),
@@ -238,6 +237,16 @@ pub fn standardize_block(t: Raw, v: Raw, k: usize) -> (f64, f64, f64, f64) {
     t.set(k, k + 1, b);
     t.set(k + 1, k, c);
     t.set(k + 1, k + 1, d);
+    rotate_pair(t, v, k, cs, sn);
+    (r1, i1, r2, i2)
+}
+
+/// The similarity by the rotation (cs, sn) in the plane (k, k+1), outside the 2×2 diagonal
+/// block itself: rows k, k+1 of `t` right of it, columns k, k+1 of `t` above it, and
+/// columns k, k+1 of `v`.
+pub fn rotate_pair(t: Raw, v: Raw, k: usize, cs: f64, sn: f64) {
+    let n = t.ncols;
+    // SAFETY: k + 1 < n; every pointer stays inside t's or v's columns k..n
     unsafe {
         if k + 2 < n {
             rot(
@@ -253,7 +262,6 @@ pub fn standardize_block(t: Raw, v: Raw, k: usize) -> (f64, f64, f64, f64) {
         rot(k, t.col(k), 1, t.col(k + 1), 1, cs, sn);
         rot(v.nrows, v.col(k), 1, v.col(k + 1), 1, cs, sn);
     }
-    (r1, i1, r2, i2)
 }
 
 /// Eigenvalues of the diagonal blocks of a quasi-triangular (standardised) matrix.
