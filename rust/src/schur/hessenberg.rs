@@ -180,18 +180,12 @@ unsafe fn gemv_raw(y: &mut [f64], a: *const f64, lda: usize, m: usize, x: &[f64]
     unsafe {
         #[cfg(target_arch = "x86_64")]
         {
-            if fma_available() {
+            if super::small::fma_available() {
                 return gemv_fma(y, a, lda, m, x);
             }
         }
         gemv_kernel::<false>(y, a, lda, m, x);
     }
-}
-
-#[cfg(target_arch = "x86_64")]
-fn fma_available() -> bool {
-    static F: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
-    *F.get_or_init(|| is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma"))
 }
 
 #[cfg(target_arch = "x86_64")]

@@ -321,6 +321,7 @@ pub fn refl_right_cols(m: Raw, c: usize, len: usize, r0: usize, r1: usize, tau: 
     }
 }
 
+/// Whether the CPU has AVX2 and FMA (detected once; the kernels dispatch on it).
 #[cfg(target_arch = "x86_64")]
 pub fn fma_available() -> bool {
     static F: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
