@@ -16,12 +16,6 @@ fn block_size(n: usize) -> usize {
     b.clamp(1, n.max(1))
 }
 
-thread_local! {
-    /// diagnostics: time in the Level-2 products and in the whole panel loops
-    pub static T_GEMV: std::cell::Cell<f64> = const { std::cell::Cell::new(0.0) };
-    pub static T_PANEL: std::cell::Cell<f64> = const { std::cell::Cell::new(0.0) };
-}
-
 /// Rows of the Level-2 products below which they stay on one thread.
 const PAR_ROWS: usize = 256;
 
@@ -307,7 +301,6 @@ fn reduce_impl(mut a: MatMut<'_, f64>, par: Par, team: Option<TeamRef<'_>>) -> V
         let mut y = Mat::<f64>::zeros(n, nb);
         let mut w = vec![0.0f64; nb];
         let mut tcol = Mat::<f64>::zeros(nb, 1);
-        let tp = super::multishift::now();
         for i in 0..nb {
             let c = j0 + i;
             if i > 0 {
@@ -365,7 +358,6 @@ fn reduce_impl(mut a: MatMut<'_, f64>, par: Par, team: Option<TeamRef<'_>>) -> V
                 v[(i + r, i)] = x[r];
             }
             // Y[j0+1.., i] = A[j0+1.., c+1..] v   (Level 2)
-            let tg = super::multishift::now();
             {
                 let (_, yrest) = y.as_mut().split_at_col_mut(i);
                 let yi = yrest.subcols_mut(0, 1).subrows_mut(j0 + 1, m);
@@ -377,7 +369,6 @@ fn reduce_impl(mut a: MatMut<'_, f64>, par: Par, team: Option<TeamRef<'_>>) -> V
                     team.as_ref(),
                 );
             }
-            T_GEMV.with(|c| c.set(c.get() + super::multishift::now() - tg));
             // T[0..i, i] = V[i.., 0..i]ᵀ v
             if i > 0 {
                 matmul(
@@ -413,7 +404,6 @@ fn reduce_impl(mut a: MatMut<'_, f64>, par: Par, team: Option<TeamRef<'_>>) -> V
             }
             t[(i, i)] = tau;
         }
-        T_PANEL.with(|c| c.set(c.get() + super::multishift::now() - tp));
         // Y[0..=j0, :] = A[0..=j0, j0+1..] V T
         if j0 + 1 > 0 {
             let mut tmp = Mat::<f64>::zeros(j0 + 1, nb);

@@ -12,14 +12,6 @@ use faer::prelude::*;
 use faer::{Accum, Mat, MatMut, MatRef, Par};
 use std::cell::RefCell;
 
-/// Phase clock (seconds since the first call), for the phase statistics.
-pub fn now() -> f64 {
-    static T0: std::sync::OnceLock<std::time::Instant> = std::sync::OnceLock::new();
-    T0.get_or_init(std::time::Instant::now)
-        .elapsed()
-        .as_secs_f64()
-}
-
 fn aed_lahqr_max() -> usize {
     NMIN
 }
@@ -37,29 +29,6 @@ pub const NMIN: usize = 75;
 pub const NIBBLE: usize = 14;
 const KEXSH: usize = 6;
 const KEXNW: usize = 5;
-
-#[derive(Default, Clone, Copy, Debug)]
-pub struct Stats {
-    pub t_sweep_local: f64,
-    pub t_sweep_gemm: f64,
-    pub t_aed_local: f64,
-    pub t_aed_gemm: f64,
-    pub t_small: f64,
-    pub sweeps: usize,
-    pub aeds: usize,
-    pub top_sweeps: usize,
-    pub top_aeds: usize,
-    pub top_aed_defl: usize,
-    pub top_shifts: usize,
-    pub depth: usize,
-}
-
-thread_local! {
-    pub static STATS: RefCell<Stats> = RefCell::new(Stats::default());
-}
-fn add_stat(f: impl FnOnce(&mut Stats)) {
-    STATS.with(|s| f(&mut s.borrow_mut()));
-}
 
 #[derive(Clone, Copy, Debug, Default)]
 pub struct QrParams {
@@ -158,12 +127,6 @@ fn u_blocks(ulo: &[usize], uhi: &[usize], p: usize) -> Vec<(usize, usize, usize,
     out
 }
 
-/// Flops of the sweep/AED GEMM updates (diagnostics; printed with FLOPS=1).
-pub static GEMM_FLOPS: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
-fn count_flops(f: usize) {
-    GEMM_FLOPS.fetch_add(f as u64, std::sync::atomic::Ordering::Relaxed);
-}
-
 thread_local! {
     static WORK: RefCell<Mat<f64>> = const { RefCell::new(Mat::new()) };
 }
@@ -210,7 +173,6 @@ fn gemm_right_blocks(
         let mut x = blk.rb_mut().submatrix_mut(r, 0, rb, w);
         with_work(rb, w, |mut tmp| {
             for &(c0, c1, r0, r1) in blocks {
-                count_flops(2 * rb * (c1 - c0) * (r1 - r0));
                 matmul(
                     tmp.rb_mut().submatrix_mut(0, c0, rb, c1 - c0),
                     Accum::Replace,
@@ -263,7 +225,6 @@ fn small_block(
     kbot: usize,
     par: Par,
 ) -> Result<(), usize> {
-    let t0 = now();
     let w = kbot - ktop + 1;
     let mut t = h.as_ref().submatrix(ktop, ktop, w, w).to_owned();
     let mut v = Mat::<f64>::identity(w, w);
@@ -272,7 +233,6 @@ fn small_block(
         .submatrix_mut(ktop, ktop, w, w)
         .copy_from(t.as_ref());
     apply_window(h, z, &v, ktop, par);
-    add_stat(|s| s.t_small += now() - t0);
     Ok(())
 }
 
@@ -291,10 +251,7 @@ pub fn multishift_qr(
     if n < NMIN {
         return lahqr(Raw::new(h.rb_mut()), Raw::new(z.rb_mut()), 0, n - 1);
     }
-    STATS.with(|s| s.borrow_mut().depth += 1);
-    let r = multishift_inner(h, z, par, params);
-    STATS.with(|s| s.borrow_mut().depth -= 1);
-    r
+    multishift_inner(h, z, par, params)
 }
 
 fn multishift_inner(
@@ -372,12 +329,6 @@ fn multishift_inner(
         }
         let (ls, ld) = aed(&mut h, &mut z, ktop, kb, nw, par, params, &mut sr, &mut si)?;
         kbot -= ld as isize;
-        add_stat(|s| {
-            if s.depth == 1 {
-                s.top_aeds += 1;
-                s.top_aed_defl += ld;
-            }
-        });
         let kb2 = kbot;
         let do_sweep = ld == 0
             || (100 * ld <= nw * NIBBLE && (kb2 - ktop as isize + 1) > NMIN.min(nwmax) as isize);
@@ -528,8 +479,6 @@ fn aed(
     sr: &mut Vec<f64>,
     si: &mut Vec<f64>,
 ) -> Result<(usize, usize), usize> {
-    let t0 = now();
-    add_stat(|s| s.aeds += 1);
     let nw = nw.min(kbot - ktop + 1);
     let kwtop = kbot + 1 - nw;
     let mut s = if kwtop == ktop {
@@ -620,7 +569,6 @@ fn aed(
     // shifts: eigenvalues of the undeflated part
     quasi_eigs(tr, 0, ns, sr, si);
     let ld = nw - ns;
-    let tl = now() - t0;
     if ns < nw || s == 0.0 {
         if ns > 1 && s != 0.0 {
             // reflect the spike back: w = V[0, 0..ns]
@@ -669,18 +617,11 @@ fn aed(
                 }
             }
         }
-        let t1 = now();
         h.rb_mut()
             .submatrix_mut(kwtop, kwtop, nw, nw)
             .copy_from(t.as_ref());
         apply_window(h, z, &v, kwtop, par);
-        add_stat(|st| {
-            st.t_aed_gemm += now() - t1;
-        });
     }
-    add_stat(|st| {
-        st.t_aed_local += tl + 0.0 * (now() - t0);
-    });
     Ok((ns, ld))
 }
 
@@ -885,13 +826,6 @@ pub fn sweep(
     si: &[f64],
     par: Par,
 ) {
-    add_stat(|s| {
-        s.sweeps += 1;
-        if s.depth == 1 {
-            s.top_sweeps += 1;
-            s.top_shifts += sr.len();
-        }
-    });
     let nb = sr.len() / 2;
     if nb == 0 {
         return;
@@ -904,8 +838,6 @@ pub fn sweep(
     let kr_first = ktop_i - 1 - 2 * (nb as isize - 1);
     let kr_last = kbot_i - 2;
     let mut kr0 = kr_first;
-    let mut tl = 0.0;
-    let mut tg = 0.0;
     let wmax = (nstep as usize + 2 * nb + 4).min(kbot - ktop + 2);
     let mut ubufs = [Mat::<f64>::zeros(wmax, wmax), Mat::<f64>::zeros(wmax, wmax)];
     // pipelining (two threads): the Z update of chunk i runs (partly) on a second thread
@@ -920,7 +852,6 @@ pub fn sweep(
     let mut prev: Vec<(f64, [f64; 2])> = vec![(0.0, [0.0; 2]); nb];
     let mut chunk = 0usize;
     while kr0 <= kr_last {
-        let t0 = now();
         let kr1 = (kr0 + nstep).min(kr_last + 1);
         let w0 = kr0.max(ktop_i) as usize;
         let kmax = (kr1 - 1 + 2 * (nb as isize - 1)).min(kbot_i - 2);
@@ -1041,7 +972,6 @@ pub fn sweep(
                 // rows above it and of Z — all disjoint from this window's block of H
                 let up = uprev.as_ref().submatrix(0, 0, pw, pw);
                 let pw1 = pw0 + pw;
-                let t1 = now();
                 if w1 > pw1 {
                     gemm_left_t_blocks(
                         up,
@@ -1050,8 +980,6 @@ pub fn sweep(
                         Par::Seq,
                     );
                 }
-                tg += now() - t1;
-                let t2 = now();
                 let (left, right) = h.rb_mut().split_at_col_mut(w1);
                 let vert = left.submatrix_mut(0, pw0, pw0, pw);
                 let far = right.subrows_mut(pw0, pw);
@@ -1127,26 +1055,20 @@ pub fn sweep(
                         },
                         worker,
                     );
-                    tl += now() - t2;
                 } else {
                     gemm_right_blocks(up, &pblocks, zs, par);
                     gemm_right_blocks(up, &pblocks, vert, par);
                     gemm_left_t_blocks(up, &pblocks, far, par);
-                    let t3 = now();
-                    tg += t3 - t2;
                     local(&mut ulo, &mut uhi);
-                    tl += now() - t3;
                 }
             }
             None => {
                 local(&mut ulo, &mut uhi);
-                tl += now() - t0;
             }
         }
         let blocks = u_blocks(&ulo, &uhi, ublk());
         if !two {
             // one thread: apply this window's U at once
-            let t1 = now();
             gemm_left_t_blocks(
                 u.rb(),
                 &blocks,
@@ -1155,7 +1077,6 @@ pub fn sweep(
             );
             gemm_right_blocks(u.rb(), &blocks, h.rb_mut().submatrix_mut(0, w0, w0, w), par);
             gemm_right_blocks(u.rb(), &blocks, z.rb_mut().submatrix_mut(0, w0, zr, w), par);
-            tg += now() - t1;
             kr0 = kr1;
             chunk += 1;
             continue;
@@ -1165,7 +1086,6 @@ pub fn sweep(
         chunk += 1;
     }
     if let Some((pw0, pw, pblocks)) = pending.take() {
-        let t1 = now();
         let cur = chunk % 2;
         let up = ubufs[1 - cur].as_ref().submatrix(0, 0, pw, pw);
         let n = h.ncols();
@@ -1179,12 +1099,7 @@ pub fn sweep(
         );
         gemm_right_blocks(up, &pblocks, h.rb_mut().submatrix_mut(0, pw0, pw0, pw), par);
         gemm_right_blocks(up, &pblocks, z.rb_mut().submatrix_mut(0, pw0, zr, pw), par);
-        tg += now() - t1;
     }
-    add_stat(|s| {
-        s.t_sweep_local += tl;
-        s.t_sweep_gemm += tg;
-    });
     let _ = block_size_at;
 }
 
