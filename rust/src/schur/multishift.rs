@@ -60,41 +60,6 @@ pub fn rec_window(nh: usize, ns: usize) -> usize {
     if nh <= 500 { ns } else { 3 * ns / 2 }
 }
 
-#[allow(dead_code)]
-fn gemm_left_t(u: &Mat<f64>, mut blk: MatMut<'_, f64>, par: Par) {
-    // blk ← uᵀ blk
-    if blk.nrows() == 0 || blk.ncols() == 0 {
-        return;
-    }
-    let mut tmp = Mat::<f64>::zeros(blk.nrows(), blk.ncols());
-    matmul(
-        tmp.as_mut(),
-        Accum::Replace,
-        u.as_ref().transpose(),
-        blk.as_ref(),
-        1.0,
-        par,
-    );
-    blk.copy_from(tmp.as_ref());
-}
-#[allow(dead_code)]
-fn gemm_right(u: &Mat<f64>, mut blk: MatMut<'_, f64>, par: Par) {
-    // blk ← blk u
-    if blk.nrows() == 0 || blk.ncols() == 0 {
-        return;
-    }
-    let mut tmp = Mat::<f64>::zeros(blk.nrows(), blk.ncols());
-    matmul(
-        tmp.as_mut(),
-        Accum::Replace,
-        blk.as_ref(),
-        u.as_ref(),
-        1.0,
-        par,
-    );
-    blk.copy_from(tmp.as_ref());
-}
-
 /// Apply the orthogonal `u` (size w) acting on indices lo..lo+w of the similarity:
 /// rows lo..lo+w of H right of the window (columns hi_col..n), columns lo..lo+w of H above
 /// the window (rows 0..lo), and columns lo..lo+w of Z.
