@@ -27,12 +27,16 @@ def lyap(A: object, Q: object, full_output: bool = False) -> Any:
     Q : (n, n) array_like
         Real symmetric matrix (relative asymmetry at most 1e-10).
     full_output : bool
-        Also return a dict with the quality of the solve: ``residual`` (the relative
-        residual below, checked ≤ 1e-10), ``condition_lower_bound`` (2‖A‖_F‖X‖_F/‖Q‖_F, a
-        lower bound of the condition number of X ↦ AX + XAᵀ; refused above 0.1/ε),
+        Also return a dict with the quality of the solve: ``condition`` (the condition
+        estimate of X ↦ AX + XAᵀ, the larger of 2ρ/min|λi + λj| from the spectrum and
+        2‖Â‖_F‖X̂‖_F/‖Q̂‖_F from the solution, both in the balanced frame), ``digits``
+        (≈ the significant digits of X that rounding leaves, −log₁₀(ε·condition)),
+        ``separation`` (min |λi + λj|), ``spectral_radius`` (max |λi|), ``balanced_norm``
+        (‖Â‖_F of the balanced A), ``condition_lower_bound`` (2‖Â‖_F‖X̂‖_F/‖Q̂‖_F alone),
+        ``residual`` (the relative residual of the balanced equation, checked ≤ 1e-10),
         ``max_re_eig`` (the spectral abscissa of ``A``, from its Schur form) and the
-        seconds per stage (``t_schur``, ``t_transform``, ``t_solve``, ``t_back``,
-        ``t_residual``).
+        seconds per stage (``t_schur`` — balancing and Schur form —, ``t_transform``,
+        ``t_solve``, ``t_back``, ``t_residual``).
 
     Returns
     -------
@@ -44,23 +48,32 @@ def lyap(A: object, Q: object, full_output: bool = False) -> Any:
     InputError
         Wrong shapes, non-finite entries, non-symmetric ``Q``.
     SingularProblemError
-        ``A`` has eigenvalues with :math:`\lambda_i + \lambda_j = 0` to working precision:
-        a pivot of a 1×1/2×2/4×4 diagonal-block system at most :math:`10\,\varepsilon\|A\|_F`,
-        or a computed ``X`` with :math:`2\|A\|_F\|X\|_F/\|Q\|_F > 0.1/\varepsilon`
-        (a lower bound of the condition number).
+        No unique solution to working precision: X would be noise. Decided by the
+        equation's own conditioning — the spectral bound 2ρ/min|λi + λj| or the bound
+        2‖Â‖_F‖X̂‖_F/‖Q̂‖_F above 0.1/ε ≈ 4.5e14 — never by the norm of the unbalanced
+        ``A`` (a stable structural loop in SI units is not refused for its ‖A‖_F ~ 1e10).
     NumericalError
         The relative residual of the computed ``X`` exceeds 1e-10 (it is checked on every call).
 
+    Warns
+    -----
+    AccuracyWarning
+        Fewer than 6 significant digits are left (condition estimate above ≈ 4.5e9):
+        the answer is returned, but judge it by ``info["digits"]``.
+
     Notes
     -----
-    Bartels–Stewart on the Rust core: pamix's own real Schur form :math:`A = U T U^T`
+    Balanced Bartels–Stewart on the Rust core: a diagonal similarity
+    :math:`\hat A = D^{-1} A D` by powers of two (LAPACK's xGEBAL 'S': exact, and it brings
+    ‖A‖ to the scale of the spectrum, which structural state matrices in SI units miss by
+    up to five orders), pamix's own real Schur form :math:`\hat A = U T U^T`
     (:func:`schur`: blocked Hessenberg reduction + small-bulge multishift QR with
-    aggressive early deflation), :math:`C = U^T Q U` (from the rows and columns of ``Q``
+    aggressive early deflation), :math:`C = U^T \hat Q U` (from the rows and columns of ``Q``
     that are not zero; upper triangle only), a recursive quasi-triangular
     solve of :math:`T Y + Y T^T + C = 0` whose work is matrix products (level 3),
-    :math:`X = U Y U^T` (exactly symmetric), then the relative residual
-    :math:`\|AX + XA^T + Q\|_F / (2\|A\|_F\|X\|_F + \|Q\|_F)`. The GIL is released and both
-    cores are used for the products.
+    :math:`\hat X = U Y U^T` (exactly symmetric), the relative residual
+    :math:`\|\hat A\hat X + \hat X\hat A^T + \hat Q\|_F / (2\|\hat A\|_F\|\hat X\|_F + \|\hat Q\|_F)`,
+    then :math:`X = D \hat X D`. The GIL is released and both cores are used for the products.
 
     Examples
     --------
@@ -76,7 +89,29 @@ def lyap(A: object, Q: object, full_output: bool = False) -> Any:
     if a.shape[0] != a.shape[1]:
         raise_square("A", a)
     q = as_matrix("Q", Q, (a.shape[0], a.shape[0]))
-    return _core.lyap(a, q, full_output)
+    return _with_accuracy(_core.lyap(a, q, True), full_output)
+
+
+# Fewer significant digits than this in X raise an AccuracyWarning.
+MIN_DIGITS = 6.0
+
+
+def _with_accuracy(out: tuple[np.ndarray, dict[str, Any]], full_output: bool) -> Any:
+    """Warn when the solve's condition estimate leaves fewer than ``MIN_DIGITS`` digits."""
+    x, info = out
+    if info["digits"] < MIN_DIGITS:
+        import warnings
+
+        from .errors import AccuracyWarning
+
+        warnings.warn(
+            f"lyap: about {info['digits']:.1f} significant digits left in X (condition "
+            f"estimate {info['condition']:.2e}: min |λi + λj| = {info['separation']:.2e} "
+            f"against max |λi| = {info['spectral_radius']:.2e})",
+            AccuracyWarning,
+            stacklevel=3,
+        )
+    return (x, info) if full_output else x
 
 
 class LyapunovSolver:
@@ -116,7 +151,7 @@ class LyapunovSolver:
     def solve(self, Q: object, full_output: bool = False) -> Any:
         """X solving A X + X Aᵀ + Q = 0 (``(X, info)`` with ``full_output``, as :func:`lyap`)."""
         q = as_matrix("Q", Q, (self.n, self.n))
-        return self._core.solve(q, full_output)
+        return _with_accuracy(self._core.solve(q, True), full_output)
 
     def __repr__(self) -> str:
         return f"LyapunovSolver(n={self.n}, max_re_eig={self.max_re_eig:.4g})"

@@ -1,39 +1,45 @@
 //! Continuous Lyapunov equation  A X + X Aᵀ + Q = 0  (python-control's `lyap`, paper Eq. 30).
 //!
-//! Bartels–Stewart with a recursive (level-3) quasi-triangular solve:
-//! 1. real Schur form A = U T Uᵀ (faer's Hessenberg reduction + multishift QR, `schur.rs`);
-//! 2. C = Uᵀ Q U (two matrix products, the second one only its upper triangle);
+//! Balanced Bartels–Stewart with a recursive (level-3) quasi-triangular solve:
+//! 0. a diagonal similarity Â = D⁻¹ A D by powers of two ([`balance`], LAPACK's xGEBAL 'S'):
+//!    exact in floating point, and it brings ‖Â‖ to the scale of the spectrum (a structural
+//!    state matrix in SI units has ‖A‖_F up to 10⁵ × its spectral radius); the equation
+//!    solved is Â X̂ + X̂ Âᵀ + Q̂ = 0 with Q̂ = D⁻¹ Q D⁻¹ and X = D X̂ D;
+//! 1. real Schur form Â = U T Uᵀ (pamix's own, `schur/`);
+//! 2. C = −Uᵀ Q̂ U (from the rows and columns of Q that are not zero, upper triangle);
 //! 3. T Y + Y Tᵀ + C = 0 by the recursive kernel of `sylvester.rs` (RECSY-style: the work
 //!    is in matrix products, 1×1/2×2 diagonal blocks are never split);
-//! 4. X = U Y Uᵀ (the second product only its upper triangle, mirrored: X is exactly symmetric);
-//! 5. the relative residual ‖A X + X Aᵀ + Q‖_F / (2‖A‖_F‖X‖_F + ‖Q‖_F), one more product.
+//! 4. X̂ = U Y Uᵀ (the second product only its upper triangle, mirrored: exactly symmetric);
+//! 5. the relative residual ‖Â X̂ + X̂ Âᵀ + Q̂‖_F / (2‖Â‖_F‖X̂‖_F + ‖Q̂‖_F), one more product.
 //!
-//! Tolerances: λi + λj is treated as zero (no unique solution, `Singular`) when a pivot of a
-//! 1×1/2×2/4×4 diagonal-block system is at most 10·ε·‖A‖_F, or when the computed X has
-//! 2‖A‖_F‖X‖_F/‖Q‖_F > 0.1/ε (a lower bound of the condition number: singular to working
-//! precision); an answer whose relative residual exceeds [`RESIDUAL_TOL`] (default 1e-10)
-//! is refused (`Numerical`).
+//! When is there no unique solution? The equation is decided by its own conditioning, never
+//! by the norm of an unbalanced A. The operator X ↦ ÂX + XÂᵀ has the eigenvalues λi + λj;
+//! with sep_λ = min |λi + λj| and ρ = max |λi| (read off T), 2ρ / sep_λ is a lower bound of
+//! its condition number. The equation is refused (`Singular`) when that bound, or
+//! 2‖Â‖_F‖X̂‖_F/‖Q̂‖_F (the bound X itself gives), exceeds [`CONDITION_MAX`] = 0.1/ε: then
+//! rounding alone could move X by more than its size, and X would be noise. Below it the
+//! answer is returned with `LyapInfo::condition` and `LyapInfo::digits` (≈ the significant
+//! digits left, −log₁₀(ε·condition)). The small block systems of the kernel never refuse:
+//! a pivot below ε × the block's own scale is replaced by that floor (as LAPACK's xLASY2
+//! does), and the residual test catches an answer it spoiled. An X whose relative residual
+//! exceeds [`RESIDUAL_TOL`] (default 1e-10) is refused (`Numerical`).
 
 use crate::check;
 use crate::error::{Error, ErrorKind, Result};
 use crate::schur::real_schur;
-use crate::sylvester::{Ctx, trlyap};
+use crate::sylvester::{Ctx, refuse_if_noise, spectral_separation, trlyap};
 use faer::linalg::matmul::matmul;
 use faer::linalg::matmul::triangular::{self, BlockStructure};
-use faer::reborrow::ReborrowMut;
+use faer::reborrow::{Reborrow, ReborrowMut};
 use faer::{Accum, Mat, MatMut, MatRef, Par};
 use std::time::Instant;
 
 /// Default largest accepted relative residual of the computed X.
 pub const RESIDUAL_TOL: f64 = 1e-10;
 
-/// A pivot of a diagonal-block system (the discrete analogue of λi + λj) at most
-/// `SINGULAR_PIVOT · ε · ‖A‖_F` means λi + λj = 0 to working precision.
-pub const SINGULAR_PIVOT: f64 = 10.0;
-
-/// Largest accepted lower bound 2‖A‖_F‖X‖_F / ‖Q‖_F of the condition number of
-/// X ↦ A X + X Aᵀ: beyond 0.1/ε the equation is singular to working precision
-/// (λi + λj = 0 perturbed by rounding), and X is noise.
+/// Largest accepted lower bound of the condition number of X ↦ Â X + X Âᵀ (balanced):
+/// beyond 0.1/ε the equation is singular to working precision (λi + λj = 0 perturbed by
+/// rounding, or extreme non-normality), and X is noise.
 pub const CONDITION_MAX: f64 = 0.1 / f64::EPSILON;
 
 /// The parallelism of every product and factorisation in the core: as many tasks as the
@@ -53,32 +59,54 @@ pub struct LyapOptions {
     /// Refuse (error `Numerical`) an X whose relative residual exceeds this; `f64::INFINITY`
     /// accepts any finite X (the residual is still computed and reported).
     pub residual_tol: f64,
-    /// A pivot of a diagonal-block system at most `singular_pivot · ε · ‖A‖_F` is an error
-    /// (`Singular`; default [`SINGULAR_PIVOT`]). 0 refuses only exact zeros and leaves a
-    /// nearly singular equation to the condition bound ([`CONDITION_MAX`]) and the residual
-    /// test — for callers that verify the answer themselves (Newton–Kleinman's closed loops,
-    /// where ‖A − B·K‖ can be 1e7 × the smallest |λi + λj| of a lightly damped mode).
-    pub singular_pivot: f64,
+    /// One step of iterative refinement (the residual of the balanced equation solved with the
+    /// same Schur form, X̂ ← X̂ + δ): `None` decides by itself — refine when the spectral
+    /// condition leaves fewer than [`REFINE_BELOW_DIGITS`] digits —, `Some(b)` always / never.
+    pub refine: Option<bool>,
 }
+
+/// With `refine: None`, a solve whose spectral digit estimate is below this is refined once.
+/// Lightly damped structures with wide spectra lose digits in the unrefined solve beyond what
+/// their spectrum predicts (a 1,600-state SI tower: 9.5e-7 relative error unrefined, 3e-9
+/// after the step, against an extended-precision reference).
+pub const REFINE_BELOW_DIGITS: f64 = 10.0;
 
 impl Default for LyapOptions {
     fn default() -> Self {
         Self {
             parallelism: default_parallelism(),
             residual_tol: RESIDUAL_TOL,
-            singular_pivot: SINGULAR_PIVOT,
+            refine: None,
         }
     }
 }
 
-/// What [`lyap_with`] measured: the relative residual and the seconds spent in each phase.
+/// What [`lyap_with`] measured: the conditioning, the relative residual and the seconds
+/// spent in each phase. Norms and residual are those of the balanced equation (module docs).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct LyapInfo {
-    /// ‖A X + X Aᵀ + Q‖_F / (2‖A‖_F‖X‖_F + ‖Q‖_F) of the returned X.
+    /// ‖Â X̂ + X̂ Âᵀ + Q̂‖_F / (2‖Â‖_F‖X̂‖_F + ‖Q̂‖_F) of the returned X (balanced frame).
     pub residual: f64,
-    /// 2‖A‖_F‖X‖_F / ‖Q‖_F, a lower bound of the condition number of X ↦ A X + X Aᵀ
-    /// (0 when Q = 0).
+    /// 2‖Â‖_F‖X̂‖_F / ‖Q̂‖_F, the normwise condition bound X itself gives (0 when Q = 0).
+    /// For structural loops it is orders above the error actually made (arbitrary
+    /// perturbations of the zero blocks of A, which rounding never makes): reported, not
+    /// used to refuse.
     pub cond_lower: f64,
+    /// min |λi + λj| over all pairs of eigenvalues of A (the separation of the spectrum
+    /// from the imaginary-axis mirror; 0: no unique solution).
+    pub separation: f64,
+    /// max |λi|, the spectral radius of A.
+    pub spectral_radius: f64,
+    /// ‖Â‖_F of the balanced A (‖A‖_F of the unbalanced one can be orders larger).
+    pub balanced_norm: f64,
+    /// The spectral condition estimate 2ρ / sep_λ: X carries about −log₁₀(ε · condition)
+    /// significant digits ([`LyapInfo::digits`]).
+    pub condition: f64,
+    /// ‖δ‖_F / ‖X̂‖_F of the refinement step when one was taken (a measured estimate of the
+    /// unrefined solve's error), else 0.
+    pub correction: f64,
+    /// Whether a refinement step was taken.
+    pub refined: bool,
     /// Largest real part of the eigenvalues of A, read from its real Schur form (free: the
     /// Newton–Kleinman iteration uses it to check that each closed loop is stable).
     pub max_re_eig: f64,
@@ -92,6 +120,82 @@ pub struct LyapInfo {
     pub t_back: f64,
     /// Residual check.
     pub t_residual: f64,
+}
+
+impl LyapInfo {
+    /// Significant digits of X that rounding leaves, −log₁₀(ε · condition), in [0, 16].
+    pub fn digits(&self) -> f64 {
+        if self.condition <= 0.0 {
+            return 16.0;
+        }
+        (-(f64::EPSILON * self.condition).log10()).clamp(0.0, 16.0)
+    }
+}
+
+/// Diagonal balancing (powers of 2, no permutation): LAPACK's xGEBAL with job 'S' (the
+/// 2-norm criterion of LAPACK ≥ 3.5). Returns d such that D⁻¹ A D, D = diag(d), has rows
+/// and columns of comparable 2-norms. Exact in floating point (only exponents change).
+///
+/// Structural state matrices A = [0 I; −M⁻¹K −M⁻¹D] have ‖A‖ ~ ω_max² while their spectrum
+/// has modulus ≤ ω_max; balancing removes that gap. One sweep is O(n²); sweeps stop when no
+/// scaling lowers a row-plus-column norm by 5 %.
+pub fn balance(a: MatRef<'_, f64>) -> Vec<f64> {
+    const RADIX: f64 = 2.0;
+    let n = a.nrows();
+    let mut d = vec![1.0f64; n];
+    if n < 2 {
+        return d;
+    }
+    let (sfmin, sfmax) = (
+        f64::MIN_POSITIVE / f64::EPSILON,
+        f64::EPSILON / f64::MIN_POSITIVE,
+    );
+    for _sweep in 0..100 {
+        let mut changed = false;
+        for i in 0..n {
+            // 2-norms of column i and row i of D⁻¹ A D (diagonal included, as LAPACK 3.5+).
+            let (mut c2, mut r2) = (0.0f64, 0.0f64);
+            for j in 0..n {
+                let vc = a[(j, i)] * (d[i] / d[j]);
+                let vr = a[(i, j)] * (d[j] / d[i]);
+                c2 += vc * vc;
+                r2 += vr * vr;
+            }
+            let (mut c, mut r) = (c2.sqrt(), r2.sqrt());
+            if c == 0.0 || r == 0.0 || !c.is_finite() || !r.is_finite() {
+                continue;
+            }
+            let s = c + r;
+            let mut f = 1.0f64;
+            let mut g = r / RADIX;
+            while c < g && f < sfmax && c < sfmax && r > sfmin && g > sfmin {
+                f *= RADIX;
+                c *= RADIX;
+                r /= RADIX;
+                g /= RADIX;
+            }
+            g = c / RADIX;
+            while g >= r && r < sfmax && f > sfmin && c > sfmin && g > sfmin {
+                f /= RADIX;
+                c /= RADIX;
+                g /= RADIX;
+                r *= RADIX;
+            }
+            if c + r >= 0.95 * s {
+                continue;
+            }
+            let di = d[i] * f;
+            if !(di.is_normal() && (1.0 / di).is_normal()) {
+                continue;
+            }
+            d[i] = di;
+            changed = true;
+        }
+        if !changed {
+            break;
+        }
+    }
+    d
 }
 
 /// Relative residual ‖A X + X Aᵀ + Q‖_F / (2‖A‖_F‖X‖_F + ‖Q‖_F) (any square X).
@@ -115,44 +219,49 @@ pub(crate) fn residual_sym(
 ) -> f64 {
     let n = a.nrows();
     let mut w = Mat::<f64>::zeros(n, n);
-    residual_sym_in(a, x, q, par, w.as_mut())
+    residual_sym_in(a, x, q, None, par, w.as_mut())
 }
 
-/// [`residual_sym`] with `w` (n × n) as its workspace (no allocation).
+/// [`residual_sym`] with `w` (n × n) as its workspace (no allocation), for Q̂ = D⁻¹ Q D⁻¹
+/// when `dq` = Some(d) (Q is read scaled on the fly: no copy of it).
 fn residual_sym_in(
     a: MatRef<'_, f64>,
     x: MatRef<'_, f64>,
     q: MatRef<'_, f64>,
+    dq: Option<&[f64]>,
     par: Par,
     mut w: MatMut<'_, f64>,
 ) -> f64 {
     let n = a.nrows();
     matmul(w.rb_mut(), Accum::Replace, a, x, 1.0, par);
-    let mut s = 0.0;
+    let qs = |i: usize, j: usize| match dq {
+        Some(d) => q[(i, j)] / (d[i] * d[j]),
+        None => q[(i, j)],
+    };
+    let (mut s, mut nq) = (0.0, 0.0);
     for j in 0..n {
         for i in 0..n {
-            let v = w[(i, j)] + w[(j, i)] + q[(i, j)];
+            let qij = qs(i, j);
+            let v = w[(i, j)] + w[(j, i)] + qij;
             s += v * v;
+            nq += qij * qij;
         }
     }
-    let den = 2.0 * a.norm_l2() * x.norm_l2() + q.norm_l2();
+    let den = 2.0 * a.norm_l2() * x.norm_l2() + nq.sqrt();
     if den == 0.0 { 0.0 } else { s.sqrt() / den }
-}
-
-fn mirror_upper(y: MatMut<'_, f64>) {
-    crate::sylvester::mirror_upper(y)
 }
 
 /// Solve A X + X Aᵀ + Q = 0 for square real A and symmetric Q; returns symmetric X.
 ///
-/// Errors: shapes, non-finite entries, non-symmetric Q (`Input`); λi(A) + λj(A) ≈ 0
-/// (`Singular`); residual above [`RESIDUAL_TOL`] (`Numerical`); QR non-convergence
-/// (`Convergence`).
+/// Errors: shapes, non-finite entries, non-symmetric Q (`Input`); no unique solution to
+/// working precision (`Singular`, module docs); residual above [`RESIDUAL_TOL`]
+/// (`Numerical`); QR non-convergence (`Convergence`).
 pub fn lyap(a: MatRef<'_, f64>, q: MatRef<'_, f64>) -> Result<Mat<f64>> {
     lyap_with(a, q, &LyapOptions::default()).map(|(x, _)| x)
 }
 
-/// [`lyap`] with options, also returning the residual and the time of each phase.
+/// [`lyap`] with options, also returning the conditioning, the residual and the time of
+/// each phase.
 pub fn lyap_with(
     a: MatRef<'_, f64>,
     q: MatRef<'_, f64>,
@@ -161,36 +270,50 @@ pub fn lyap_with(
     LyapSolver::new(a, opts)?.solve(q, opts)
 }
 
-/// A Lyapunov solver for one A: its real Schur form, computed once, serves every right-hand
-/// side (`lqr`'s Newton steps with a repeated closed loop, OVC, repeated redesigns of one
-/// loop). [`lyap_with`] is `LyapSolver::new(a)?.solve(q)`.
+/// A Lyapunov solver for one A: its balancing and real Schur form, computed once, serve
+/// every right-hand side (`lqr`'s Newton steps with a repeated closed loop, OVC, repeated
+/// redesigns of one loop). [`lyap_with`] is `LyapSolver::new(a)?.solve(q)`.
 pub struct LyapSolver {
-    a: Mat<f64>,
+    /// The balanced Â = D⁻¹ A D (for the residual check).
+    ab: Mat<f64>,
+    /// The diagonal of D (powers of two).
+    d: Vec<f64>,
     schur: crate::schur::RealSchur,
+    separation: f64,
+    spectral_radius: f64,
+    balanced_norm: f64,
     t_schur: f64,
 }
 
 impl LyapSolver {
-    /// Check A (square, finite) and compute its real Schur form A = U T Uᵀ.
+    /// Check A (square, finite), balance it and compute the real Schur form Â = U T Uᵀ.
     pub fn new(a: MatRef<'_, f64>, opts: &LyapOptions) -> Result<LyapSolver> {
         let n = check::square("A", a)?;
         check::finite("A", a)?;
         crate::guard::require("lyap", crate::guard::lyap_bytes(n))?;
         crate::guard::check()?;
         let t0 = Instant::now();
-        let schur = real_schur(a, opts.parallelism)?;
+        let d = balance(a);
+        let ab = Mat::<f64>::from_fn(n, n, |i, j| a[(i, j)] * (d[j] / d[i]));
+        let schur = real_schur(ab.as_ref(), opts.parallelism)?;
+        let (separation, scale) = spectral_separation(&schur.eigenvalues(), None);
+        let spectral_radius = 0.5 * scale;
         let t_schur = t0.elapsed().as_secs_f64();
         crate::guard::check()?;
         Ok(LyapSolver {
-            a: a.to_owned(),
+            balanced_norm: ab.norm_l2(),
+            ab,
+            d,
             schur,
+            separation,
+            spectral_radius,
             t_schur,
         })
     }
 
     /// The order n of A.
     pub fn n(&self) -> usize {
-        self.a.nrows()
+        self.ab.nrows()
     }
 
     /// Largest real part of the eigenvalues of A (from its Schur form).
@@ -198,10 +321,21 @@ impl LyapSolver {
         self.schur.max_re_eig()
     }
 
+    /// The lower bound 2ρ / min |λi + λj| of the condition number that the spectrum gives
+    /// (∞ when some λi + λj = 0 exactly).
+    pub fn spectral_condition(&self) -> f64 {
+        crate::sylvester::spectral_condition(self.separation, 2.0 * self.spectral_radius)
+    }
+
+    /// `Singular` when the spectrum alone shows that X would be noise (module docs).
+    fn check_unique(&self) -> Result<()> {
+        refuse_if_noise("A", self.separation, 2.0 * self.spectral_radius)
+    }
+
     /// Solve A X + X Aᵀ + Q = 0 with the stored Schur form (module docs for the checks).
     pub fn solve(&self, q: MatRef<'_, f64>, opts: &LyapOptions) -> Result<(Mat<f64>, LyapInfo)> {
-        let a = self.a.as_ref();
-        let n = a.nrows();
+        let ab = self.ab.as_ref();
+        let n = ab.nrows();
         check::shape("Q", q, Some(n), Some(n))?;
         check::symmetric("Q", q)?;
         let mut info = LyapInfo {
@@ -211,79 +345,140 @@ impl LyapSolver {
         if n == 0 {
             return Ok((Mat::zeros(0, 0), info));
         }
-        let par = opts.parallelism;
-        info.t_schur = self.t_schur;
-        let (t, u) = (self.schur.t.as_ref(), self.schur.z.as_ref());
+        info.separation = self.separation;
+        info.spectral_radius = self.spectral_radius;
+        info.balanced_norm = self.balanced_norm;
         info.max_re_eig = self.schur.max_re_eig();
-        // C = −Uᵀ Q U, upper triangle (the kernel reads only that).
+        self.check_unique()?;
+        let par = opts.parallelism;
+        let d = self.d.as_slice();
+        info.t_schur = self.t_schur;
+        // X̂ from the balanced right-hand side D⁻¹ Q D⁻¹ (read scaled, never copied).
+        let mut w = Mat::<f64>::zeros(n, n);
+        let mut x = self.solve_balanced(q, d, w.as_mut(), &mut info, par)?;
+
+        let t0 = Instant::now();
+        let nx = x.norm_l2();
+        if !nx.is_finite() {
+            return Err(Error::numerical(
+                "A: the Lyapunov solution overflowed (λi + λj nearly zero relative to ‖Q‖?)",
+            ));
+        }
+        let nq = {
+            let mut s = 0.0;
+            for j in 0..n {
+                for i in 0..n {
+                    let v = q[(i, j)] / (d[i] * d[j]);
+                    s += v * v;
+                }
+            }
+            s.sqrt()
+        };
+        info.cond_lower = if nq > 0.0 {
+            2.0 * self.balanced_norm * nx / nq
+        } else {
+            0.0
+        };
+        info.condition = self.spectral_condition();
+        info.residual = residual_sym_in(ab, x.as_ref(), q, Some(d), par, w.as_mut());
+        info.t_residual = t0.elapsed().as_secs_f64();
+        if info.residual.is_nan() || info.residual > opts.residual_tol {
+            return Err(Error::numerical(format!(
+                "A: Lyapunov solution rejected: relative residual {:.3e} > tolerance {:.1e} (balanced frame; condition estimate {:.2e})",
+                info.residual, opts.residual_tol, info.condition
+            )));
+        }
+        if opts.refine.unwrap_or(info.digits() < REFINE_BELOW_DIGITS) && nx > 0.0 {
+            // R = Q̂ + Â X̂ + X̂ Âᵀ in place of W = Â X̂ (left there by the residual).
+            for j in 0..n {
+                for i in 0..=j {
+                    let v = w[(i, j)] + w[(j, i)] + q[(i, j)] / (d[i] * d[j]);
+                    w[(i, j)] = v;
+                    w[(j, i)] = v;
+                }
+            }
+            let r = w;
+            let mut w2 = Mat::<f64>::zeros(n, n);
+            let delta = self.solve_balanced(r.as_ref(), &[], w2.as_mut(), &mut info, par)?;
+            drop(r);
+            info.correction = delta.norm_l2() / nx;
+            if !info.correction.is_finite() {
+                return Err(Error::numerical(
+                    "A: the refinement step of the Lyapunov solve is not finite",
+                ));
+            }
+            x += &delta;
+            info.refined = true;
+        }
+        // X = D X̂ D (exact: powers of two).
+        for j in 0..n {
+            for i in 0..n {
+                x[(i, j)] *= d[i] * d[j];
+            }
+        }
+        Ok((x, info))
+    }
+
+    /// X̂ solving Â X̂ + X̂ Âᵀ + D⁻¹ Q D⁻¹ = 0 (`d` empty: D = I), with `w` (n × n) as workspace;
+    /// adds the phases' seconds to `info`.
+    fn solve_balanced(
+        &self,
+        q: MatRef<'_, f64>,
+        d: &[f64],
+        mut w: MatMut<'_, f64>,
+        info: &mut LyapInfo,
+        par: Par,
+    ) -> Result<Mat<f64>> {
+        let n = self.n();
+        let (t, u) = (self.schur.t.as_ref(), self.schur.z.as_ref());
+        // C = −Uᵀ Q̂ U, upper triangle (the kernel reads only that).
         let t0 = Instant::now();
         let mut y = Mat::<f64>::zeros(n, n);
-        congruence_upper(q, u, y.as_mut(), par);
-        info.t_transform = t0.elapsed().as_secs_f64();
+        congruence_upper(q, d, u, y.as_mut(), par);
+        info.t_transform += t0.elapsed().as_secs_f64();
         crate::guard::check()?;
 
         let t0 = Instant::now();
-        let ctx = Ctx {
-            smin: opts.singular_pivot * f64::EPSILON * a.norm_l2(),
-            par,
-            what: "A",
-        };
+        let ctx = Ctx { par, what: "A" };
         trlyap(t, y.as_mut(), &ctx)?;
-        info.t_solve = t0.elapsed().as_secs_f64();
+        info.t_solve += t0.elapsed().as_secs_f64();
         crate::guard::check()?;
 
-        // X = U Y Uᵀ, upper triangle, mirrored.
+        // X̂ = U Y Uᵀ, upper triangle, mirrored.
         let t0 = Instant::now();
-        let mut w = Mat::<f64>::zeros(n, n);
-        matmul(w.as_mut(), Accum::Replace, u, y.as_ref(), 1.0, par);
+        matmul(w.rb_mut(), Accum::Replace, u, y.as_ref(), 1.0, par);
         let mut x = y; // reuse the storage
         triangular::matmul(
             x.as_mut(),
             BlockStructure::TriangularUpper,
             Accum::Replace,
-            w.as_ref(),
+            w.rb(),
             BlockStructure::Rectangular,
             u.transpose(),
             BlockStructure::Rectangular,
             1.0,
             par,
         );
-        mirror_upper(x.as_mut());
-        info.t_back = t0.elapsed().as_secs_f64();
-
-        let t0 = Instant::now();
-        if !x.norm_l2().is_finite() {
-            return Err(Error::numerical(
-                "A: the Lyapunov solution overflowed (λi + λj nearly zero relative to ‖Q‖?)",
-            ));
-        }
-        let (na, nx, nq) = (a.norm_l2(), x.norm_l2(), q.norm_l2());
-        info.cond_lower = if nq > 0.0 { 2.0 * na * nx / nq } else { 0.0 };
-        if info.cond_lower > CONDITION_MAX {
-            return Err(Error::singular(format!(
-                "A: the Lyapunov equation is singular to working precision: its condition number is at least 2‖A‖‖X‖/‖Q‖ = {:.2e} > {:.1e} = 0.1/ε (eigenvalues with λi + λj ≈ 0, or extreme non-normality)",
-                info.cond_lower, CONDITION_MAX
-            )));
-        }
-        info.residual = residual_sym_in(a, x.as_ref(), q, par, w.as_mut());
-        info.t_residual = t0.elapsed().as_secs_f64();
-        if info.residual.is_nan() || info.residual > opts.residual_tol {
-            return Err(Error::numerical(format!(
-                "A: Lyapunov solution rejected: relative residual {:.3e} > tolerance {:.1e} (A badly conditioned: λi + λj nearly zero?)",
-                info.residual, opts.residual_tol
-            )));
-        }
-        Ok((x, info))
+        crate::sylvester::mirror_upper(x.as_mut());
+        info.t_back += t0.elapsed().as_secs_f64();
+        Ok(x)
     }
 }
 
-/// `dst` ← −Uᵀ Q U on and above the diagonal (below it: unspecified), Q symmetric.
+/// `dst` ← −Uᵀ Q̂ U on and above the diagonal (below it: unspecified), Q̂ = D⁻¹ Q D⁻¹
+/// symmetric (`d` the diagonal of D).
 ///
 /// Only the rows and columns of Q that are not identically zero (its support S, r of the n)
-/// take part: −U_Sᵀ (Q_SS U_S) with U_S the rows S of U, 2r²n + r n² flops instead of
+/// take part: −U_Sᵀ (Q̂_SS U_S) with U_S the rows S of U, 2r²n + r n² flops instead of
 /// 3n³; a diagonal Q_SS is a row scaling (r n). Structural covariances are like that: the
 /// default X₀ = diag(0, M⁻¹M⁻ᵀ) and B Bᵀ with force inputs have no position rows.
-fn congruence_upper(q: MatRef<'_, f64>, u: MatRef<'_, f64>, dst: MatMut<'_, f64>, par: Par) {
+fn congruence_upper(
+    q: MatRef<'_, f64>,
+    d: &[f64],
+    u: MatRef<'_, f64>,
+    dst: MatMut<'_, f64>,
+    par: Par,
+) {
     let n = q.nrows();
     let support: Vec<usize> = (0..n)
         .filter(|&i| (0..n).any(|j| q[(i, j)] != 0.0))
@@ -292,6 +487,13 @@ fn congruence_upper(q: MatRef<'_, f64>, u: MatRef<'_, f64>, dst: MatMut<'_, f64>
     let diagonal = support
         .iter()
         .all(|&i| support.iter().all(|&j| i == j || q[(i, j)] == 0.0));
+    let qs = |i: usize, j: usize| {
+        if d.is_empty() {
+            q[(i, j)]
+        } else {
+            q[(i, j)] / (d[i] * d[j])
+        }
+    };
     let product = |dst: MatMut<'_, f64>, lhs: MatRef<'_, f64>, rhs: MatRef<'_, f64>| {
         triangular::matmul(
             dst,
@@ -306,21 +508,33 @@ fn congruence_upper(q: MatRef<'_, f64>, u: MatRef<'_, f64>, dst: MatMut<'_, f64>
         )
     };
     if r == n && !diagonal {
+        // Q̂ U = D⁻¹ Q (D⁻¹ U): the row scalings on U's copy and on the product.
         let mut w = Mat::<f64>::zeros(n, n);
-        matmul(w.as_mut(), Accum::Replace, q, u, 1.0, par);
+        if d.is_empty() {
+            matmul(w.as_mut(), Accum::Replace, q, u, 1.0, par);
+        } else {
+            let us = Mat::<f64>::from_fn(n, n, |i, j| u[(i, j)] / d[i]);
+            matmul(w.as_mut(), Accum::Replace, q, us.as_ref(), 1.0, par);
+            drop(us);
+            for j in 0..n {
+                for i in 0..n {
+                    w[(i, j)] /= d[i];
+                }
+            }
+        }
         product(dst, u.transpose(), w.as_ref());
         return;
     }
     let us = Mat::<f64>::from_fn(r, n, |k, j| u[(support[k], j)]);
     let w = if diagonal {
-        Mat::<f64>::from_fn(r, n, |k, j| q[(support[k], support[k])] * us[(k, j)])
+        Mat::<f64>::from_fn(r, n, |k, j| qs(support[k], support[k]) * us[(k, j)])
     } else {
-        let qs = Mat::<f64>::from_fn(r, r, |k, l| q[(support[k], support[l])]);
+        let qss = Mat::<f64>::from_fn(r, r, |k, l| qs(support[k], support[l]));
         let mut w = Mat::<f64>::zeros(r, n);
         matmul(
             w.as_mut(),
             Accum::Replace,
-            qs.as_ref(),
+            qss.as_ref(),
             us.as_ref(),
             1.0,
             par,
@@ -335,32 +549,30 @@ fn congruence_upper(q: MatRef<'_, f64>, u: MatRef<'_, f64>, dst: MatMut<'_, f64>
 ///
 /// `what` names the matrix for the caller (e.g. "the ideal closed loop A + B G H"); errors of
 /// the solve are reported with it. `unstable(abscissa)` is the message of the `Input` error
-/// for max Re λ(A) ≥ 0 — also when the solve itself fails (`Singular`/`Numerical`) and the
-/// spectral abscissa, then computed, is ≥ −8 n ε ‖A‖_F (numerically marginal: λi + λj ≈ 0
-/// is what made the solve fail).
+/// for max Re λ(A) ≥ 0 — also when A is stable by a margin that rounding can erase: its
+/// equation then has no unique solution to working precision (a λi + λj ≈ 0 relative to
+/// the spectrum, the same decision as [`lyap`]), and the loop is numerically marginal.
 pub fn lyap_stable(
     a: MatRef<'_, f64>,
     q: MatRef<'_, f64>,
     what: &str,
     unstable: impl Fn(f64) -> String,
 ) -> Result<Mat<f64>> {
-    match lyap_with(a, q, &LyapOptions::default()) {
-        Ok((x, info)) if info.max_re_eig < 0.0 => Ok(x),
-        Ok((_, info)) => Err(Error::input(unstable(info.max_re_eig))),
-        Err(e) => {
-            let margin = 8.0 * a.nrows() as f64 * f64::EPSILON * a.norm_l2();
-            if matches!(e.kind, ErrorKind::Singular | ErrorKind::Numerical) {
-                let s = crate::schur::spectral_abscissa(a);
-                if s >= -margin {
-                    return Err(Error::input(format!(
-                        "{} — numerically marginal: within rounding (8nε‖A‖_F = {margin:.1e}) of the imaginary axis, where the Lyapunov solve fails ({})",
-                        unstable(s),
-                        e.msg
-                    )));
-                }
-            }
-            Err(Error::new(e.kind, format!("{what}: {}", e.msg)))
-        }
+    let opts = LyapOptions::default();
+    let named = |e: Error| Error::new(e.kind, format!("{what}: {}", e.msg));
+    let solver = LyapSolver::new(a, &opts).map_err(named)?;
+    let s = solver.max_re_eig();
+    if s.is_nan() || s >= 0.0 {
+        return Err(Error::input(unstable(s)));
+    }
+    match solver.solve(q, &opts) {
+        Ok((x, _)) => Ok(x),
+        Err(e) if e.kind == ErrorKind::Singular => Err(Error::input(format!(
+            "{} — numerically marginal: {}",
+            unstable(s),
+            e.msg
+        ))),
+        Err(e) => Err(named(e)),
     }
 }
 
@@ -417,7 +629,7 @@ mod tests {
             ("zero", &zero),
         ] {
             let mut c = Mat::<f64>::zeros(n, n);
-            congruence_upper(q.as_ref(), u.as_ref(), c.as_mut(), Par::Seq);
+            congruence_upper(q.as_ref(), &vec![1.0; n], u.as_ref(), c.as_mut(), Par::Seq);
             let r = -(u.transpose() * q * &u);
             let mut err = 0.0f64;
             for j in 0..n {
@@ -468,7 +680,15 @@ mod tests {
         let (x, info) = lyap_with(a.as_ref(), q.as_ref(), &LyapOptions::default()).unwrap();
         let res = residual(a.as_ref(), x.as_ref(), q.as_ref());
         assert!(res <= tol, "n={n} residual {res:e} > {tol:e}");
-        assert!((info.residual - res).abs() <= 1e-3 * res + 1e-17);
+        // the reported residual is the balanced equation's: recompute it independently
+        let d = balance(a.as_ref());
+        let ab = Mat::from_fn(n, n, |i, j| a[(i, j)] * d[j] / d[i]);
+        let xb = Mat::from_fn(n, n, |i, j| x[(i, j)] / (d[i] * d[j]));
+        let qb = Mat::from_fn(n, n, |i, j| q[(i, j)] / (d[i] * d[j]));
+        let resb = residual(ab.as_ref(), xb.as_ref(), qb.as_ref());
+        assert!((info.residual - resb).abs() <= 1e-3 * resb + 1e-17);
+        assert!(info.residual <= tol && info.digits() > 6.0, "{info:?}");
+        assert!(info.condition >= 2.0 * info.spectral_radius / info.separation * (1.0 - 1e-12));
         let asym = (&x - x.transpose()).norm_l2();
         assert!(asym <= 1e-14 * x.norm_l2(), "n={n} asym {asym:e}");
     }

@@ -111,6 +111,13 @@ fn lyap_output(
     let d = PyDict::new(py);
     d.set_item("residual", info.residual)?;
     d.set_item("condition_lower_bound", info.cond_lower)?;
+    d.set_item("condition", info.condition)?;
+    d.set_item("digits", info.digits())?;
+    d.set_item("separation", info.separation)?;
+    d.set_item("spectral_radius", info.spectral_radius)?;
+    d.set_item("balanced_norm", info.balanced_norm)?;
+    d.set_item("refined", info.refined)?;
+    d.set_item("correction", info.correction)?;
     d.set_item("max_re_eig", info.max_re_eig)?;
     d.set_item("t_schur", info.t_schur)?;
     d.set_item("t_transform", info.t_transform)?;

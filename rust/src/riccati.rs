@@ -170,67 +170,22 @@ pub fn care_sign(
     Ok((p, iterations))
 }
 
-/// Diagonal balancing (Parlett–Reinsch, powers of 2, no permutation): returns d such that
-/// D⁻¹ A D, D = diag(d), has rows and columns of comparable 1-norms. Exact in floating point.
-///
-/// Structural state matrices A = [0 I; −M⁻¹K −M⁻¹D] have ‖A‖ ~ ω_max² while their spectrum
-/// has modulus ≤ ω_max; balancing removes that gap, which keeps the Lyapunov solves' relative
-/// tolerances meaningful.
-pub fn balance(a: MatRef<'_, f64>) -> Vec<f64> {
-    let n = a.nrows();
-    let mut m = a.to_owned();
-    let mut d = vec![1.0; n];
-    for _sweep in 0..200 {
-        let mut changed = false;
-        for i in 0..n {
-            let (mut c, mut r) = (0.0, 0.0);
-            for j in 0..n {
-                if j != i {
-                    c += m[(j, i)].abs();
-                    r += m[(i, j)].abs();
-                }
-            }
-            if c == 0.0 || r == 0.0 || !c.is_finite() || !r.is_finite() {
-                continue;
-            }
-            let f = (0.5 * (r / c).log2()).round().exp2();
-            if f != 1.0 && c * f + r / f < 0.95 * (c + r) {
-                for j in 0..n {
-                    m[(j, i)] *= f;
-                    m[(i, j)] /= f;
-                }
-                d[i] *= f;
-                changed = true;
-            }
-        }
-        if !changed {
-            break;
-        }
-    }
-    d
-}
+/// Diagonal balancing of A (powers of 2): [`crate::lyapunov::balance`].
+pub use crate::lyapunov::balance;
 
-/// Solve the Lyapunov equation A X + X Aᵀ + Q = 0 after diagonal balancing of A
-/// (X = D X̃ D with D⁻¹AD X̃ + X̃ (D⁻¹AD)ᵀ + D⁻¹QD⁻¹ = 0).
+/// The Lyapunov equation A X + X Aᵀ + Q = 0 after diagonal balancing of A: every
+/// [`crate::lyapunov::lyap`] balances, so this is that solve (kept for its callers).
 pub fn lyap_balanced(a: MatRef<'_, f64>, q: MatRef<'_, f64>) -> Result<Mat<f64>> {
-    lyap_balanced_with(a, q, &LyapOptions::default()).map(|(x, _)| x)
+    lyap_with(a, q, &LyapOptions::default()).map(|(x, _)| x)
 }
 
-/// [`lyap_balanced`] with options, also returning the solve's [`crate::lyapunov::LyapInfo`]
-/// (of the balanced equation; its eigenvalues are A's).
+/// [`lyap_balanced`] with options: [`crate::lyapunov::lyap_with`].
 pub fn lyap_balanced_with(
     a: MatRef<'_, f64>,
     q: MatRef<'_, f64>,
     opts: &LyapOptions,
 ) -> Result<(Mat<f64>, crate::lyapunov::LyapInfo)> {
-    check::square("A", a)?;
-    check::shape("Q", q, Some(a.nrows()), Some(a.nrows()))?;
-    let d = balance(a);
-    let n = a.nrows();
-    let ab = Mat::from_fn(n, n, |i, j| a[(i, j)] * d[j] / d[i]);
-    let qb = Mat::from_fn(n, n, |i, j| q[(i, j)] / (d[i] * d[j]));
-    let (xb, info) = lyap_with(ab.as_ref(), qb.as_ref(), opts)?;
-    Ok((Mat::from_fn(n, n, |i, j| xb[(i, j)] * d[i] * d[j]), info))
+    lyap_with(a, q, opts)
 }
 
 fn sym(m: &Mat<f64>) -> Mat<f64> {
@@ -371,12 +326,7 @@ fn newton(
     max_iter: usize,
 ) -> std::result::Result<Care, NewtonError> {
     let n = a.nrows();
-    // The closed loops' solves are checked here (stability, Riccati residual), so a pivot is
-    // refused only when exactly zero: see `LyapOptions::singular_pivot`.
-    let opts = LyapOptions {
-        singular_pivot: 0.0,
-        ..LyapOptions::default()
-    };
+    let opts = LyapOptions::default();
     let mut step = f64::INFINITY;
     let mut prev_step = f64::INFINITY;
     let mut prev_res = f64::INFINITY;
@@ -391,8 +341,7 @@ fn newton(
         crate::guard::check().map_err(NewtonError::Other)?;
         let acl = a - b * &k;
         let rhs = sym(&(q.to_owned() + k.transpose() * r * &k));
-        // Balanced again at every step: K_k changes the scaling of A − B·K_k, and an
-        // unbalanced loop makes the solve's singularity test (relative to ‖·‖_F) too strict.
+        // The solve balances A − B·K_k itself (K_k changes its scaling at every step).
         let (p, info) = lyap_balanced_with(acl.transpose(), rhs.as_ref(), &opts).map_err(|e| {
             let msg = format!(
                 "closed loop A − B·K of Newton–Kleinman step {it}: {}",

@@ -6,10 +6,14 @@
 //! dimension (never inside a 2×2 block) and does all off-diagonal work in faer matrix
 //! products (level 3); blocks of at most `BASE` rows and columns are solved by the
 //! unblocked Bartels–Stewart sweep with 1×1, 2×2 or 4×4 dense solves per pair of
-//! diagonal blocks.
+//! diagonal blocks. Those small solves never refuse: a pivot below ε × the block system's
+//! largest entry is replaced by that floor (LAPACK's xLASY2 way). Whether the equation has a
+//! unique solution is decided before, from the spectra (`lyapunov.rs`, [`sylvester`]), and
+//! the answer is checked after, by its residual.
 
 use crate::check;
 use crate::error::{Error, Result};
+use crate::schur::small::solve_small;
 use crate::schur::{quasi_blocks, real_schur};
 use faer::linalg::matmul::matmul;
 use faer::linalg::matmul::triangular::{self, BlockStructure};
@@ -21,10 +25,8 @@ pub const BASE: usize = 48;
 /// Settings shared by the recursive kernels.
 #[derive(Clone, Copy)]
 pub(crate) struct Ctx<'a> {
-    /// A pivot of a 1×1/2×2/4×4 base system with |pivot| ≤ `smin` means λi + λj ≈ 0.
-    pub smin: f64,
     pub par: Par,
-    /// Start of the error message on a singular system (names the arguments).
+    /// Start of an error message (names the arguments).
     pub what: &'a str,
 }
 
@@ -38,62 +40,48 @@ fn split_point(t: MatRef<'_, f64>) -> usize {
     k
 }
 
-/// Gaussian elimination with complete pivoting on a k×k system (k ≤ 4, row-major `m`).
-/// Returns the smallest pivot magnitude; `Err` if a pivot is at most `smin`.
-fn solve_small(k: usize, m: &mut [f64; 16], r: &mut [f64; 4], ctx: &Ctx<'_>) -> Result<()> {
-    let mut colp = [0usize, 1, 2, 3];
-    for s in 0..k {
-        // complete pivoting
-        let (mut pi, mut pj, mut best) = (s, s, -1.0);
-        for i in s..k {
-            for j in s..k {
-                let v = m[i * 4 + j].abs();
-                if v > best {
-                    best = v;
-                    pi = i;
-                    pj = j;
-                }
-            }
-        }
-        if best <= ctx.smin || !best.is_finite() {
-            return Err(Error::singular(format!(
-                "{}: no unique solution — eigenvalues with λi + λj ≈ 0 (pivot {best:.3e} <= tolerance {:.3e})",
-                ctx.what, ctx.smin
-            )));
-        }
-        if pi != s {
-            for j in 0..k {
-                m.swap(s * 4 + j, pi * 4 + j);
-            }
-            r.swap(s, pi);
-        }
-        if pj != s {
-            for i in 0..k {
-                m.swap(i * 4 + s, i * 4 + pj);
-            }
-            colp.swap(s, pj);
-        }
-        let p = m[s * 4 + s];
-        for i in s + 1..k {
-            let f = m[i * 4 + s] / p;
-            if f != 0.0 {
-                for j in s + 1..k {
-                    m[i * 4 + j] -= f * m[s * 4 + j];
-                }
-                r[i] -= f * r[s];
-            }
+/// min |λi + μj| over all pairs, and ρ_λ + ρ_μ (the largest moduli), of two spectra closed
+/// under conjugation; `mu = None` means μ = λ (pairs i ≤ j: the Lyapunov operator).
+///
+/// The operator Y ↦ S Y + Y Tᵀ has the eigenvalues λi + μj, so `scale / sep` is a lower
+/// bound of its condition number (sharp for normal S, T). O(m·p) work.
+pub(crate) fn spectral_separation(lam: &[(f64, f64)], mu: Option<&[(f64, f64)]>) -> (f64, f64) {
+    let rho = |ev: &[(f64, f64)]| ev.iter().fold(0.0f64, |r, &(a, b)| r.max(a.hypot(b)));
+    let mut sep2 = f64::INFINITY;
+    for (i, &(ai, bi)) in lam.iter().enumerate() {
+        let others = match mu {
+            Some(mu) => mu,
+            None => &lam[i..],
+        };
+        for &(aj, bj) in others {
+            let (s, t) = (ai + aj, bi + bj);
+            sep2 = sep2.min(s * s + t * t);
         }
     }
-    let mut x = [0.0f64; 4];
-    for s in (0..k).rev() {
-        let mut v = r[s];
-        for j in s + 1..k {
-            v -= m[s * 4 + j] * x[j];
-        }
-        x[s] = v / m[s * 4 + s];
+    let scale = rho(lam) + mu.map_or_else(|| rho(lam), rho);
+    (sep2.sqrt(), scale)
+}
+
+/// `scale / sep` (∞ when sep = 0, also for 0/0: an all-zero spectrum).
+pub(crate) fn spectral_condition(sep: f64, scale: f64) -> f64 {
+    if sep > 0.0 {
+        scale / sep
+    } else {
+        f64::INFINITY
     }
-    for s in 0..k {
-        r[colp[s]] = x[s];
+}
+
+/// The one decision "no unique solution to working precision" of the Sylvester and Lyapunov
+/// solvers: `Singular` when the spectral condition bound exceeds
+/// [`crate::lyapunov::CONDITION_MAX`] = 0.1/ε (rounding alone could then move the solution
+/// by more than its size).
+pub(crate) fn refuse_if_noise(what: &str, sep: f64, scale: f64) -> Result<()> {
+    let kappa = spectral_condition(sep, scale);
+    if kappa > crate::lyapunov::CONDITION_MAX || kappa.is_nan() {
+        return Err(Error::singular(format!(
+            "{what}: no unique solution to working precision — eigenvalues with λi + λj ≈ 0: min |λi + λj| = {sep:.3e} against max |λi| + max |λj| = {scale:.3e}, a condition number of at least {kappa:.2e} > {:.1e} = 0.1/ε, so the solution would be noise",
+            crate::lyapunov::CONDITION_MAX
+        )));
     }
     Ok(())
 }
@@ -125,21 +113,33 @@ fn base_sylv(
     for &(l0, ls) in bblk.iter().rev() {
         for &(i0, is) in ablk.iter().rev() {
             let k = is * ls;
-            let mut sys = [0.0f64; 16];
+            let mut sys = [[0.0f64; 4]; 4];
             let mut rhs = [0.0f64; 4];
             for c in 0..ls {
                 for r in 0..is {
                     let row = r + c * is;
                     rhs[row] = y[(i0 + r) + (l0 + c) * m];
                     for r2 in 0..is {
-                        sys[row * 4 + r2 + c * is] += a[(i0 + r) + (i0 + r2) * m];
+                        sys[row][r2 + c * is] += a[(i0 + r) + (i0 + r2) * m];
                     }
                     for c2 in 0..ls {
-                        sys[row * 4 + r + c2 * is] += b[(l0 + c) + (l0 + c2) * p];
+                        sys[row][r + c2 * is] += b[(l0 + c) + (l0 + c2) * p];
                     }
                 }
             }
-            solve_small(k, &mut sys, &mut rhs, ctx)?;
+            let scale = sys.iter().flatten().fold(0.0f64, |s, v| s.max(v.abs()));
+            if !scale.is_finite() || !rhs.iter().all(|v| v.is_finite()) {
+                return Err(Error::numerical(format!(
+                    "{}: non-finite entries in the quasi-triangular solve (overflow: λi + λj nearly zero relative to the right-hand side?)",
+                    ctx.what
+                )));
+            }
+            solve_small(
+                k,
+                &mut sys,
+                &mut rhs,
+                (f64::EPSILON * scale).max(f64::MIN_POSITIVE),
+            );
             for c in 0..ls {
                 let col = (l0 + c) * m;
                 for r in 0..is {
@@ -298,14 +298,15 @@ pub(crate) fn trlyap(t: MatRef<'_, f64>, mut y: MatMut<'_, f64>, ctx: &Ctx<'_>) 
 /// Solve `T Y + Y Tᵀ = R` for upper quasi-triangular `T` (a real Schur form, see
 /// [`crate::schur::real_schur`]) and symmetric `R`; returns the symmetric `Y`.
 ///
-/// Entries below the first subdiagonal are not read. Errors: `Singular` if λi + λj ≈ 0 (a
-/// base pivot ≤ 10·ε·‖T‖_F); `Numerical` if two 2×2 blocks overlap.
+/// Entries below the first subdiagonal are not read. Errors: `Singular` if λi + λj ≈ 0
+/// relative to the spectrum ([`refuse_if_noise`]); `Numerical` if two 2×2 blocks overlap.
 pub fn lyap_quasi_triangular(t: MatRef<'_, f64>, r: MatRef<'_, f64>) -> Result<Mat<f64>> {
     let n = check::square("T", t)?;
     check::shape("R", r, Some(n), Some(n))?;
-    quasi_blocks(t)?;
+    let blocks = quasi_blocks(t)?;
+    let (sep, scale) = spectral_separation(&crate::schur::quasi_eigenvalues(t, &blocks), None);
+    refuse_if_noise("T", sep, scale)?;
     let ctx = Ctx {
-        smin: crate::lyapunov::SINGULAR_PIVOT * f64::EPSILON * t.norm_l2(),
         par: crate::lyapunov::default_parallelism(),
         what: "T",
     };
@@ -331,8 +332,8 @@ pub(crate) fn mirror_upper(mut y: MatMut<'_, f64>) {
 /// quasi-triangular solve of `S Y + Y Tᵀ = −Uᵀ C V`, and `X = U Y Vᵀ`.
 /// Unique iff λi(A) + λj(B) ≠ 0 for all eigenvalue pairs.
 ///
-/// Errors: shapes or non-finite entries (`Input`); λi(A) + λj(B) ≈ 0, i.e. a base pivot
-/// at most 10·ε·(‖A‖_F + ‖B‖_F) (`Singular`).
+/// Errors: shapes or non-finite entries (`Input`); λi(A) + μj(B) ≈ 0 relative to the
+/// spectra ([`refuse_if_noise`], `Singular`).
 pub fn sylvester(a: MatRef<'_, f64>, b: MatRef<'_, f64>, c: MatRef<'_, f64>) -> Result<Mat<f64>> {
     let m = check::square("A", a)?;
     let p = check::square("B", b)?;
@@ -357,11 +358,9 @@ pub fn sylvester(a: MatRef<'_, f64>, b: MatRef<'_, f64>, c: MatRef<'_, f64>) -> 
         -1.0,
         par,
     );
-    let ctx = Ctx {
-        smin: crate::lyapunov::SINGULAR_PIVOT * f64::EPSILON * (a.norm_l2() + b.norm_l2()),
-        par,
-        what: "A, B",
-    };
+    let (sep, scale) = spectral_separation(&sa.eigenvalues(), Some(&sb.eigenvalues()));
+    refuse_if_noise("A, B", sep, scale)?;
+    let ctx = Ctx { par, what: "A, B" };
     trsyl(sa.t.as_ref(), sb.t.as_ref(), y.as_mut(), &ctx)?;
     matmul(
         w.as_mut(),

@@ -87,6 +87,36 @@ impl RealSchur {
             })
             .fold(f64::NEG_INFINITY, f64::max)
     }
+
+    /// The eigenvalues (re, im), one per row of T ([`quasi_eigenvalues`]).
+    pub fn eigenvalues(&self) -> Vec<(f64, f64)> {
+        quasi_eigenvalues(self.t.as_ref(), &self.blocks)
+    }
+}
+
+/// The eigenvalues (re, im) of an upper quasi-triangular `t` with diagonal blocks `blocks`
+/// ([`quasi_blocks`]), one per row; a 2×2 block gives the pair a ± i·√(−bc) of its
+/// standardised form (equal diagonal), or its two real roots if it is not standardised.
+pub fn quasi_eigenvalues(t: MatRef<'_, f64>, blocks: &[(usize, usize)]) -> Vec<(f64, f64)> {
+    let mut ev = Vec::with_capacity(t.nrows());
+    for &(k, size) in blocks {
+        if size == 1 {
+            ev.push((t[(k, k)], 0.0));
+        } else {
+            let (a, b, c, d) = (t[(k, k)], t[(k, k + 1)], t[(k + 1, k)], t[(k + 1, k + 1)]);
+            let re = 0.5 * (a + d);
+            let disc = 0.25 * (a - d) * (a - d) + b * c;
+            if disc >= 0.0 {
+                ev.push((re + disc.sqrt(), 0.0));
+                ev.push((re - disc.sqrt(), 0.0));
+            } else {
+                let im = (-disc).sqrt();
+                ev.push((re, im));
+                ev.push((re, -im));
+            }
+        }
+    }
+    ev
 }
 
 /// Diagonal blocks `(start, size)` (size 1 or 2) of an upper quasi-triangular matrix,

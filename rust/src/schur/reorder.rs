@@ -3,7 +3,7 @@
 //! Sylvester equation A X − X B = C, take the QR factorisation of [X; −I], check the
 //! swap is backward stable, re-standardise the 2×2 blocks.
 
-use super::small::{Raw, SAFMIN, ULP, standardize_block};
+use super::small::{Raw, SAFMIN, ULP, solve_small, standardize_block};
 
 /// Size (1 or 2) of the diagonal block starting at k.
 #[inline]
@@ -12,53 +12,6 @@ pub fn block_size_at(t: Raw, k: usize) -> usize {
         2
     } else {
         1
-    }
-}
-
-/// Solve the k×k system (k ≤ 4) by Gaussian elimination with complete pivoting, tiny pivots
-/// replaced by `smin` (perturbed solve, as dlasy2 does).
-fn solve_small(k: usize, m: &mut [[f64; 4]; 4], r: &mut [f64; 4], smin: f64) {
-    let mut colp = [0usize, 1, 2, 3];
-    for s in 0..k {
-        let (mut pi, mut pj, mut best) = (s, s, -1.0);
-        for i in s..k {
-            for j in s..k {
-                if m[i][j].abs() > best {
-                    best = m[i][j].abs();
-                    pi = i;
-                    pj = j;
-                }
-            }
-        }
-        m.swap(s, pi);
-        r.swap(s, pi);
-        if pj != s {
-            for row in m.iter_mut() {
-                row.swap(s, pj);
-            }
-            colp.swap(s, pj);
-        }
-        if m[s][s].abs() < smin {
-            m[s][s] = smin;
-        }
-        for i in s + 1..k {
-            let f = m[i][s] / m[s][s];
-            for j in s + 1..k {
-                m[i][j] -= f * m[s][j];
-            }
-            r[i] -= f * r[s];
-        }
-    }
-    let mut x = [0.0f64; 4];
-    for s in (0..k).rev() {
-        let mut v = r[s];
-        for j in s + 1..k {
-            v -= m[s][j] * x[j];
-        }
-        x[s] = v / m[s][s];
-    }
-    for s in 0..k {
-        r[colp[s]] = x[s];
     }
 }
 

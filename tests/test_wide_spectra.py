@@ -1,0 +1,128 @@
+"""Wide-spectrum structural loops in several unit systems: decided by the equation's own
+conditioning, never refused for the norm of an unbalanced state matrix."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+import scipy.linalg as sl
+
+import pamix
+from pamix.control import state_space
+from pamix.generators import planar_truss, point_actuators
+
+# (length, time, mass) factors from SI: metres, seconds, kilograms into the unit system.
+UNITS = {
+    "SI": (1.0, 1.0, 1.0),
+    "mm-t-s": (1e3, 1.0, 1e-3),
+    "lbf-in": (1 / 0.0254, 1.0, 1 / 175.126835),
+    "ms": (1.0, 1e3, 1.0),
+}
+
+
+def tower_loop(stories: int, bay: float, story: float, units: str = "SI"):
+    """Aluminium x-braced truss tower (E = 70 GPa, ρ = 2700, A = 1 cm²), Rayleigh 2 % in the
+    first and last modes, collocated PD actuators at the first storey; returns (model, D, B,
+    G, Acl, X0) in the given units."""
+    L, T, Mf = UNITS[units]
+    geo = planar_truss(1, stories, bay=bay, story=story)
+    E, rho, A = 70e9 * Mf / (L * T**2), 2700.0 * Mf / L**3, 1e-4 * L**2
+    truss = pamix.fem.Truss(
+        geo.nodes * L, geo.members, E=E, rho=rho, A=A, fixed=geo.fixed, mass="lumped"
+    )
+    D = truss.damping(0.02, modes=(0, -1))
+    B = point_actuators(truss, [(nd, d) for nd in (2, 3) for d in (0, 1)])
+    kp = 0.02 * E * A / (story * L)
+    kd = 2 * 0.3 * np.sqrt(kp * rho * A * story * L * 2.5)
+    G = -np.hstack([kp * B.T, kd * B.T])
+    Aq, Bs = state_space(truss.M, D, truss.K, B)
+    Acl = Aq + Bs @ G
+    n = Acl.shape[0] // 2
+    Minv = np.linalg.inv(truss.M)
+    X0 = np.zeros_like(Acl)
+    X0[n:, n:] = Minv @ Minv.T
+    return truss, D, B, G, Acl, X0
+
+
+def balanced_reference(Acl: np.ndarray, X0: np.ndarray) -> np.ndarray:
+    """scipy's Bartels–Stewart on LAPACK's balancing of Acl (an independent solver)."""
+    Ab, (s, _) = sl.matrix_balance(Acl, permute=False, separate=True)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        Xb = sl.solve_continuous_lyapunov(Ab, -(X0 / s[:, None]) / s[None, :])
+    return Xb * s[:, None] * s[None, :]
+
+
+@pytest.mark.parametrize("units", list(UNITS))
+def test_400_state_tower_solves_in_every_unit_system(units: str) -> None:
+    # 50 storeys of 0.02 m × 1 m: ‖Acl‖_F ~ 1e10 in SI, five orders above its spectrum.
+    *_, Acl, X0 = tower_loop(50, 1.0, 0.02, units)
+    assert Acl.shape == (400, 400)
+    ev = np.linalg.eigvals(Acl)
+    assert ev.real.max() < 0
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", pamix.AccuracyWarning)
+        X, info = pamix.lyap(Acl, X0, full_output=True)
+    Xr = balanced_reference(Acl, X0)
+    err = np.linalg.norm(X - Xr) / np.linalg.norm(Xr)
+    assert err <= 1e-8, err
+    # the spectral estimate matches the spectrum numpy computes, in every unit system alike
+    sep = min(abs(a + b) for a in ev for b in ev)
+    T = UNITS[units][1]
+    assert info["separation"] == pytest.approx(sep, rel=1e-6)
+    assert info["condition"] == pytest.approx(2 * abs(ev).max() / sep, rel=1e-6)
+    assert 9 < info["digits"] < 13
+    assert info["balanced_norm"] < 30 * info["spectral_radius"]  # unit-free: ‖Â‖ at the spectrum
+    assert info["residual"] <= 1e-14
+    assert info["spectral_radius"] * T == pytest.approx(abs(ev).max() * T, rel=1e-9)
+
+
+def test_400_state_tower_redesigns() -> None:
+    truss, D, B, G, *_ = tower_loop(50, 1.0, 0.02)
+    x0 = truss.design_values("area")
+    res = pamix.redesign(
+        truss,
+        B=B,
+        H=np.eye(2 * truss.n_dofs),
+        G=G,
+        D=D,
+        variables="area",
+        lower=0.5 * x0,
+        upper=2.0 * x0,
+    )
+    assert res.check().ok
+    assert res.U <= res.U0
+
+
+def test_refinement_is_reported_and_kept_small() -> None:
+    # a lightly damped, wide-spectrum loop is refined once; the step is small
+    *_, Acl, X0 = tower_loop(30, 0.05, 1.0)
+    X, info = pamix.lyap(Acl, X0, full_output=True)
+    assert info["digits"] < 10 and info["refined"]
+    assert 0 < info["correction"] < 1e-4
+    R = Acl @ X + X @ Acl.T + X0
+    assert np.isfinite(X).all() and np.linalg.norm(R) < 1e-6 * np.linalg.norm(Acl) * np.linalg.norm(
+        X
+    )
+
+
+def test_noise_is_refused_with_the_estimate() -> None:
+    # λ = ±i·ω with a damping far below rounding: X would be noise
+    w = 1e3
+    A = np.array([[0.0, 1.0], [-(w**2), -1e-17 * w]])
+    with pytest.raises(pamix.SingularProblemError, match="noise"):
+        pamix.lyap(A, np.eye(2))
+
+
+def test_few_digits_warn() -> None:
+    # damping ratio 1e-11: about 5 digits left, returned with an AccuracyWarning
+    w = 1.0
+    A = np.array([[0.0, 1.0], [-(w**2), -2e-11 * w]])
+    with pytest.warns(pamix.AccuracyWarning, match="significant digits"):
+        X, info = pamix.lyap(A, np.diag([0.0, 1.0]), full_output=True)
+    assert info["digits"] < 6
+    c = 2e-11 * w
+    exact = np.diag([1 / (2 * c * w**2), 1 / (2 * c)])  # X of a unit-mass oscillator
+    assert np.allclose(X, exact, rtol=1e-4)
