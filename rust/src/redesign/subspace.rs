@@ -27,8 +27,12 @@
 
 #![allow(clippy::needless_range_loop)] // index loops over matrix rows read best here
 
+use super::problem::{DISPATCH_TERMS, Method, Options, Problem};
+use super::rows::Rows;
+use super::units;
 use crate::assembly::{Linking, constraint_gram};
 use crate::error::{Error, Result};
+use crate::structure::{pinv_full_column_rank, pinv_full_row_rank};
 use faer::linalg::matmul::matmul;
 use faer::prelude::*;
 use faer::sparse::SparseColMat;
@@ -527,4 +531,48 @@ fn structured(inp: &Input<'_>, act: &[bool], rank_tol: f64, par: Par) -> Result<
         "subspace: inverse subspace iteration did not converge in {} sweeps (block {bsz})",
         info.iterations
     )))
+}
+
+/// Phase 3: the feasible subspace in the scaled variables.
+pub fn feasible_subspace(p: &Problem<'_>, rows: &Rows, o: &Options) -> Result<Subspace> {
+    let sc = &rows.scales;
+    let nq = p.b.nrows();
+    let bt = Mat::from_fn(nq, p.b.ncols(), |i, j| p.b[(i, j)] / sc.coord[i]);
+    let (_, ub) = pinv_full_column_rank("B", bt.as_ref())?;
+    let vh = if p.h.nrows() < p.h.ncols() {
+        let ht = units::scale_state_rows(p.h, &sc.coord, sc.omega);
+        Some(pinv_full_row_rank("H", ht.as_ref())?.1)
+    } else {
+        None
+    };
+    let selection = coordinate_selection(p.b);
+    let nt = p.terms.ncols();
+    let strategy = match o.subspace {
+        Strategy::Auto => {
+            if o.method == Method::Exact && nt >= DISPATCH_TERMS && selection.is_some() {
+                Strategy::Structured
+            } else {
+                Strategy::Dense
+            }
+        }
+        s => s,
+    };
+    if strategy == Strategy::Structured && o.method != Method::Exact {
+        return Err(Error::input(format!(
+            "subspace: {} needs the dense EᵀE (subspace='dense' or 'auto')",
+            o.method.name()
+        )));
+    }
+    let inp = Input {
+        at: rows.at.as_ref(),
+        nz_terms: &rows.nz_terms,
+        kinds: &p.kinds,
+        lt: rows.lt.as_ref(),
+        ub: ub.as_ref(),
+        selection: selection.as_deref(),
+        vh: vh.as_ref().map(|v| v.as_ref()),
+        link: &p.link,
+        sigma: &sc.var,
+    };
+    feasible(&inp, strategy, o.rank_tol, crate::assembly::par())
 }
