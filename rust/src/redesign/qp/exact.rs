@@ -1,8 +1,8 @@
 //! The exact optimum: a primal
 //! active-set method for the bound-constrained convex QP on it (with a KKT certificate).
 //!
-//! The QP lives on the feasible subspace (basis Z from [`super::subspace`], in the scaled
-//! variables of [`super::units`]: every quantity here is dimensionless), g = Z y.
+//! The QP lives on the feasible subspace (basis Z from [`crate::redesign::subspace`], in the scaled
+//! variables of [`crate::redesign::units`]: every quantity here is dimensionless), g = Z y.
 //!
 //! QP. minimize f(y) = ½ yᵀ H y + cᵀ y, H = Zᵀ P Z, c = Zᵀ q (so U = U0 + 2 f),
 //! subject to a_iᵀ y ≥ b_i (a_i = ±Z_j, the rows of the bounds lower_j ≤ s_j + g_j ≤ upper_j).
