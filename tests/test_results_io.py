@@ -77,7 +77,7 @@ def test_frame_roundtrip_keeps_the_model(tmp_path: Path) -> None:
 
 
 def test_special_floats_and_dtypes() -> None:
-    from pamix.results_io import _dec, _enc
+    from pamix.io.results import _dec, _enc
 
     v = {
         "a": np.array([1.0, np.inf, -np.inf, np.nan, 0.1 + 0.2, 5e-324]),

@@ -4,14 +4,20 @@ Given a structure (M, D, K) and a feedback controller u = G H x that gives the d
 closed loop, pamix redesigns the structure's springs, dampers and masses so that the closed
 loop stays exactly the same while the active controller needs the least power
 (Lu & Skelton, *Optimal mix of passive and active control in structures*).
+
+The package, from the bottom up: ``errors``; ``models`` (lumped, fem, matrix, generators);
+``analysis`` (control, robustness, statespace); ``result``; ``plots``; ``redesign`` (the
+API); ``io`` (model files, result files); ``examples`` and ``example4`` (the paper);
+``studies`` (sweeps, placement, scaling); ``cli``. Each imports only from below it.
 """
 
 from __future__ import annotations
 
-from . import (
-    _core,
-    examples,  # noqa: E402  (after redesign: examples uses it)
-)
+import sys as _sys
+
+from . import _core, examples, interop, results_io
+from .analysis import control, robustness
+from .cli import sweep as cli_sweep  # noqa: F401
 from .errors import (
     AccuracyWarning,
     ConvergenceError,
@@ -23,18 +29,32 @@ from .errors import (
     PamixError,
     SingularProblemError,
 )
+from .io import modelfile
 from .lyapunov import LyapunovSolver, lyap, lyap_residual, schur
-from .redesign import (
-    CheckReport,
-    LumpedStructure,
-    Plant,
-    RedesignResult,
-    redesign,
-    redesign_defaults,
-    redesign_terms,
-)
+from .models import fem, generators
+from .models.lumped import LumpedStructure
+from .models.matrix import MatrixModel
+from .redesign import redesign, redesign_defaults, redesign_terms
+from .result import CheckReport, Plant, RedesignResult, load_result, save_result
+from .studies import scaling, sweeps
+from .studies.sweeps import SweepTaskError, sweep
 
 __version__: str = _core.__version__
+
+# The modules' earlier paths (``import pamix.fem``, ``pamix.control.lqr``, ...) name the same
+# module objects as their places in the layout.
+for _name, _module in (
+    ("fem", fem),
+    ("generators", generators),
+    ("control", control),
+    ("robustness", robustness),
+    ("modelfile", modelfile),
+    ("scaling", scaling),
+    ("sweeps", sweeps),
+    ("cli_sweep", cli_sweep),
+):
+    _sys.modules.setdefault(f"{__name__}.{_name}", _module)
+del _name, _module
 
 __all__ = [
     "lyap",
@@ -59,17 +79,14 @@ __all__ = [
     "AccuracyWarning",
     "NoFeasibleChangeWarning",
     "__version__",
+    "modelfile",
+    "interop",
+    "results_io",
+    "MatrixModel",
+    "load_result",
+    "save_result",
+    "sweep",
+    "SweepTaskError",
+    "fem",
+    "control",
 ]
-
-# finite elements and controllers (helper "fem"): `pamix.fem.Truss`, `pamix.control.lqr`, ...
-# ecosystem (issue 13): model files, results on disk, pictures, python-control
-from . import control, fem, interop, modelfile  # noqa: E402, F401
-from .interop import MatrixModel  # noqa: E402
-from .results_io import load_result, save_result  # noqa: E402
-
-__all__ += ["modelfile", "interop", "MatrixModel", "load_result", "save_result"]
-
-# design sweeps and robustness (issue 14): `pamix.sweep(problems, executor=None)`
-from .sweeps import SweepTaskError, sweep  # noqa: E402, F401
-
-__all__ += ["sweep", "SweepTaskError"]

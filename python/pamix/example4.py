@@ -37,8 +37,9 @@ from typing import Any
 
 import numpy as np
 
-from . import control
-from .fem import Frame2D
+from .analysis import control
+from .models.fem import Frame2D
+from .redesign import redesign
 
 __all__ = ["PAPER", "SIGMA2", "build", "Example4", "redesign_frame", "run_example4"]
 
@@ -177,13 +178,11 @@ def redesign_frame(ex: Example4, law: str = "first-order") -> FrameRedesign:
     mismatch of the *physical* frame built with the exact section law at that b.
     ``law="exact"``: :math:`A = wb`, :math:`I = wb^3/12` exactly, by re-linearising (see
     ``pamix.redesign``); its self-check certifies the exact frame's closed loop."""
-    import pamix
-
     if law not in ("first-order", "exact"):
         raise ValueError(f"law: expected 'first-order' or 'exact', got {law!r}")
     f = ex.model
     b0 = f.design_values("depth")
-    r = pamix.redesign(
+    r = redesign(
         f,
         B=ex.B,
         H=ex.H,

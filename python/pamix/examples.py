@@ -25,11 +25,12 @@ from typing import Any
 import numpy as np
 
 from .errors import InputError
-from .redesign import LumpedStructure, RedesignResult, redesign
+from .models.lumped import LumpedStructure
+from .redesign import METHODS, redesign
+from .result import RedesignResult
 
 __all__ = ["PaperExample", "paper_example", "reproduce", "EXAMPLE3_NOTE", "METHODS"]
 
-METHODS = ("exact", "algorithm1", "algorithm2")
 
 _BK12 = np.array(
     [

@@ -20,7 +20,10 @@ from typing import Any
 
 import numpy as np
 
+from .analysis.statespace import closed_loop_matrices
 from .errors import InputError
+from .models.base import member_variable_names
+from .models.lumped import LumpedStructure
 
 __all__ = [
     "plot_changes",
@@ -43,8 +46,6 @@ def _plt() -> Any:
 
 def _kinds(res: Any) -> np.ndarray:
     """Per design variable: 'k', 'd', 'm' for lumped structures, else 'member'."""
-    from .redesign import LumpedStructure
-
     st = getattr(res, "_original", None)
     if isinstance(st, LumpedStructure):
         nk, nd, nm = st.sizes
@@ -153,8 +154,6 @@ def impulse_responses(
     (searched over 5 time constants of the slowest closed-loop mode, at most 60 periods of
     its slowest oscillation), plus 15 %.
     """
-    from .interop import closed_loop_matrices
-
     A0, Bw, C0, _ = closed_loop_matrices(res, "ideal")
     A1, _, C1, _ = closed_loop_matrices(res, "redesigned")
     n2 = A0.shape[0]
@@ -252,11 +251,9 @@ def _draw_response(res: Any, r: dict[str, np.ndarray], ax1: Any, ax2: Any, max_s
 
 def _member_changes(res: Any, model: Any) -> np.ndarray:
     """Change of every member of an FE model (0 for members that were not design variables)."""
-    from .modelfile import variable_names
-
     nm = np.asarray(model.members).shape[0]
     for var in ("depth", "area"):
-        full = variable_names(model, var)
+        full = member_variable_names(model, var)
         if set(res.names) <= set(full):
             out = np.zeros(nm)
             for name, dv in zip(res.names, res.delta):
@@ -279,8 +276,6 @@ def plot_structure(res: Any, model: Any = None, ax: Any = None) -> Any:
     line, springs as arcs above and dampers as arcs below (coloured by Δ/value; ground links
     go down to the hatched ground line).
     """
-    from .redesign import LumpedStructure
-
     plt = _plt()
     model = model if model is not None else getattr(res, "_original", None)
     if model is None:

@@ -32,8 +32,7 @@ from __future__ import annotations
 
 import hashlib
 import warnings
-from dataclasses import dataclass, field
-from typing import Any, NamedTuple
+from typing import Any
 
 import numpy as np
 
@@ -44,8 +43,12 @@ from .errors import (
     DegenerateSolutionError,
     InputError,
     NoFeasibleChangeWarning,
-    NumericalError,
 )
+from .models.base import DAMPING, KIND_CODES, MASS, STIFFNESS
+from .models.fem import FEModel, Frame2D
+from .models.lumped import LumpedStructure
+from .models.matrix import MatrixModel, to_dense
+from .result import CheckReport, Inputs, Plant, RedesignResult
 
 __all__ = [
     "STIFFNESS",
@@ -58,19 +61,16 @@ __all__ = [
     "redesign",
     "redesign_terms",
     "redesign_defaults",
+    "redesign_matrix",
+    "METHODS",
+    "OPTIONS",
 ]
 
-STIFFNESS, DAMPING, MASS = 0, 1, 2
-_KIND_CODES = {
-    "stiffness": STIFFNESS,
-    "k": STIFFNESS,
-    "damping": DAMPING,
-    "d": DAMPING,
-    "mass": MASS,
-    "m": MASS,
-}
-_METHODS = ("exact", "algorithm1", "algorithm2")
-_OPTIONS = (
+#: The solver methods.
+METHODS = ("exact", "algorithm1", "algorithm2")
+#: The solver options (keywords of :func:`redesign` and :func:`redesign_terms`); their
+#: defaults are the core's (:func:`redesign_defaults`).
+OPTIONS = (
     "rank_tol",
     "max_iter",
     "alpha",
@@ -94,622 +94,6 @@ def redesign_defaults() -> dict[str, Any]:
     'exact'
     """
     return dict(_core.redesign_defaults())
-
-
-# --------------------------------------------------------------------------------------
-# Lumped structures
-# --------------------------------------------------------------------------------------
-
-
-class LumpedStructure:
-    r"""Springs, dampers and masses with their connectivity (paper Eqs. 10–15).
-
-    :math:`K = B_k \operatorname{diag}(k) B_k^T`, :math:`D = B_d \operatorname{diag}(d) B_d^T`,
-    :math:`M = B_m \operatorname{diag}(m) B_m^T`.
-
-    Parameters
-    ----------
-    Bk, Bd, Bm : (n_q, n_k), (n_q, n_d), (n_q, n_m) array_like
-        Connectivity matrices: column i says which coordinates element i joins.
-    k, d, m : array_like
-        Element values (spring stiffnesses, damper coefficients, masses), all >= 0;
-        M must be positive definite.
-
-    Examples
-    --------
-    >>> import numpy as np, pamix
-    >>> s = pamix.LumpedStructure(Bk=[[1.0, -1.0], [0.0, 1.0]], k=[2.0, 1.0],
-    ...                           Bd=[[1.0], [0.0]], d=[0.1], Bm=np.eye(2), m=[1.0, 2.0])
-    >>> s.K
-    array([[ 3., -1.],
-           [-1.,  1.]])
-    """
-
-    def __init__(self, Bk: object, k: object, Bd: object, d: object, Bm: object, m: object) -> None:
-        bk = as_matrix("Bk", Bk)
-        nq = bk.shape[0]
-        bd = as_matrix("Bd", Bd)
-        bm = as_matrix("Bm", Bm)
-        for name, b in (("Bd", bd), ("Bm", bm)):
-            if b.shape[0] != nq:
-                raise InputError(
-                    f"{name}: expected {nq} rows (the coordinates of Bk), found {b.shape[0]}"
-                )
-        if nq == 0:
-            raise InputError("Bk: the structure has no coordinates")
-        kv = as_vector("k", k, bk.shape[1])
-        dv = as_vector("d", d, bd.shape[1])
-        mv = as_vector("m", m, bm.shape[1])
-        for name, v in (("k", kv), ("d", dv), ("m", mv)):
-            neg = np.flatnonzero(v < 0)
-            if neg.size:
-                i = int(neg[0])
-                raise InputError(f"{name}: element values must be >= 0, but {name}{i + 1} = {v[i]}")
-        self._Bk, self._Bd, self._Bm = bk, bd, bm
-        self._k, self._d, self._m = kv, dv, mv
-        M = self.M
-        floor = 1e-13 * max(np.abs(M).max(), 1e-300)
-        diag = np.diag(M)
-        if np.count_nonzero(M) == np.count_nonzero(diag):
-            # point masses on their own coordinates: M is diagonal, its diagonal is its spectrum
-            ok = bool(diag.min() > floor)
-        else:
-            try:
-                ok = bool(np.linalg.eigvalsh(M).min() > floor)
-            except np.linalg.LinAlgError:
-                ok = False
-        if not ok:
-            raise InputError(
-                "m: the masses give a mass matrix M = Bm diag(m) Bmᵀ that is not positive "
-                "definite (every coordinate needs mass)"
-            )
-
-    # connectivity and values -------------------------------------------------------
-    @property
-    def Bk(self) -> np.ndarray:
-        return self._Bk.copy()
-
-    @property
-    def Bd(self) -> np.ndarray:
-        return self._Bd.copy()
-
-    @property
-    def Bm(self) -> np.ndarray:
-        return self._Bm.copy()
-
-    @property
-    def k(self) -> np.ndarray:
-        return self._k.copy()
-
-    @property
-    def d(self) -> np.ndarray:
-        return self._d.copy()
-
-    @property
-    def m(self) -> np.ndarray:
-        return self._m.copy()
-
-    @property
-    def n_q(self) -> int:
-        """Number of coordinates."""
-        return int(self._Bk.shape[0])
-
-    @property
-    def sizes(self) -> tuple[int, int, int]:
-        """(n_k, n_d, n_m): numbers of springs, dampers, masses."""
-        return (self._Bk.shape[1], self._Bd.shape[1], self._Bm.shape[1])
-
-    # assembled matrices -------------------------------------------------------------
-    @property
-    def K(self) -> np.ndarray:
-        """Stiffness matrix Bk diag(k) Bkᵀ."""
-        return (self._Bk * self._k) @ self._Bk.T
-
-    @property
-    def D(self) -> np.ndarray:
-        """Damping matrix Bd diag(d) Bdᵀ."""
-        return (self._Bd * self._d) @ self._Bd.T
-
-    @property
-    def M(self) -> np.ndarray:
-        """Mass matrix Bm diag(m) Bmᵀ."""
-        return (self._Bm * self._m) @ self._Bm.T
-
-    # the generic description --------------------------------------------------------
-    @property
-    def values(self) -> np.ndarray:
-        """All element values ordered (k, d, m)."""
-        return np.concatenate([self._k, self._d, self._m])
-
-    @property
-    def terms(self) -> np.ndarray:
-        """Elementary terms [Bk Bd Bm] (n_q × (n_k+n_d+n_m))."""
-        return np.hstack([self._Bk, self._Bd, self._Bm])
-
-    @property
-    def kinds(self) -> np.ndarray:
-        """Kind of each term: 0 stiffness, 1 damping, 2 mass."""
-        nk, nd, nm = self.sizes
-        return np.concatenate(
-            [np.full(nk, STIFFNESS), np.full(nd, DAMPING), np.full(nm, MASS)]
-        ).astype(np.int64)
-
-    @property
-    def names(self) -> list[str]:
-        """Element names k1.., d1.., m1.. in the order of :attr:`values`."""
-        nk, nd, nm = self.sizes
-        return (
-            [f"k{i + 1}" for i in range(nk)]
-            + [f"d{i + 1}" for i in range(nd)]
-            + [f"m{i + 1}" for i in range(nm)]
-        )
-
-    def with_changes(self, delta: object) -> LumpedStructure:
-        """A new structure with element values ``values + delta`` (ordered k, d, m).
-
-        Tiny negative values from rounding (``>= -1e-12`` times the largest value) are
-        clipped to zero; larger ones raise :class:`InputError`.
-        """
-        n = sum(self.sizes)
-        dv = as_vector("delta", delta, n)
-        v = self.values + dv
-        tiny = 1e-12 * max(1.0, float(np.abs(self.values).max()))
-        v = np.where((v < 0) & (v >= -tiny), 0.0, v)
-        nk, nd, _ = self.sizes
-        return LumpedStructure(self._Bk, v[:nk], self._Bd, v[nk : nk + nd], self._Bm, v[nk + nd :])
-
-    def __repr__(self) -> str:
-        nk, nd, nm = self.sizes
-        return (
-            f"LumpedStructure(n_q={self.n_q}, springs={nk}, dampers={nd}, masses={nm}, "
-            f"k={_fmt(self._k)}, d={_fmt(self._d)}, m={_fmt(self._m)})"
-        )
-
-
-def _fmt(v: np.ndarray, n: int = 6) -> str:
-    v = np.asarray(v)
-    s = ", ".join(f"{x:.4g}" for x in v[:n])
-    return f"[{s}{', ...' if v.size > n else ''}]"
-
-
-# --------------------------------------------------------------------------------------
-# Results
-# --------------------------------------------------------------------------------------
-
-
-@dataclass
-class CheckReport:
-    """Outcome of :meth:`RedesignResult.check`: one line per check; truthy when all pass."""
-
-    items: list[tuple[str, bool, str]] = field(default_factory=list)
-
-    @property
-    def ok(self) -> bool:
-        return all(passed for _, passed, _ in self.items)
-
-    @property
-    def failures(self) -> list[str]:
-        return [f"{name}: {detail}" for name, passed, detail in self.items if not passed]
-
-    def __bool__(self) -> bool:
-        return self.ok
-
-    def __str__(self) -> str:
-        return "\n".join(
-            f"  [{'ok' if p else 'FAIL'}] {name}: {detail}" for name, p, detail in self.items
-        )
-
-
-class Plant(NamedTuple):
-    """A structure with its controller: M q'' + D q' + K q = B u, u = G H x, x = (q, q')."""
-
-    M: np.ndarray
-    D: np.ndarray
-    K: np.ndarray
-    B: np.ndarray
-    H: np.ndarray
-    G: np.ndarray
-
-
-@dataclass
-class _Inputs:
-    M: np.ndarray
-    D: np.ndarray
-    K: np.ndarray
-    B: np.ndarray
-    H: np.ndarray
-    G: np.ndarray
-    terms: np.ndarray
-    kinds: np.ndarray
-    T: np.ndarray | None
-    s: np.ndarray
-    lower: np.ndarray
-    upper: np.ndarray
-    names: list[str]
-
-
-class RedesignResult:
-    """The optimal passive/active split.
-
-    Attributes
-    ----------
-    U0, U : float
-        Active power before and after redesign (paper Eq. 31); ``U`` is evaluated
-        directly as trace(R Ga H X Hᵀ Gaᵀ).
-    reduction : float
-        1 − U/U0.
-    delta : ndarray
-        Changes of the design variables (for a lumped structure: (Δk, Δd, Δm) ordered as the
-        columns of Bk, Bd, Bm). ``dk``, ``dd``, ``dm`` are its parts (lumped only).
-    Ga : ndarray
-        The new active gain G + B⁺ F H⁺ (paper Eq. 24).
-    structure : LumpedStructure or None
-        The redesigned structure (lumped only).
-    method, iterations, converged, message
-        Which solver, how many iterations, whether it met its stopping rule.
-    kkt : dict
-        KKT certificate: ``stationarity``, ``bound_violation``, ``equality``,
-        ``complementarity`` (relative), ``min_multiplier`` and the multipliers
-        ``lambda_lower``/``lambda_upper``.
-    variables : list of str
-        Names of the design variables (the order of ``delta``); ``names`` is the same list.
-    movable : list of str
-        The design variables that can change at all without changing the closed loop.
-    feasible_dim : int
-        Dimension of the feasible subspace (changes that keep the closed loop, Lemma 1);
-        ``null_dim`` is the same number.
-    rank_gap : (float, float)
-        Largest eigenvalue of the scaled constraint Gram ÊᵀÊ taken as zero and smallest kept
-        (dimensionless; the threshold is ``rank_tol``). Their ratio says how clear the
-        decision was: :class:`pamix.AccuracyWarning` when √ratio < 1e3.
-    timings : dict
-        Seconds per phase of the pipeline (ideal_loop, rows, subspace, reduce, qp, check).
-    checks : dict
-        The self-check the core ran before calling the answer a success: closed-loop
-        residual (nondimensional, worst of the position and velocity blocks), power
-        mismatch, bound violation, ``passed`` and ``failures``.
-    subspace, products : str
-        The strategies used ("dense"/"structured", "explicit"/"matrix_free").
-    scales : dict
-        The nondimensional frame: coordinate scales ``coord`` (√M_ii), ``omega`` (rad per
-        unit time) and variable scales ``var`` (README, "Units").
-    closed_loop_residual : float
-        The self-check's closed-loop residual (computed in Rust; :meth:`check` recomputes
-        it independently in numpy).
-    degenerate : bool
-        M' is not positive definite (the structure is deleted: DESIGN.md §3).
-    """
-
-    def __init__(self, raw: dict[str, Any], inputs: _Inputs, structure: Any = None) -> None:
-        self._raw = raw
-        self._in = inputs
-        self.method: str = raw["method"]
-        self.U0: float = float(raw["U0"])
-        self.U: float = float(raw["U"])
-        self.U_qp: float = float(raw["U_qp"])
-        self.delta: np.ndarray = np.asarray(raw["g"])
-        self.w: np.ndarray = np.asarray(raw["w"])
-        self.Ga: np.ndarray = np.asarray(raw["Ga"])
-        self.iterations: int = int(raw["iterations"])
-        self.converged: bool = bool(raw["converged"])
-        self.message: str = str(raw["message"])
-        self.history: np.ndarray = np.asarray(raw["history"])
-        self.feasible_dim: int = int(raw["null_dim"])
-        self.kkt: dict[str, Any] = dict(raw["kkt"])
-        self.checks: dict[str, Any] = dict(raw["checks"])
-        self.closed_loop_residual: float = float(raw["closed_loop_residual"])
-        self.mass_min_eig: float = float(raw["mass_min_eig"])
-        self.degenerate: bool = bool(raw["degenerate"])
-        self.degenerate_reason: str = str(raw["degenerate_reason"])
-        self.X: np.ndarray = np.asarray(raw["X"])
-        self.P: np.ndarray | None = None if raw["P"] is None else np.asarray(raw["P"])
-        self.q: np.ndarray | None = None if raw["q"] is None else np.asarray(raw["q"])
-        self.EtE: np.ndarray | None = None if raw["EtE"] is None else np.asarray(raw["EtE"])
-        self.basis: np.ndarray = np.asarray(raw["basis"])
-        self.rank_gap: tuple[float, float] = (
-            float(raw["largest_null"]),
-            float(raw["smallest_kept"]),
-        )
-        self.rank_tol: float = float(raw["rank_tol"])
-        self.subspace: str = str(raw["subspace"])
-        self.products: str = str(raw["products"])
-        self.scales: dict[str, Any] = dict(raw["scales"])
-        self.timings: dict[str, float] = {k: float(v) for k, v in dict(raw["timings"]).items()}
-        #: fingerprint of the ideal closed loop (M, D, K, B, G, H, X0) for ``reuse=``
-        self.loop_key: str = str(raw.get("loop_key", ""))
-        #: "linear" (first-order section law) or "exact"; QP solves of the exact law
-        self.law: str = "linear"
-        self.law_iterations: int = max(1, int(raw.get("law_iterations", 0)))
-        self.names: list[str] = list(inputs.names)
-        self.variables: list[str] = self.names
-        self.movable: list[str] = [n for n, m in zip(self.names, raw["movable"]) if m]
-        self.s: np.ndarray = inputs.s
-        self.lower: np.ndarray = inputs.lower
-        self.upper: np.ndarray = inputs.upper
-        self._original = structure
-        self.structure: LumpedStructure | None = None
-        if (
-            isinstance(structure, LumpedStructure)
-            and not self.degenerate
-            and np.all(structure.values + self.delta >= -1e-12 * np.abs(structure.values).max())
-        ):
-            # (a non-converged iterate of Algorithm 1 or 2 may leave the bounds: no structure)
-            self.structure = structure.with_changes(self.delta)
-
-    @property
-    def reduction(self) -> float:
-        """Relative power reduction 1 − U/U0."""
-        return 1.0 - self.U / self.U0 if self.U0 != 0 else 0.0
-
-    @property
-    def values(self) -> np.ndarray:
-        """Design-variable values after redesign, s + delta."""
-        return self.s + self.delta
-
-    def _part(self, i: int) -> np.ndarray:
-        if not isinstance(self._original, LumpedStructure):
-            raise AttributeError("dk/dd/dm exist for LumpedStructure redesigns only")
-        nk, nd, nm = self._original.sizes
-        cuts = [0, nk, nk + nd, nk + nd + nm]
-        return self.delta[cuts[i] : cuts[i + 1]]
-
-    @property
-    def dk(self) -> np.ndarray:
-        """Spring changes Δk (columns of Bk)."""
-        return self._part(0)
-
-    @property
-    def dd(self) -> np.ndarray:
-        """Damper changes Δd (columns of Bd)."""
-        return self._part(1)
-
-    @property
-    def dm(self) -> np.ndarray:
-        """Mass changes Δm (columns of Bm)."""
-        return self._part(2)
-
-    @property
-    def null_dim(self) -> int:
-        """Dimension of the feasible subspace (same as :attr:`feasible_dim`)."""
-        return self.feasible_dim
-
-    @property
-    def status(self) -> str:
-        if self.degenerate:
-            return "degenerate"
-        if self.converged:
-            return "optimal"  # the core only says so when the self-check passed
-        if self.message.startswith("FAILED self-check"):
-            return "failed check"
-        return "not converged"
-
-    def _redesigned_matrices(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """M', D', K' rebuilt from the redesigned element values (lumped) or terms."""
-        inp = self._in
-        if isinstance(self._original, LumpedStructure):
-            o = self._original
-            nk, nd, _ = o.sizes
-            v = self.values
-            Bk, Bd, Bm = o.Bk, o.Bd, o.Bm
-            return (
-                (Bm * v[nk + nd :]) @ Bm.T,
-                (Bd * v[nk : nk + nd]) @ Bd.T,
-                (Bk * v[:nk]) @ Bk.T,
-            )
-        w = self.w
-        A = inp.terms
-        out = []
-        for kind, base in ((MASS, inp.M), (DAMPING, inp.D), (STIFFNESS, inp.K)):
-            sel = inp.kinds == kind
-            out.append(base + (A[:, sel] * w[sel]) @ A[:, sel].T)
-        return out[0], out[1], out[2]
-
-    def plant(self, which: str = "redesigned") -> Plant:
-        """The structure and controller before or after redesign, as a :class:`Plant`.
-
-        ``which="original"`` gives (M, D, K, B, H, G): the given structure with the ideal
-        controller; ``"redesigned"`` gives (M', D', K', B, H, Ga). Both have the same
-        closed loop (that is what the redesign keeps).
-        """
-        inp = self._in
-        if which == "original":
-            return Plant(inp.M, inp.D, inp.K, inp.B, inp.H, inp.G)
-        if which == "redesigned":
-            M2, D2, K2 = self._redesigned_matrices()
-            return Plant(M2, D2, K2, inp.B, inp.H, self.Ga)
-        raise InputError(f"which: must be 'original' or 'redesigned', got {which!r}")
-
-    def check(self, tol: float = 1e-8, raise_on_failure: bool = True) -> CheckReport:
-        r"""Verify the answer independently (numpy), and raise if it is wrong.
-
-        1. the redesigned closed loop with Ga equals the ideal one, compared in the
-           nondimensional frame of the README ("Units": coordinates scaled by √M_ii, time
-           by the loop's frequency ω_c) block by block: for the position and the velocity
-           columns of the acceleration rows of A'cl = [0 I; −M'⁻¹K' −M'⁻¹D'] + [0; M'⁻¹B] Ga H,
-           ‖ΔA_blk‖_F / ‖A_blk‖_F ≤ ``tol`` — so a change of the loop's damping cannot hide
-           behind its much larger stiffness block in SI units;
-        2. the bounds hold (to ``1e-7`` relative: Algorithm 1 meets bounds only to its
-           stopping tolerance);
-        3. M' is positive definite (else :class:`DegenerateSolutionError`).
-
-        Returns a :class:`CheckReport` (truthy when all pass). Raises
-        :class:`DegenerateSolutionError` if M' is singular, :class:`NumericalError` if
-        another check fails (``raise_on_failure=False`` only returns the report).
-        """
-        inp = self._in
-        rep = CheckReport()
-        M2, D2, K2 = self._redesigned_matrices()
-        S = np.sqrt(np.diag(inp.M))
-        Mt = (0.5 * (M2 + M2.T)) / np.outer(S, S)
-        ev = np.linalg.eigvalsh(Mt)
-        pd = bool(ev.min() > 1e-10)
-        rep.items.append(
-            (
-                "M' positive definite",
-                pd,
-                f"smallest eigenvalue of S⁻¹M'S⁻¹ = {ev.min():.4e} (S = √diag M)",
-            )
-        )
-        if pd:
-            nq = inp.M.shape[0]
-            A0 = _closed_loop(inp.M, inp.D, inp.K, inp.B, inp.G, inp.H)[nq:]
-            A1 = _closed_loop(M2, D2, K2, inp.B, self.Ga, inp.H)[nq:]
-            w = float(self.scales["omega"])
-            # acceleration rows in the frame q̃ = S q, t̃ = ω t: S A S⁻¹/ω², S A S⁻¹/ω
-            cs = np.concatenate([1.0 / (S * w * w), 1.0 / (S * w)])
-            blocks = []
-            for sl in (slice(0, nq), slice(nq, 2 * nq)):
-                d0 = (S[:, None] * A0[:, sl]) * cs[sl]
-                d1 = (S[:, None] * A1[:, sl]) * cs[sl]
-                n0 = np.linalg.norm(d0)
-                blocks.append(float(np.linalg.norm(d1 - d0) / n0) if n0 > 0 else 0.0)
-            res = max(blocks)
-            rep.items.append(
-                (
-                    "closed loop unchanged",
-                    res <= tol,
-                    f"position block {blocks[0]:.2e}, velocity block {blocks[1]:.2e} "
-                    f"(relative, nondimensional; tolerance {tol:.0e})",
-                )
-            )
-        else:
-            rep.items.append(("closed loop unchanged", False, "M' is singular: undefined"))
-        v = self.values
-        btol = 1e-7
-        fl, fu = np.isfinite(inp.lower), np.isfinite(inp.upper)
-        lo = np.full(v.size, -np.inf)
-        hi = np.full(v.size, -np.inf)
-        lo[fl] = (inp.lower[fl] - v[fl]) / np.maximum(1, np.abs(inp.lower[fl]))
-        hi[fu] = (v[fu] - inp.upper[fu]) / np.maximum(1, np.abs(inp.upper[fu]))
-        worst = float(max(lo.max(initial=-np.inf), hi.max(initial=-np.inf), 0.0))
-        which = ""
-        if worst > btol:
-            j = int(np.argmax(np.maximum(lo, hi)))
-            which = f" at {inp.names[j]}"
-        rep.items.append(
-            (
-                "bounds hold",
-                worst <= btol,
-                f"largest relative violation {worst:.2e}{which} (tolerance {btol:.0e})",
-            )
-        )
-        rep.items.append(("converged", self.converged, self.message))
-        if raise_on_failure and not rep.ok:
-            if not pd:
-                raise DegenerateSolutionError(
-                    "check: the redesigned mass matrix M' is not positive definite — the "
-                    "answer deletes the structure (uniform-scaling direction g = −s, "
-                    "DESIGN.md §3); bound a mass away from zero.\n" + str(rep)
-                )
-            raise NumericalError("check: the redesign failed its checks:\n" + str(rep))
-        return rep
-
-    def summary(self) -> str:
-        """A few lines: method, status, powers, the feasible subspace, checks, the changes."""
-        k = self.kkt
-        c = self.checks
-        lo, hi = self.rank_gap
-        lines = [
-            f"redesign ({self.method}): {self.status}, {self.iterations} iterations — {self.message}",
-            f"  U0 = {self.U0:.6g}   U = {self.U:.6g}   reduction = {100 * self.reduction:.2f} %",
-            f"  feasible subspace: dimension {self.feasible_dim} ({self.subspace}); "
-            f"rank decision: largest zero {lo:.1e}, smallest kept {hi:.1e} "
-            f"(tolerance {self.rank_tol:.0e}); movable: {_names(self.movable)}",
-            f"  self-check: closed loop {c['closed_loop_residual']:.1e}, power "
-            f"{c['power_mismatch']:.1e}, bounds {c['bound_violation']:.1e} -> "
-            f"{'passed' if c['passed'] else 'FAILED: ' + '; '.join(c['failures'])}",
-            f"  KKT: stationarity {k['stationarity']:.1e}, bounds {k['bound_violation']:.1e}, "
-            f"equality {k['equality']:.1e}, complementarity {k['complementarity']:.1e}, "
-            f"min multiplier {k['min_multiplier']:.2e}",
-            "  time: " + ", ".join(f"{p} {t:.3f} s" for p, t in self.timings.items()),
-        ]
-        if isinstance(self._original, LumpedStructure):
-            lines += [
-                f"  dk = {np.array2string(self.dk, precision=4, suppress_small=True)}",
-                f"  dd = {np.array2string(self.dd, precision=4, suppress_small=True)}",
-                f"  dm = {np.array2string(self.dm, precision=4, suppress_small=True)}",
-            ]
-        else:
-            moved = [f"{n} {d:+.4g}" for n, d in zip(self.names, self.delta) if n in self.movable]
-            lines.append("  changes: " + (", ".join(moved[:12]) or "none"))
-        if self.degenerate:
-            lines.append("  DEGENERATE: " + self.degenerate_reason)
-        return "\n".join(lines)
-
-    def __repr__(self) -> str:
-        return (
-            f"<RedesignResult {self.method} {self.status}: U0={self.U0:.4g} U={self.U:.4g} "
-            f"reduction={100 * self.reduction:.1f}% iterations={self.iterations} "
-            f"n_vars={self.delta.size} feasible_dim={self.feasible_dim} "
-            f"closed_loop_residual={self.closed_loop_residual:.1e}>"
-        )
-
-    # --- ecosystem (issue 13) ---
-    def save(self, path: Any, model: Any = None) -> None:
-        """Write the result to JSON (:func:`pamix.save_result`; read back with :func:`pamix.load_result`)."""
-        from .results_io import save_result
-
-        save_result(self, path, model)
-
-    def to_dict(self) -> dict[str, Any]:
-        """The main numbers as JSON-ready values (:func:`pamix.results_io.summary_dict`)."""
-        from .results_io import summary_dict
-
-        return summary_dict(self)
-
-    def statespace(self, which: str = "redesigned", inputs: str = "impulse") -> Any:
-        """The redesigned (or ``"ideal"``) closed loop as a ``control.StateSpace`` (:func:`pamix.interop.statespace`)."""
-        from .interop import statespace
-
-        return statespace(self, which, inputs)
-
-    def plot_changes(self, ax: Any = None, **kw: Any) -> Any:
-        """Bars of the changes against the bounds (:func:`pamix.plots.plot_changes`)."""
-        from .plots import plot_changes
-
-        return plot_changes(self, ax=ax, **kw)
-
-    def plot_response(self, **kw: Any) -> Any:
-        """Ideal vs redesigned impulse responses and effort (:func:`pamix.plots.plot_response`)."""
-        from .plots import plot_response
-
-        return plot_response(self, **kw)
-
-    def plot_structure(self, model: Any = None, ax: Any = None) -> Any:
-        """The structure coloured by the changes (:func:`pamix.plots.plot_structure`)."""
-        from .plots import plot_structure
-
-        return plot_structure(self, model=model, ax=ax)
-
-    def plot(self, path: Any = None, **kw: Any) -> Any:
-        """All three pictures in one figure, saved to ``path`` (:func:`pamix.plots.plot_overview`)."""
-        from .plots import plot_overview
-
-        return plot_overview(self, path, **kw)
-
-    # --- sweeps and robustness (issue 14) ---
-    def robustness(
-        self, seed: int = 0, samples: int = 1000, errors: Any = (0.01, 0.05, 0.10), **options: Any
-    ) -> Any:
-        """Gain margin, Monte-Carlo element/gain errors, H2/H∞, before vs after the redesign:
-        see :func:`pamix.robustness.robustness` (returns a ``RobustnessReport``)."""
-        from .robustness import robustness
-
-        return robustness(self, seed=seed, samples=samples, errors=errors, **options)
-
-
-def _names(v: list[str], n: int = 10) -> str:
-    if not v:
-        return "none"
-    return ", ".join(v[:n]) + (f", ... ({len(v)} in all)" if len(v) > n else "")
-
-
-def _closed_loop(M, D, K, B, G, H) -> np.ndarray:  # noqa: ANN001
-    n = M.shape[0]
-    Minv = np.linalg.inv(M)
-    A = np.block([[np.zeros((n, n)), np.eye(n)], [-Minv @ K, -Minv @ D]])
-    Bs = np.vstack([np.zeros((n, B.shape[1])), Minv @ B])
-    return A + Bs @ G @ H
 
 
 # --------------------------------------------------------------------------------------
@@ -892,13 +276,13 @@ def redesign_terms(
     >>> round(res.U0, 4), round(res.U, 6)
     (0.2792, 0.000803)
     """
-    unknown = sorted(set(options) - set(_OPTIONS))
+    unknown = sorted(set(options) - set(OPTIONS))
     if unknown:
         raise InputError(
-            f"options: unknown keyword(s) {', '.join(unknown)}; known: {', '.join(_OPTIONS)}"
+            f"options: unknown keyword(s) {', '.join(unknown)}; known: {', '.join(OPTIONS)}"
         )
-    if method not in _METHODS:
-        raise InputError(f"method: must be one of {', '.join(map(repr, _METHODS))}, got {method!r}")
+    if method not in METHODS:
+        raise InputError(f"method: must be one of {', '.join(map(repr, METHODS))}, got {method!r}")
     Mm = as_matrix("M", M)
     nq = Mm.shape[0]
     if Mm.shape != (nq, nq):
@@ -917,7 +301,7 @@ def redesign_terms(
         )
     if kv.dtype.kind in "US":
         try:
-            kv = np.array([_KIND_CODES[str(x).lower()] for x in kv], dtype=np.int64)
+            kv = np.array([KIND_CODES[str(x).lower()] for x in kv], dtype=np.int64)
         except KeyError as exc:
             raise InputError(f"kinds: unknown kind {exc}") from None
     else:
@@ -969,7 +353,7 @@ def redesign_terms(
         **options,
     )
     raw["loop_key"] = key
-    inputs = _Inputs(Mm, Dm, Km, Bm_, Hm, Gm, A, kv, Tdense, sv, lo, hi, nm)
+    inputs = Inputs(Mm, Dm, Km, Bm_, Hm, Gm, A, kv, Tdense, sv, lo, hi, nm)
     res = RedesignResult(raw, inputs, _structure)
     _warn_quality(res, _labels)
     if res.degenerate and res.converged and not allow_degenerate:
@@ -982,7 +366,7 @@ def redesign_terms(
     return res
 
 
-def _explain_no_change(inp: _Inputs, labels: list[str] | None) -> str:
+def _explain_no_change(inp: Inputs, labels: list[str] | None) -> str:
     """Why no design variable can change (for :class:`NoFeasibleChangeWarning`)."""
     nq = inp.terms.shape[0]
     lab = labels or [f"coordinate q{i + 1}" for i in range(nq)]
@@ -1035,7 +419,7 @@ def _warn_quality(res: RedesignResult, labels: list[str] | None) -> None:
                 stacklevel=3,
             )
     if res.feasible_dim == 0 or not res.movable:
-        warnings.warn(_explain_no_change(res._in, labels), NoFeasibleChangeWarning, stacklevel=3)
+        warnings.warn(_explain_no_change(res.inputs, labels), NoFeasibleChangeWarning, stacklevel=3)
 
 
 def _dof_labels(model: Any) -> list[str]:
@@ -1046,8 +430,6 @@ def _fe_variables(
     model: Any, variables: str | None, members: Any
 ) -> tuple[str, np.ndarray, list[str]]:
     """(variable, member indices, names) of the FE design variables."""
-    from .fem import Frame2D
-
     var = (
         variables if variables is not None else ("depth" if isinstance(model, Frame2D) else "area")
     )
@@ -1159,10 +541,7 @@ def redesign(
     >>> bool(res.check())
     True
     """
-    from .fem import _Model
-    from .interop import MatrixModel, redesign_matrix
-
-    if not isinstance(model, (LumpedStructure, _Model, MatrixModel)):
+    if not isinstance(model, (LumpedStructure, FEModel, MatrixModel)):
         raise InputError(
             "model: expected a pamix.LumpedStructure, pamix.fem.Truss, pamix.fem.Frame2D or "
             f"pamix.MatrixModel, got {type(model).__name__} (model files: pamix.modelfile.load)"
@@ -1282,3 +661,70 @@ def redesign(
     res = solve(model.linking(variable=var)[:, idx], s, lo, hi, names, arrays)
     res.law = "exact"
     return res
+
+
+def redesign_matrix(
+    model: MatrixModel,
+    B: Any,
+    H: Any,
+    G: Any,
+    lower: Any = None,
+    upper: Any = None,
+    R: Any = None,
+    X0: Any = None,
+    method: str = "exact",
+    D: Any = None,
+    variables: str | None = None,
+    members: Any = None,
+    law: str = "linear",
+    **options: Any,
+) -> Any:
+    """:func:`pamix.redesign` for a :class:`MatrixModel`: one scale factor per element.
+
+    The arguments are those of :func:`pamix.redesign`; ``members`` selects elements (0-based
+    indices or names), ``D`` defaults to the model's fixed damping, ``lower`` to 0 (an
+    element may disappear, not turn negative). The weights are linear in the scale
+    factors, so ``law="linear"`` is exact.
+    """
+    if variables not in (None, "scale"):
+        raise InputError(f"variables: a MatrixModel offers 'scale', got {variables!r}")
+    if law not in ("linear", "exact"):
+        raise InputError(f"law: expected 'linear' or 'exact', got {law!r}")
+    names = list(model.element_names)
+    if members is None:
+        idx = list(range(len(names)))
+    else:
+        idx = []
+        for m in np.atleast_1d(np.asarray(members, dtype=object)):
+            if isinstance(m, str):
+                if m not in names:
+                    raise InputError(f"members: unknown element {m!r} (known: {', '.join(names)})")
+                idx.append(names.index(m))
+            elif isinstance(m, (int, np.integer)) and 0 <= int(m) < len(names):
+                idx.append(int(m))
+            else:
+                raise InputError(f"members: {m!r} is not an element index (0..{len(names) - 1})")
+    tr = model.terms()
+    kinds = np.array([{"stiffness": 0, "mass": 2}[str(k)] for k in tr.kind], dtype=np.int64)
+    n = model.n_dofs
+    Dm = D if D is not None else (model.D if model.D is not None else np.zeros((n, n)))
+    return redesign_terms(
+        model.M,
+        to_dense("D", Dm, n),
+        model.K,
+        B,
+        H,
+        G,
+        terms=tr.vectors,
+        kinds=kinds,
+        s=model.design_values()[idx],
+        T=model.linking()[:, idx],
+        lower=0.0 if lower is None else lower,
+        upper=upper,
+        R=R,
+        X0=X0,
+        method=method,
+        names=[names[i] for i in idx],
+        _structure=model,
+        **options,
+    )

@@ -15,9 +15,10 @@ from typing import Any
 
 import numpy as np
 
-from . import _core
-from ._validate import as_matrix, as_vector
-from .errors import ConvergenceError, InputError
+from .. import _core
+from .._validate import as_matrix, as_vector
+from ..errors import ConvergenceError, InputError
+from ..models.base import first_order
 
 __all__ = [
     "lqr",
@@ -52,10 +53,8 @@ def state_space(M: Any, D: Any, K: Any, B: Any | None = None) -> tuple[np.ndarra
         L = np.linalg.cholesky(0.5 * (Mm + Mm.T))
     except np.linalg.LinAlgError:
         raise InputError("M: must be symmetric positive definite") from None
-    Minv = np.linalg.solve(L.T, np.linalg.solve(L, np.eye(n)))
-    A = np.block([[np.zeros((n, n)), np.eye(n)], [-Minv @ Km, -Minv @ Dm]])
-    Bs = np.vstack([np.zeros((n, Bm.shape[1])), Minv @ Bm])
-    return A, Bs
+    del L
+    return first_order(0.5 * (Mm + Mm.T), Dm, Km, Bm)
 
 
 def covariance(A: Any, X0: Any) -> np.ndarray:

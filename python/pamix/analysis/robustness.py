@@ -72,7 +72,9 @@ from typing import Any
 
 import numpy as np
 
-from .errors import InputError
+from ..errors import InputError
+from ..models.base import first_order
+from ..models.lumped import LumpedStructure
 
 __all__ = [
     "robustness",
@@ -120,14 +122,7 @@ def _state_matrices(
     M: np.ndarray, D: np.ndarray, K: np.ndarray, B: np.ndarray, G: np.ndarray, H: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
     """(A_open, W = B_s G H) of M q'' + D q' + K q = B G H x."""
-    n = M.shape[0]
-    lower = np.linalg.solve(M, np.hstack([-K, -D, B @ G @ H]))
-    A = np.zeros((2 * n, 2 * n))
-    A[:n, n:] = np.eye(n)
-    A[n:, :] = lower[:, : 2 * n]
-    W = np.zeros((2 * n, 2 * n))
-    W[n:, :] = lower[:, 2 * n :]
-    return A, W
+    return first_order(M, D, K, B @ G @ H)
 
 
 def _abscissa(A: np.ndarray) -> np.ndarray:
@@ -324,8 +319,6 @@ def _describe(res: Any, group: str, model: Any = None) -> tuple[_Elements, np.nd
 
     ``model`` (optional) is the structure that was redesigned, for results that do not keep
     it (``res._original`` is None)."""
-    from .redesign import LumpedStructure
-
     orig = getattr(res, "_original", None) if model is None else model
     inp = res._in
     if group not in ("term", "member"):
@@ -725,8 +718,7 @@ def robustness(
     xg = (
         rng.uniform(-1.0, 1.0, gshape) if distribution == "uniform" else rng.standard_normal(gshape)
     )
-    nq = p0.M.shape[0]
-    Bw_ideal = np.vstack([np.zeros((nq, nq)), np.linalg.inv(p0.M)])
+    Bw_ideal = first_order(p0.M, p0.D, p0.K)[1]
     loops = []
     figures = []
     flags = []
@@ -744,7 +736,7 @@ def robustness(
             flags.append(fl)
             fg = _gain_unstable(A, np.linalg.solve(p.M, p.B), p.G, p.H, xg, errs)
             gflags.append(fg)
-            Bw_own = np.vstack([np.zeros((nq, nq)), np.linalg.inv(p.M)])
+            Bw_own = first_order(p.M, p.D, p.K)[1]
             hinf, wpk = hinf_norm(Acl, Bw_ideal)
             figures.append(
                 LoopRobustness(

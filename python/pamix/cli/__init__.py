@@ -26,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from .errors import InfeasibleError, InputError, PamixError
+from ..errors import InfeasibleError, InputError, PamixError
 
 EXIT_OK, EXIT_CHECK, EXIT_INPUT = 0, 1, 2
 
@@ -95,8 +95,8 @@ def cmd_examples(args: argparse.Namespace) -> int:
         return _export(args)
     if args.verbose:
         return _examples_verbose(args)
-    from .examples import METHODS, paper_example
-    from .progress import bar
+    from ..examples import METHODS, paper_example
+    from ..progress import bar
 
     out = _Out(args)
     methods = METHODS if args.method == "all" else (args.method,)
@@ -157,7 +157,7 @@ def cmd_examples(args: argparse.Namespace) -> int:
 
 
 def _example4_table(args: argparse.Namespace, out: _Out) -> tuple[bool, list[dict[str, Any]]]:
-    from .example4 import PAPER, build, redesign_frame, run_example4
+    from ..example4 import PAPER, build, redesign_frame, run_example4
 
     png = None if args.plot.lower() == "none" else args.plot
     buf = io.StringIO()
@@ -199,7 +199,7 @@ def _example4_table(args: argparse.Namespace, out: _Out) -> tuple[bool, list[dic
 
 def _examples_verbose(args: argparse.Namespace) -> int:
     """Every number of Examples 1–3 per method, then Example 4 in full."""
-    from .examples import METHODS, paper_example
+    from ..examples import METHODS, paper_example
 
     methods = METHODS if args.method == "all" else (args.method,)
     failed = []
@@ -254,13 +254,13 @@ def _examples_verbose(args: argparse.Namespace) -> int:
 
 def _example4(png: str | None) -> int:
     """Example 4 (finite-element two-bay frame): runs after Examples 1-3; draws ``png``."""
-    from .example4 import run_example4
+    from ..example4 import run_example4
 
     return run_example4(png=png)
 
 
 def _export(args: argparse.Namespace) -> int:
-    from .modelfile import export_examples
+    from ..io.modelfile import export_examples
 
     out = _Out(args)
     paths = export_examples(args.export)
@@ -278,8 +278,8 @@ def _export(args: argparse.Namespace) -> int:
 
 def cmd_redesign(args: argparse.Namespace) -> int:
     """Solve a model file; print, save and draw the result."""
-    from .modelfile import load_model
-    from .results_io import save_result, summary_dict
+    from ..io.modelfile import load_model
+    from ..result import save_result, summary_dict
 
     out = _Out(args)
     mf = load_model(args.model)
@@ -301,7 +301,7 @@ def cmd_redesign(args: argparse.Namespace) -> int:
             files[f"picture {i + 1}"] = path
     robust = None
     if getattr(args, "robustness", False):
-        from .robustness import robustness_cli_report
+        from ..analysis.robustness import robustness_cli_report
 
         robust = robustness_cli_report(res)
     if out.json:
@@ -324,7 +324,7 @@ def cmd_redesign(args: argparse.Namespace) -> int:
 
 def cmd_show(args: argparse.Namespace) -> int:
     """Print (and draw) a result saved by ``pamix redesign --out``; re-run its check."""
-    from .results_io import load_result, summary_dict
+    from ..result import load_result, summary_dict
 
     out = _Out(args)
     res = load_result(args.result)
@@ -375,7 +375,7 @@ def _pyplot(option: str, res: Any) -> Any:
 
 def _plot(res: Any, path: str, model: Any = None) -> None:
     plt = _pyplot("--plot", res)
-    from .plots import plot_overview
+    from ..plots import plot_overview
 
     fig = plot_overview(res, path, model=model)
     plt.close(fig)
@@ -386,7 +386,7 @@ def _plots(res: Any, directory: str, model: Any = None) -> list[str]:
     from pathlib import Path
 
     plt = _pyplot("--plots", res)
-    from .plots import plot_changes, plot_response, plot_structure
+    from ..plots import plot_changes, plot_response, plot_structure
 
     d = Path(directory)
     try:
@@ -438,7 +438,7 @@ def add_scaling_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore
 
 def cmd_scaling(args: argparse.Namespace) -> int:
     """Run the sweep, print a table, write the files."""
-    from .scaling import PHASES, sweep, write_outputs
+    from ..studies.scaling import PHASES, sweep, write_outputs
 
     try:
         sizes = [tuple(int(v) for v in s.lower().split("x")) for s in args.sizes.split(",")]
@@ -468,7 +468,7 @@ def cmd_scaling(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from . import __version__
+    from .._core import __version__
 
     p = argparse.ArgumentParser(
         prog="pamix",
@@ -563,7 +563,7 @@ def build_parser() -> argparse.ArgumentParser:
     sh.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors")
     sh.set_defaults(func=cmd_show)
     add_scaling_parser(sub)
-    from .cli_sweep import add_parser as add_sweep_parser  # issue 14: pamix sweep SWEEP.toml
+    from .sweep import add_parser as add_sweep_parser
 
     add_sweep_parser(sub)
     return p

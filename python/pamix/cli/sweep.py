@@ -43,7 +43,7 @@ from typing import Any
 
 import numpy as np
 
-from .errors import InputError
+from ..errors import InputError
 
 __all__ = ["add_parser", "run", "load_sweep", "problems_from_spec"]
 
@@ -74,7 +74,7 @@ def problems_from_spec(
     spec: dict[str, Any], base_dir: str = "."
 ) -> tuple[list[dict[str, Any]], list[str]]:
     """Problems and labels from a parsed sweep file (see the module docstring)."""
-    from .sweeps import expand
+    from ..studies.sweeps import expand
 
     unknown = sorted(set(spec) - {"base", "grid", "variation"})
     if unknown:
@@ -111,8 +111,8 @@ def _build(
     models: dict[str, Any],
     files: dict[str, dict[str, Any]],
 ) -> dict[str, Any]:
-    from .examples import paper_example
-    from .redesign import LumpedStructure
+    from ..examples import paper_example
+    from ..models.lumped import LumpedStructure
 
     where = f"problem {i}"
     sources = [k for k in ("example", "model") if k in p]
@@ -130,13 +130,8 @@ def _build(
     elif "model" in p:
         path = os.path.join(base_dir, str(p.pop("model")))
         if path not in files:
-            try:
-                from . import modelfile  # type: ignore[attr-defined]
-            except ImportError:
-                raise InputError(
-                    f"{where}: model = {path!r} needs pamix.modelfile (not on this branch); "
-                    "give the lumped model inline (Bk, k, Bd, d, Bm, m) or example = n"
-                ) from None
+            from .. import modelfile  # the package's model-file reader (pamix.modelfile)
+
             files[path] = dict(modelfile.load(path))
         out.update(files[path])
     elif has_inline:
@@ -188,7 +183,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
 
 def run(args: argparse.Namespace) -> int:
     """Run ``pamix sweep``: 0 when every problem solved, 1 when some failed, 2 bad input."""
-    from .sweeps import process_pool, sweep
+    from ..studies.sweeps import process_pool, sweep
 
     try:
         problems, labels = load_sweep(args.file)
@@ -252,7 +247,7 @@ def run(args: argparse.Namespace) -> int:
             wr.writerows(rows)
         print(f"wrote {args.out}")
     if args.robustness:
-        from .robustness import robustness_cli_report
+        from ..analysis.robustness import robustness_cli_report
 
         for i, r in enumerate(results):
             if not isinstance(r, BaseException):

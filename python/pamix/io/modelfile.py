@@ -36,7 +36,9 @@ from typing import Any
 
 import numpy as np
 
-from .errors import InputError, PamixError
+from ..errors import InputError, PamixError
+from ..models.base import member_variable_names
+from ..redesign import METHODS, OPTIONS, redesign
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -61,7 +63,6 @@ _TOP = {"format", "title", "description", "structure", "damping", "actuators", "
 _TOP |= {"controller", "bounds", "redesign"}
 _DIRS = {"x": 0, "y": 1, "z": 2, "rz": 2, "theta": 2}
 _QUANT = {"displacement": 0, "q": 0, "position": 0, "velocity": 1, "v": 1}
-_METHODS = ("exact", "algorithm1", "algorithm2")
 
 
 # --------------------------------------------------------------------------------------
@@ -386,8 +387,8 @@ def _build(data: dict[str, Any], src: _Source, base: Path) -> ModelFile:
                 kw["X0"] = _matrix(rd["X0"], 2 * nq, 2 * nq)
     with _Ctx(src, "redesign", "method"):
         method = rd.get("method", "exact")
-        if method not in _METHODS:
-            raise ValueError(f"expected one of {', '.join(_METHODS)}, got {method!r}")
+        if method not in METHODS:
+            raise ValueError(f"expected one of {', '.join(METHODS)}, got {method!r}")
         kw["method"] = method
     if kind != "lumped":
         kw["D"] = D
@@ -452,11 +453,9 @@ def _build(data: dict[str, Any], src: _Source, base: Path) -> ModelFile:
         with _Ctx(src, "redesign", "options"):
             if not isinstance(rd["options"], dict):
                 raise ValueError("must be a table [redesign.options]")
-            from .redesign import _OPTIONS
-
-            bad = sorted(set(rd["options"]) - set(_OPTIONS))
+            bad = sorted(set(rd["options"]) - set(OPTIONS))
             if bad:
-                raise ValueError(f"unknown option {bad[0]!r} (known: {', '.join(_OPTIONS)})")
+                raise ValueError(f"unknown option {bad[0]!r} (known: {', '.join(OPTIONS)})")
             kw.update(rd["options"])
     return ModelFile(
         path=src.name,
@@ -504,7 +503,7 @@ def _structure(st: dict[str, Any], src: _Source, base: Path) -> tuple[Any, str]:
             )
         )
     if kind == "lumped":
-        from .redesign import LumpedStructure
+        from ..models.lumped import LumpedStructure
 
         _unknown(src, T, st, {"type", "Bk", "k", "Bd", "d", "Bm", "m"})
         mats: dict[str, np.ndarray] = {}
@@ -535,7 +534,7 @@ def _structure(st: dict[str, Any], src: _Source, base: Path) -> tuple[Any, str]:
             ) from None
         return model, kind
     if kind == "matrices":
-        from .interop import MatrixModel
+        from ..models.matrix import MatrixModel
 
         _unknown(src, T, st, {"type", "M", "K", "elements"})
         mats2: dict[str, Any] = {}
@@ -566,7 +565,7 @@ def _structure(st: dict[str, Any], src: _Source, base: Path) -> tuple[Any, str]:
                 model.add_element(str(el.get("name", f"e{i + 1}")), dofs=dofs, **parts)
         return model, kind
     # finite elements
-    from . import fem
+    from ..models import fem
 
     known = {"type", "nodes", "members", "E", "rho", "A", "I", "supports", "sections", "mass"}
     _unknown(src, T, st, known)
@@ -728,7 +727,7 @@ def _actuators(ac: dict[str, Any], src: _Source, model: Any, kind: str) -> np.nd
             return B
         if not hasattr(model, "dofs"):
             raise ValueError("'at' needs an FE model with nodes; use B or coordinates")
-        from .generators import point_actuators
+        from ..models.generators import point_actuators
 
         places = []
         for item in ac["at"]:
@@ -783,7 +782,7 @@ def _controller(
     D: np.ndarray,
     R: np.ndarray | None,
 ) -> tuple[np.ndarray, dict[str, Any]]:
-    from . import control
+    from ..analysis import control
 
     T = "controller"
     typ = c.get("type", "gain" if "G" in c else None)
@@ -866,28 +865,15 @@ def _controller(
 
 
 def _solve(kw: dict[str, Any]) -> Any:
-    """Solve the problem of :func:`load`'s keyword arguments.
-
-    Lumped structures and FE models go to :func:`pamix.redesign`; matrix models
-    (:class:`pamix.interop.MatrixModel`) to :func:`pamix.interop.redesign_matrix`.
-    """
-    import pamix
-
-    from .interop import MatrixModel, redesign_matrix
-
+    """Solve the problem of :func:`load`'s keyword arguments with :func:`pamix.redesign`."""
     kw = dict(kw)
     model = kw.pop("model")
-    if isinstance(model, MatrixModel):
-        return redesign_matrix(model, **kw)
-    return pamix.redesign(model, **kw)
+    return redesign(model, **kw)
 
 
 def variable_names(model: Any, variable: str) -> list[str]:
     """Names of the member design variables: ``A1..`` (area), ``b1..`` (depth), element names."""
-    if hasattr(model, "element_names"):
-        return list(model.element_names)
-    prefix = {"area": "A", "depth": "b"}[variable]
-    return [f"{prefix}{i + 1}" for i in range(np.asarray(model.members).shape[0])]
+    return member_variable_names(model, variable)
 
 
 _EXAMPLES = {1: "example1.toml", 2: "example2.toml", 3: "example3.toml", 4: "example4.toml"}

@@ -1,4 +1,4 @@
-"""Save redesign results to JSON and load them back without loss.
+"""The file format of redesign results: strict JSON that keeps every bit.
 
 The file is plain JSON (no NaN/Infinity literals, so any JSON reader takes it)::
 
@@ -27,7 +27,6 @@ True
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import math
 from pathlib import Path
@@ -35,9 +34,20 @@ from typing import Any
 
 import numpy as np
 
-from .errors import InputError
+from ..errors import InputError
+from ..models import fem
+from ..models.lumped import LumpedStructure
+from ..models.matrix import MatrixModel
 
-__all__ = ["save_result", "load_result", "result_to_dict", "result_from_dict", "summary_dict"]
+__all__ = [
+    "FORMAT",
+    "encode",
+    "decode",
+    "structure_record",
+    "structure_from_record",
+    "write",
+    "read",
+]
 
 FORMAT = "pamix-result/1"
 
@@ -106,16 +116,23 @@ def _dec(v: Any) -> Any:
     return v
 
 
+def encode(v: Any) -> Any:
+    """``v`` (arrays, numbers, dicts, lists, tuples) as JSON-ready values (module doc)."""
+    return _enc(v)
+
+
+def decode(v: Any) -> Any:
+    """The values of :func:`encode`, back."""
+    return _dec(v)
+
+
 # --------------------------------------------------------------------------------------
 # structures
 # --------------------------------------------------------------------------------------
 
 
-def _structure_to_dict(st: Any) -> Any:
-    from . import fem
-    from .interop import MatrixModel
-    from .redesign import LumpedStructure
-
+def structure_record(st: Any) -> Any:
+    """The record of a model (lumped, truss, frame, matrices) that rebuilds it, encoded."""
     if st is None:
         return None
     if isinstance(st, LumpedStructure):
@@ -127,26 +144,23 @@ def _structure_to_dict(st: Any) -> Any:
         d = {"type": "truss", "nodes": st.nodes, "members": st.members, "E": st.E}
         d.update({"rho": st.rho, "A": st.A, "fixed": st.fixed, "mass": st.mass})
     elif isinstance(st, MatrixModel):
-        d = {"type": "matrices", "M": st.M, "K": st.K, "elements": st.element_names}
-        d.update({"_vectors": np.array(st._vectors), "_weights": np.array(st._weights)})
-        d.update({"_kind": list(st._kind), "_member": list(st._member)})
+        d = st.record()
     else:
         raise InputError(f"save_result: cannot store a structure of type {type(st).__name__}")
-    D = getattr(st, "D", None) if not isinstance(st, LumpedStructure) else None
+    D = getattr(st, "D", None) if not isinstance(st, (LumpedStructure, MatrixModel)) else None
     if D is not None:
         d["D"] = np.asarray(D)
     return _enc(d)
 
 
-def _structure_from_dict(d: Any) -> Any:
-    from . import fem
-    from .interop import MatrixModel
-    from .redesign import LumpedStructure
-
+def structure_from_record(d: Any) -> Any:
+    """The model of :func:`structure_record`."""
     if d is None:
         return None
     d = _dec(d)
     t = d.pop("type")
+    if t == "matrices":
+        return MatrixModel.from_record(d)
     D = d.pop("D", None)
     if t == "lumped":
         return LumpedStructure(**d)
@@ -156,13 +170,6 @@ def _structure_from_dict(d: Any) -> Any:
         )
     elif t == "truss":
         st = fem.Truss(d["nodes"], d["members"], d["E"], d["rho"], d["A"], d["fixed"], d["mass"])
-    elif t == "matrices":
-        st = MatrixModel(d["M"], d["K"])
-        st.element_names = list(d["elements"])
-        st._vectors = [np.asarray(v) for v in d["_vectors"]]
-        st._weights = [float(w) for w in d["_weights"]]
-        st._kind = [str(k) for k in d["_kind"]]
-        st._member = [int(m) for m in d["_member"]]
     else:
         raise InputError(f"load_result: unknown structure type {t!r}")
     if D is not None:
@@ -170,110 +177,8 @@ def _structure_from_dict(d: Any) -> Any:
     return st
 
 
-# --------------------------------------------------------------------------------------
-# results
-# --------------------------------------------------------------------------------------
-
-
-def summary_dict(res: Any, check: bool = True) -> dict[str, Any]:
-    """The main numbers of a result as plain JSON-ready values.
-
-    Keys: ``method``, ``status``, ``converged``, ``iterations``, ``message``, ``U0``,
-    ``U``, ``reduction``, ``delta`` and ``values`` (dicts by variable name),
-    ``closed_loop_residual``, ``null_dim`` (feasible-subspace dimension), ``kkt`` (the
-    scalar residuals) and, with ``check=True``, ``check`` (``ok`` and the failures).
-    """
-    names = list(res.names)
-    out: dict[str, Any] = {
-        "method": res.method,
-        "status": res.status,
-        "converged": bool(res.converged),
-        "iterations": int(res.iterations),
-        "message": str(res.message),
-        "U0": float(res.U0),
-        "U": float(res.U),
-        "reduction": float(res.reduction),
-        "delta": {n: float(x) for n, x in zip(names, res.delta)},
-        "values": {n: float(x) for n, x in zip(names, res.values)},
-        "movable": list(getattr(res, "movable", [])),
-        "closed_loop_residual": float(res.closed_loop_residual),
-        "null_dim": int(res.null_dim),
-        "kkt": {
-            k: float(v) for k, v in res.kkt.items() if np.ndim(v) == 0 and not isinstance(v, str)
-        },
-    }
-    if check:
-        try:
-            rep = res.check(raise_on_failure=False)
-            out["check"] = {"ok": bool(rep.ok), "failures": list(rep.failures)}
-        except Exception as exc:  # a degenerate result raises even without raise_on_failure
-            out["check"] = {"ok": False, "failures": [str(exc)]}
-    return _enc(out)
-
-
-#: Attributes that :func:`pamix.redesign` sets on a result after building it.
-_EXTRA = ("law", "law_iterations")
-
-
-def result_to_dict(res: Any, model: Any = None) -> dict[str, Any]:
-    """Everything needed to rebuild ``res``, as JSON-ready values (see the module doc).
-
-    ``model`` is the structure to store when the result does not carry it (FE models);
-    by default the one the result was computed for.
-    """
-    from . import __version__
-    from .redesign import RedesignResult
-
-    if not isinstance(res, RedesignResult):
-        raise InputError(f"res: expected a pamix.RedesignResult, got {type(res).__name__}")
-    inputs = {f.name: getattr(res._in, f.name) for f in dataclasses.fields(res._in)}
-    structure = model if model is not None else res._original
-    return {
-        "format": FORMAT,
-        "pamix_version": __version__,
-        "summary": summary_dict(res),
-        "raw": _enc(dict(res._raw)),
-        "inputs": _enc(inputs),
-        "structure": _structure_to_dict(structure),
-        "extra": _enc({k: getattr(res, k) for k in _EXTRA if hasattr(res, k)}),
-    }
-
-
-def result_from_dict(d: dict[str, Any], name: str = "<dict>") -> Any:
-    """Rebuild a :class:`pamix.RedesignResult` from :func:`result_to_dict`'s output."""
-    from .redesign import RedesignResult, _Inputs
-
-    if not isinstance(d, dict) or d.get("format") != FORMAT:
-        got = d.get("format") if isinstance(d, dict) else type(d).__name__
-        raise InputError(f"{name}: not a pamix result file (format {got!r}, expected {FORMAT!r})")
-    try:
-        raw = _dec(d["raw"])
-        inp = _dec(d["inputs"])
-        known = {f.name for f in dataclasses.fields(_Inputs)}
-        missing = sorted(known - set(inp))
-        if missing:
-            raise InputError(f"{name}: inputs lack {', '.join(missing)}")
-        inputs = _Inputs(**{k: inp[k] for k in known})
-        structure = _structure_from_dict(d.get("structure"))
-        res = RedesignResult(raw, inputs, structure)
-        for k, v in _dec(d.get("extra", {})).items():
-            if k in _EXTRA:
-                setattr(res, k, v)
-        return res
-    except (KeyError, TypeError, ValueError) as exc:
-        if isinstance(exc, InputError):
-            raise
-        raise InputError(f"{name}: damaged result file ({type(exc).__name__}: {exc})") from None
-
-
-def save_result(res: Any, path: str | Path, model: Any = None) -> None:
-    """Write ``res`` (a :class:`pamix.RedesignResult`) to the JSON file ``path``.
-
-    ``model``: the structure to store with it when the result does not carry it (FE models
-    of :func:`pamix.redesign`), so that :func:`pamix.plots.plot_structure` works on the
-    loaded result.
-    """
-    d = result_to_dict(res, model)
+def write(path: str | Path, d: dict[str, Any]) -> None:
+    """Write the record ``d`` (JSON-ready values) to ``path`` as strict JSON."""
     p = Path(path)
     try:
         p.write_text(json.dumps(d, allow_nan=False, indent=1) + "\n", encoding="utf-8")
@@ -281,16 +186,14 @@ def save_result(res: Any, path: str | Path, model: Any = None) -> None:
         raise InputError(f"{p}: cannot write the result ({exc.strerror or exc})") from None
 
 
-def load_result(path: str | Path) -> Any:
-    """Read a result written by :func:`save_result`; returns a :class:`pamix.RedesignResult`
-    equal to the saved one in every array and number."""
+def read(path: str | Path) -> Any:
+    """The JSON value in the file ``path``."""
     p = Path(path)
     try:
         text = p.read_text(encoding="utf-8")
     except OSError as exc:
         raise InputError(f"{p}: cannot read the result ({exc.strerror or exc})") from None
     try:
-        d = json.loads(text)
+        return json.loads(text)
     except json.JSONDecodeError as exc:
         raise InputError(f"{p}:{exc.lineno}: not valid JSON ({exc.msg})") from None
-    return result_from_dict(d, str(p))

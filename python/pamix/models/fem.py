@@ -28,9 +28,10 @@ from typing import Any
 
 import numpy as np
 
-from . import _core
-from ._validate import as_vector
-from .errors import InputError
+from .. import _core
+from .._validate import as_vector
+from ..errors import InputError
+from .base import ModalModel, rayleigh_coefficients
 
 __all__ = ["Truss", "Frame2D", "ElementaryTerms", "rayleigh_coefficients"]
 
@@ -104,24 +105,6 @@ def _parse_members(members: Any, nnodes: int) -> np.ndarray:
     return np.ascontiguousarray(arr)
 
 
-def rayleigh_coefficients(
-    omega_i: float, omega_j: float, zeta_i: float, zeta_j: float | None = None
-) -> tuple[float, float]:
-    r"""Coefficients of Rayleigh damping :math:`D = \alpha M + \beta K`.
-
-    Solves :math:`\zeta_k = \alpha/(2\omega_k) + \beta\omega_k/2` for the two modes
-    :math:`k = i, j` (rad/s). With :math:`\zeta_i = \zeta_j = \zeta`:
-    :math:`\alpha = 2\zeta\omega_i\omega_j/(\omega_i+\omega_j)`,
-    :math:`\beta = 2\zeta/(\omega_i+\omega_j)`.
-    """
-    zj = zeta_i if zeta_j is None else zeta_j
-    if not (omega_i > 0 and omega_j > 0) or np.isclose(omega_i, omega_j, rtol=1e-12, atol=0):
-        raise InputError(f"modes: need two distinct positive frequencies, got {omega_i}, {omega_j}")
-    a = np.array([[1.0 / (2 * omega_i), omega_i / 2], [1.0 / (2 * omega_j), omega_j / 2]])
-    alpha, beta = np.linalg.solve(a, np.array([zeta_i, zj]))
-    return float(alpha), float(beta)
-
-
 @dataclass(frozen=True)
 class ElementaryTerms:
     r"""Rank-one split of a model: :math:`K = \sum w_t a_t a_t^T` (stiffness terms),
@@ -165,7 +148,10 @@ class ElementaryTerms:
         )
 
 
-class _Model:
+class FEModel(ModalModel):
+    """What trusses and frames share: matrices, DOFs, modal quantities, elementary terms
+    and the member design variables."""
+
     _dir_names: tuple[str, ...] = ()
 
     def __init__(
@@ -230,70 +216,6 @@ class _Model:
             raise InputError(
                 f"dof: node {node} direction {d!r} is fixed or does not exist"
             ) from None
-
-    # -- modal quantities -----------------------------------------------------------------
-    def _eig(self) -> tuple[np.ndarray, np.ndarray]:
-        if self._freq is None:
-            L = np.linalg.cholesky(self.M)
-            Li = np.linalg.inv(L)
-            w2, V = np.linalg.eigh(Li @ self.K @ Li.T)
-            self._freq = np.sqrt(np.maximum(w2, 0.0))
-            self._modes = Li.T @ V  # mass-normalised: Φᵀ M Φ = I
-        assert self._modes is not None
-        return self._freq, self._modes
-
-    def natural_frequencies(self, hz: bool = False) -> np.ndarray:
-        r"""Undamped natural frequencies, ascending: :math:`K\phi = \omega^2 M\phi`.
-
-        Returns rad/s, or Hz with ``hz=True``.
-        """
-        w = self._eig()[0]
-        return w / (2 * np.pi) if hz else w.copy()
-
-    def mode_shapes(self) -> np.ndarray:
-        r"""Mass-normalised mode shapes Φ (columns), :math:`\Phi^T M \Phi = I`."""
-        return self._eig()[1].copy()
-
-    def damping(
-        self,
-        zeta: float | Sequence[float] = 0.01,
-        modes: tuple[int, int] = (0, 1),
-        method: str = "rayleigh",
-    ) -> np.ndarray:
-        r"""Proportional damping matrix D from a target damping ratio.
-
-        ``method="rayleigh"``: :math:`D = \alpha M + \beta K` with damping ratio ``zeta`` (or a
-        pair) in the two modes ``modes`` (0-based; negative counts from the highest), see
-        :func:`rayleigh_coefficients`. Between the two modes the ratio is below the target,
-        outside above it; choosing ``modes=(0, -1)`` makes ``zeta`` the *maximum* ratio of all
-        modes. ``method="modal"``: :math:`D = M\Phi\,\mathrm{diag}(2\zeta\omega_k)\Phi^T M`,
-        ratio ``zeta`` in every mode.
-
-        D does not depend on the member sizes (the paper's assumption in Example 4): pass it
-        to the redesign as a fixed matrix.
-        """
-        w, phi = self._eig()
-        if method == "modal":
-            z = as_vector("zeta", zeta, w.shape[0])
-            Mphi = self.M @ phi
-            D = (Mphi * (2 * z * w)) @ Mphi.T
-            return 0.5 * (D + D.T)
-        if method != "rayleigh":
-            raise InputError(f"method: expected 'rayleigh' or 'modal', got {method!r}")
-        z = np.atleast_1d(np.asarray(zeta, dtype=float))
-        if z.size not in (1, 2) or not np.all(np.isfinite(z)) or np.any(z < 0):
-            raise InputError(f"zeta: expected one or two non-negative ratios, got {zeta!r}")
-        n = w.shape[0]
-        i, j = modes
-        if not (-n <= i < n and -n <= j < n):
-            raise InputError(f"modes: indices {modes} out of range for {n} modes")
-        alpha, beta = rayleigh_coefficients(w[i], w[j], float(z[0]), float(z[-1]))
-        return alpha * self.M + beta * self.K
-
-    def damping_ratios(self, D: np.ndarray) -> np.ndarray:
-        r"""Modal damping ratios :math:`\phi_k^T D \phi_k / (2\omega_k)` of a damping matrix."""
-        w, phi = self._eig()
-        return np.einsum("ik,ij,jk->k", phi, D, phi) / (2 * w)
 
     # -- elementary terms -----------------------------------------------------------------
     def terms(self) -> ElementaryTerms:
@@ -410,7 +332,7 @@ class _Model:
         )
 
 
-class Truss(_Model):
+class Truss(FEModel):
     r"""Bar elements in 2-D or 3-D (the dimension is taken from the node coordinates).
 
     Parameters
@@ -476,7 +398,7 @@ class Truss(_Model):
         return self.E * self.A / self.lengths * np.einsum("ij,ij->i", e, full[j] - full[i])
 
 
-class Frame2D(_Model):
+class Frame2D(FEModel):
     r"""Plane beam-column elements: axial bar + Euler–Bernoulli beam, consistent mass,
     DOFs (x, y, θz) per node (the paper's Example 4 model).
 

@@ -4,14 +4,14 @@ from __future__ import annotations
 
 import numpy as np
 
+from .base import first_order
+
 __all__ = ["chain_system", "second_order_state_space", "random_stable"]
 
 
 def second_order_state_space(M: np.ndarray, D: np.ndarray, K: np.ndarray) -> np.ndarray:
     r"""State matrix :math:`A = [0, I; -M^{-1}K, -M^{-1}D]` for :math:`x = (q, \dot q)` (paper Eq. 29)."""
-    n = M.shape[0]
-    Minv = np.linalg.inv(M)
-    return np.block([[np.zeros((n, n)), np.eye(n)], [-Minv @ K, -Minv @ D]])
+    return first_order(np.asarray(M, dtype=float), D, K)[0]
 
 
 def chain_system(n: int, zeta: float = 0.005, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:

@@ -36,7 +36,7 @@ from typing import Any
 
 import numpy as np
 
-from .errors import InputError
+from ..errors import InputError
 
 __all__ = [
     "truss_tower",
@@ -52,8 +52,8 @@ __all__ = [
 def truss_tower(bays: int = 2, stories: int = 6) -> tuple[Any, np.ndarray]:
     """The study's truss (``pamix.fem.Truss``, unit material and geometry) and its fixed
     Rayleigh damping matrix D (1 % in the first and the highest mode)."""
-    from .fem import Truss
-    from .generators import planar_truss
+    from ..models.fem import Truss
+    from ..models.generators import planar_truss
 
     g = planar_truss(bays, stories)
     t = Truss(g.nodes, g.members, E=1.0, rho=1.0, A=1.0, fixed=g.fixed)
@@ -61,14 +61,14 @@ def truss_tower(bays: int = 2, stories: int = 6) -> tuple[Any, np.ndarray]:
 
 
 def _actuators(model: Any, pair: Sequence[int]) -> np.ndarray:
-    from .generators import point_actuators
+    from ..models.generators import point_actuators
 
     return point_actuators(model, [(pair[0], 0), (pair[0], 1), (pair[1], 0), (pair[1], 1)])
 
 
 def _lqr_gain(M: np.ndarray, D: np.ndarray, K: np.ndarray, B: np.ndarray, r: float) -> np.ndarray:
     """G = −K_lqr for x = (q, q'), Q = diag(K, M), R = r I (runs on a worker)."""
-    from . import control
+    from ..analysis import control
 
     A, Bs = control.state_space(M, D, K, B)
     n = M.shape[0]
@@ -265,8 +265,8 @@ def robustness_cases(bays: int = 2, stories: int = 6) -> list[tuple[str, Any]]:
     """``(name, RedesignResult)`` for the paper's Examples 1–3, Example 4 (both geometries
     of :mod:`pamix.example4`, member depths, the paper's first-order law) and the best
     placement of :func:`placement_study` on a ``bays`` × ``stories`` truss tower."""
-    from .example4 import build
-    from .examples import paper_example
+    from ..example4 import build
+    from ..examples import paper_example
     from .sweeps import solve_problem
 
     cases: list[tuple[str, Any]] = []

@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from .errors import InputError
+from ..errors import InputError
 
 __all__ = [
     "truss_problem",
@@ -63,8 +63,8 @@ def truss_problem(
     just that corner). Returns the keyword arguments of ``pamix.redesign`` (the model under
     ``"model"``).
     """
-    from .generators import planar_truss, truss_as_lumped
-    from .redesign import LumpedStructure
+    from ..models.generators import planar_truss, truss_as_lumped
+    from ..models.lumped import LumpedStructure
 
     geo = planar_truss(bays, stories)
     parts = truss_as_lumped(geo, zeta_member=zeta)
@@ -106,8 +106,8 @@ def sweep(sizes: list[tuple[int, int]], progress: bool = True) -> list[dict[str,
     Returns one row per size: n_states, n_terms, null_dim, U0, U, seconds per phase, total,
     checks, peak RSS (MiB, of the whole process so far).
     """
-    from .progress import bar
-    from .redesign import redesign
+    from ..progress import bar
+    from ..redesign import redesign
 
     rows: list[dict[str, Any]] = []
     pb = bar(total=len(sizes), desc="scaling", disable=None if progress else True)

@@ -54,8 +54,9 @@ from typing import Any, Union
 
 import numpy as np
 
-from .errors import InputError, PamixError
-from .redesign import RedesignResult, redesign
+from ..errors import InputError, PamixError
+from ..redesign import redesign
+from ..result import RedesignResult
 
 __all__ = [
     "sweep",

@@ -1,0 +1,1 @@
+"""Files: model files (:mod:`.modelfile`, TOML) and result files (:mod:`.results`, JSON)."""

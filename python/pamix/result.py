@@ -1,0 +1,582 @@
+r"""The result of a redesign: :class:`RedesignResult` (numbers, the independent
+:meth:`~RedesignResult.check`, pictures, files, python-control), :class:`CheckReport` and
+:class:`Plant`, and the records of results in files (:func:`save_result`,
+:func:`load_result`)."""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from . import _core
+from .errors import DegenerateSolutionError, InputError, NumericalError
+from .io import results as files
+from .models.base import DAMPING, MASS, STIFFNESS, closed_loop
+from .models.lumped import LumpedStructure
+
+__all__ = [
+    "RedesignResult",
+    "CheckReport",
+    "Plant",
+    "Inputs",
+    "summary_dict",
+    "result_to_dict",
+    "result_from_dict",
+    "save_result",
+    "load_result",
+]
+
+
+@dataclass
+class CheckReport:
+    """Outcome of :meth:`RedesignResult.check`: one line per check; truthy when all pass."""
+
+    items: list[tuple[str, bool, str]] = field(default_factory=list)
+
+    @property
+    def ok(self) -> bool:
+        return all(passed for _, passed, _ in self.items)
+
+    @property
+    def failures(self) -> list[str]:
+        return [f"{name}: {detail}" for name, passed, detail in self.items if not passed]
+
+    def __bool__(self) -> bool:
+        return self.ok
+
+    def __str__(self) -> str:
+        return "\n".join(
+            f"  [{'ok' if p else 'FAIL'}] {name}: {detail}" for name, p, detail in self.items
+        )
+
+
+class Plant(NamedTuple):
+    """A structure with its controller: M q'' + D q' + K q = B u, u = G H x, x = (q, q')."""
+
+    M: np.ndarray
+    D: np.ndarray
+    K: np.ndarray
+    B: np.ndarray
+    H: np.ndarray
+    G: np.ndarray
+
+
+@dataclass
+class Inputs:
+    """The checked problem data of a redesign, as the core solved it."""
+
+    M: np.ndarray
+    D: np.ndarray
+    K: np.ndarray
+    B: np.ndarray
+    H: np.ndarray
+    G: np.ndarray
+    terms: np.ndarray
+    kinds: np.ndarray
+    T: np.ndarray | None
+    s: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+    names: list[str]
+
+
+class RedesignResult:
+    """The optimal passive/active split.
+
+    Attributes
+    ----------
+    U0, U : float
+        Active power before and after redesign (paper Eq. 31); ``U`` is evaluated
+        directly as trace(R Ga H X Hᵀ Gaᵀ).
+    reduction : float
+        1 − U/U0.
+    delta : ndarray
+        Changes of the design variables (for a lumped structure: (Δk, Δd, Δm) ordered as the
+        columns of Bk, Bd, Bm). ``dk``, ``dd``, ``dm`` are its parts (lumped only).
+    Ga : ndarray
+        The new active gain G + B⁺ F H⁺ (paper Eq. 24).
+    structure : LumpedStructure or None
+        The redesigned structure (lumped only).
+    method, iterations, converged, message
+        Which solver, how many iterations, whether it met its stopping rule.
+    kkt : dict
+        KKT certificate: ``stationarity``, ``bound_violation``, ``equality``,
+        ``complementarity`` (relative), ``min_multiplier`` and the multipliers
+        ``lambda_lower``/``lambda_upper``.
+    variables : list of str
+        Names of the design variables (the order of ``delta``); ``names`` is the same list.
+    movable : list of str
+        The design variables that can change at all without changing the closed loop.
+    feasible_dim : int
+        Dimension of the feasible subspace (changes that keep the closed loop, Lemma 1);
+        ``null_dim`` is the same number.
+    rank_gap : (float, float)
+        Largest eigenvalue of the scaled constraint Gram ÊᵀÊ taken as zero and smallest kept
+        (dimensionless; the threshold is ``rank_tol``). Their ratio says how clear the
+        decision was: :class:`pamix.AccuracyWarning` when √ratio < 1e3.
+    timings : dict
+        Seconds per phase of the pipeline (ideal_loop, rows, subspace, reduce, qp, check).
+    checks : dict
+        The self-check the core ran before calling the answer a success: closed-loop
+        residual (nondimensional, worst of the position and velocity blocks), power
+        mismatch, bound violation, ``passed`` and ``failures``.
+    subspace, products : str
+        The strategies used ("dense"/"structured", "explicit"/"matrix_free").
+    scales : dict
+        The nondimensional frame: coordinate scales ``coord`` (√M_ii), ``omega`` (rad per
+        unit time) and variable scales ``var`` (README, "Units").
+    closed_loop_residual : float
+        The self-check's closed-loop residual (computed in Rust; :meth:`check` recomputes
+        it independently in numpy).
+    degenerate : bool
+        M' is not positive definite (the structure is deleted: the uniform-scaling
+        direction g = −s takes M, D and K to zero together).
+    """
+
+    def __init__(self, raw: dict[str, Any], inputs: Inputs, structure: Any = None) -> None:
+        self._raw = raw
+        self._in = inputs
+        self.method: str = raw["method"]
+        self.U0: float = float(raw["U0"])
+        self.U: float = float(raw["U"])
+        self.U_qp: float = float(raw["U_qp"])
+        self.delta: np.ndarray = np.asarray(raw["g"])
+        self.w: np.ndarray = np.asarray(raw["w"])
+        self.Ga: np.ndarray = np.asarray(raw["Ga"])
+        self.iterations: int = int(raw["iterations"])
+        self.converged: bool = bool(raw["converged"])
+        self.message: str = str(raw["message"])
+        self.history: np.ndarray = np.asarray(raw["history"])
+        self.feasible_dim: int = int(raw["null_dim"])
+        self.kkt: dict[str, Any] = dict(raw["kkt"])
+        self.checks: dict[str, Any] = dict(raw["checks"])
+        self.closed_loop_residual: float = float(raw["closed_loop_residual"])
+        self.mass_min_eig: float = float(raw["mass_min_eig"])
+        self.degenerate: bool = bool(raw["degenerate"])
+        self.degenerate_reason: str = str(raw["degenerate_reason"])
+        self.X: np.ndarray = np.asarray(raw["X"])
+        self.P: np.ndarray | None = None if raw["P"] is None else np.asarray(raw["P"])
+        self.q: np.ndarray | None = None if raw["q"] is None else np.asarray(raw["q"])
+        self.EtE: np.ndarray | None = None if raw["EtE"] is None else np.asarray(raw["EtE"])
+        self.basis: np.ndarray = np.asarray(raw["basis"])
+        self.rank_gap: tuple[float, float] = (
+            float(raw["largest_null"]),
+            float(raw["smallest_kept"]),
+        )
+        self.rank_tol: float = float(raw["rank_tol"])
+        self.subspace: str = str(raw["subspace"])
+        self.products: str = str(raw["products"])
+        self.scales: dict[str, Any] = dict(raw["scales"])
+        self.timings: dict[str, float] = {k: float(v) for k, v in dict(raw["timings"]).items()}
+        #: fingerprint of the ideal closed loop (M, D, K, B, G, H, X0) for ``reuse=``
+        self.loop_key: str = str(raw.get("loop_key", ""))
+        #: "linear" (first-order section law) or "exact"; QP solves of the exact law
+        self.law: str = "linear"
+        self.law_iterations: int = max(1, int(raw.get("law_iterations", 0)))
+        self.names: list[str] = list(inputs.names)
+        self.variables: list[str] = self.names
+        self.movable: list[str] = [n for n, m in zip(self.names, raw["movable"]) if m]
+        self.s: np.ndarray = inputs.s
+        self.lower: np.ndarray = inputs.lower
+        self.upper: np.ndarray = inputs.upper
+        self._original = structure
+        self.structure: LumpedStructure | None = None
+        if (
+            isinstance(structure, LumpedStructure)
+            and not self.degenerate
+            and np.all(structure.values + self.delta >= -1e-12 * np.abs(structure.values).max())
+        ):
+            # (a non-converged iterate of Algorithm 1 or 2 may leave the bounds: no structure)
+            self.structure = structure.with_changes(self.delta)
+
+    @property
+    def inputs(self) -> Inputs:
+        """The checked problem data the core solved (M, D, K, B, H, G, terms, kinds, T, s,
+        bounds, names)."""
+        return self._in
+
+    @property
+    def reduction(self) -> float:
+        """Relative power reduction 1 − U/U0."""
+        return 1.0 - self.U / self.U0 if self.U0 != 0 else 0.0
+
+    @property
+    def values(self) -> np.ndarray:
+        """Design-variable values after redesign, s + delta."""
+        return self.s + self.delta
+
+    def _part(self, i: int) -> np.ndarray:
+        if not isinstance(self._original, LumpedStructure):
+            raise AttributeError("dk/dd/dm exist for LumpedStructure redesigns only")
+        nk, nd, nm = self._original.sizes
+        cuts = [0, nk, nk + nd, nk + nd + nm]
+        return self.delta[cuts[i] : cuts[i + 1]]
+
+    @property
+    def dk(self) -> np.ndarray:
+        """Spring changes Δk (columns of Bk)."""
+        return self._part(0)
+
+    @property
+    def dd(self) -> np.ndarray:
+        """Damper changes Δd (columns of Bd)."""
+        return self._part(1)
+
+    @property
+    def dm(self) -> np.ndarray:
+        """Mass changes Δm (columns of Bm)."""
+        return self._part(2)
+
+    @property
+    def null_dim(self) -> int:
+        """Dimension of the feasible subspace (same as :attr:`feasible_dim`)."""
+        return self.feasible_dim
+
+    @property
+    def status(self) -> str:
+        if self.degenerate:
+            return "degenerate"
+        if self.converged:
+            return "optimal"  # the core only says so when the self-check passed
+        if self.message.startswith("FAILED self-check"):
+            return "failed check"
+        return "not converged"
+
+    def _redesigned_matrices(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """M', D', K' rebuilt from the redesigned element values (lumped) or terms."""
+        inp = self._in
+        if isinstance(self._original, LumpedStructure):
+            o = self._original
+            nk, nd, _ = o.sizes
+            v = self.values
+            Bk, Bd, Bm = o.Bk, o.Bd, o.Bm
+            return (
+                (Bm * v[nk + nd :]) @ Bm.T,
+                (Bd * v[nk : nk + nd]) @ Bd.T,
+                (Bk * v[:nk]) @ Bk.T,
+            )
+        w = self.w
+        A = inp.terms
+        out = []
+        for kind, base in ((MASS, inp.M), (DAMPING, inp.D), (STIFFNESS, inp.K)):
+            sel = inp.kinds == kind
+            out.append(base + (A[:, sel] * w[sel]) @ A[:, sel].T)
+        return out[0], out[1], out[2]
+
+    def plant(self, which: str = "redesigned") -> Plant:
+        """The structure and controller before or after redesign, as a :class:`Plant`.
+
+        ``which="original"`` gives (M, D, K, B, H, G): the given structure with the ideal
+        controller; ``"redesigned"`` gives (M', D', K', B, H, Ga). Both have the same
+        closed loop (that is what the redesign keeps).
+        """
+        inp = self._in
+        if which == "original":
+            return Plant(inp.M, inp.D, inp.K, inp.B, inp.H, inp.G)
+        if which == "redesigned":
+            M2, D2, K2 = self._redesigned_matrices()
+            return Plant(M2, D2, K2, inp.B, inp.H, self.Ga)
+        raise InputError(f"which: must be 'original' or 'redesigned', got {which!r}")
+
+    def check(self, tol: float = 1e-8, raise_on_failure: bool = True) -> CheckReport:
+        r"""Verify the answer independently (numpy), and raise if it is wrong.
+
+        1. the redesigned closed loop with Ga equals the ideal one, compared in the
+           nondimensional frame of the README ("Units": coordinates scaled by √M_ii, time
+           by the loop's frequency ω_c) block by block: for the position and the velocity
+           columns of the acceleration rows of A'cl = [0 I; −M'⁻¹K' −M'⁻¹D'] + [0; M'⁻¹B] Ga H,
+           ‖ΔA_blk‖_F / ‖A_blk‖_F ≤ ``tol`` — so a change of the loop's damping cannot hide
+           behind its much larger stiffness block in SI units;
+        2. the bounds hold (to ``1e-7`` relative: Algorithm 1 meets bounds only to its
+           stopping tolerance);
+        3. M' is positive definite (else :class:`DegenerateSolutionError`).
+
+        Returns a :class:`CheckReport` (truthy when all pass). Raises
+        :class:`DegenerateSolutionError` if M' is singular, :class:`NumericalError` if
+        another check fails (``raise_on_failure=False`` only returns the report).
+        """
+        inp = self._in
+        rep = CheckReport()
+        M2, D2, K2 = self._redesigned_matrices()
+        S = np.sqrt(np.diag(inp.M))
+        Mt = (0.5 * (M2 + M2.T)) / np.outer(S, S)
+        ev = np.linalg.eigvalsh(Mt)
+        pd = bool(ev.min() > 1e-10)
+        rep.items.append(
+            (
+                "M' positive definite",
+                pd,
+                f"smallest eigenvalue of S⁻¹M'S⁻¹ = {ev.min():.4e} (S = √diag M)",
+            )
+        )
+        if pd:
+            nq = inp.M.shape[0]
+            A0 = closed_loop(inp.M, inp.D, inp.K, inp.B, inp.G, inp.H)[nq:]
+            A1 = closed_loop(M2, D2, K2, inp.B, self.Ga, inp.H)[nq:]
+            w = float(self.scales["omega"])
+            # acceleration rows in the frame q̃ = S q, t̃ = ω t: S A S⁻¹/ω², S A S⁻¹/ω
+            cs = np.concatenate([1.0 / (S * w * w), 1.0 / (S * w)])
+            blocks = []
+            for sl in (slice(0, nq), slice(nq, 2 * nq)):
+                d0 = (S[:, None] * A0[:, sl]) * cs[sl]
+                d1 = (S[:, None] * A1[:, sl]) * cs[sl]
+                n0 = np.linalg.norm(d0)
+                blocks.append(float(np.linalg.norm(d1 - d0) / n0) if n0 > 0 else 0.0)
+            res = max(blocks)
+            rep.items.append(
+                (
+                    "closed loop unchanged",
+                    res <= tol,
+                    f"position block {blocks[0]:.2e}, velocity block {blocks[1]:.2e} "
+                    f"(relative, nondimensional; tolerance {tol:.0e})",
+                )
+            )
+        else:
+            rep.items.append(("closed loop unchanged", False, "M' is singular: undefined"))
+        v = self.values
+        btol = 1e-7
+        fl, fu = np.isfinite(inp.lower), np.isfinite(inp.upper)
+        lo = np.full(v.size, -np.inf)
+        hi = np.full(v.size, -np.inf)
+        # each violation relative to a scale in the variable's own units, as the core's
+        # self-check: max(|bound|, |s_j|), or the variable's scale σ_j when both are 0
+        sigma = np.asarray(self.scales["var"], dtype=float)
+        sv = np.abs(inp.s)
+        lo[fl] = (inp.lower[fl] - v[fl]) / _bound_scale(inp.lower[fl], sv[fl], sigma[fl])
+        hi[fu] = (v[fu] - inp.upper[fu]) / _bound_scale(inp.upper[fu], sv[fu], sigma[fu])
+        worst = float(max(lo.max(initial=-np.inf), hi.max(initial=-np.inf), 0.0))
+        which = ""
+        if worst > btol:
+            j = int(np.argmax(np.maximum(lo, hi)))
+            which = f" at {inp.names[j]}"
+        rep.items.append(
+            (
+                "bounds hold",
+                worst <= btol,
+                f"largest relative violation {worst:.2e}{which} (tolerance {btol:.0e})",
+            )
+        )
+        rep.items.append(("converged", self.converged, self.message))
+        if raise_on_failure and not rep.ok:
+            if not pd:
+                raise DegenerateSolutionError(
+                    "check: the redesigned mass matrix M' is not positive definite — the "
+                    "answer deletes the structure (the uniform-scaling direction g = −s); "
+                    "bound a mass away from zero.\n" + str(rep)
+                )
+            raise NumericalError("check: the redesign failed its checks:\n" + str(rep))
+        return rep
+
+    def summary(self) -> str:
+        """A few lines: method, status, powers, the feasible subspace, checks, the changes."""
+        k = self.kkt
+        c = self.checks
+        lo, hi = self.rank_gap
+        lines = [
+            f"redesign ({self.method}): {self.status}, {self.iterations} iterations — {self.message}",
+            f"  U0 = {self.U0:.6g}   U = {self.U:.6g}   reduction = {100 * self.reduction:.2f} %",
+            f"  feasible subspace: dimension {self.feasible_dim} ({self.subspace}); "
+            f"rank decision: largest zero {lo:.1e}, smallest kept {hi:.1e} "
+            f"(tolerance {self.rank_tol:.0e}); movable: {_names(self.movable)}",
+            f"  self-check: closed loop {c['closed_loop_residual']:.1e}, power "
+            f"{c['power_mismatch']:.1e}, bounds {c['bound_violation']:.1e} -> "
+            f"{'passed' if c['passed'] else 'FAILED: ' + '; '.join(c['failures'])}",
+            f"  KKT: stationarity {k['stationarity']:.1e}, bounds {k['bound_violation']:.1e}, "
+            f"equality {k['equality']:.1e}, complementarity {k['complementarity']:.1e}, "
+            f"min multiplier {k['min_multiplier']:.2e}",
+            "  time: " + ", ".join(f"{p} {t:.3f} s" for p, t in self.timings.items()),
+        ]
+        if isinstance(self._original, LumpedStructure):
+            lines += [
+                f"  dk = {np.array2string(self.dk, precision=4, suppress_small=True)}",
+                f"  dd = {np.array2string(self.dd, precision=4, suppress_small=True)}",
+                f"  dm = {np.array2string(self.dm, precision=4, suppress_small=True)}",
+            ]
+        else:
+            moved = [f"{n} {d:+.4g}" for n, d in zip(self.names, self.delta) if n in self.movable]
+            lines.append("  changes: " + (", ".join(moved[:12]) or "none"))
+        if self.degenerate:
+            lines.append("  DEGENERATE: " + self.degenerate_reason)
+        return "\n".join(lines)
+
+    def __repr__(self) -> str:
+        return (
+            f"<RedesignResult {self.method} {self.status}: U0={self.U0:.4g} U={self.U:.4g} "
+            f"reduction={100 * self.reduction:.1f}% iterations={self.iterations} "
+            f"n_vars={self.delta.size} feasible_dim={self.feasible_dim} "
+            f"closed_loop_residual={self.closed_loop_residual:.1e}>"
+        )
+
+    # --- files, python-control, pictures ---
+    def save(self, path: Any, model: Any = None) -> None:
+        """Write the result to JSON (:func:`pamix.save_result`; read back with :func:`pamix.load_result`)."""
+        save_result(self, path, model)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The main numbers as JSON-ready values (:func:`summary_dict`)."""
+        return summary_dict(self)
+
+    def statespace(self, which: str = "redesigned", inputs: str = "impulse") -> Any:
+        """The redesigned (or ``"ideal"``) closed loop as a ``control.StateSpace`` (:func:`pamix.analysis.statespace.statespace`)."""
+        from .analysis.statespace import statespace
+
+        return statespace(self, which, inputs)
+
+    def plot_changes(self, ax: Any = None, **kw: Any) -> Any:
+        """Bars of the changes against the bounds (:func:`pamix.plots.plot_changes`)."""
+        from .plots import plot_changes
+
+        return plot_changes(self, ax=ax, **kw)
+
+    def plot_response(self, **kw: Any) -> Any:
+        """Ideal vs redesigned impulse responses and effort (:func:`pamix.plots.plot_response`)."""
+        from .plots import plot_response
+
+        return plot_response(self, **kw)
+
+    def plot_structure(self, model: Any = None, ax: Any = None) -> Any:
+        """The structure coloured by the changes (:func:`pamix.plots.plot_structure`)."""
+        from .plots import plot_structure
+
+        return plot_structure(self, model=model, ax=ax)
+
+    def plot(self, path: Any = None, **kw: Any) -> Any:
+        """All three pictures in one figure, saved to ``path`` (:func:`pamix.plots.plot_overview`)."""
+        from .plots import plot_overview
+
+        return plot_overview(self, path, **kw)
+
+    # --- robustness ---
+    def robustness(
+        self, seed: int = 0, samples: int = 1000, errors: Any = (0.01, 0.05, 0.10), **options: Any
+    ) -> Any:
+        """Gain margin, Monte-Carlo element/gain errors, H2/H∞, before vs after the redesign:
+        see :func:`pamix.analysis.robustness.robustness` (returns a ``RobustnessReport``)."""
+        from .analysis.robustness import robustness
+
+        return robustness(self, seed=seed, samples=samples, errors=errors, **options)
+
+
+def _bound_scale(bound: np.ndarray, s: np.ndarray, sigma: np.ndarray) -> np.ndarray:
+    """max(|bound|, |s|), or σ where both are 0 (the core's scale of a bound violation)."""
+    x = np.maximum(np.abs(bound), s)
+    return np.where(x > 0, x, sigma)
+
+
+def _names(v: list[str], n: int = 10) -> str:
+    if not v:
+        return "none"
+    return ", ".join(v[:n]) + (f", ... ({len(v)} in all)" if len(v) > n else "")
+
+
+# --------------------------------------------------------------------------------------
+# results
+# --------------------------------------------------------------------------------------
+
+
+def summary_dict(res: Any, check: bool = True) -> dict[str, Any]:
+    """The main numbers of a result as plain JSON-ready values.
+
+    Keys: ``method``, ``status``, ``converged``, ``iterations``, ``message``, ``U0``,
+    ``U``, ``reduction``, ``delta`` and ``values`` (dicts by variable name),
+    ``closed_loop_residual``, ``null_dim`` (feasible-subspace dimension), ``kkt`` (the
+    scalar residuals) and, with ``check=True``, ``check`` (``ok`` and the failures).
+    """
+    names = list(res.names)
+    out: dict[str, Any] = {
+        "method": res.method,
+        "status": res.status,
+        "converged": bool(res.converged),
+        "iterations": int(res.iterations),
+        "message": str(res.message),
+        "U0": float(res.U0),
+        "U": float(res.U),
+        "reduction": float(res.reduction),
+        "delta": {n: float(x) for n, x in zip(names, res.delta)},
+        "values": {n: float(x) for n, x in zip(names, res.values)},
+        "movable": list(getattr(res, "movable", [])),
+        "closed_loop_residual": float(res.closed_loop_residual),
+        "null_dim": int(res.null_dim),
+        "kkt": {
+            k: float(v) for k, v in res.kkt.items() if np.ndim(v) == 0 and not isinstance(v, str)
+        },
+    }
+    if check:
+        try:
+            rep = res.check(raise_on_failure=False)
+            out["check"] = {"ok": bool(rep.ok), "failures": list(rep.failures)}
+        except Exception as exc:  # a degenerate result raises even without raise_on_failure
+            out["check"] = {"ok": False, "failures": [str(exc)]}
+    return files.encode(out)
+
+
+#: Attributes that :func:`pamix.redesign` sets on a result after building it.
+_EXTRA = ("law", "law_iterations")
+
+
+def result_to_dict(res: Any, model: Any = None) -> dict[str, Any]:
+    """Everything needed to rebuild ``res``, as JSON-ready values (see the module doc).
+
+    ``model`` is the structure to store when the result does not carry it (FE models);
+    by default the one the result was computed for.
+    """
+    if not isinstance(res, RedesignResult):
+        raise InputError(f"res: expected a pamix.RedesignResult, got {type(res).__name__}")
+    inputs = {f.name: getattr(res._in, f.name) for f in dataclasses.fields(res._in)}
+    structure = model if model is not None else res._original
+    return {
+        "format": files.FORMAT,
+        "pamix_version": _core.__version__,
+        "summary": summary_dict(res),
+        "raw": files.encode(dict(res._raw)),
+        "inputs": files.encode(inputs),
+        "structure": files.structure_record(structure),
+        "extra": files.encode({k: getattr(res, k) for k in _EXTRA if hasattr(res, k)}),
+    }
+
+
+def result_from_dict(d: dict[str, Any], name: str = "<dict>") -> Any:
+    """Rebuild a :class:`pamix.RedesignResult` from :func:`result_to_dict`'s output."""
+    if not isinstance(d, dict) or d.get("format") != files.FORMAT:
+        got = d.get("format") if isinstance(d, dict) else type(d).__name__
+        raise InputError(
+            f"{name}: not a pamix result file (format {got!r}, expected {files.FORMAT!r})"
+        )
+    try:
+        raw = files.decode(d["raw"])
+        inp = files.decode(d["inputs"])
+        known = {f.name for f in dataclasses.fields(Inputs)}
+        missing = sorted(known - set(inp))
+        if missing:
+            raise InputError(f"{name}: inputs lack {', '.join(missing)}")
+        inputs = Inputs(**{k: inp[k] for k in known})
+        structure = files.structure_from_record(d.get("structure"))
+        res = RedesignResult(raw, inputs, structure)
+        for k, v in files.decode(d.get("extra", {})).items():
+            if k in _EXTRA:
+                setattr(res, k, v)
+        return res
+    except (KeyError, TypeError, ValueError) as exc:
+        if isinstance(exc, InputError):
+            raise
+        raise InputError(f"{name}: damaged result file ({type(exc).__name__}: {exc})") from None
+
+
+def save_result(res: Any, path: str | Path, model: Any = None) -> None:
+    """Write ``res`` (a :class:`pamix.RedesignResult`) to the JSON file ``path``.
+
+    ``model``: the structure to store with it when the result does not carry it (FE models
+    of :func:`pamix.redesign`), so that :func:`pamix.plots.plot_structure` works on the
+    loaded result.
+    """
+    files.write(path, result_to_dict(res, model))
+
+
+def load_result(path: str | Path) -> Any:
+    """Read a result written by :func:`save_result`; returns a :class:`pamix.RedesignResult`
+    equal to the saved one in every array and number."""
+    return result_from_dict(files.read(path), str(Path(path)))
