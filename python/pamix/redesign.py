@@ -45,9 +45,8 @@ from .errors import (
     NoFeasibleChangeWarning,
 )
 from .models.base import DAMPING, KIND_CODES, MASS, STIFFNESS
-from .models.fem import FEModel, Frame2D
 from .models.lumped import LumpedStructure
-from .models.matrix import MatrixModel, to_dense
+from .models.matrix import MatrixModel
 from .result import CheckReport, Inputs, Plant, RedesignResult
 
 __all__ = [
@@ -422,49 +421,6 @@ def _warn_quality(res: RedesignResult, labels: list[str] | None) -> None:
         warnings.warn(_explain_no_change(res.inputs, labels), NoFeasibleChangeWarning, stacklevel=3)
 
 
-def _dof_labels(model: Any) -> list[str]:
-    return [f"{d} at node {n + 1}" for n, d in model.dof_labels]
-
-
-def _fe_variables(
-    model: Any, variables: str | None, members: Any
-) -> tuple[str, np.ndarray, list[str]]:
-    """(variable, member indices, names) of the FE design variables."""
-    var = (
-        variables if variables is not None else ("depth" if isinstance(model, Frame2D) else "area")
-    )
-    if var not in ("area", "depth"):
-        raise InputError(f"variables: expected 'area' or 'depth', got {var!r}")
-    if var == "depth" and not isinstance(model, Frame2D):
-        raise InputError("variables: 'depth' needs a Frame2D (a truss member has no I)")
-    sym = {"area": "A", "depth": "b"}[var]
-    nm = model.members.shape[0]
-    all_names = [f"{sym}{m + 1}" for m in range(nm)]
-    if members is None:
-        idx = np.arange(nm)
-    else:
-        idx_list = []
-        for mem in np.atleast_1d(np.asarray(members, dtype=object)):
-            if isinstance(mem, str):
-                if mem not in all_names:
-                    raise InputError(
-                        f"members: unknown member {mem!r} (names are {all_names[0]}..{all_names[-1]})"
-                    )
-                idx_list.append(all_names.index(mem))
-            else:
-                try:
-                    k = int(mem)
-                except (TypeError, ValueError):
-                    raise InputError(f"members: {mem!r} is not a member index or name") from None
-                if not 0 <= k < nm or k != mem:
-                    raise InputError(f"members: index {mem!r} out of range 0..{nm - 1}")
-                idx_list.append(k)
-        idx = np.unique(np.asarray(idx_list, dtype=np.int64))
-        if idx.size == 0:
-            raise InputError("members: no member given")
-    return var, idx, [all_names[m] for m in idx]
-
-
 def redesign(
     model: Any,
     B: object = None,
@@ -541,7 +497,8 @@ def redesign(
     >>> bool(res.check())
     True
     """
-    if not isinstance(model, (LumpedStructure, FEModel, MatrixModel)):
+    design_space = getattr(model, "design_space", None)
+    if not callable(design_space):
         raise InputError(
             "model: expected a pamix.LumpedStructure, pamix.fem.Truss, pamix.fem.Frame2D or "
             f"pamix.MatrixModel, got {type(model).__name__} (model files: pamix.modelfile.load)"
@@ -551,115 +508,31 @@ def redesign(
             raise InputError(f"{name}: required (actuators B, sensors H, the ideal gain G)")
     if law not in ("linear", "exact"):
         raise InputError(f"law: expected 'linear' or 'exact', got {law!r}")
-    if isinstance(model, LumpedStructure):
-        for name, v in (("D", D), ("variables", variables), ("members", members)):
-            if v is not None:
-                raise InputError(
-                    f"{name}: only for finite-element models (a LumpedStructure's design "
-                    "variables are its springs, dampers and masses)"
-                )
-        if law != "linear":
-            raise InputError("law: 'exact' is for finite-element section laws")
-        names = model.names
-        lo = _bounds("lower", lower, len(names), 0.0, names)
-        res = redesign_terms(
-            model.M,
-            model.D,
-            model.K,
-            B,
-            H,
-            G,
-            terms=model.terms,
-            kinds=model.kinds,
-            s=model.values,
-            lower=lo,
-            upper=upper,
-            R=R,
-            X0=X0,
-            method=method,
-            names=names,
-            allow_degenerate=allow_degenerate,
-            _structure=model,
-            **options,
-        )
-        return res
-    if isinstance(model, MatrixModel):
-        return redesign_matrix(
-            model,
-            B,
-            H,
-            G,
-            lower,
-            upper,
-            R,
-            X0,
-            method,
-            D,
-            variables,
-            members,
-            law,
-            allow_degenerate=allow_degenerate,
-            **options,
-        )
-    var, idx, names = _fe_variables(model, variables, members)
-    nq = model.n_dofs
-    Dm = np.zeros((nq, nq)) if D is None else as_matrix("D", D, (nq, nq))
-    tr = model.terms()
-    kinds = np.where(tr.kind == "mass", MASS, STIFFNESS).astype(np.int64)
-    x0 = model.design_values(var)
-    s = x0[idx]
-    lo = _bounds("lower", lower, idx.size, 0.0, names)
-    hi = _bounds("upper", upper, idx.size, np.inf, names)
-    labels = _dof_labels(model)
-
-    def solve(
-        T: np.ndarray,
-        s_: np.ndarray,
-        lo_: np.ndarray,
-        hi_: np.ndarray,
-        names_: list[str],
-        law_arrays: dict[str, np.ndarray] | None = None,
-    ) -> RedesignResult:
-        return redesign_terms(
-            model.M,
-            Dm,
-            model.K,
-            B,
-            H,
-            G,
-            terms=tr.vectors,
-            kinds=kinds,
-            s=s_,
-            T=T,
-            lower=lo_,
-            upper=hi_,
-            R=R,
-            X0=X0,
-            method=method,
-            names=names_,
-            allow_degenerate=allow_degenerate,
-            _structure=model,
-            _labels=labels,
-            _law=law_arrays,
-            **options,
-        )
-
-    if law == "linear":
-        res = solve(model.linking(variable=var)[:, idx], s, lo, hi, names)
-        res.law = "linear"
-        return res
-    # the exact section law w_t(x) = w0_t (x_m/x0_m)^p_t, re-linearised in the core
-    # (rust/src/redesign/law.rs): one call; the loop and its stopping test live there
-    x0_all, power = model._law(var)
-    arrays = {
-        "law_member": np.asarray(tr.member, dtype=np.int64),
-        "law_power": np.asarray(power, dtype=np.float64),
-        "law_w0": np.asarray(tr.weights, dtype=np.float64),
-        "law_x0": np.asarray(x0_all, dtype=np.float64),
-        "law_vars": np.asarray(idx, dtype=np.int64),
-    }
-    res = solve(model.linking(variable=var)[:, idx], s, lo, hi, names, arrays)
-    res.law = "exact"
+    sp = design_space(D=D, variables=variables, members=members, law=law)
+    res = redesign_terms(
+        sp.M,
+        sp.D,
+        sp.K,
+        B,
+        H,
+        G,
+        terms=sp.terms,
+        kinds=sp.kinds,
+        s=sp.s,
+        T=sp.T,
+        lower=_bounds("lower", lower, len(sp.names), sp.lower, sp.names),
+        upper=_bounds("upper", upper, len(sp.names), np.inf, sp.names),
+        R=R,
+        X0=X0,
+        method=method,
+        names=sp.names,
+        allow_degenerate=allow_degenerate,
+        _structure=model,
+        _labels=sp.labels,
+        _law=sp.law,
+        **options,
+    )
+    res.law = sp.law_name
     return res
 
 
@@ -686,45 +559,6 @@ def redesign_matrix(
     element may disappear, not turn negative). The weights are linear in the scale
     factors, so ``law="linear"`` is exact.
     """
-    if variables not in (None, "scale"):
-        raise InputError(f"variables: a MatrixModel offers 'scale', got {variables!r}")
-    if law not in ("linear", "exact"):
-        raise InputError(f"law: expected 'linear' or 'exact', got {law!r}")
-    names = list(model.element_names)
-    if members is None:
-        idx = list(range(len(names)))
-    else:
-        idx = []
-        for m in np.atleast_1d(np.asarray(members, dtype=object)):
-            if isinstance(m, str):
-                if m not in names:
-                    raise InputError(f"members: unknown element {m!r} (known: {', '.join(names)})")
-                idx.append(names.index(m))
-            elif isinstance(m, (int, np.integer)) and 0 <= int(m) < len(names):
-                idx.append(int(m))
-            else:
-                raise InputError(f"members: {m!r} is not an element index (0..{len(names) - 1})")
-    tr = model.terms()
-    kinds = np.array([{"stiffness": 0, "mass": 2}[str(k)] for k in tr.kind], dtype=np.int64)
-    n = model.n_dofs
-    Dm = D if D is not None else (model.D if model.D is not None else np.zeros((n, n)))
-    return redesign_terms(
-        model.M,
-        to_dense("D", Dm, n),
-        model.K,
-        B,
-        H,
-        G,
-        terms=tr.vectors,
-        kinds=kinds,
-        s=model.design_values()[idx],
-        T=model.linking()[:, idx],
-        lower=0.0 if lower is None else lower,
-        upper=upper,
-        R=R,
-        X0=X0,
-        method=method,
-        names=[names[i] for i in idx],
-        _structure=model,
-        **options,
+    return redesign(
+        model, B, H, G, lower, upper, R, X0, method, D, variables, members, law, **options
     )

@@ -8,6 +8,7 @@ everything above it (the other models, the analysis, the redesign) builds on it.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -23,6 +24,7 @@ __all__ = [
     "first_order",
     "closed_loop",
     "ModalModel",
+    "DesignSpace",
     "rayleigh_coefficients",
     "member_variable_names",
 ]
@@ -94,6 +96,35 @@ def member_variable_names(model: Any, variable: str) -> list[str]:
         return list(model.element_names)
     prefix = {"area": "A", "depth": "b"}[variable]
     return [f"{prefix}{i + 1}" for i in range(np.asarray(model.members).shape[0])]
+
+
+@dataclass
+class DesignSpace:
+    r"""What a model offers a redesign (:meth:`design_space` of every model).
+
+    The structure is :math:`M\ddot q + D\dot q + Kq = Bu`; its elementary terms
+    :math:`w_t a_t a_t^T` (columns of ``terms``, kinds 0 stiffness, 1 damping, 2 mass) move
+    with the design variables g through the linking matrix, :math:`\Delta w = T g`
+    (``T=None``: the identity).
+    """
+
+    M: np.ndarray
+    D: np.ndarray
+    K: np.ndarray
+    terms: np.ndarray
+    kinds: np.ndarray
+    T: Any
+    #: current values of the design variables and their names
+    s: np.ndarray
+    names: list[str]
+    #: default lower bound of the values after redesign
+    lower: float = 0.0
+    #: names of the coordinates for messages (None: q1, q2, ...)
+    labels: list[str] | None = None
+    #: the exact section law's arrays for the core (None: the first-order law)
+    law: dict[str, np.ndarray] | None = None
+    #: "linear" or "exact": what the result reports
+    law_name: str = "linear"
 
 
 class ModalModel:

@@ -29,9 +29,9 @@ from typing import Any
 import numpy as np
 
 from .. import _core
-from .._validate import as_vector
+from .._validate import as_matrix, as_vector
 from ..errors import InputError
-from .base import ModalModel, rayleigh_coefficients
+from .base import MASS, STIFFNESS, DesignSpace, ModalModel, rayleigh_coefficients
 
 __all__ = ["Truss", "Frame2D", "ElementaryTerms", "rayleigh_coefficients"]
 
@@ -105,6 +105,33 @@ def _parse_members(members: Any, nnodes: int) -> np.ndarray:
     return np.ascontiguousarray(arr)
 
 
+def _member_indices(members: Any, all_names: list[str]) -> np.ndarray:
+    """Sorted unique member indices of ``members`` (None: all; indices or names)."""
+    nm = len(all_names)
+    if members is None:
+        return np.arange(nm)
+    idx_list = []
+    for mem in np.atleast_1d(np.asarray(members, dtype=object)):
+        if isinstance(mem, str):
+            if mem not in all_names:
+                raise InputError(
+                    f"members: unknown member {mem!r} (names are {all_names[0]}..{all_names[-1]})"
+                )
+            idx_list.append(all_names.index(mem))
+        else:
+            try:
+                k = int(mem)
+            except (TypeError, ValueError):
+                raise InputError(f"members: {mem!r} is not a member index or name") from None
+            if not 0 <= k < nm or k != mem:
+                raise InputError(f"members: index {mem!r} out of range 0..{nm - 1}")
+            idx_list.append(k)
+    idx = np.unique(np.asarray(idx_list, dtype=np.int64))
+    if idx.size == 0:
+        raise InputError("members: no member given")
+    return idx
+
+
 @dataclass(frozen=True)
 class ElementaryTerms:
     r"""Rank-one split of a model: :math:`K = \sum w_t a_t a_t^T` (stiffness terms),
@@ -153,6 +180,10 @@ class FEModel(ModalModel):
     and the member design variables."""
 
     _dir_names: tuple[str, ...] = ()
+    #: Other names of directions (``"theta"`` for a frame's rotation).
+    _dir_aliases: dict[str, int] = {}
+    #: The member design variables the model offers, its default first.
+    variables: tuple[str, ...] = ("area",)
 
     def __init__(
         self,
@@ -208,7 +239,7 @@ class FEModel(ModalModel):
     def dof_index(self, node: int, direction: str | int) -> int:
         """Row of M and K of the free DOF (node, direction)."""
         names = {n: k for k, n in enumerate(self._dir_names)}
-        names.update({"theta": 2} if len(self._dir_names) == 3 else {})
+        names.update(self._dir_aliases)
         d = names.get(direction, -1) if isinstance(direction, str) else int(direction)
         try:
             return self.dofs.index((int(node), d))
@@ -230,25 +261,35 @@ class FEModel(ModalModel):
         )
 
     # -- design variables ---------------------------------------------------------------
-    def _law(self, variable: str) -> tuple[np.ndarray, np.ndarray]:
+    def _law(self, variable: str | None) -> tuple[np.ndarray, np.ndarray]:
         """(x0, p): current design-variable values per member and the exponent per term,
         so that every term weight follows w_t(x) = w_t0 · (x_m / x_m0)^p_t."""
+        variable = self._variable(variable, "variable")
         tr = self.terms()
         if variable == "area":
             return self.A.copy(), np.ones(tr.n_terms)
         if variable == "depth":
-            if not isinstance(self, Frame2D):
-                raise InputError("variable: 'depth' needs a Frame2D (a truss has no I)")
             # rectangular section of fixed width w: A = w b, I = w b³/12
             b0 = np.sqrt(12.0 * self.I / self.A)
             return b0, np.where(tr.prop == "I", 3.0, 1.0)
         raise InputError(f"variable: expected 'area' or 'depth', got {variable!r}")
 
-    def design_values(self, variable: str = "depth") -> np.ndarray:
-        """Current values of the member design variables (area A, or depth b = √(12 I/A))."""
+    def _variable(self, variable: str | None, arg: str) -> str:
+        """The member variable ``variable`` (None: the model's default), or InputError."""
+        if variable is None:
+            return self.variables[0]
+        if variable not in ("area", "depth"):
+            raise InputError(f"{arg}: expected 'area' or 'depth', got {variable!r}")
+        if variable not in self.variables:
+            raise InputError(f"{arg}: 'depth' needs a Frame2D (a truss member has no I)")
+        return variable
+
+    def design_values(self, variable: str | None = None) -> np.ndarray:
+        """Current values of the member design variables (area A, or depth b = √(12 I/A));
+        ``variable`` defaults to the model's first (:attr:`variables`)."""
         return self._law(variable)[0]
 
-    def term_weights(self, x: Any, variable: str = "depth") -> np.ndarray:
+    def term_weights(self, x: Any, variable: str | None = None) -> np.ndarray:
         r"""Exact term weights for member variables ``x``: area (truss or frame with I ∝ A
         is not offered) :math:`w_t \propto A`; depth of a rectangular section of fixed width
         (:math:`A = w b`, :math:`I = w b^3/12`): axial and mass terms :math:`\propto b`, bending
@@ -258,10 +299,10 @@ class FEModel(ModalModel):
         tr = self.terms()
         return tr.weights * (xv[tr.member] / x0[tr.member]) ** p
 
-    def linking(self, x: Any | None = None, variable: str = "depth") -> np.ndarray:
+    def linking(self, x: Any | None = None, variable: str | None = None) -> np.ndarray:
         r"""Linking matrix :math:`T = \partial w / \partial x` (n_terms × n_members) at ``x``
         (default: the current design): a change Δx of the member variables changes the term
-        weights by :math:`T\,\Delta x` to first order (the paper's treatment; DESIGN.md §4)."""
+        weights by :math:`T\,\Delta x` to first order (the paper's treatment)."""
         x0, p = self._law(variable)
         xv = x0 if x is None else as_vector("x", x, x0.shape[0])
         tr = self.terms()
@@ -269,6 +310,46 @@ class FEModel(ModalModel):
         T = np.zeros((tr.n_terms, x0.shape[0]))
         T[np.arange(tr.n_terms), m] = tr.weights * p * xv[m] ** (p - 1) / x0[m] ** p
         return T
+
+    def design_space(
+        self, D: Any = None, variables: str | None = None, members: Any = None, law: str = "linear"
+    ) -> DesignSpace:
+        """The redesign's view of this model: one design variable per member in ``members``
+        (default all; 0-based indices or names such as "A3"), ``variables`` ("area" or, for
+        frames, "depth"; default :attr:`variables`\\ [0]), its stiffness and mass terms moved
+        together through the linking matrix; the damping ``D`` (default 0) stays fixed.
+        ``law="exact"`` adds the arrays of the exact section law for the core."""
+        var = self._variable(variables, "variables")
+        sym = {"area": "A", "depth": "b"}[var]
+        nm = self.members.shape[0]
+        all_names = [f"{sym}{m + 1}" for m in range(nm)]
+        idx = _member_indices(members, all_names)
+        nq = self.n_dofs
+        Dm = np.zeros((nq, nq)) if D is None else as_matrix("D", D, (nq, nq))
+        tr = self.terms()
+        x0_all, power = self._law(var)
+        arrays = None
+        if law == "exact":
+            arrays = {
+                "law_member": np.asarray(tr.member, dtype=np.int64),
+                "law_power": np.asarray(power, dtype=np.float64),
+                "law_w0": np.asarray(tr.weights, dtype=np.float64),
+                "law_x0": np.asarray(x0_all, dtype=np.float64),
+                "law_vars": np.asarray(idx, dtype=np.int64),
+            }
+        return DesignSpace(
+            M=self.M,
+            D=Dm,
+            K=self.K,
+            terms=tr.vectors,
+            kinds=np.where(tr.kind == "mass", MASS, STIFFNESS).astype(np.int64),
+            T=self.linking(variable=var)[:, idx],
+            s=x0_all[idx],
+            names=[all_names[m] for m in idx],
+            labels=[f"{d} at node {n + 1}" for n, d in self.dof_labels],
+            law=arrays,
+            law_name=law,
+        )
 
     # -- drawing --------------------------------------------------------------------------
     def plot(
@@ -422,6 +503,8 @@ class Frame2D(FEModel):
     """
 
     _dir_names = ("x", "y", "rz")
+    _dir_aliases = {"theta": 2}
+    variables = ("depth", "area")
 
     def __init__(
         self,

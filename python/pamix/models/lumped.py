@@ -7,7 +7,7 @@ import numpy as np
 
 from .._validate import as_matrix, as_vector
 from ..errors import InputError
-from .base import DAMPING, MASS, STIFFNESS
+from .base import DAMPING, MASS, STIFFNESS, DesignSpace
 
 __all__ = ["LumpedStructure"]
 
@@ -153,6 +153,28 @@ class LumpedStructure:
             [f"k{i + 1}" for i in range(nk)]
             + [f"d{i + 1}" for i in range(nd)]
             + [f"m{i + 1}" for i in range(nm)]
+        )
+
+    def design_space(
+        self,
+        D: object = None,
+        variables: object = None,
+        members: object = None,
+        law: str = "linear",
+    ) -> DesignSpace:
+        """The redesign's view of this structure: every spring, damper and mass is a design
+        variable (k, d, m order), each its own term (T = I). ``D``, ``variables``,
+        ``members`` and ``law="exact"`` are for finite-element models and refused here."""
+        for name, v in (("D", D), ("variables", variables), ("members", members)):
+            if v is not None:
+                raise InputError(
+                    f"{name}: only for finite-element models (a LumpedStructure's design "
+                    "variables are its springs, dampers and masses)"
+                )
+        if law != "linear":
+            raise InputError("law: 'exact' is for finite-element section laws")
+        return DesignSpace(
+            self.M, self.D, self.K, self.terms, self.kinds, None, self.values, self.names
         )
 
     def with_changes(self, delta: object) -> LumpedStructure:

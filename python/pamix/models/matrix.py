@@ -30,7 +30,7 @@ import numpy as np
 
 from .._validate import as_matrix, as_vector
 from ..errors import InputError
-from .base import ModalModel
+from .base import MASS, STIFFNESS, DesignSpace, ModalModel
 from .fem import ElementaryTerms
 
 __all__ = ["MatrixModel", "to_dense"]
@@ -206,6 +206,50 @@ class MatrixModel(ModalModel):
         xv = as_vector("x", x, len(self.element_names))
         tr = self.terms()
         return tr.weights * xv[tr.member]
+
+    def design_space(
+        self, D: Any = None, variables: str | None = None, members: Any = None, law: str = "linear"
+    ) -> DesignSpace:
+        """The redesign's view of this model: one scale factor per element in ``members``
+        (0-based indices or names; default all); ``D`` defaults to the model's fixed damping,
+        the lower bound to 0 (an element may disappear, not turn negative). The weights are
+        linear in the scale factors, so ``law="exact"`` is the first-order law."""
+        if variables not in (None, "scale"):
+            raise InputError(f"variables: a MatrixModel offers 'scale', got {variables!r}")
+        names = list(self.element_names)
+        if members is None:
+            idx = list(range(len(names)))
+        else:
+            idx = []
+            for m in np.atleast_1d(np.asarray(members, dtype=object)):
+                if isinstance(m, str):
+                    if m not in names:
+                        raise InputError(
+                            f"members: unknown element {m!r} (known: {', '.join(names)})"
+                        )
+                    idx.append(names.index(m))
+                elif isinstance(m, (int, np.integer)) and 0 <= int(m) < len(names):
+                    idx.append(int(m))
+                else:
+                    raise InputError(
+                        f"members: {m!r} is not an element index (0..{len(names) - 1})"
+                    )
+        tr = self.terms()
+        kinds = np.array(
+            [{"stiffness": STIFFNESS, "mass": MASS}[str(k)] for k in tr.kind], dtype=np.int64
+        )
+        n = self.n_dofs
+        Dm = D if D is not None else (self.D if self.D is not None else np.zeros((n, n)))
+        return DesignSpace(
+            M=self.M,
+            D=to_dense("D", Dm, n),
+            K=self.K,
+            terms=tr.vectors,
+            kinds=kinds,
+            T=self.linking()[:, idx],
+            s=self.design_values()[idx],
+            names=[names[i] for i in idx],
+        )
 
     @staticmethod
     def _variable(variable: str) -> None:
