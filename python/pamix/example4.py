@@ -1,6 +1,6 @@
 r"""The paper's Example 4: a two-bay portal frame redesigned for its OVC controller.
 
-What the paper gives (DESIGN.md §2): 10 members, fixed base, combined axial + bending beam
+What the paper gives: 10 members, fixed base, combined axial + bending beam
 elements with consistent mass, E = 1e7 lbf/in², ρ = 2.591e-4 lbf·s²/in⁴, square 1 in² sections,
 proportional damping with a maximum damping ratio of 1 % that does not depend on the design,
 thrusters in x and y and a torquer at node 2, outputs x/y displacement and velocity at node 4,
@@ -68,7 +68,7 @@ _NODES = [
 _MEMBERS = [[7, 1], [6, 0], [8, 2], [0, 3], [1, 4], [2, 5], [0, 1], [1, 2], [3, 4], [4, 5]]
 #: Variant "braced": member 7 is a diagonal brace from the base (node 7) to node 2 instead of
 #: the floor beam 1–2, so that two members (1 and 7) join node 2 to the ground, as the
-#: paper's result suggests (DESIGN.md §2).
+#: paper's result suggests.
 _MEMBERS_BRACED = [[7, 1], [6, 0], [8, 2], [0, 3], [1, 4], [2, 5], [6, 1], [1, 2], [3, 4], [4, 5]]
 
 

@@ -9,7 +9,7 @@ m = (4, 2, 10), k = (2, 2, 4, 1, 3, 1), d = (0.42, 0.22, 1.04, 0.01, 0.03, 0.01)
 Bk = Bd = [[1 0 0 1 −1 0], [0 1 0 −1 0 −1], [0 0 1 0 1 1]], Bm = I, B = [e2 e3], H = I,
 and the covariance controller G printed in the paper. Example 3 uses the less connected
 system of Fig. 2 with the LQ controller printed there; its printed data do not reproduce the
-printed results (DESIGN.md §2): see :data:`EXAMPLE3_NOTE`.
+printed results: see :data:`EXAMPLE3_NOTE`.
 
 >>> from pamix.examples import paper_example
 >>> ex = paper_example(2)
@@ -132,7 +132,7 @@ def paper_example(n: int) -> PaperExample:
             lower = np.concatenate([np.zeros(12), [0.0, 0.0, 5.0]])
             paper = {
                 # Example 1 prints U0 = 0.2972; Example 2 prints 0.2792 for the same system
-                # (a digit swap; 0.2792 is what the data give, DESIGN.md §2).
+                # (a digit swap; 0.2792 is what the data give).
                 "U0": 0.2792,
                 "U0_printed": 0.2972,
                 "U": 8.0273e-4,

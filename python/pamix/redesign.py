@@ -226,7 +226,7 @@ def redesign_terms(
     R : (n_u, n_u) array_like, optional
         Positive definite weight (default I).
     X0 : (2 n_q, 2 n_q) array_like, optional
-        Initial-condition correlation in Eq. 30 (default [0; M⁻¹][0; M⁻¹]ᵀ, DESIGN.md §2).
+        Initial-condition correlation in Eq. 30 (default [0; M⁻¹][0; M⁻¹]ᵀ: a unit impulse at each coordinate).
     method : {"exact", "algorithm1", "algorithm2"}
     names : list of str, optional
         Names of the design variables for messages (default g[i]).
@@ -451,7 +451,7 @@ def redesign(
     model : LumpedStructure, pamix.fem.Truss or pamix.fem.Frame2D
         Lumped: the design variables are every spring, damper and mass (k, d, m order).
         FE: one variable per member (``variables``), its stiffness and mass terms moved
-        together through the linking matrix (DESIGN.md §4); the damping ``D`` stays fixed.
+        together through the linking matrix; the damping ``D`` stays fixed.
     B, H, G : array_like
         Actuators (n_q × n_u), sensors (n_z × 2n_q), the ideal controller (n_u × n_z).
     lower, upper : scalar, array over the variables, or dict name -> value, optional

@@ -237,7 +237,7 @@ fn py_lyap_residual(
 }
 
 // ---------------------------------------------------------------------------------------
-// redesign: the paper's method over elementary terms (helper "redesign")
+// redesign: the paper's method over elementary terms
 // ---------------------------------------------------------------------------------------
 
 fn to_vec(name: &str, a: &numpy::PyReadonlyArray1<'_, f64>, allow_inf: bool) -> PyResult<Vec<f64>> {
@@ -571,7 +571,7 @@ fn assemble_power_qp<'py>(
     Ok((to_numpy(py, qp.p.as_ref()), vec_to_numpy(py, &qp.q), qp.u0))
 }
 
-// ───────────────────────────── finite elements (helper "fem") ─────────────────────────────
+// ───────────────────────────── finite elements ─────────────────────────────
 
 fn fem_nodes(nodes: &PyReadonlyArray2<'_, f64>) -> Vec<Vec<f64>> {
     let v = nodes.as_array();
@@ -701,7 +701,7 @@ fn py_fem_frame2d<'py>(
     fem_to_dict(py, m)
 }
 
-// ───────────────────────────── control: Riccati (helper "fem") ─────────────────────────────
+// ───────────────────────────── control: Riccati ─────────────────────────────
 
 /// care(A, B, Q, R, K0, tol, max_iter, sign=True) -> (P, K, iterations, sign_iterations,
 /// residual, step, start): sign-function start (unless `sign` is false or K0 given), then

@@ -243,7 +243,7 @@ impl Plant {
         })
     }
 
-    /// Default disturbance X0 = [0; M⁻¹][0; M⁻¹]ᵀ (DESIGN.md §2: a unit impulse at each coordinate).
+    /// Default disturbance X0 = [0; M⁻¹][0; M⁻¹]ᵀ (a unit impulse at each coordinate).
     pub fn default_x0(&self) -> Mat<f64> {
         let nq = self.nq;
         let mm = &self.minv * &self.minv; // M⁻¹ M⁻ᵀ (M⁻¹ symmetric)

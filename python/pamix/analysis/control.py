@@ -3,7 +3,7 @@ output-variance-constrained (OVC) controller of Hsieh, Skelton & Damra (1989).
 
 Conventions: state :math:`x = (q, \dot q)`, :math:`\dot x = A x + B u`, full-state feedback
 :math:`u = -K x` (scipy / python-control's sign). In the paper's notation :math:`u = G H x`,
-so :math:`G H = -K`. The disturbance convention for covariances is DESIGN.md §2:
+so :math:`G H = -K`. The disturbance convention for covariances (a unit impulse at each coordinate):
 :math:`X_0 = B_w B_w^T` with :math:`B_w = [0; M^{-1}]` (a unit impulse at each coordinate).
 """
 
@@ -70,7 +70,7 @@ def covariance(A: Any, X0: Any) -> np.ndarray:
 
 
 def impulse_covariance_input(M: Any) -> np.ndarray:
-    r""":math:`X_0 = [0; M^{-1}][0; M^{-1}]^T` — the disturbance convention of DESIGN.md §2."""
+    r""":math:`X_0 = [0; M^{-1}][0; M^{-1}]^T` — a unit impulse at each coordinate, the disturbance convention of the redesign."""
     Mm = as_matrix("M", M)
     n = Mm.shape[0]
     Bw = np.vstack([np.zeros((n, n)), np.linalg.inv(Mm)])
@@ -307,7 +307,7 @@ def ovc(
     C : (n_y, n) output matrix
     sigma2 : (n_y,) variance bounds σᵢ² > 0
     R : control weight (default I)
-    X0 : disturbance covariance input; default DESIGN.md §2, :math:`[0;M^{-1}][0;M^{-1}]^T`
+    X0 : disturbance covariance input; default (a unit impulse at each coordinate) :math:`[0;M^{-1}][0;M^{-1}]^T`
         (needs ``M``)
     M : mass matrix, used only to build the default X0
     beta : exponent of the update (1 is HSD's; smaller is more cautious)

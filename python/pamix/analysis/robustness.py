@@ -1,4 +1,4 @@
-r"""Robustness of the loop before and after redesign, measured (issue 14).
+r"""Robustness of the loop before and after redesign, measured.
 
 The paper conjectures (Introduction, Conclusions) that a loop that needs less active power
 is more robust. :func:`robustness` measures three things for the *original* structure with
@@ -53,7 +53,7 @@ Unstable fraction under gain errors ("misdirected control")
 :math:`H_2` and :math:`H_\infty` norms
     From disturbance forces to the states :math:`x = (q, \dot q)` (C = I). ``h2``/``hinf``
     use the ideal loop's disturbance channel :math:`B_w = [0; M^{-1}]` of the *original*
-    mass matrix — the paper's :math:`X_0 = B_wB_w^T` (DESIGN.md §2), which the redesign keeps
+    mass matrix — the paper's :math:`X_0 = B_wB_w^T` (a unit impulse at each coordinate), which the redesign keeps
     with the closed loop — so they are equal before and after (a consistency check of the
     redesign: :math:`H_2^2 = \operatorname{trace} X`). ``h2_own_mass``/``hinf_own_mass``
     apply a unit force to each structure's *own* masses, :math:`B_w = [0; M'^{-1}]`: these

@@ -26,7 +26,7 @@ def closed_loop_matrices(
     * ``inputs="impulse"`` (default): :math:`B_w = [0; M^{-1}]` with the **original** M for
       both loops. A unit impulse in :math:`w_i` starts the state at
       :math:`(0, M^{-1}e_i)`, the initial conditions behind the redesign's
-      :math:`X_0 = B_w B_w^T` (DESIGN.md §2), so both loops have identical responses.
+      :math:`X_0 = B_w B_w^T` (a unit impulse at each coordinate), so both loops have identical responses.
     * ``inputs="force"``: :math:`B_w = [0; M_\star^{-1}]` with the mass matrix of that loop
       (M' for the redesigned one): physical forces at the coordinates of that structure.
 

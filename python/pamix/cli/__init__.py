@@ -417,7 +417,7 @@ def _plots(res: Any, directory: str, model: Any = None) -> list[str]:
 
 
 def add_scaling_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
-    """``pamix scaling``: size sweep of the exact redesign at scale (helper "scale")."""
+    """``pamix scaling``: size sweep of the exact redesign at scale."""
     sc = sub.add_parser(
         "scaling",
         help="size sweep of the large-scale exact redesign: CSV, JSON and a log-log PNG",

@@ -2,8 +2,7 @@ r"""Finite-element trusses and plane frames (element matrices and assembly in Ru
 
 Models expose the mass and stiffness matrices over the free DOFs, the DOF list, natural
 frequencies, Rayleigh damping, and the split of every member's stiffness and mass into
-*elementary rank-one terms* :math:`w_t a_t a_t^T` that the redesign uses as its parameters
-(DESIGN.md §4):
+*elementary rank-one terms* :math:`w_t a_t a_t^T` that the redesign uses as its parameters:
 
 .. math:: K = \sum_{t \in \text{stiffness}} w_t a_t a_t^T, \qquad
           M = \sum_{t \in \text{mass}} w_t a_t a_t^T .

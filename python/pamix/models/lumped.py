@@ -58,6 +58,19 @@ class LumpedStructure:
                 raise InputError(f"{name}: element values must be >= 0, but {name}{i + 1} = {v[i]}")
         self._Bk, self._Bd, self._Bm = bk, bd, bm
         self._k, self._d, self._m = kv, dv, mv
+        for name, sym, b, v in (
+            ("k", "K = Bk", bk, kv),
+            ("d", "D = Bd", bd, dv),
+            ("m", "M = Bm", bm, mv),
+        ):
+            with np.errstate(over="ignore", invalid="ignore"):
+                bad = not np.all(np.isfinite((b * v) @ b.T))
+            if bad:
+                raise InputError(
+                    f"{name}: the element values overflow the assembled matrix {sym} "
+                    f"diag({name}) {sym[-2:]}ᵀ (largest {name} = {float(np.max(v)):.3e}; "
+                    "the entries exceed the float64 range): rescale the units"
+                )
         M = self.M
         floor = 1e-13 * max(np.abs(M).max(), 1e-300)
         diag = np.diag(M)

@@ -18,7 +18,7 @@ def chain_system(n: int, zeta: float = 0.005, seed: int = 0) -> tuple[np.ndarray
     """A lightly damped fixed–free chain of ``n`` masses and springs, in state space.
 
     Masses and springs are drawn in [1, 2) (seeded); damping is modal with ratio ``zeta``
-    in every mode. Returns ``(A, Q)`` with ``Q = [0; M⁻¹][0; M⁻¹]ᵀ`` (DESIGN.md §2).
+    in every mode. Returns ``(A, Q)`` with ``Q = [0; M⁻¹][0; M⁻¹]ᵀ`` (a unit impulse at each coordinate).
     """
     rng = np.random.default_rng(seed)
     m = 1.0 + rng.random(n)

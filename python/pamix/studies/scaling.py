@@ -59,7 +59,7 @@ def truss_problem(
     point actuators at the top nodes (left to right, then vertical); full-state measurement
     H = I and the ideal loop u = −gain·(q_act + q'_act) (collocated, hence stable); bounds
     ``lower = lower_frac · s`` on springs and dampers and ``mass_frac · m`` on masses (the
-    masses bound the trivial uniform-scaling direction, DESIGN.md §3, so the optimum is not
+    masses bound the trivial uniform-scaling direction g = −s, so the optimum is not
     just that corner). Returns the keyword arguments of ``pamix.redesign`` (the model under
     ``"model"``).
     """

@@ -195,7 +195,7 @@ pub fn redesign_with(
     let degenerate = !(checks.mass_min_pivot > 1e-10);
     let reason = if degenerate {
         format!(
-            "the redesigned mass matrix M' is singular or indefinite (smallest Cholesky pivot {:.3e} of S⁻¹M'S⁻¹, unit for M): the structure is deleted or a mass vanishes (the uniform-scaling direction g = -s, DESIGN.md §3). Bound at least one mass away from zero.",
+            "the redesigned mass matrix M' is singular or indefinite (smallest Cholesky pivot {:.3e} of S⁻¹M'S⁻¹, unit for M): the structure is deleted or a mass vanishes (the uniform-scaling direction g = -s). Bound at least one mass away from zero.",
             checks.mass_min_pivot
         )
     } else {

@@ -1,6 +1,6 @@
 //! The nondimensional frame in which every decision of the pipeline is made.
 //!
-//! The passive force map F = Σ_t w_t a_t l_tᵀ (n_q × 2n_q, DESIGN.md §1) maps positions and
+//! The passive force map F = Σ_t w_t a_t l_tᵀ (n_q × 2n_q) maps positions and
 //! velocities to forces: its rows carry the units of the coordinates' forces (force, moment),
 //! its two column blocks force/length and force·time/length. No single Frobenius scale of F
 //! is meaningful in SI units, where ω ~ 10³–10⁴ rad/s makes the velocity block ~ζ/ω of the
