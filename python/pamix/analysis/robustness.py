@@ -1,4 +1,4 @@
-r"""Robustness of the loop before and after redesign, measured (issue 14).
+r"""Robustness of the loop before and after redesign, measured.
 
 The paper conjectures (Introduction, Conclusions) that a loop that needs less active power
 is more robust. :func:`robustness` measures three things for the *original* structure with
@@ -53,7 +53,7 @@ Unstable fraction under gain errors ("misdirected control")
 :math:`H_2` and :math:`H_\infty` norms
     From disturbance forces to the states :math:`x = (q, \dot q)` (C = I). ``h2``/``hinf``
     use the ideal loop's disturbance channel :math:`B_w = [0; M^{-1}]` of the *original*
-    mass matrix — the paper's :math:`X_0 = B_wB_w^T` (DESIGN.md §2), which the redesign keeps
+    mass matrix — the paper's :math:`X_0 = B_wB_w^T` (a unit impulse at each coordinate), which the redesign keeps
     with the closed loop — so they are equal before and after (a consistency check of the
     redesign: :math:`H_2^2 = \operatorname{trace} X`). ``h2_own_mass``/``hinf_own_mass``
     apply a unit force to each structure's *own* masses, :math:`B_w = [0; M'^{-1}]`: these
@@ -72,7 +72,9 @@ from typing import Any
 
 import numpy as np
 
-from .errors import InputError
+from ..errors import InputError
+from ..models.base import first_order
+from ..models.lumped import LumpedStructure
 
 __all__ = [
     "robustness",
@@ -120,14 +122,7 @@ def _state_matrices(
     M: np.ndarray, D: np.ndarray, K: np.ndarray, B: np.ndarray, G: np.ndarray, H: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
     """(A_open, W = B_s G H) of M q'' + D q' + K q = B G H x."""
-    n = M.shape[0]
-    lower = np.linalg.solve(M, np.hstack([-K, -D, B @ G @ H]))
-    A = np.zeros((2 * n, 2 * n))
-    A[:n, n:] = np.eye(n)
-    A[n:, :] = lower[:, : 2 * n]
-    W = np.zeros((2 * n, 2 * n))
-    W[n:, :] = lower[:, 2 * n :]
-    return A, W
+    return first_order(M, D, K, B @ G @ H)
 
 
 def _abscissa(A: np.ndarray) -> np.ndarray:
@@ -324,8 +319,6 @@ def _describe(res: Any, group: str, model: Any = None) -> tuple[_Elements, np.nd
 
     ``model`` (optional) is the structure that was redesigned, for results that do not keep
     it (``res._original`` is None)."""
-    from .redesign import LumpedStructure
-
     orig = getattr(res, "_original", None) if model is None else model
     inp = res._in
     if group not in ("term", "member"):
@@ -725,8 +718,7 @@ def robustness(
     xg = (
         rng.uniform(-1.0, 1.0, gshape) if distribution == "uniform" else rng.standard_normal(gshape)
     )
-    nq = p0.M.shape[0]
-    Bw_ideal = np.vstack([np.zeros((nq, nq)), np.linalg.inv(p0.M)])
+    Bw_ideal = first_order(p0.M, p0.D, p0.K)[1]
     loops = []
     figures = []
     flags = []
@@ -744,7 +736,7 @@ def robustness(
             flags.append(fl)
             fg = _gain_unstable(A, np.linalg.solve(p.M, p.B), p.G, p.H, xg, errs)
             gflags.append(fg)
-            Bw_own = np.vstack([np.zeros((nq, nq)), np.linalg.inv(p.M)])
+            Bw_own = first_order(p.M, p.D, p.K)[1]
             hinf, wpk = hinf_norm(Acl, Bw_ideal)
             figures.append(
                 LoopRobustness(
