@@ -14,6 +14,7 @@ nav:
   - Reproduction of the paper: reproduction.md
   - Validation: validation.md
   - Units: units.md
+  - Lyapunov solves on wide spectra: lyapunov.md
   - Performance: performance.md
   - Architecture: architecture.md
   - API reference: api.md

@@ -1,7 +1,7 @@
 """A plain numpy + scipy + Clarabel implementation of the redesign (oracle and benchmark peer).
 
 This is the paper's method written the obvious way, independently of the Rust core, from
-DESIGN.md §1: X by ``scipy.linalg.solve_continuous_lyapunov``, the QP matrices by numpy
+the paper: X by ``scipy.linalg.solve_continuous_lyapunov``, the QP matrices by numpy
 GEMMs and Hadamard products (paper Lemma 3, Eqs. 42–43), the feasible subspace by
 ``numpy.linalg.eigh`` of the constraint Gram matrix EᵀE under the documented units-invariant
 rank rule (README "Units": coordinates scaled by √M_ii, time by ω_c, design variables by

@@ -56,7 +56,7 @@ def test_example3_is_computed_not_matched(results) -> None:
     ex = paper_example(3)
     res = results[(3, "exact")]
     assert res.check()
-    # the printed data give U0 = 1.0576, not the printed 0.9245 (DESIGN.md §2) ...
+    # the printed data give U0 = 1.0576, not the printed 0.9245 ...
     assert abs(res.U0 - 1.0576) < 1e-4 and abs(res.U0 - ex.paper["U0"]) > 0.1
     # ... and the printed Δd2 = −0.355 would make damper d2 = 0.01 negative
     assert ex.structure.d[1] + ex.paper["dd"][1] < 0

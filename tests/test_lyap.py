@@ -1,6 +1,6 @@
 """pamix.lyap against scipy, with residual checks, 2×2-block stress and bad-input checks.
 
-Tolerances: relative residual ‖AX + XAᵀ + Q‖_F / (2‖A‖_F‖X‖_F + ‖Q‖_F) ≤ 1e-12 (issue 2);
+Tolerances: relative residual ‖AX + XAᵀ + Q‖_F / (2‖A‖_F‖X‖_F + ‖Q‖_F) ≤ 1e-12;
 X symmetric to 1e-14 relative; agreement with scipy to 100·κ·ε relative, with
 κ = 2‖A‖_F‖X‖_F/‖Q‖_F the lower bound of the condition number that both solvers face.
 """

@@ -1,5 +1,4 @@
-"""Reliability: threads, Ctrl-C, memory limits, determinism (issue: invariants, threads,
-Ctrl-C, memory, quality)."""
+"""Reliability: threads, Ctrl-C, memory limits, determinism."""
 
 from __future__ import annotations
 

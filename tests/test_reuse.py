@@ -1,4 +1,4 @@
-"""Reuse of one ideal closed loop's Lyapunov solution across redesigns (issue 11, reuse)."""
+"""Reuse of one ideal closed loop's Lyapunov solution across redesigns."""
 
 from __future__ import annotations
 

@@ -318,7 +318,7 @@ def test_cli_sweep_inline_model_and_errors(tmp_path, capsys, monkeypatch) -> Non
         assert main(["sweep", str(f), "--no-progress"]) == 2, body
         assert msg in capsys.readouterr().err, body
     assert main(["sweep", str(tmp_path / "missing.toml")]) == 2
-    # with the other helper's pamix.modelfile present, model = "file" is loaded lazily by it
+    # with pamix.modelfile present, model = "file" is loaded lazily by it
     ex = pamix.examples.paper_example(1)
     seen = []
 

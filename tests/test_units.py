@@ -1,4 +1,4 @@
-"""Results do not depend on units or time scale (issue: feasibility and the optimum in SI,
+"""Results do not depend on units or time scale (feasibility and the optimum in SI,
 mm-t-s, lbf-in, seconds/milliseconds/microseconds), and no result is called optimal unless
 it passes the self-check."""
 
@@ -21,7 +21,7 @@ SLINCH = LBF / INCH  # kg per lbf·s²/in
 
 
 def tower(length: float = 1.0, mass: float = 1.0, time: float = 1.0):
-    """The issue's aluminium tower (2 nodes per floor 1 m apart, 3 floors of 1 m, per floor two
+    """An aluminium tower (2 nodes per floor 1 m apart, 3 floors of 1 m, per floor two
     columns, a beam, two diagonals; base fixed) in units where 1 m = 1/length, 1 kg =
     1/mass, 1 s = 1/time (e.g. mm: length=1e-3; lbf-in: length=INCH, mass=SLINCH)."""
     L = 1.0 / length

@@ -1,6 +1,6 @@
 //! Finite-element trusses and plane frames: element matrices (nalgebra fixed-size types),
 //! assembly over the free DOFs, validation, and the split of every member's stiffness and
-//! mass into elementary rank-one terms `w · a aᵀ` for the redesign (DESIGN.md §4).
+//! mass into elementary rank-one terms `w · a aᵀ` for the redesign.
 //!
 //! Every global matrix is assembled *from* the terms, `K = Σ_t w_t a_t a_tᵀ` (stiffness terms)
 //! and `M = Σ_t w_t a_t a_tᵀ` (mass terms), so the terms and the matrices cannot disagree.
