@@ -105,12 +105,27 @@ def assemble_power_qp(ahat: _F, lam: _F, y: _F, r: _F, g: _F) -> tuple[_F, _F, f
     """(P, q, U0) of the Hadamard assembly P = (ÂᵀRÂ) ∘ (Λ Y Λᵀ)."""
 
 def fem_truss(
-    nodes: _F, members: _I, e: _F, rho: _F, a: _F, fixed: _I, consistent: bool
+    nodes: _F,
+    members: _I,
+    e: _F,
+    rho: _F,
+    a: _F,
+    fixed: _I,
+    consistent: NDArray[np.bool_],
+    node_mass: _F,
 ) -> dict[str, Any]:
     """Truss element matrices, assembly and rank-one terms (see pamix.fem.Truss)."""
 
 def fem_frame2d(
-    nodes: _F, members: _I, e: _F, rho: _F, a: _F, inertia: _F, fixed: _I
+    nodes: _F,
+    members: _I,
+    e: _F,
+    rho: _F,
+    a: _F,
+    inertia: _F,
+    fixed: _I,
+    consistent: NDArray[np.bool_],
+    node_mass: _F,
 ) -> dict[str, Any]:
     """Plane frame element matrices, assembly and rank-one terms (see pamix.fem.Frame2D)."""
 

@@ -73,6 +73,61 @@ def _parse_fixed(fixed: Any, nnodes: int, dpn: int, names: dict[str, int]) -> np
     return np.array(out, dtype=np.int64).reshape(-1, 2)
 
 
+def _parse_node_masses(node_masses: Any, nnodes: int, dpn: int, ntrans: int) -> np.ndarray:
+    """``node_masses``: {node: m} (m on every translation) or {node: (per-DOF values)}, or an
+    (n_nodes, dpn) array; returns one value per global DOF (node·dpn + dir), or an empty array."""
+    if node_masses is None:
+        return np.zeros(0)
+    out = np.zeros((nnodes, dpn))
+    if isinstance(node_masses, dict):
+        for node, val in node_masses.items():
+            try:
+                k = int(node)
+            except (TypeError, ValueError):
+                raise InputError(f"node_masses: {node!r} is not a node index") from None
+            if not 0 <= k < nnodes or k != node:
+                raise InputError(f"node_masses: node {node!r} does not exist ({nnodes} nodes, 0-based)")
+            v = np.atleast_1d(np.asarray(val, dtype=float))
+            if v.size == 1:
+                out[k, :ntrans] = v[0]
+            elif v.size == dpn:
+                out[k] = v
+            else:
+                raise InputError(
+                    f"node_masses: node {k} needs one mass or {dpn} values (one per DOF), got {v.size}"
+                )
+    else:
+        try:
+            arr = np.asarray(node_masses, dtype=float)
+        except (TypeError, ValueError) as exc:
+            raise InputError(f"node_masses: cannot be converted to a float array ({exc})") from None
+        if arr.shape != (nnodes, dpn):
+            raise InputError(
+                f"node_masses: expected a dict node -> mass or shape ({nnodes}, {dpn}), found {arr.shape}"
+            )
+        out[:] = arr
+    return out.ravel()
+
+
+def _mass_flags(mass: Any, nm: int, default: str) -> np.ndarray:
+    """``mass``: "lumped" / "consistent" for every member, or one of them per member."""
+    kinds = [default if mass is None else mass] if isinstance(mass, (str, type(None))) else list(mass)
+    if len(kinds) not in (1, nm) or any(k not in ("lumped", "consistent") for k in kinds):
+        raise InputError(
+            f"mass: expected 'lumped' or 'consistent', or one of them per member ({nm}), got {mass!r}"
+        )
+    return np.array([k == "consistent" for k in kinds] * (nm if len(kinds) == 1 else 1), dtype=bool)
+
+
+def _names(what: str, names: Any, n: int) -> list[Any] | None:
+    if names is None:
+        return None
+    out = list(names)
+    if len(out) != n or len(set(out)) != n:
+        raise InputError(f"{what}: expected {n} distinct names, got {len(out)} ({len(set(out))} distinct)")
+    return out
+
+
 def _parse_nodes(nodes: Any) -> np.ndarray:
     try:
         arr = np.asarray(nodes, dtype=np.float64)
@@ -177,8 +232,18 @@ class _Model:
         rho: np.ndarray,
         A: np.ndarray,
         fixed: np.ndarray,
+        node_masses: np.ndarray,
+        node_names: list[Any] | None = None,
+        member_names: list[Any] | None = None,
     ) -> None:
         self._raw = raw
+        dpn = 3 if isinstance(self, Frame2D) else nodes.shape[1]
+        #: fixed, non-designed node masses, (n_nodes, DOFs per node); zero where none
+        self.node_masses = (
+            node_masses.reshape(-1, dpn) if node_masses.size else np.zeros((nodes.shape[0], dpn))
+        )
+        self.node_names = node_names
+        self.member_names = member_names
         self.nodes = nodes
         self.members = members
         self.E, self.rho, self.A = E, rho, A
@@ -218,6 +283,39 @@ class _Model:
     def lengths(self) -> np.ndarray:
         """Member lengths."""
         return self._raw["lengths"]
+
+    def node_index(self, name: Any) -> int:
+        """0-based index of the node called ``name`` (e.g. an OpenSees node tag); without
+        ``node_names`` the name is the index."""
+        if self.node_names is None:
+            k = int(name)
+            if not 0 <= k < self.nodes.shape[0]:
+                raise InputError(f"node: {name!r} does not exist ({self.nodes.shape[0]} nodes)")
+            return k
+        try:
+            return self.node_names.index(name)
+        except ValueError:
+            raise InputError(f"node: no node is called {name!r}") from None
+
+    def member_index(self, name: Any) -> int:
+        """0-based index of the member called ``name`` (e.g. an OpenSees element tag)."""
+        if self.member_names is None:
+            k = int(name)
+            if not 0 <= k < self.members.shape[0]:
+                raise InputError(f"member: {name!r} does not exist ({self.members.shape[0]} members)")
+            return k
+        try:
+            return self.member_names.index(name)
+        except ValueError:
+            raise InputError(f"member: no member is called {name!r}") from None
+
+    def node_label(self, k: int) -> str:
+        """How pictures and messages name node ``k`` (its name, else its number from 1)."""
+        return str(self.node_names[k]) if self.node_names is not None else str(k + 1)
+
+    def member_label(self, e: int) -> str:
+        """How pictures name member ``e`` (its name, else its number from 1)."""
+        return str(self.member_names[e]) if self.member_names is not None else str(e + 1)
 
     def dof_index(self, node: int, direction: str | int) -> int:
         """Row of M and K of the free DOF (node, direction)."""
@@ -378,7 +476,8 @@ class _Model:
             ax.plot([p[0], q[0]], [p[1], q[1]], "-", color=col, lw=4 if vals is not None else 2)
             if numbers:
                 mid = 0.5 * (p + q)
-                txt = f"{e + 1}" if vals is None else f"{e + 1}\n{vals[e]:+.3g}"
+                lab = self.member_label(e)
+                txt = lab if vals is None else f"{lab}\n{vals[e]:+.3g}"
                 ax.text(
                     mid[0],
                     mid[1],
@@ -394,7 +493,7 @@ class _Model:
             ax.plot(self.nodes[fixed_nodes, 0], self.nodes[fixed_nodes, 1], "s", color="k", ms=9)
         for k, p in enumerate(self.nodes):
             ax.annotate(
-                f"n{k + 1}", p, textcoords="offset points", xytext=(6, 6), fontsize=8, color="0.3"
+                f"n{self.node_label(k)}", p, textcoords="offset points", xytext=(6, 6), fontsize=8, color="0.3"
             )
         if vals is not None:
             sm = plt.cm.ScalarMappable(norm=norm, cmap=cm)
@@ -420,12 +519,19 @@ class Truss(_Model):
     members : (n_members, 2) array_like of int
         0-based node index pairs.
     E, rho, A : float or (n_members,) array_like
-        Young's modulus, mass density and cross-section area (> 0); a scalar broadcasts.
+        Young's modulus, mass density (≥ 0) and cross-section area (> 0); a scalar broadcasts.
     fixed : sequence
         Supports: a node index fixes the node fully; a pair (node, direction) fixes one DOF
         (direction 0/1/2 or "x"/"y"/"z").
-    mass : {"lumped", "consistent"}
+    mass : {"lumped", "consistent"} or sequence of them (one per member)
         Lumped: ρAL/2 per translational DOF at each end. Consistent: ρAL/6 [2 1; 1 2] ⊗ I.
+    node_masses : dict or (n_nodes, dim) array_like, optional
+        Fixed, non-designed masses (equipment, payloads): ``{node: m}`` puts m on every
+        translation of the node, ``{node: (mx, my[, mz])}`` one per DOF. They enter M but no
+        design variable moves them. A member may then be massless (``rho`` 0).
+    node_names, member_names : sequence, optional
+        Names of the nodes and members (e.g. OpenSees tags) used by :meth:`node_index`,
+        :meth:`member_index` and the pictures.
 
     Examples
     --------
@@ -444,7 +550,11 @@ class Truss(_Model):
         rho: Any,
         A: Any,
         fixed: Any = (),
-        mass: str = "lumped",
+        mass: str | Sequence[str] = "lumped",
+        *,
+        node_masses: Any = None,
+        node_names: Sequence[Any] | None = None,
+        member_names: Sequence[Any] | None = None,
     ) -> None:
         nd = _parse_nodes(nodes)
         dim = nd.shape[1]
@@ -454,12 +564,23 @@ class Truss(_Model):
         mem = _parse_members(members, nd.shape[0])
         nm = mem.shape[0]
         E_, rho_, A_ = (as_vector(n, v, nm) for n, v in (("E", E), ("rho", rho), ("A", A)))
-        if mass not in ("lumped", "consistent"):
-            raise InputError(f"mass: expected 'lumped' or 'consistent', got {mass!r}")
+        flags = _mass_flags(mass, nm, "lumped")
         names = {k: v for k, v in _DIRS_TRUSS.items() if v < dim}
         fx = _parse_fixed(fixed, nd.shape[0], dim, names)
-        raw = _core.fem_truss(nd, mem, E_, rho_, A_, fx, mass == "consistent")
-        super().__init__(raw, nd, mem, E_, rho_, A_, fx)
+        nmass = _parse_node_masses(node_masses, nd.shape[0], dim, dim)
+        raw = _core.fem_truss(nd, mem, E_, rho_, A_, fx, flags, nmass)
+        super().__init__(
+            raw,
+            nd,
+            mem,
+            E_,
+            rho_,
+            A_,
+            fx,
+            nmass,
+            _names("node_names", node_names, nd.shape[0]),
+            _names("member_names", member_names, nm),
+        )
         self.mass = mass
 
     def member_forces(self, u: Any) -> np.ndarray:
@@ -477,8 +598,8 @@ class Truss(_Model):
 
 
 class Frame2D(_Model):
-    r"""Plane beam-column elements: axial bar + Euler–Bernoulli beam, consistent mass,
-    DOFs (x, y, θz) per node (the paper's Example 4 model).
+    r"""Plane beam-column elements: axial bar + Euler–Bernoulli beam, consistent (default) or
+    lumped mass, DOFs (x, y, θz) per node (the paper's Example 4 model).
 
     Parameters
     ----------
@@ -486,10 +607,19 @@ class Frame2D(_Model):
     members : (n_members, 2) array_like of int
         0-based node index pairs.
     E, rho, A, I : float or (n_members,) array_like
-        Young's modulus, density, area and second moment of area (> 0); scalars broadcast.
+        Young's modulus, density (≥ 0), area and second moment of area (> 0); scalars
+        broadcast.
     fixed : sequence
         A node index (clamped: x, y and θz fixed) or (node, direction) pairs with direction
         0/1/2 or "x"/"y"/"rz" (a pin is ``(n, "x"), (n, "y")``).
+    mass : {"consistent", "lumped"} or sequence of them (one per member)
+        Consistent: linear axial, cubic-Hermite bending. Lumped: ρAL/2 on each translation
+        of both ends, no rotary inertia (every free rotation then needs a node mass).
+    node_masses : dict or (n_nodes, 3) array_like, optional
+        Fixed, non-designed masses: ``{node: m}`` on x and y, ``{node: (mx, my, J)}`` with
+        a rotary inertia J; see :class:`Truss`.
+    node_names, member_names : sequence, optional
+        Names of the nodes and members (e.g. OpenSees tags), see :class:`Truss`.
 
     Examples
     --------
@@ -510,6 +640,11 @@ class Frame2D(_Model):
         A: Any,
         I: Any,  # noqa: E741
         fixed: Any = (),
+        mass: str | Sequence[str] = "consistent",
+        *,
+        node_masses: Any = None,
+        node_names: Sequence[Any] | None = None,
+        member_names: Sequence[Any] | None = None,
     ) -> None:
         nd = _parse_nodes(nodes)
         if nd.shape[1] != 2:
@@ -522,6 +657,20 @@ class Frame2D(_Model):
             as_vector(n, v, nm) for n, v in (("E", E), ("rho", rho), ("A", A), ("I", I))
         )
         fx = _parse_fixed(fixed, nd.shape[0], 3, _DIRS_FRAME)
-        raw = _core.fem_frame2d(nd, mem, E_, rho_, A_, I_, fx)
-        super().__init__(raw, nd, mem, E_, rho_, A_, fx)
+        flags = _mass_flags(mass, nm, "consistent")
+        nmass = _parse_node_masses(node_masses, nd.shape[0], 3, 2)
+        raw = _core.fem_frame2d(nd, mem, E_, rho_, A_, I_, fx, flags, nmass)
+        super().__init__(
+            raw,
+            nd,
+            mem,
+            E_,
+            rho_,
+            A_,
+            fx,
+            nmass,
+            _names("node_names", node_names, nd.shape[0]),
+            _names("member_names", member_names, nm),
+        )
         self.I = I_
+        self.mass = mass

@@ -639,7 +639,24 @@ fn fem_to_dict<'py>(py: Python<'py>, m: crate::fem::Model) -> PyResult<Bound<'py
     Ok(d)
 }
 
-/// fem_truss(nodes, members, E, rho, A, fixed, consistent) -> dict (see python/pamix/fem.py).
+/// Per-member mass formulations from a flag per member (true: consistent).
+fn fem_mass_kinds(consistent: &PyReadonlyArray1<'_, bool>) -> Vec<crate::fem::MassKind> {
+    use crate::fem::MassKind;
+    consistent
+        .as_array()
+        .iter()
+        .map(|&c| {
+            if c {
+                MassKind::Consistent
+            } else {
+                MassKind::Lumped
+            }
+        })
+        .collect()
+}
+
+/// fem_truss(nodes, members, E, rho, A, fixed, consistent, node_mass) -> dict (see
+/// python/pamix/fem.py); `consistent` one flag per member, `node_mass` per global DOF or empty.
 #[pyfunction]
 #[pyo3(name = "fem_truss")]
 #[allow(clippy::too_many_arguments)]
@@ -651,28 +668,29 @@ fn py_fem_truss<'py>(
     rho: PyReadonlyArray1<'py, f64>,
     a: PyReadonlyArray1<'py, f64>,
     fixed: PyReadonlyArray2<'py, i64>,
-    consistent: bool,
+    consistent: PyReadonlyArray1<'py, bool>,
+    node_mass: PyReadonlyArray1<'py, f64>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let nodes = fem_nodes(&nodes);
     let members = fem_pairs("members", &members)?;
     let fixed = fem_pairs("fixed", &fixed)?;
-    let (e, rho, a) = (
+    let (e, rho, a, nmass) = (
         e.as_array().to_vec(),
         rho.as_array().to_vec(),
         a.as_array().to_vec(),
+        node_mass.as_array().to_vec(),
     );
-    let mass = if consistent {
-        crate::fem::MassKind::Consistent
-    } else {
-        crate::fem::MassKind::Lumped
-    };
+    let mass = fem_mass_kinds(&consistent);
     let m = py
-        .allow_threads(|| crate::fem::truss::truss(&nodes, &members, &e, &rho, &a, &fixed, mass))
+        .allow_threads(|| {
+            crate::fem::truss::truss(&nodes, &members, &e, &rho, &a, &fixed, &mass, &nmass)
+        })
         .map_err(|err| to_py(py, err))?;
     fem_to_dict(py, m)
 }
 
-/// fem_frame2d(nodes, members, E, rho, A, I, fixed) -> dict (see python/pamix/fem.py).
+/// fem_frame2d(nodes, members, E, rho, A, I, fixed, consistent, node_mass) -> dict (see
+/// python/pamix/fem.py); `consistent` one flag per member, `node_mass` per global DOF or empty.
 #[pyfunction]
 #[pyo3(name = "fem_frame2d")]
 #[allow(clippy::too_many_arguments)]
@@ -685,18 +703,24 @@ fn py_fem_frame2d<'py>(
     a: PyReadonlyArray1<'py, f64>,
     inertia: PyReadonlyArray1<'py, f64>,
     fixed: PyReadonlyArray2<'py, i64>,
+    consistent: PyReadonlyArray1<'py, bool>,
+    node_mass: PyReadonlyArray1<'py, f64>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let nodes = fem_nodes(&nodes);
     let members = fem_pairs("members", &members)?;
     let fixed = fem_pairs("fixed", &fixed)?;
-    let (e, rho, a, i) = (
+    let (e, rho, a, i, nmass) = (
         e.as_array().to_vec(),
         rho.as_array().to_vec(),
         a.as_array().to_vec(),
         inertia.as_array().to_vec(),
+        node_mass.as_array().to_vec(),
     );
+    let mass = fem_mass_kinds(&consistent);
     let m = py
-        .allow_threads(|| crate::fem::frame::frame2d(&nodes, &members, &e, &rho, &a, &i, &fixed))
+        .allow_threads(|| {
+            crate::fem::frame::frame2d(&nodes, &members, &e, &rho, &a, &i, &fixed, &mass, &nmass)
+        })
         .map_err(|err| to_py(py, err))?;
     fem_to_dict(py, m)
 }

@@ -1,5 +1,5 @@
 //! Plane beam-column elements (axial bar + Euler–Bernoulli beam, 3 DOF per node: x, y, θz)
-//! with consistent mass, in local DOF order (u1, v1, θ1, u2, v2, θ2).
+//! with consistent or lumped mass, in local DOF order (u1, v1, θ1, u2, v2, θ2).
 //!
 //! Stiffness, rank 3, in the element's deformation modes:
 //!   axial  δ = u2 − u1                       weight EA/L
@@ -8,8 +8,12 @@
 //!          = (6EI/L) s sᵀ + (2EI/L) d dᵀ,   s = (φ1+φ2)/√2,  d = (φ1−φ2)/√2.
 //! Consistent mass, rank 6: the axial block ρAL/6 [2 1; 1 2] (split analytically) and the
 //! cubic-Hermite bending block ρAL/420 [156 22L 54 −13L; …] (split by a 4×4 symmetric eigen).
+//! Lumped mass: ρAL/2 on each translation of both ends and no rotary inertia (four terms).
 
-use super::{Mesh, Model, Prop, Term, TermKind, assemble, check_positive, validate};
+use super::{
+    MassKind, Mesh, Model, Prop, Term, TermKind, assemble, check_nonnegative, check_positive,
+    mass_kinds, validate,
+};
 use crate::error::{Error, Result};
 use nalgebra::{Matrix4, SMatrix, SVector, SymmetricEigen};
 
@@ -82,7 +86,14 @@ pub fn local_mass(rho: f64, a: f64, l: f64) -> M6 {
 }
 
 /// Local rank-one terms (weight, local vector, kind, prop) of one element.
-pub fn local_terms(e: f64, rho: f64, a: f64, i: f64, l: f64) -> Vec<(f64, V6, TermKind, Prop)> {
+pub fn local_terms(
+    e: f64,
+    rho: f64,
+    a: f64,
+    i: f64,
+    l: f64,
+    mass: MassKind,
+) -> Vec<(f64, V6, TermKind, Prop)> {
     let mut out = Vec::with_capacity(9);
     let r = std::f64::consts::FRAC_1_SQRT_2;
     out.push((
@@ -106,6 +117,14 @@ pub fn local_terms(e: f64, rho: f64, a: f64, i: f64, l: f64) -> Vec<(f64, V6, Te
         Prop::Inertia,
     ));
     let m = rho * a * l;
+    if mass == MassKind::Lumped {
+        for g in [0, 1, 3, 4] {
+            let mut v = V6::zeros();
+            v[g] = 1.0;
+            out.push((m / 2.0, v, TermKind::Mass, Prop::Area));
+        }
+        return out;
+    }
     for (w, sgn) in [(m / 2.0, 1.0), (m / 6.0, -1.0)] {
         out.push((
             w,
@@ -132,7 +151,10 @@ pub fn local_terms(e: f64, rho: f64, a: f64, i: f64, l: f64) -> Vec<(f64, V6, Te
 }
 
 /// Assemble a plane frame. `nodes[i] = [x, y]`; `fixed` lists (node, direction) pairs with
-/// direction 0 = x, 1 = y, 2 = θz; `e`, `rho`, `a`, `i` have one value per member.
+/// direction 0 = x, 1 = y, 2 = θz; `e`, `rho` (≥ 0), `a`, `i` have one value per member;
+/// `mass` one formulation per member or one for all; `node_mass` is empty or one fixed mass
+/// (rotary inertia for θz) per global DOF (see [`assemble`]).
+#[allow(clippy::too_many_arguments)]
 pub fn frame2d(
     nodes: &[Vec<f64>],
     members: &[(usize, usize)],
@@ -141,6 +163,8 @@ pub fn frame2d(
     a: &[f64],
     inertia: &[f64],
     fixed: &[(usize, usize)],
+    mass: &[MassKind],
+    node_mass: &[f64],
 ) -> Result<Model> {
     if let Some((k, p)) = nodes.iter().enumerate().find(|(_, p)| p.len() != 2) {
         return Err(Error::input(format!(
@@ -156,15 +180,16 @@ pub fn frame2d(
     let geo = validate(&mesh, 2, 3)?;
     let nm = members.len();
     check_positive("E", e, nm)?;
-    check_positive("rho", rho, nm)?;
+    check_nonnegative("rho", rho, nm)?;
     check_positive("A", a, nm)?;
     check_positive("I", inertia, nm)?;
+    let mass = mass_kinds(mass, nm)?;
     let mut terms = Vec::with_capacity(9 * nm);
     let mut lengths = Vec::with_capacity(nm);
     for (mi, (&(ni, nj), (l, dir))) in members.iter().zip(&geo).enumerate() {
         lengths.push(*l);
         let (c, s) = (dir[0], dir[1]);
-        for (w, d, kind, prop) in local_terms(e[mi], rho[mi], a[mi], inertia[mi], *l) {
+        for (w, d, kind, prop) in local_terms(e[mi], rho[mi], a[mi], inertia[mi], *l, mass[mi]) {
             // Global vector a = Tᵀ d, T = blockdiag(R, R), R = [c s 0; −s c 0; 0 0 1].
             let mut entries = Vec::with_capacity(6);
             for (blk, node) in [(0usize, ni), (3usize, nj)] {
@@ -182,7 +207,7 @@ pub fn frame2d(
             });
         }
     }
-    assemble(nodes.len(), 2, 3, fixed, terms, lengths)
+    assemble(nodes.len(), 2, 3, fixed, terms, lengths, node_mass)
 }
 
 #[cfg(test)]
@@ -190,7 +215,7 @@ mod tests {
     use super::*;
 
     fn sum_terms(e: f64, rho: f64, a: f64, i: f64, l: f64, kind: TermKind) -> M6 {
-        local_terms(e, rho, a, i, l)
+        local_terms(e, rho, a, i, l, MassKind::Consistent)
             .into_iter()
             .filter(|t| t.2 == kind)
             .fold(M6::zeros(), |acc, (w, v, _, _)| acc + v * v.transpose() * w)
@@ -205,7 +230,7 @@ mod tests {
         let dm = (sum_terms(e, rho, a, i, l, TermKind::Mass) - m).norm() / m.norm();
         assert!(dk < 1e-14, "{dk}");
         assert!(dm < 1e-14, "{dm}");
-        for (w, _, _, _) in local_terms(e, rho, a, i, l) {
+        for (w, _, _, _) in local_terms(e, rho, a, i, l, MassKind::Consistent) {
             assert!(w > 0.0);
         }
     }
@@ -215,7 +240,19 @@ mod tests {
         // One member from (0,0) to (3,4), node 0 fixed: K over node 1 = (Tᵀ K_loc T)[3..6, 3..6].
         let nodes = vec![vec![0.0, 0.0], vec![3.0, 4.0]];
         let fixed = [(0, 0), (0, 1), (0, 2)];
-        let m = frame2d(&nodes, &[(0, 1)], &[10.0], &[2.0], &[1.5], &[0.3], &fixed).unwrap();
+        let cm = [MassKind::Consistent];
+        let m = frame2d(
+            &nodes,
+            &[(0, 1)],
+            &[10.0],
+            &[2.0],
+            &[1.5],
+            &[0.3],
+            &fixed,
+            &cm,
+            &[],
+        )
+        .unwrap();
         let (c, s) = (0.6, 0.8);
         let mut t = M6::zeros();
         for b in [0, 3] {
@@ -247,7 +284,15 @@ mod tests {
         let members: Vec<(usize, usize)> = (0..n).map(|k| (k, k + 1)).collect();
         let fixed = [(0, 0), (0, 1), (0, 2)];
         let m = frame2d(
-            &nodes, &members, &[2.0; 4], &[1.0; 4], &[3.0; 4], &[0.5; 4], &fixed,
+            &nodes,
+            &members,
+            &[2.0; 4],
+            &[1.0; 4],
+            &[3.0; 4],
+            &[0.5; 4],
+            &fixed,
+            &[MassKind::Consistent],
+            &[],
         )
         .unwrap();
         let nf = m.dofs.len();
@@ -263,9 +308,20 @@ mod tests {
     fn frame_errors() {
         let nodes = vec![vec![0.0, 0.0], vec![0.0, 1.0]];
         let fixed = [(0, 0), (0, 1), (0, 2)];
-        let msg = frame2d(&nodes, &[(0, 1)], &[1.0], &[1.0], &[1.0], &[0.0], &fixed)
-            .unwrap_err()
-            .msg;
+        let cm = [MassKind::Consistent];
+        let msg = frame2d(
+            &nodes,
+            &[(0, 1)],
+            &[1.0],
+            &[1.0],
+            &[1.0],
+            &[0.0],
+            &fixed,
+            &cm,
+            &[],
+        )
+        .unwrap_err()
+        .msg;
         assert!(msg.starts_with("I:") && msg.contains("member 0"), "{msg}");
         let msg = frame2d(
             &nodes,
@@ -275,9 +331,113 @@ mod tests {
             &[1.0],
             &[1.0],
             &[(0, 0), (0, 1)],
+            &cm,
+            &[],
         )
         .unwrap_err()
         .msg;
         assert!(msg.contains("mechanism"), "{msg}");
+    }
+
+    #[test]
+    fn lumped_mass_and_node_masses() {
+        // One inclined member (3, 4), node 0 clamped: lumped ρAL/2 on x and y of node 1 (any
+        // orientation), no rotary inertia; a node mass adds to the diagonal, not to a term.
+        let nodes = vec![vec![0.0, 0.0], vec![3.0, 4.0]];
+        let fixed = [(0, 0), (0, 1), (0, 2)];
+        let lm = [MassKind::Lumped];
+        let bare = frame2d(
+            &nodes,
+            &[(0, 1)],
+            &[10.0],
+            &[2.0],
+            &[1.5],
+            &[0.3],
+            &fixed,
+            &lm,
+            &[],
+        );
+        let msg = bare.unwrap_err().msg;
+        assert!(
+            msg.starts_with("mass: no mass at node 1 direction rz"),
+            "{msg}"
+        );
+        let nm = [9.0, 9.0, 9.0, 0.5, 0.25, 0.125];
+        let m = frame2d(
+            &nodes,
+            &[(0, 1)],
+            &[10.0],
+            &[2.0],
+            &[1.5],
+            &[0.3],
+            &fixed,
+            &lm,
+            &nm,
+        )
+        .unwrap();
+        let half = 2.0 * 1.5 * 5.0 / 2.0;
+        let want = [half + 0.5, half + 0.25, 0.125];
+        for r in 0..3 {
+            for q in 0..3 {
+                let w = if r == q { want[r] } else { 0.0 };
+                assert!(
+                    (m.m[(r, q)] - w).abs() < 1e-13,
+                    "M[{r},{q}] = {}",
+                    m.m[(r, q)]
+                );
+            }
+        }
+        let mass_terms: f64 = m
+            .terms
+            .iter()
+            .filter(|t| t.kind == TermKind::Mass)
+            .map(|t| t.weight)
+            .sum();
+        assert!((mass_terms - 2.0 * half).abs() < 1e-13);
+        // massless member: its mass terms are dropped; node masses carry the inertia
+        let m0 = frame2d(
+            &nodes,
+            &[(0, 1)],
+            &[10.0],
+            &[0.0],
+            &[1.5],
+            &[0.3],
+            &fixed,
+            &lm,
+            &nm,
+        )
+        .unwrap();
+        assert!(m0.terms.iter().all(|t| t.kind == TermKind::Stiffness));
+        let bad = frame2d(
+            &nodes,
+            &[(0, 1)],
+            &[10.0],
+            &[2.0],
+            &[1.5],
+            &[0.3],
+            &fixed,
+            &lm,
+            &[1.0],
+        );
+        assert!(
+            bad.unwrap_err()
+                .msg
+                .starts_with("node_masses: expected 3 values")
+        );
+        let mut neg = nm;
+        neg[4] = -1.0;
+        let bad = frame2d(
+            &nodes,
+            &[(0, 1)],
+            &[10.0],
+            &[2.0],
+            &[1.5],
+            &[0.3],
+            &fixed,
+            &lm,
+            &neg,
+        );
+        let msg = bad.unwrap_err().msg;
+        assert!(msg.contains("node 1 direction y"), "{msg}");
     }
 }

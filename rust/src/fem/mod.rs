@@ -3,7 +3,9 @@
 //! mass into elementary rank-one terms `w · a aᵀ` for the redesign (DESIGN.md §4).
 //!
 //! Every global matrix is assembled *from* the terms, `K = Σ_t w_t a_t a_tᵀ` (stiffness terms)
-//! and `M = Σ_t w_t a_t a_tᵀ` (mass terms), so the terms and the matrices cannot disagree.
+//! and `M = M_n + Σ_t w_t a_t a_tᵀ` (mass terms), so the terms and the matrices cannot disagree;
+//! `M_n` is the diagonal of fixed, non-designed node masses (equipment, payloads), which no
+//! term carries.
 
 pub mod frame;
 pub mod truss;
@@ -88,6 +90,35 @@ pub(crate) fn check_positive(name: &str, v: &[f64], nmem: usize) -> Result<()> {
         }
     }
     Ok(())
+}
+
+/// Check a per-member property: finite and ≥ 0 (a massless member: density 0), one per member.
+pub(crate) fn check_nonnegative(name: &str, v: &[f64], nmem: usize) -> Result<()> {
+    if v.len() != nmem {
+        return Err(Error::input(format!(
+            "{name}: expected one value per member ({nmem}), found {}",
+            v.len()
+        )));
+    }
+    for (i, &x) in v.iter().enumerate() {
+        if !(x.is_finite() && x >= 0.0) {
+            return Err(Error::input(format!(
+                "{name}: member {i} has {name} = {x}; it must be finite and >= 0"
+            )));
+        }
+    }
+    Ok(())
+}
+
+/// Check the mass-formulation list: one per member (or one for all).
+pub(crate) fn mass_kinds(mass: &[MassKind], nmem: usize) -> Result<Vec<MassKind>> {
+    match mass.len() {
+        1 => Ok(vec![mass[0]; nmem]),
+        n if n == nmem => Ok(mass.to_vec()),
+        n => Err(Error::input(format!(
+            "mass: expected one mass formulation per member ({nmem}) or one for all, found {n}"
+        ))),
+    }
 }
 
 /// Validate nodes, members and supports; returns member lengths and unit direction vectors.
@@ -207,6 +238,9 @@ pub fn direction_name(dofs_per_node: usize, d: usize) -> &'static str {
 }
 
 /// Build the model from element terms given over *global* DOFs (node·dpn + dir).
+///
+/// `node_mass` is empty or holds one fixed mass per global DOF (node·dpn + dir, ≥ 0: a mass
+/// for a translation, a rotary inertia for a rotation); masses on fixed DOFs are dropped.
 pub(crate) fn assemble(
     nnodes: usize,
     dim: usize,
@@ -214,8 +248,26 @@ pub(crate) fn assemble(
     fixed: &[(usize, usize)],
     global_terms: Vec<Term>,
     lengths: Vec<f64>,
+    node_mass: &[f64],
 ) -> Result<Model> {
     let nglob = nnodes * dofs_per_node;
+    if !node_mass.is_empty() {
+        if node_mass.len() != nglob {
+            return Err(Error::input(format!(
+                "node_masses: expected {dofs_per_node} values for each of the {nnodes} nodes \
+                 ({nglob}), found {}",
+                node_mass.len()
+            )));
+        }
+        if let Some(g) = node_mass.iter().position(|x| !(x.is_finite() && *x >= 0.0)) {
+            return Err(Error::input(format!(
+                "node_masses: node {} direction {} has mass {}; it must be finite and >= 0",
+                g / dofs_per_node,
+                direction_name(dofs_per_node, g % dofs_per_node),
+                node_mass[g]
+            )));
+        }
+    }
     let mut is_fixed = vec![false; nglob];
     for &(nd, d) in fixed {
         is_fixed[nd * dofs_per_node + d] = true;
@@ -238,6 +290,10 @@ pub(crate) fn assemble(
     let mut k = Mat::<f64>::zeros(nf, nf);
     let mut terms = Vec::with_capacity(global_terms.len());
     for t in global_terms {
+        // A massless member (density 0) has mass terms of weight 0: they carry nothing.
+        if t.weight == 0.0 {
+            continue;
+        }
         let entries: Vec<(usize, f64)> = t
             .entries
             .iter()
@@ -261,7 +317,13 @@ pub(crate) fn assemble(
         }
         terms.push(Term { entries, ..t });
     }
+    if !node_mass.is_empty() {
+        for (i, &(nd, d)) in dofs.iter().enumerate() {
+            m[(i, i)] += node_mass[nd * dofs_per_node + d];
+        }
+    }
     check_mechanism(&k, &dofs, dofs_per_node)?;
+    check_mass(&m, &dofs, dofs_per_node)?;
     Ok(Model {
         dim,
         dofs_per_node,
@@ -271,6 +333,47 @@ pub(crate) fn assemble(
         terms,
         lengths,
     })
+}
+
+/// M must be positive definite over the free DOFs (the redesign and the modes need M⁻¹).
+///
+/// The same scale-aware test as [`check_mechanism`]: a free DOF with no mass (a zero
+/// diagonal, e.g. a rotation under lumped element mass, or a node whose members are all
+/// massless) or a scaled pivot below [`MECHANISM_TOL`] is named.
+fn check_mass(m: &Mat<f64>, dofs: &[(usize, usize)], dpn: usize) -> Result<()> {
+    let n = m.nrows();
+    let name = |i: usize| {
+        let (nd, d) = dofs[i];
+        format!("node {nd} direction {}", direction_name(dpn, d))
+    };
+    let mmax = (0..n).map(|i| m[(i, i)]).fold(0.0, f64::max);
+    let mut s = vec![0.0; n];
+    for i in 0..n {
+        let d = m[(i, i)];
+        if d.is_nan() || d <= 1e-14 * mmax {
+            return Err(Error::input(format!(
+                "mass: no mass at {} (M is singular after the supports: give the members a \
+                 density, use consistent mass, or give the node a mass with node_masses)",
+                name(i)
+            )));
+        }
+        s[i] = 1.0 / d.sqrt();
+    }
+    let ms = Mat::from_fn(n, n, |i, j| m[(i, j)] * s[i] * s[j]);
+    let bad = match ms.llt(Side::Lower) {
+        Err(faer::linalg::solvers::LltError::NonPositivePivot { index }) => Some(index.min(n - 1)),
+        Ok(ch) => {
+            let l = ch.L();
+            (0..n).find(|&i| l[(i, i)] * l[(i, i)] < MECHANISM_TOL)
+        }
+    };
+    match bad {
+        Some(i) => Err(Error::input(format!(
+            "mass: M is not positive definite after the supports (at {})",
+            name(i)
+        ))),
+        None => Ok(()),
+    }
 }
 
 /// Pivot tolerance of the mechanism test (relative to the unit diagonal after Jacobi scaling).

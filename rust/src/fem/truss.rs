@@ -2,7 +2,10 @@
 //! direction), lumped mass ρAL/2 per translational DOF, or consistent mass
 //! ρAL/6 [2 1; 1 2] ⊗ I_dim.
 
-use super::{MassKind, Mesh, Model, Prop, Term, TermKind, assemble, check_positive, validate};
+use super::{
+    MassKind, Mesh, Model, Prop, Term, TermKind, assemble, check_nonnegative, check_positive,
+    mass_kinds, validate,
+};
 use crate::error::{Error, Result};
 use nalgebra::{SMatrix, SVector};
 
@@ -38,7 +41,10 @@ pub fn bar_mass(rho: f64, a: f64, l: f64, kind: MassKind) -> SMatrix<f64, 6, 6> 
 }
 
 /// Assemble a truss. `nodes[i]` has 2 or 3 coordinates (all the same); `fixed` lists
-/// (node, direction) pairs; `e`, `rho`, `a` have one value per member.
+/// (node, direction) pairs; `e`, `rho` (≥ 0), `a` have one value per member; `mass` one
+/// formulation per member or one for all; `node_mass` is empty or one fixed mass per global
+/// DOF (see [`assemble`]).
+#[allow(clippy::too_many_arguments)]
 pub fn truss(
     nodes: &[Vec<f64>],
     members: &[(usize, usize)],
@@ -46,7 +52,8 @@ pub fn truss(
     rho: &[f64],
     a: &[f64],
     fixed: &[(usize, usize)],
-    mass: MassKind,
+    mass: &[MassKind],
+    node_mass: &[f64],
 ) -> Result<Model> {
     let dim = nodes.first().map_or(0, |p| p.len());
     if dim != 2 && dim != 3 {
@@ -62,8 +69,9 @@ pub fn truss(
     let geo = validate(&mesh, dim, dim)?;
     let nm = members.len();
     check_positive("E", e, nm)?;
-    check_positive("rho", rho, nm)?;
+    check_nonnegative("rho", rho, nm)?;
     check_positive("A", a, nm)?;
+    let mass = mass_kinds(mass, nm)?;
     let mut terms = Vec::new();
     let mut lengths = Vec::with_capacity(nm);
     for (mi, (&(i, j), (l, dir))) in members.iter().zip(&geo).enumerate() {
@@ -84,7 +92,7 @@ pub fn truss(
         });
         let m = rho[mi] * a[mi] * l;
         for d in 0..dim {
-            match mass {
+            match mass[mi] {
                 MassKind::Lumped => {
                     for g in [gi(d), gj(d)] {
                         terms.push(Term {
@@ -112,7 +120,7 @@ pub fn truss(
             }
         }
     }
-    assemble(nodes.len(), dim, dim, fixed, terms, lengths)
+    assemble(nodes.len(), dim, dim, fixed, terms, lengths, node_mass)
 }
 
 #[cfg(test)]
@@ -134,7 +142,7 @@ mod tests {
         let nodes = vec![vec![0.0, 0.0, 0.0], vec![3.0, 4.0, 0.0]];
         for mass in [MassKind::Lumped, MassKind::Consistent] {
             // No supports: K singular, so build the terms through a stiff companion check.
-            let r = truss(&nodes, &[(0, 1)], &[2.0], &[7.0], &[3.0], &[], mass);
+            let r = truss(&nodes, &[(0, 1)], &[2.0], &[7.0], &[3.0], &[], &[mass], &[]);
             assert!(r.is_err(), "a free bar is a mechanism");
             let me = bar_mass(7.0, 3.0, 5.0, mass);
             let total: f64 = me.iter().sum();
@@ -153,7 +161,8 @@ mod tests {
             &[1.0; 3],
             &[1.0; 3],
             &fixed,
-            MassKind::Lumped,
+            &[MassKind::Lumped],
+            &[],
         )
         .unwrap();
         assert_eq!(m.dofs, vec![(1, 0), (1, 1)]);
@@ -178,7 +187,8 @@ mod tests {
             &[1.0],
             &[1.0],
             &fixed,
-            MassKind::Lumped,
+            &[MassKind::Lumped],
+            &[],
         ));
         assert!(msg.contains("member 0") && msg.contains("node 5"), "{msg}");
         let msg = e(truss(
@@ -188,7 +198,8 @@ mod tests {
             &[1.0; 3],
             &[1.0; 3],
             &fixed,
-            MassKind::Lumped,
+            &[MassKind::Lumped],
+            &[],
         ));
         assert!(msg.contains("member 1") && msg.starts_with("E"), "{msg}");
         let msg = e(truss(
@@ -198,7 +209,8 @@ mod tests {
             &[1.0],
             &[1.0],
             &fixed,
-            MassKind::Lumped,
+            &[MassKind::Lumped],
+            &[],
         ));
         assert!(msg.contains("mechanism") && msg.contains("node 1"), "{msg}");
         let nodes2 = vec![vec![0.0, 0.0], vec![4.0, 0.0], vec![4.0, 0.0]];
@@ -209,7 +221,8 @@ mod tests {
             &[1.0; 3],
             &[1.0; 3],
             &fixed,
-            MassKind::Lumped,
+            &[MassKind::Lumped],
+            &[],
         ));
         assert!(msg.contains("nodes 1 and 2 coincide"), "{msg}");
     }
