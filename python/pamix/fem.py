@@ -32,7 +32,7 @@ from . import _core
 from ._validate import as_vector
 from .errors import InputError
 
-__all__ = ["Truss", "Frame2D", "ElementaryTerms", "rayleigh_coefficients"]
+__all__ = ["Truss", "Frame2D", "ElementaryTerms", "rayleigh_coefficients", "from_opensees"]
 
 _DIRS_TRUSS = {"x": 0, "y": 1, "z": 2}
 _DIRS_FRAME = {"x": 0, "y": 1, "rz": 2, "theta": 2}
@@ -86,7 +86,9 @@ def _parse_node_masses(node_masses: Any, nnodes: int, dpn: int, ntrans: int) -> 
             except (TypeError, ValueError):
                 raise InputError(f"node_masses: {node!r} is not a node index") from None
             if not 0 <= k < nnodes or k != node:
-                raise InputError(f"node_masses: node {node!r} does not exist ({nnodes} nodes, 0-based)")
+                raise InputError(
+                    f"node_masses: node {node!r} does not exist ({nnodes} nodes, 0-based)"
+                )
             v = np.atleast_1d(np.asarray(val, dtype=float))
             if v.size == 1:
                 out[k, :ntrans] = v[0]
@@ -111,7 +113,9 @@ def _parse_node_masses(node_masses: Any, nnodes: int, dpn: int, ntrans: int) -> 
 
 def _mass_flags(mass: Any, nm: int, default: str) -> np.ndarray:
     """``mass``: "lumped" / "consistent" for every member, or one of them per member."""
-    kinds = [default if mass is None else mass] if isinstance(mass, (str, type(None))) else list(mass)
+    kinds = (
+        [default if mass is None else mass] if isinstance(mass, (str, type(None))) else list(mass)
+    )
     if len(kinds) not in (1, nm) or any(k not in ("lumped", "consistent") for k in kinds):
         raise InputError(
             f"mass: expected 'lumped' or 'consistent', or one of them per member ({nm}), got {mass!r}"
@@ -124,7 +128,9 @@ def _names(what: str, names: Any, n: int) -> list[Any] | None:
         return None
     out = list(names)
     if len(out) != n or len(set(out)) != n:
-        raise InputError(f"{what}: expected {n} distinct names, got {len(out)} ({len(set(out))} distinct)")
+        raise InputError(
+            f"{what}: expected {n} distinct names, got {len(out)} ({len(set(out))} distinct)"
+        )
     return out
 
 
@@ -302,7 +308,9 @@ class _Model:
         if self.member_names is None:
             k = int(name)
             if not 0 <= k < self.members.shape[0]:
-                raise InputError(f"member: {name!r} does not exist ({self.members.shape[0]} members)")
+                raise InputError(
+                    f"member: {name!r} does not exist ({self.members.shape[0]} members)"
+                )
             return k
         try:
             return self.member_names.index(name)
@@ -493,7 +501,12 @@ class _Model:
             ax.plot(self.nodes[fixed_nodes, 0], self.nodes[fixed_nodes, 1], "s", color="k", ms=9)
         for k, p in enumerate(self.nodes):
             ax.annotate(
-                f"n{self.node_label(k)}", p, textcoords="offset points", xytext=(6, 6), fontsize=8, color="0.3"
+                f"n{self.node_label(k)}",
+                p,
+                textcoords="offset points",
+                xytext=(6, 6),
+                fontsize=8,
+                color="0.3",
             )
         if vals is not None:
             sm = plt.cm.ScalarMappable(norm=norm, cmap=cm)
@@ -674,3 +687,6 @@ class Frame2D(_Model):
         )
         self.I = I_
         self.mass = mass
+
+
+from .opensees import from_opensees  # noqa: E402  (the OpenSees reader builds the classes above)

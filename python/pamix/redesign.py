@@ -1039,7 +1039,7 @@ def _warn_quality(res: RedesignResult, labels: list[str] | None) -> None:
 
 
 def _dof_labels(model: Any) -> list[str]:
-    return [f"{d} at node {n + 1}" for n, d in model.dof_labels]
+    return [f"{d} at node {model.node_label(n)}" for n, d in model.dof_labels]
 
 
 def _fe_variables(
