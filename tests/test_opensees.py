@@ -304,3 +304,67 @@ def test_json_errors_without_opensees(tmp_path: Path) -> None:
     other.write_text(json.dumps(data), encoding="utf-8")
     with pytest.raises(pamix.InputError, match=r"element 103 \(ForceBeamColumn2d\)"):
         pamix.fem.from_opensees(other, fixed=[10, 13])
+
+
+def test_model_file_opensees_and_node_masses(tmp_path: Path) -> None:
+    """[structure] type = "opensees" (file + supports), actuators at node tags; and
+    node_masses on a frame2d model file give the same M as the JSON's node masses."""
+    import shutil
+
+    from pamix import modelfile
+
+    shutil.copy(DATA / "opensees_portal.json", tmp_path / "portal.json")
+    common = """
+[damping]
+type = "rayleigh"
+zeta = 0.02
+modes = [0, -1]
+[actuators]
+at = [[11, "x"], [11, "y"], [11, "rz"], [12, "x"], [12, "y"], [12, "rz"], [14, "x"],
+      [14, "y"], [14, "rz"]]
+[controller]
+type = "lqr"
+[bounds]
+lower = 0.004
+[redesign]
+variables = "area"
+"""
+    text = '[structure]\ntype = "opensees"\nfile = "portal.json"\n'
+    text += "supports = {10 = [1, 1, 1], 13 = [1, 1, 1]}\n"
+    (tmp_path / "os.toml").write_text(text + common, encoding="utf-8")
+    mf = modelfile.load_model(tmp_path / "os.toml")
+    m = mf.kwargs["model"]
+    assert m.node_names == [10, 11, 12, 13, 14]
+    assert np.max(np.abs(m.natural_frequencies() ** 2 / np.array(PORTAL_EIGEN) - 1)) < REL
+    res = mf.redesign()
+    assert res.check() and res.U < res.U0
+    res.save(tmp_path / "r.json", m)  # the tags and node masses travel with the result
+    back = pamix.load_result(tmp_path / "r.json")._original
+    assert back.node_names == m.node_names and np.array_equal(back.M, m.M)
+    # the same frame written out as a frame2d file, node masses given by node index
+    sam = json.loads((DATA / "opensees_portal.json").read_text(encoding="utf-8"))
+    els = sam["StructuralAnalysisModel"]["geometry"]["elements"]
+    tags = [10, 11, 12, 13, 14]
+    mem = ", ".join(f"[{tags.index(e['nodes'][0])}, {tags.index(e['nodes'][1])}]" for e in els)
+    fr = f"""[structure]
+type = "frame2d"
+nodes = [[0, 0], [0, 3.5], [6, 3.5], [6, 0], [3, 3.5]]
+members = [{mem}]
+E = 2e11
+A = [{", ".join(str(e["A"]) for e in els)}]
+I = [{", ".join(str(e["Iz"]) for e in els)}]
+rho = [{", ".join(str(e["massperlength"] / e["A"]) for e in els)}]
+mass = "lumped"
+supports = [0, 3]
+node_masses = [[1, 2000.0, 2000.0, 50.0], [2, 2000.0, 2000.0, 50.0], [4, 500.0, 500.0, 10.0]]
+"""
+    act = common.replace("[[11,", "[[1,").replace("[11,", "[1,").replace("[12,", "[2,")
+    act = act.replace("[14,", "[4,")
+    (tmp_path / "fr.toml").write_text(fr + act, encoding="utf-8")
+    f2 = modelfile.load(tmp_path / "fr.toml")["model"]
+    assert np.allclose(f2.M, m.M, rtol=1e-15, atol=0) and np.allclose(f2.K, m.K, rtol=1e-15)
+    with pytest.raises(pamix.InputError, match="no supports"):
+        (tmp_path / "bad.toml").write_text(
+            '[structure]\ntype = "opensees"\nfile = "portal.json"\n' + common, encoding="utf-8"
+        )
+        modelfile.load(tmp_path / "bad.toml")

@@ -10,7 +10,7 @@ The format is documented in ``docs/model-files.md``; the paper's Examples 1–4 
 package (:func:`example_path`, ``pamix examples --export DIR``). In short::
 
     title = "..."                       # optional
-    [structure]   type = "lumped" | "truss" | "frame2d" | "matrices", then its data
+    [structure]   type = "lumped" | "truss" | "frame2d" | "matrices" | "opensees", then its data
     [damping]     FE and matrix models: type = "rayleigh" | "modal" | "matrix" | "none"
     [actuators]   B = matrix | coordinates = [i, ...] | at = [[node, "x"], ...]
     [sensors]     H = "full state" | matrix | at = [[node, "x", "displacement"], ...]
@@ -318,6 +318,59 @@ def _index(v: Any, what: str) -> int:
     return int(v)
 
 
+def _node(v: Any, model: Any) -> int:
+    """A node of ``at`` lists: its index, or its name (OpenSees tag) where the model has names."""
+    if getattr(model, "node_names", None) is not None:
+        try:
+            return int(model.node_index(v))
+        except InputError:
+            raise ValueError(f"node {v!r} is not a node tag of the model") from None
+    return _index(v, "a node")
+
+
+def _node_masses(v: Any, nnodes: int) -> dict[int, Any]:
+    """``node_masses = [[node, m], [node, mx, my, J], ...]`` as {node: values}."""
+    if not isinstance(v, list) or not all(isinstance(r, list) and len(r) >= 2 for r in v):
+        raise ValueError("expected a list of [node, mass] or [node, mass per DOF...]")
+    out: dict[int, Any] = {}
+    for r in v:
+        k = _index(r[0], "a node")
+        if k in out:
+            raise ValueError(f"node {k} is given twice")
+        out[k] = [float(x) for x in r[1:]]
+    return out
+
+
+def _opensees(st: dict[str, Any], src: _Source, base: Path) -> tuple[Any, str]:
+    """``[structure] type = "opensees"``: a printModel -JSON file, its supports and -cMass."""
+    from . import fem
+
+    T = "structure"
+    _unknown(src, T, st, {"type", "file", "supports", "consistent"})
+    with _Ctx(src, T, "file"):
+        if not isinstance(st.get("file"), str):
+            raise ValueError('expected the printModel -JSON file, file = "model.json"')
+    sup = st.get("supports")
+    with _Ctx(src, T, "supports"):
+        if sup is None:
+            raise ValueError(
+                "the JSON of printModel holds no supports: give supports = {TAG = [1, 1, 0], ...} "
+                "(OpenSees fix flags) or a list of fully fixed tags"
+            )
+        if isinstance(sup, dict):
+            sup = {_node_tag(k): v for k, v in sup.items()}
+    with _Ctx(src, T, None):
+        model = fem.from_opensees(base / st["file"], fixed=sup, consistent=st.get("consistent"))
+    return model, ("frame2d" if isinstance(model, fem.Frame2D) else "truss")
+
+
+def _node_tag(k: str) -> Any:
+    try:
+        return int(k)
+    except ValueError:
+        return k
+
+
 def _file_matrix(v: dict[str, Any], base: Path) -> Any:
     """``{file = "K.mtx"}`` (Matrix Market, sparse), ``{file = "K.npy"}`` or
     ``{file = "model.npz", key = "K"}``."""
@@ -495,14 +548,19 @@ def _bound(v: Any) -> Any:
 def _structure(st: dict[str, Any], src: _Source, base: Path) -> tuple[Any, str]:
     T = "structure"
     kind = st.get("type")
-    if kind not in ("lumped", "truss", "frame2d", "matrices"):
+    if kind not in ("lumped", "truss", "frame2d", "matrices", "opensees"):
         raise _FileError(
             str(
                 src.error(
-                    T, "type", f"expected 'lumped', 'truss', 'frame2d' or 'matrices', got {kind!r}"
+                    T,
+                    "type",
+                    "expected 'lumped', 'truss', 'frame2d', 'matrices' or 'opensees', "
+                    f"got {kind!r}",
                 )
             )
         )
+    if kind == "opensees":
+        return _opensees(st, src, base)
     if kind == "lumped":
         from .redesign import LumpedStructure
 
@@ -569,6 +627,7 @@ def _structure(st: dict[str, Any], src: _Source, base: Path) -> tuple[Any, str]:
     from . import fem
 
     known = {"type", "nodes", "members", "E", "rho", "A", "I", "supports", "sections", "mass"}
+    known.add("node_masses")
     _unknown(src, T, st, known)
     with _Ctx(src, T, "nodes"):
         nodes = _matrix(st["nodes"])
@@ -641,14 +700,21 @@ def _structure(st: dict[str, Any], src: _Source, base: Path) -> tuple[Any, str]:
                 sup.append((_index(item[0], "a node"), item[1]))
             else:
                 sup.append(_index(item, "a node"))
+    nmass = None
+    if "node_masses" in st:
+        with _Ctx(src, T, "node_masses"):
+            nmass = _node_masses(st["node_masses"], len(nodes))
     with _Ctx(src, T, None):
         if kind == "truss":
             mass = st.get("mass", "lumped")
-            model = fem.Truss(nodes, pairs, per["E"], per["rho"], per["A"], fixed=sup, mass=mass)
+            model = fem.Truss(
+                nodes, pairs, per["E"], per["rho"], per["A"], sup, mass, node_masses=nmass
+            )
         else:
-            if "mass" in st:
-                raise ValueError("mass: a frame2d has consistent mass only")
-            model = fem.Frame2D(nodes, pairs, per["E"], per["rho"], per["A"], per["I"], fixed=sup)
+            mass = st.get("mass", "consistent")
+            model = fem.Frame2D(
+                nodes, pairs, per["E"], per["rho"], per["A"], per["I"], sup, mass, node_masses=nmass
+            )
     return model, kind
 
 
@@ -734,7 +800,7 @@ def _actuators(ac: dict[str, Any], src: _Source, model: Any, kind: str) -> np.nd
         for item in ac["at"]:
             if not isinstance(item, list) or len(item) != 2:
                 raise ValueError(f"expected [node, direction], got {item!r}")
-            places.append((_index(item[0], "a node"), _dir(item[1], model)))
+            places.append((_node(item[0], model), _dir(item[1], model)))
         return point_actuators(model, places)
 
 
@@ -747,7 +813,7 @@ def _dof_rows(model: Any, items: Any, nq: int) -> np.ndarray:
         node, d, qty = item
         if qty not in _QUANT:
             raise ValueError(f"quantity must be 'displacement' or 'velocity', got {qty!r}")
-        i = model.dof_index(_index(node, "a node"), _dir(d, model))
+        i = model.dof_index(_node(node, model), _dir(d, model))
         r = np.zeros(2 * nq)
         r[i + nq * _QUANT[qty]] = 1.0
         rows.append(r)

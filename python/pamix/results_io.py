@@ -132,6 +132,9 @@ def _structure_to_dict(st: Any) -> Any:
         d.update({"_kind": list(st._kind), "_member": list(st._member)})
     else:
         raise InputError(f"save_result: cannot store a structure of type {type(st).__name__}")
+    if isinstance(st, fem._Model):  # frame mass formulation, node masses, tags
+        d.update({"mass": st.mass, "node_masses": st.node_masses})
+        d.update({"node_names": st.node_names, "member_names": st.member_names})
     D = getattr(st, "D", None) if not isinstance(st, LumpedStructure) else None
     if D is not None:
         d["D"] = np.asarray(D)
@@ -150,12 +153,23 @@ def _structure_from_dict(d: Any) -> Any:
     D = d.pop("D", None)
     if t == "lumped":
         return LumpedStructure(**d)
+    kw = {k: d.get(k) for k in ("node_masses", "node_names", "member_names")}
     if t == "frame2d":
         st: Any = fem.Frame2D(
-            d["nodes"], d["members"], d["E"], d["rho"], d["A"], d["I"], d["fixed"]
+            d["nodes"],
+            d["members"],
+            d["E"],
+            d["rho"],
+            d["A"],
+            d["I"],
+            d["fixed"],
+            d.get("mass", "consistent"),
+            **kw,
         )
     elif t == "truss":
-        st = fem.Truss(d["nodes"], d["members"], d["E"], d["rho"], d["A"], d["fixed"], d["mass"])
+        st = fem.Truss(
+            d["nodes"], d["members"], d["E"], d["rho"], d["A"], d["fixed"], d["mass"], **kw
+        )
     elif t == "matrices":
         st = MatrixModel(d["M"], d["K"])
         st.element_names = list(d["elements"])
