@@ -87,7 +87,13 @@ def main() -> None:
         default="chain",
         help="damped chain (default) or a finite-element truss tower",
     )
-    ap.add_argument("--csv", type=Path, default=HERE / "results" / "lqr_vs_scipy.csv")
+    ap.add_argument(
+        "--csv",
+        type=Path,
+        default=HERE.parent / "bench-results" / "lqr_vs_scipy.csv",
+        help="CSV output (default bench-results/, untracked; benches/results/ holds the "
+        "measurements the docs quote)",
+    )
     args = ap.parse_args()
     rows = []
     print(

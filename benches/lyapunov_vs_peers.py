@@ -22,7 +22,7 @@ Usage::
     python benches/lyapunov_vs_peers.py                       # 500 1000 2000 4000 states
     python benches/lyapunov_vs_peers.py --sizes 500 1000 --repeat 5
     python benches/lyapunov_vs_peers.py --peers-max 2000      # scipy/SLICOT up to 2000 only
-    python benches/lyapunov_vs_peers.py --plot benches/results/lyapunov_vs_peers.png
+    python benches/lyapunov_vs_peers.py --plot bench-results/lyapunov_vs_peers.png
 """
 
 from __future__ import annotations

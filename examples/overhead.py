@@ -1,6 +1,6 @@
 """Per-task overhead of pamix.sweep on a process pool and on a local Dask cluster.
 
-    PYTHONPATH=python python examples/overhead.py [--tasks 400] [--workers 2]
+    python examples/overhead.py [--tasks 400] [--workers 2]
 
 Tiny problems (the paper's Example 1, well under a millisecond of work each) so that the
 overhead dominates. Two measures:

@@ -1,8 +1,8 @@
 """Actuator placement on an FE truss: every pair of actuated nodes, serial vs a Dask cluster.
 
-    PYTHONPATH=python python examples/placement.py                 # local cluster, 2 workers
-    PYTHONPATH=python python examples/placement.py --scheduler tcp://host:8786   # a real one
-    PYTHONPATH=python python examples/placement.py --bays 1 --stories 4 --workers 2
+    python examples/placement.py                 # local cluster, 2 workers
+    python examples/placement.py --scheduler tcp://host:8786   # a real one
+    python examples/placement.py --bays 1 --stories 4 --workers 2
 
 Prints the ranking, the serial and parallel wall times and the speed-up, checks that both
 runs agree bit for bit, measures the per-task overhead of the executor with tiny problems

@@ -1,6 +1,6 @@
 """Robustness before and after redesign on the paper's Examples 1–4 and the FE truss study.
 
-    PYTHONPATH=python python examples/robustness.py [--samples 1000] [--plots docs/img]
+    python examples/robustness.py [--samples 1000] [--plots DIR]
 
 Prints a one-line summary per case for the error levels 1, 5, 10 % and, for a wider view,
 30 % and 60 %, then every full table (docs/robustness.md shows the output). Takes about 2 minutes.

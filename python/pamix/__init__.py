@@ -73,3 +73,8 @@ __all__ += ["modelfile", "interop", "MatrixModel", "load_result", "save_result"]
 from .sweeps import SweepTaskError, sweep  # noqa: E402, F401
 
 __all__ += ["sweep", "SweepTaskError"]
+
+# every documented module is reachable after `import pamix` alone
+from . import generators, plots, robustness, studies  # noqa: E402, F401
+
+__all__ += ["generators", "plots", "robustness", "studies"]
