@@ -8,12 +8,16 @@ theme:
   name: readthedocs
 nav:
   - Home: index.md
+  - Walkthrough (notebook): walkthrough.md
   - Model files: model-files.md
+  - Models from OpenSees: opensees.md
   - Command line: cli.md
   - Results, pictures, python-control: results.md
   - Reproduction of the paper: reproduction.md
   - Validation: validation.md
   - Units: units.md
+  - Design sweeps: sweeps.md
+  - Robustness: robustness.md
   - Performance: performance.md
   - Architecture: architecture.md
   - API reference: api.md

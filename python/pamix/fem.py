@@ -515,6 +515,12 @@ class _Model:
         ax.margins(0.1)
         return ax
 
+    def _repr_html_(self) -> str:
+        """What a notebook shows (:mod:`pamix.html`)."""
+        from .html import model_html
+
+        return model_html(self)
+
     def __repr__(self) -> str:
         return (
             f"{type(self).__name__}({self.nodes.shape[0]} nodes, {self.members.shape[0]} "

@@ -220,6 +220,12 @@ class MatrixModel:
     damping = _Model.damping
     damping_ratios = _Model.damping_ratios
 
+    def _repr_html_(self) -> str:
+        """What a notebook shows (:mod:`pamix.html`)."""
+        from .html import model_html
+
+        return model_html(self)
+
     def __repr__(self) -> str:
         return f"MatrixModel({self.n_dofs} DOFs, {len(self.element_names)} elements)"
 

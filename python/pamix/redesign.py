@@ -258,6 +258,12 @@ class LumpedStructure:
         nk, nd, _ = self.sizes
         return LumpedStructure(self._Bk, v[:nk], self._Bd, v[nk : nk + nd], self._Bm, v[nk + nd :])
 
+    def _repr_html_(self) -> str:
+        """What a notebook shows (:mod:`pamix.html`)."""
+        from .html import model_html
+
+        return model_html(self)
+
     def __repr__(self) -> str:
         nk, nd, nm = self.sizes
         return (
@@ -635,6 +641,12 @@ class RedesignResult:
         if self.degenerate:
             lines.append("  DEGENERATE: " + self.degenerate_reason)
         return "\n".join(lines)
+
+    def _repr_html_(self) -> str:
+        """What a notebook shows (:mod:`pamix.html`)."""
+        from .html import result_html
+
+        return result_html(self)
 
     def __repr__(self) -> str:
         return (

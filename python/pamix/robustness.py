@@ -462,6 +462,12 @@ class RobustnessReport:
         tail = sum(math.comb(n, i) for i in range(k + 1)) / 2.0**n
         return min(1.0, 2.0 * tail)
 
+    def _repr_html_(self) -> str:
+        """What a notebook shows (:mod:`pamix.html`)."""
+        from .html import robustness_html
+
+        return robustness_html(self)
+
     def table(self) -> str:
         """A plain-text table of before vs after."""
         b, a = self.before, self.after
