@@ -183,3 +183,21 @@ def test_mkdocs_build_strict(tmp_path: Path) -> None:
     )
     assert p.returncode == 0, p.stderr[-3000:]
     assert (tmp_path / "site" / "api" / "index.html").stat().st_size > 50_000
+
+
+def test_cli_page_examples_table_is_what_pamix_examples_prints(tmp_path: Path) -> None:
+    """docs/cli.md's `pamix examples` table: every row is a row the command prints."""
+    (table,) = [b for b in _blocks("cli.md", "text") if b.startswith("Example 1")]
+    env = dict(os.environ, MPLBACKEND="Agg")
+    p = subprocess.run(
+        [sys.executable, "-m", "pamix", "examples", "--plot", "none"],
+        cwd=tmp_path,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert p.returncode == 0, p.stderr[-2000:]
+    printed = {" ".join(line.split()) for line in p.stdout.splitlines()}
+    for line in table.splitlines():
+        assert " ".join(line.split()) in printed, f"docs/cli.md shows {line!r}, not printed"
