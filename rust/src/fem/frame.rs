@@ -377,9 +377,9 @@ mod tests {
         .unwrap();
         let half = 2.0 * 1.5 * 5.0 / 2.0;
         let want = [half + 0.5, half + 0.25, 0.125];
-        for r in 0..3 {
+        for (r, &wr) in want.iter().enumerate() {
             for q in 0..3 {
-                let w = if r == q { want[r] } else { 0.0 };
+                let w = if r == q { wr } else { 0.0 };
                 assert!(
                     (m.m[(r, q)] - w).abs() < 1e-13,
                     "M[{r},{q}] = {}",
