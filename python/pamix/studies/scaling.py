@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from .errors import InputError
+from ..errors import InputError
 
 __all__ = [
     "truss_problem",
@@ -59,12 +59,12 @@ def truss_problem(
     point actuators at the top nodes (left to right, then vertical); full-state measurement
     H = I and the ideal loop u = −gain·(q_act + q'_act) (collocated, hence stable); bounds
     ``lower = lower_frac · s`` on springs and dampers and ``mass_frac · m`` on masses (the
-    masses bound the trivial uniform-scaling direction, DESIGN.md §3, so the optimum is not
+    masses bound the trivial uniform-scaling direction g = −s, so the optimum is not
     just that corner). Returns the keyword arguments of ``pamix.redesign`` (the model under
     ``"model"``).
     """
-    from .generators import planar_truss, truss_as_lumped
-    from .redesign import LumpedStructure
+    from ..models.generators import planar_truss, truss_as_lumped
+    from ..models.lumped import LumpedStructure
 
     geo = planar_truss(bays, stories)
     parts = truss_as_lumped(geo, zeta_member=zeta)
@@ -106,8 +106,8 @@ def sweep(sizes: list[tuple[int, int]], progress: bool = True) -> list[dict[str,
     Returns one row per size: n_states, n_terms, null_dim, U0, U, seconds per phase, total,
     checks, peak RSS (MiB, of the whole process so far).
     """
-    from .progress import bar
-    from .redesign import redesign
+    from ..progress import bar
+    from ..redesign import redesign
 
     rows: list[dict[str, Any]] = []
     pb = bar(total=len(sizes), desc="scaling", disable=None if progress else True)

@@ -2,8 +2,7 @@ r"""Finite-element trusses and plane frames (element matrices and assembly in Ru
 
 Models expose the mass and stiffness matrices over the free DOFs, the DOF list, natural
 frequencies, Rayleigh damping, and the split of every member's stiffness and mass into
-*elementary rank-one terms* :math:`w_t a_t a_t^T` that the redesign uses as its parameters
-(DESIGN.md §4):
+*elementary rank-one terms* :math:`w_t a_t a_t^T` that the redesign uses as its parameters:
 
 .. math:: K = \sum_{t \in \text{stiffness}} w_t a_t a_t^T, \qquad
           M = \sum_{t \in \text{mass}} w_t a_t a_t^T .
@@ -24,13 +23,16 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from os import PathLike
 from typing import Any
 
 import numpy as np
 
-from . import _core
-from ._validate import as_vector
-from .errors import InputError
+from .. import _core
+from .._validate import as_matrix, as_vector
+from ..errors import InputError
+from .base import MASS, STIFFNESS, DesignSpace, ModalModel, rayleigh_coefficients
+from .opensees import read_opensees, with_tags
 
 __all__ = ["Truss", "Frame2D", "ElementaryTerms", "rayleigh_coefficients", "from_opensees"]
 
@@ -165,22 +167,31 @@ def _parse_members(members: Any, nnodes: int) -> np.ndarray:
     return np.ascontiguousarray(arr)
 
 
-def rayleigh_coefficients(
-    omega_i: float, omega_j: float, zeta_i: float, zeta_j: float | None = None
-) -> tuple[float, float]:
-    r"""Coefficients of Rayleigh damping :math:`D = \alpha M + \beta K`.
-
-    Solves :math:`\zeta_k = \alpha/(2\omega_k) + \beta\omega_k/2` for the two modes
-    :math:`k = i, j` (rad/s). With :math:`\zeta_i = \zeta_j = \zeta`:
-    :math:`\alpha = 2\zeta\omega_i\omega_j/(\omega_i+\omega_j)`,
-    :math:`\beta = 2\zeta/(\omega_i+\omega_j)`.
-    """
-    zj = zeta_i if zeta_j is None else zeta_j
-    if not (omega_i > 0 and omega_j > 0) or np.isclose(omega_i, omega_j, rtol=1e-12, atol=0):
-        raise InputError(f"modes: need two distinct positive frequencies, got {omega_i}, {omega_j}")
-    a = np.array([[1.0 / (2 * omega_i), omega_i / 2], [1.0 / (2 * omega_j), omega_j / 2]])
-    alpha, beta = np.linalg.solve(a, np.array([zeta_i, zj]))
-    return float(alpha), float(beta)
+def _member_indices(members: Any, all_names: list[str]) -> np.ndarray:
+    """Sorted unique member indices of ``members`` (None: all; indices or names)."""
+    nm = len(all_names)
+    if members is None:
+        return np.arange(nm)
+    idx_list = []
+    for mem in np.atleast_1d(np.asarray(members, dtype=object)):
+        if isinstance(mem, str):
+            if mem not in all_names:
+                raise InputError(
+                    f"members: unknown member {mem!r} (names are {all_names[0]}..{all_names[-1]})"
+                )
+            idx_list.append(all_names.index(mem))
+        else:
+            try:
+                k = int(mem)
+            except (TypeError, ValueError):
+                raise InputError(f"members: {mem!r} is not a member index or name") from None
+            if not 0 <= k < nm or k != mem:
+                raise InputError(f"members: index {mem!r} out of range 0..{nm - 1}")
+            idx_list.append(k)
+    idx = np.unique(np.asarray(idx_list, dtype=np.int64))
+    if idx.size == 0:
+        raise InputError("members: no member given")
+    return idx
 
 
 @dataclass(frozen=True)
@@ -226,8 +237,17 @@ class ElementaryTerms:
         )
 
 
-class _Model:
+class FEModel(ModalModel):
+    """What trusses and frames share: matrices, DOFs, modal quantities, elementary terms
+    and the member design variables."""
+
     _dir_names: tuple[str, ...] = ()
+    #: Other names of directions (``"theta"`` for a frame's rotation).
+    _dir_aliases: dict[str, int] = {}
+    #: The member design variables the model offers, its default first.
+    variables: tuple[str, ...] = ("area",)
+    #: The mass formulation: "lumped" / "consistent", or one of them per member.
+    mass: str | Sequence[str]
 
     def __init__(
         self,
@@ -328,7 +348,7 @@ class _Model:
     def dof_index(self, node: int, direction: str | int) -> int:
         """Row of M and K of the free DOF (node, direction)."""
         names = {n: k for k, n in enumerate(self._dir_names)}
-        names.update({"theta": 2} if len(self._dir_names) == 3 else {})
+        names.update(self._dir_aliases)
         d = names.get(direction, -1) if isinstance(direction, str) else int(direction)
         try:
             return self.dofs.index((int(node), d))
@@ -336,70 +356,6 @@ class _Model:
             raise InputError(
                 f"dof: node {node} direction {d!r} is fixed or does not exist"
             ) from None
-
-    # -- modal quantities -----------------------------------------------------------------
-    def _eig(self) -> tuple[np.ndarray, np.ndarray]:
-        if self._freq is None:
-            L = np.linalg.cholesky(self.M)
-            Li = np.linalg.inv(L)
-            w2, V = np.linalg.eigh(Li @ self.K @ Li.T)
-            self._freq = np.sqrt(np.maximum(w2, 0.0))
-            self._modes = Li.T @ V  # mass-normalised: Φᵀ M Φ = I
-        assert self._modes is not None
-        return self._freq, self._modes
-
-    def natural_frequencies(self, hz: bool = False) -> np.ndarray:
-        r"""Undamped natural frequencies, ascending: :math:`K\phi = \omega^2 M\phi`.
-
-        Returns rad/s, or Hz with ``hz=True``.
-        """
-        w = self._eig()[0]
-        return w / (2 * np.pi) if hz else w.copy()
-
-    def mode_shapes(self) -> np.ndarray:
-        r"""Mass-normalised mode shapes Φ (columns), :math:`\Phi^T M \Phi = I`."""
-        return self._eig()[1].copy()
-
-    def damping(
-        self,
-        zeta: float | Sequence[float] = 0.01,
-        modes: tuple[int, int] = (0, 1),
-        method: str = "rayleigh",
-    ) -> np.ndarray:
-        r"""Proportional damping matrix D from a target damping ratio.
-
-        ``method="rayleigh"``: :math:`D = \alpha M + \beta K` with damping ratio ``zeta`` (or a
-        pair) in the two modes ``modes`` (0-based; negative counts from the highest), see
-        :func:`rayleigh_coefficients`. Between the two modes the ratio is below the target,
-        outside above it; choosing ``modes=(0, -1)`` makes ``zeta`` the *maximum* ratio of all
-        modes. ``method="modal"``: :math:`D = M\Phi\,\mathrm{diag}(2\zeta\omega_k)\Phi^T M`,
-        ratio ``zeta`` in every mode.
-
-        D does not depend on the member sizes (the paper's assumption in Example 4): pass it
-        to the redesign as a fixed matrix.
-        """
-        w, phi = self._eig()
-        if method == "modal":
-            z = as_vector("zeta", zeta, w.shape[0])
-            Mphi = self.M @ phi
-            D = (Mphi * (2 * z * w)) @ Mphi.T
-            return 0.5 * (D + D.T)
-        if method != "rayleigh":
-            raise InputError(f"method: expected 'rayleigh' or 'modal', got {method!r}")
-        z = np.atleast_1d(np.asarray(zeta, dtype=float))
-        if z.size not in (1, 2) or not np.all(np.isfinite(z)) or np.any(z < 0):
-            raise InputError(f"zeta: expected one or two non-negative ratios, got {zeta!r}")
-        n = w.shape[0]
-        i, j = modes
-        if not (-n <= i < n and -n <= j < n):
-            raise InputError(f"modes: indices {modes} out of range for {n} modes")
-        alpha, beta = rayleigh_coefficients(w[i], w[j], float(z[0]), float(z[-1]))
-        return alpha * self.M + beta * self.K
-
-    def damping_ratios(self, D: np.ndarray) -> np.ndarray:
-        r"""Modal damping ratios :math:`\phi_k^T D \phi_k / (2\omega_k)` of a damping matrix."""
-        w, phi = self._eig()
-        return np.einsum("ik,ij,jk->k", phi, D, phi) / (2 * w)
 
     # -- elementary terms -----------------------------------------------------------------
     def terms(self) -> ElementaryTerms:
@@ -414,25 +370,35 @@ class _Model:
         )
 
     # -- design variables ---------------------------------------------------------------
-    def _law(self, variable: str) -> tuple[np.ndarray, np.ndarray]:
+    def _law(self, variable: str | None) -> tuple[np.ndarray, np.ndarray]:
         """(x0, p): current design-variable values per member and the exponent per term,
         so that every term weight follows w_t(x) = w_t0 · (x_m / x_m0)^p_t."""
+        variable = self._variable(variable, "variable")
         tr = self.terms()
         if variable == "area":
             return self.A.copy(), np.ones(tr.n_terms)
         if variable == "depth":
-            if not isinstance(self, Frame2D):
-                raise InputError("variable: 'depth' needs a Frame2D (a truss has no I)")
             # rectangular section of fixed width w: A = w b, I = w b³/12
             b0 = np.sqrt(12.0 * self.I / self.A)
             return b0, np.where(tr.prop == "I", 3.0, 1.0)
         raise InputError(f"variable: expected 'area' or 'depth', got {variable!r}")
 
-    def design_values(self, variable: str = "depth") -> np.ndarray:
-        """Current values of the member design variables (area A, or depth b = √(12 I/A))."""
+    def _variable(self, variable: str | None, arg: str) -> str:
+        """The member variable ``variable`` (None: the model's default), or InputError."""
+        if variable is None:
+            return self.variables[0]
+        if variable not in ("area", "depth"):
+            raise InputError(f"{arg}: expected 'area' or 'depth', got {variable!r}")
+        if variable not in self.variables:
+            raise InputError(f"{arg}: 'depth' needs a Frame2D (a truss member has no I)")
+        return variable
+
+    def design_values(self, variable: str | None = None) -> np.ndarray:
+        """Current values of the member design variables (area A, or depth b = √(12 I/A));
+        ``variable`` defaults to the model's first (:attr:`variables`)."""
         return self._law(variable)[0]
 
-    def term_weights(self, x: Any, variable: str = "depth") -> np.ndarray:
+    def term_weights(self, x: Any, variable: str | None = None) -> np.ndarray:
         r"""Exact term weights for member variables ``x``: area (truss or frame with I ∝ A
         is not offered) :math:`w_t \propto A`; depth of a rectangular section of fixed width
         (:math:`A = w b`, :math:`I = w b^3/12`): axial and mass terms :math:`\propto b`, bending
@@ -442,10 +408,10 @@ class _Model:
         tr = self.terms()
         return tr.weights * (xv[tr.member] / x0[tr.member]) ** p
 
-    def linking(self, x: Any | None = None, variable: str = "depth") -> np.ndarray:
+    def linking(self, x: Any | None = None, variable: str | None = None) -> np.ndarray:
         r"""Linking matrix :math:`T = \partial w / \partial x` (n_terms × n_members) at ``x``
         (default: the current design): a change Δx of the member variables changes the term
-        weights by :math:`T\,\Delta x` to first order (the paper's treatment; DESIGN.md §4)."""
+        weights by :math:`T\,\Delta x` to first order (the paper's treatment)."""
         x0, p = self._law(variable)
         xv = x0 if x is None else as_vector("x", x, x0.shape[0])
         tr = self.terms()
@@ -453,6 +419,46 @@ class _Model:
         T = np.zeros((tr.n_terms, x0.shape[0]))
         T[np.arange(tr.n_terms), m] = tr.weights * p * xv[m] ** (p - 1) / x0[m] ** p
         return T
+
+    def design_space(
+        self, D: Any = None, variables: str | None = None, members: Any = None, law: str = "linear"
+    ) -> DesignSpace:
+        """The redesign's view of this model: one design variable per member in ``members``
+        (default all; 0-based indices or names such as "A3"), ``variables`` ("area" or, for
+        frames, "depth"; default :attr:`variables`\\ [0]), its stiffness and mass terms moved
+        together through the linking matrix; the damping ``D`` (default 0) stays fixed.
+        ``law="exact"`` adds the arrays of the exact section law for the core."""
+        var = self._variable(variables, "variables")
+        sym = {"area": "A", "depth": "b"}[var]
+        nm = self.members.shape[0]
+        all_names = [f"{sym}{m + 1}" for m in range(nm)]
+        idx = _member_indices(members, all_names)
+        nq = self.n_dofs
+        Dm = np.zeros((nq, nq)) if D is None else as_matrix("D", D, (nq, nq))
+        tr = self.terms()
+        x0_all, power = self._law(var)
+        arrays = None
+        if law == "exact":
+            arrays = {
+                "law_member": np.asarray(tr.member, dtype=np.int64),
+                "law_power": np.asarray(power, dtype=np.float64),
+                "law_w0": np.asarray(tr.weights, dtype=np.float64),
+                "law_x0": np.asarray(x0_all, dtype=np.float64),
+                "law_vars": np.asarray(idx, dtype=np.int64),
+            }
+        return DesignSpace(
+            M=self.M,
+            D=Dm,
+            K=self.K,
+            terms=tr.vectors,
+            kinds=np.where(tr.kind == "mass", MASS, STIFFNESS).astype(np.int64),
+            T=self.linking(variable=var)[:, idx],
+            s=x0_all[idx],
+            names=[all_names[m] for m in idx],
+            labels=[f"{d} at node {self.node_label(n)}" for n, d in self.dof_labels],
+            law=arrays,
+            law_name=law,
+        )
 
     # -- drawing --------------------------------------------------------------------------
     def plot(
@@ -517,7 +523,7 @@ class _Model:
 
     def _repr_html_(self) -> str:
         """What a notebook shows (:mod:`pamix.html`)."""
-        from .html import model_html
+        from ..html import model_html
 
         return model_html(self)
 
@@ -528,7 +534,7 @@ class _Model:
         )
 
 
-class Truss(_Model):
+class Truss(FEModel):
     r"""Bar elements in 2-D or 3-D (the dimension is taken from the node coordinates).
 
     Parameters
@@ -616,7 +622,7 @@ class Truss(_Model):
         return self.E * self.A / self.lengths * np.einsum("ij,ij->i", e, full[j] - full[i])
 
 
-class Frame2D(_Model):
+class Frame2D(FEModel):
     r"""Plane beam-column elements: axial bar + Euler–Bernoulli beam, consistent (default) or
     lumped mass, DOFs (x, y, θz) per node (the paper's Example 4 model).
 
@@ -649,6 +655,8 @@ class Frame2D(_Model):
     """
 
     _dir_names = ("x", "y", "rz")
+    _dir_aliases = {"theta": 2}
+    variables = ("depth", "area")
 
     def __init__(
         self,
@@ -695,4 +703,59 @@ class Frame2D(_Model):
         self.mass = mass
 
 
-from .opensees import from_opensees  # noqa: E402  (the OpenSees reader builds the classes above)
+def from_opensees(
+    source: str | PathLike[str] | None = None,
+    *,
+    fixed: Any = None,
+    consistent: Any = None,
+) -> Truss | Frame2D:
+    r"""The model of the current OpenSeesPy domain, or of a ``printModel -JSON`` file.
+
+    Parameters
+    ----------
+    source : path, optional
+        A file written by OpenSees's ``printModel -JSON -file NAME`` (OpenSeesPy:
+        ``ops.printModel("-JSON", "-file", name)``). Default: the live OpenSeesPy domain
+        (supports from ``getFixedNodes``/``getFixedDOFs``, ``-cMass`` from the elements).
+    fixed : dict or sequence, optional
+        Supports, needed for a file (the JSON holds none): ``{tag: flags}`` with OpenSees's
+        ``fix`` flags (``{1: [1, 1, 1], 4: [1, 1, 0]}``), or a list of fully fixed tags.
+        Given with the live domain, it replaces the domain's supports.
+    consistent : iterable of element tags, optional
+        Elements with consistent mass (``-cMass``). The JSON does not record the flag, so a
+        file's elements are lumped unless named here; the live domain's flags are read from
+        the elements and this argument replaces them when given.
+
+    Returns
+    -------
+    pamix.fem.Truss or pamix.fem.Frame2D
+        Nodes in the file's order, named by their tags; members in element order, named by
+        element tags; ``node_masses`` from ``ops.mass``. The natural frequencies equal
+        OpenSees's ``eigen()`` (:math:`\omega = \sqrt{\lambda}`) to rounding.
+
+    Raises
+    ------
+    pamix.InputError
+        An element type, material, transformation, release or constraint pamix cannot
+        represent (naming the element tag and type); a truss mixed with beam-columns; a
+        free DOF with no mass (e.g. a rotation under lumped mass without a rotary node mass).
+
+    Examples
+    --------
+    >>> import openseespy.opensees as ops  # doctest: +SKIP
+    >>> ...                                # nodes, fix, mass, uniaxialMaterial, element
+    >>> model = pamix.fem.from_opensees()  # doctest: +SKIP
+    >>> model.natural_frequencies() ** 2   # == ops.eigen(n)  # doctest: +SKIP
+    """
+    om = read_opensees(source, fixed=fixed, consistent=consistent)
+    kw: dict[str, Any] = {
+        "node_masses": om.node_masses,
+        "node_names": om.node_tags,
+        "member_names": om.member_tags,
+    }
+    try:
+        if om.kind == "frame2d":
+            return Frame2D(om.nodes, om.members, om.E, om.rho, om.A, om.I, om.fixed, om.mass, **kw)
+        return Truss(om.nodes, om.members, om.E, om.rho, om.A, om.fixed, om.mass, **kw)
+    except InputError as exc:
+        raise InputError(with_tags(str(exc), om.node_tags, om.member_tags)) from None

@@ -1,8 +1,9 @@
-r"""Finite-element models from OpenSees: the live OpenSeesPy domain or a ``printModel -JSON`` file.
+r"""Reading OpenSees models: the live OpenSeesPy domain or a ``printModel -JSON`` file.
 
-:func:`from_opensees` reads nodes, node masses, supports and elements and builds a
-:class:`pamix.fem.Truss` (``Truss``, ``corotTruss``; 2-D and 3-D) or a
-:class:`pamix.fem.Frame2D` (``elasticBeamColumn``, 2-D) with OpenSees's conventions:
+:func:`read_opensees` reads nodes, node masses, supports and elements into an
+:class:`OpenSeesModel`, the arguments of a :class:`pamix.fem.Truss` (``Truss``,
+``corotTruss``; 2-D and 3-D) or a :class:`pamix.fem.Frame2D` (``elasticBeamColumn``, 2-D);
+:func:`pamix.fem.from_opensees` builds the model. OpenSees's conventions:
 
 * an element's mass is **lumped** unless it was defined with ``-cMass`` (then consistent:
   ρL/6 [2 1; 1 2] for a bar, the cubic-Hermite matrix for a beam-column, as OpenSees forms
@@ -24,14 +25,15 @@ import os
 import re
 import tempfile
 from collections.abc import Mapping
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from .errors import InputError
+from ..errors import InputError
 
-__all__ = ["from_opensees", "TRUSS_TYPES", "FRAME_TYPES"]
+__all__ = ["read_opensees", "OpenSeesModel", "with_tags", "TRUSS_TYPES", "FRAME_TYPES"]
 
 #: JSON element types read as truss bars
 TRUSS_TYPES = ("Truss", "CorotTruss")
@@ -118,49 +120,41 @@ def _refuse(el: dict[str, Any], why: str) -> InputError:
     return InputError(f"element {el.get('name')} ({el.get('type')}): {why}")
 
 
-def from_opensees(
+@dataclass
+class OpenSeesModel:
+    """An OpenSees model as the arguments of :class:`pamix.fem.Truss` (``kind == "truss"``)
+    or :class:`pamix.fem.Frame2D` (``kind == "frame2d"``): 0-based nodes and members in the
+    model's order, ``fixed`` as (node, direction) pairs, one mass formulation per member,
+    node masses per DOF (or None), and the OpenSees tags as names."""
+
+    kind: str
+    nodes: list[list[float]]
+    members: list[tuple[int, int]]
+    E: list[float]
+    rho: list[float]
+    A: list[float]
+    I: list[float]  # noqa: E741
+    fixed: list[tuple[int, int]]
+    mass: list[str]
+    node_masses: np.ndarray | None
+    node_tags: list[Any]
+    member_tags: list[Any]
+
+
+def read_opensees(
     source: str | os.PathLike[str] | None = None,
     *,
     fixed: Any = None,
     consistent: Any = None,
-) -> Any:
-    r"""The model of the current OpenSeesPy domain, or of a ``printModel -JSON`` file.
-
-    Parameters
-    ----------
-    source : path, optional
-        A file written by OpenSees's ``printModel -JSON -file NAME`` (OpenSeesPy:
-        ``ops.printModel("-JSON", "-file", name)``). Default: the live OpenSeesPy domain
-        (supports from ``getFixedNodes``/``getFixedDOFs``, ``-cMass`` from the elements).
-    fixed : dict or sequence, optional
-        Supports, needed for a file (the JSON holds none): ``{tag: flags}`` with OpenSees's
-        ``fix`` flags (``{1: [1, 1, 1], 4: [1, 1, 0]}``), or a list of fully fixed tags.
-        Given with the live domain, it replaces the domain's supports.
-    consistent : iterable of element tags, optional
-        Elements with consistent mass (``-cMass``). The JSON does not record the flag, so a
-        file's elements are lumped unless named here; the live domain's flags are read from
-        the elements and this argument replaces them when given.
-
-    Returns
-    -------
-    pamix.fem.Truss or pamix.fem.Frame2D
-        Nodes in the file's order, named by their tags; members in element order, named by
-        element tags; ``node_masses`` from ``ops.mass``. The natural frequencies equal
-        OpenSees's ``eigen()`` (:math:`\omega = \sqrt{\lambda}`) to rounding.
+) -> OpenSeesModel:
+    """The current OpenSeesPy domain (``source`` None) or a ``printModel -JSON`` file as an
+    :class:`OpenSeesModel`; the arguments are those of :func:`pamix.fem.from_opensees`,
+    which documents them.
 
     Raises
     ------
     pamix.InputError
-        An element type, material, transformation, release or constraint pamix cannot
-        represent (naming the element tag and type); a truss mixed with beam-columns; a
-        free DOF with no mass (e.g. a rotation under lumped mass without a rotary node mass).
-
-    Examples
-    --------
-    >>> import openseespy.opensees as ops  # doctest: +SKIP
-    >>> ...                                # nodes, fix, mass, uniaxialMaterial, element
-    >>> model = pamix.fem.from_opensees()  # doctest: +SKIP
-    >>> model.natural_frequencies() ** 2   # == ops.eigen(n)  # doctest: +SKIP
+        What pamix cannot represent, naming the element tag and type.
     """
     if source is None:
         data, live_fixed, live_cmass = _live_domain()
@@ -185,9 +179,7 @@ def _build(
     live_cmass: set[Any],
     fixed: Any,
     consistent: Any,
-) -> Any:
-    from .fem import Frame2D, Truss
-
+) -> OpenSeesModel:
     try:
         sam = data["StructuralAnalysisModel"]
         nodes_js = sam["geometry"]["nodes"]
@@ -275,7 +267,7 @@ def _build(
             f"fixed: {where} holds no supports (printModel -JSON does not write them); give "
             "them as fixed={tag: [1, 1, 0], ...} (OpenSees fix flags) or a list of fixed tags"
         )
-    fx = []
+    fx: list[tuple[int, int]] = []
     for t, dofs in sup.items():
         if t not in index:
             raise InputError(f"fixed: node {t} is not a node of the model")
@@ -285,17 +277,20 @@ def _build(
         if "mass" in n:
             m = np.asarray(n["mass"], dtype=float)
             nmass[k, : m.size] = m[:dpn]
-    kw: dict[str, Any] = {
-        "node_masses": nmass if np.any(nmass) else None,
-        "node_names": tags,
-        "member_names": names,
-    }
-    try:
-        if is_frame:
-            return Frame2D(coords, members, E, rho, A, I, fixed=fx, mass=mass, **kw)
-        return Truss(coords, members, E, rho, A, fixed=fx, mass=mass, **kw)
-    except InputError as exc:
-        raise InputError(_with_tags(str(exc), tags, names)) from None
+    return OpenSeesModel(
+        kind="frame2d" if is_frame else "truss",
+        nodes=coords,
+        members=members,
+        E=E,
+        rho=rho,
+        A=A,
+        I=I,
+        fixed=fx,
+        mass=mass,
+        node_masses=nmass if np.any(nmass) else None,
+        node_tags=tags,
+        member_tags=names,
+    )
 
 
 def _elastic_E(el: dict[str, Any], mat: dict[str, Any] | None) -> float:
@@ -320,7 +315,7 @@ def _elastic_E(el: dict[str, Any], mat: dict[str, Any] | None) -> float:
     return e
 
 
-def _with_tags(msg: str, node_tags: list[Any], member_tags: list[Any]) -> str:
+def with_tags(msg: str, node_tags: list[Any], member_tags: list[Any]) -> str:
     """Rewrite 0-based node/member indices in a model error as OpenSees tags."""
 
     def node(m: re.Match[str]) -> str:
