@@ -5,9 +5,9 @@ closed loop, pamix redesigns the structure's springs, dampers and masses so that
 loop stays exactly the same while the active controller needs the least power
 (Lu & Skelton, *Optimal mix of passive and active control in structures*).
 
-The package, from the bottom up: ``errors``; ``models`` (lumped, fem, matrix, generators);
-``analysis`` (control, robustness, statespace); ``result``; ``plots``; ``redesign`` (the
-API); ``io`` (model files, result files); ``examples`` and ``example4`` (the paper);
+The package, from the bottom up: ``errors`` and ``html`` (notebook views); ``models``
+(lumped, opensees (the reader), fem, matrix, generators); ``analysis`` (control, robustness,
+statespace); ``result``; ``plots``; ``redesign`` (the API); ``io`` (model files, result files); ``examples`` and ``example4`` (the paper);
 ``studies`` (sweeps, placement, scaling); ``cli``. Each imports only from below it.
 """
 
@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import sys as _sys
 
-from . import _core, examples, interop, results_io
+from . import _core, examples, interop, plots, results_io, studies
 from .analysis import control, robustness
 from .cli import sweep as cli_sweep  # noqa: F401
 from .errors import (
@@ -89,4 +89,8 @@ __all__ = [
     "SweepTaskError",
     "fem",
     "control",
+    "generators",
+    "plots",
+    "robustness",
+    "studies",
 ]

@@ -403,6 +403,12 @@ class RedesignResult:
             lines.append("  DEGENERATE: " + self.degenerate_reason)
         return "\n".join(lines)
 
+    def _repr_html_(self) -> str:
+        """What a notebook shows (:mod:`pamix.html`)."""
+        from .html import result_html
+
+        return result_html(self)
+
     def __repr__(self) -> str:
         return (
             f"<RedesignResult {self.method} {self.status}: U0={self.U0:.4g} U={self.U:.4g} "

@@ -1,5 +1,5 @@
 """The models pamix redesigns: lumped structures (:mod:`.lumped`), finite-element trusses and
-frames (:mod:`.fem`), structures given by matrices (:mod:`.matrix`), their builders
+frames (:mod:`.fem`; read from OpenSees by :mod:`.opensees`), structures given by matrices (:mod:`.matrix`), their builders
 (:mod:`.generators`) and small test systems (:mod:`.small`). :mod:`.base` holds what they
 share."""
 

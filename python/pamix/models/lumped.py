@@ -204,6 +204,12 @@ class LumpedStructure:
         nk, nd, _ = self.sizes
         return LumpedStructure(self._Bk, v[:nk], self._Bd, v[nk : nk + nd], self._Bm, v[nk + nd :])
 
+    def _repr_html_(self) -> str:
+        """What a notebook shows (:mod:`pamix.html`)."""
+        from ..html import model_html
+
+        return model_html(self)
+
     def __repr__(self) -> str:
         nk, nd, nm = self.sizes
         return (

@@ -280,5 +280,11 @@ class MatrixModel(ModalModel):
             st.D = d["D"]
         return st
 
+    def _repr_html_(self) -> str:
+        """What a notebook shows (:mod:`pamix.html`)."""
+        from ..html import model_html
+
+        return model_html(self)
+
     def __repr__(self) -> str:
         return f"MatrixModel({self.n_dofs} DOFs, {len(self.element_names)} elements)"
