@@ -150,3 +150,23 @@ def test_redesign_robustness_report(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["redesign", path, "--robustness", "--json"]) == 0
     doc = json.loads(capsys.readouterr().out)
     assert "gain margin" in doc["robustness"]
+
+
+def test_core_errors_are_one_line(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    text = pamix.modelfile.example_path(1).read_text()
+    # element values whose assembled K overflows: named, one line, exit 2
+    big = tmp_path / "big.toml"
+    big.write_text(
+        text.replace(
+            "k = [2.0, 2.0, 4.0, 1.0, 3.0, 1.0]", "k = [1e308, 1e308, 1e308, 1e308, 1e308, 1e308]"
+        )
+    )
+    assert main(["redesign", str(big)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: ") and "k" in err and "overflow" in err
+    assert "Traceback" not in err and len(err.strip().splitlines()) == 1
+    # a result file that cannot be written: one line, exit 2
+    out = tmp_path / "missing-dir" / "r.json"
+    assert main(["redesign", str(pamix.modelfile.example_path(1)), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: ") and "Traceback" not in err

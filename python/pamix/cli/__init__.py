@@ -26,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import InfeasibleError, InputError, PamixError
+from ..errors import InfeasibleError, InputError, PamixError, SingularProblemError
 
 EXIT_OK, EXIT_CHECK, EXIT_INPUT = 0, 1, 2
 
@@ -570,7 +570,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Entry point of ``pamix``; returns the exit status (0 ok, 1 check failed, 2 bad input)."""
+    """Entry point of ``pamix``; returns the exit status: 0 ok; 1 a check failed or the solve
+    failed numerically (or ran out of memory); 2 bad input (arguments, files, a problem with
+    no unique solution); 130 interrupted. Every error is one ``error:`` line on stderr."""
     np.set_printoptions(precision=4, suppress=True, linewidth=120)
     try:
         args = build_parser().parse_args(argv)
@@ -578,17 +580,26 @@ def main(argv: list[str] | None = None) -> int:
         return int(exc.code or 0) if not isinstance(exc.code, str) else EXIT_INPUT
     try:
         return int(args.func(args))
-    except (InputError, InfeasibleError) as exc:
+    except (InputError, InfeasibleError, SingularProblemError) as exc:  # the problem posed
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_INPUT
     except PamixError as exc:  # degenerate optimum, no convergence, numerical failure
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_CHECK
+    except MemoryError as exc:  # the core's estimate before allocating, or a real shortage
+        print(f"error: {exc or 'out of memory'}", file=sys.stderr)
+        return EXIT_CHECK
+    except KeyboardInterrupt:
+        print("error: interrupted", file=sys.stderr)
+        return 130
     except BrokenPipeError:  # `pamix examples | head`: the reader left, nothing is wrong
         import os
 
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return EXIT_OK
+    except OSError as exc:  # a model, result or picture file that cannot be read or written
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_INPUT
 
 
 if __name__ == "__main__":
