@@ -22,42 +22,23 @@ import numpy as np
 
 import pamix
 from pamix.control import state_space
-from pamix.generators import planar_truss, point_actuators, space_truss
+from pamix.generators import wide_spectrum_tower
 
-UNITS = {
-    "SI": (1.0, 1.0, 1.0),
-    "mm-t-s": (1e3, 1.0, 1e-3),
-    "lbf-in": (1 / 0.0254, 1.0, 1 / 175.126835),
-}
-CASES = {400: ("2d", 50, 1.0, 0.02), 1600: ("2d", 200, 1.0, 1.0), 4008: ("3d", 167, 1.0, 1.0)}
+UNITS = ("SI", "mm-t-s", "lbf-in")
+# states: (stories, width, story, dim) of pamix.generators.wide_spectrum_tower
+CASES = {400: (50, 1.0, 0.02, 2), 1600: (200, 1.0, 1.0, 2), 4008: (167, 1.0, 1.0, 3)}
 
 
-def tower(case: int, units: str):
-    kind, stories, width, story = CASES[case]
-    L, T, Mf = UNITS[units]
-    if kind == "2d":
-        geo = planar_truss(1, stories, bay=width, story=story)
-        first, dirs = [2, 3], (0, 1)
-    else:
-        geo = space_truss(stories, bays=1, width=width, length=story)
-        first, dirs = [4, 5, 6, 7], (0, 1, 2)
-    E, rho, A = 70e9 * Mf / (L * T**2), 2700.0 * Mf / L**3, 1e-4 * L**2
-    truss = pamix.fem.Truss(
-        geo.nodes * L, geo.members, E=E, rho=rho, A=A, fixed=geo.fixed, mass="lumped"
-    )
-    D = truss.damping(0.02, modes=(0, -1))
-    B = point_actuators(truss, [(nd, d) for nd in first for d in dirs])
-    kp = 0.02 * E * A / (story * L)
-    kd = 2 * 0.3 * np.sqrt(kp * rho * A * story * L * 2.5)
-    G = -np.hstack([kp * B.T, kd * B.T])
-    return truss, D, B, G
+def tower(case: int, units: str) -> dict:
+    stories, width, story, dim = CASES[case]
+    return wide_spectrum_tower(stories, width, story, dim=dim, units=units)
 
 
-def loop(truss, D, B, G):
-    Aq, Bs = state_space(truss.M, D, truss.K, B)
-    Acl = Aq + Bs @ G
+def loop(p: dict) -> tuple[np.ndarray, np.ndarray]:
+    Aq, Bs = state_space(p["model"].M, p["D"], p["model"].K, p["B"])
+    Acl = Aq + Bs @ p["G"]
     n = Acl.shape[0] // 2
-    Minv = np.linalg.inv(truss.M)
+    Minv = np.linalg.inv(p["model"].M)
     X0 = np.zeros_like(Acl)
     X0[n:, n:] = Minv @ Minv.T
     return Acl, X0
@@ -84,8 +65,7 @@ def main() -> int:
     ap.add_argument("--reference", action="store_true")
     args = ap.parse_args()
     for case in args.cases:
-        truss, D, B, G = tower(case, "SI")
-        Acl, X0 = loop(truss, D, B, G)
+        Acl, X0 = loop(tower(case, "SI"))
         ev = np.linalg.eigvals(Acl)
         t = time.perf_counter()
         X, info = pamix.lyap(Acl, X0, full_output=True)
@@ -103,19 +83,9 @@ def main() -> int:
             )
         red = {}
         for units in UNITS:
-            truss, D, B, G = tower(case, units)
-            x0 = truss.design_values("area")
+            p = tower(case, units)
             t = time.perf_counter()
-            res = pamix.redesign(
-                truss,
-                B=B,
-                H=np.eye(2 * truss.n_dofs),
-                G=G,
-                D=D,
-                variables="area",
-                lower=0.5 * x0,
-                upper=2.0 * x0,
-            )
+            res = pamix.redesign(**p)
             red[units] = 1 - res.U / res.U0
             print(
                 f"  redesign {units:7}: {100 * red[units]:.6f} % less power, feasible dimension "

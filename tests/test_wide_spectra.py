@@ -11,32 +11,16 @@ import scipy.linalg as sl
 
 import pamix
 from pamix.control import state_space
-from pamix.generators import planar_truss, point_actuators
+from pamix.generators import UNIT_SYSTEMS, wide_spectrum_tower
 
-# (length, time, mass) factors from SI: metres, seconds, kilograms into the unit system.
-UNITS = {
-    "SI": (1.0, 1.0, 1.0),
-    "mm-t-s": (1e3, 1.0, 1e-3),
-    "lbf-in": (1 / 0.0254, 1.0, 1 / 175.126835),
-    "ms": (1.0, 1e3, 1.0),
-}
+UNITS = list(UNIT_SYSTEMS)
 
 
 def tower_loop(stories: int, bay: float, story: float, units: str = "SI"):
-    """Aluminium x-braced truss tower (E = 70 GPa, ρ = 2700, A = 1 cm²), Rayleigh 2 % in the
-    first and last modes, collocated PD actuators at the first storey; returns (model, D, B,
-    G, Acl, X0) in the given units."""
-    L, T, Mf = UNITS[units]
-    geo = planar_truss(1, stories, bay=bay, story=story)
-    E, rho, A = 70e9 * Mf / (L * T**2), 2700.0 * Mf / L**3, 1e-4 * L**2
-    truss = pamix.fem.Truss(
-        geo.nodes * L, geo.members, E=E, rho=rho, A=A, fixed=geo.fixed, mass="lumped"
-    )
-    D = truss.damping(0.02, modes=(0, -1))
-    B = point_actuators(truss, [(nd, d) for nd in (2, 3) for d in (0, 1)])
-    kp = 0.02 * E * A / (story * L)
-    kd = 2 * 0.3 * np.sqrt(kp * rho * A * story * L * 2.5)
-    G = -np.hstack([kp * B.T, kd * B.T])
+    """The tower of :func:`pamix.generators.wide_spectrum_tower` and its ideal loop:
+    (model, D, B, G, Acl, X0) in the given units."""
+    p = wide_spectrum_tower(stories, bay, story, units=units)
+    truss, D, B, G = p["model"], p["D"], p["B"], p["G"]
     Aq, Bs = state_space(truss.M, D, truss.K, B)
     Acl = Aq + Bs @ G
     n = Acl.shape[0] // 2
@@ -55,7 +39,7 @@ def balanced_reference(Acl: np.ndarray, X0: np.ndarray) -> np.ndarray:
     return Xb * s[:, None] * s[None, :]
 
 
-@pytest.mark.parametrize("units", list(UNITS))
+@pytest.mark.parametrize("units", UNITS)
 def test_400_state_tower_solves_in_every_unit_system(units: str) -> None:
     # 50 storeys of 0.02 m × 1 m: ‖Acl‖_F ~ 1e10 in SI, five orders above its spectrum.
     *_, Acl, X0 = tower_loop(50, 1.0, 0.02, units)
@@ -70,7 +54,7 @@ def test_400_state_tower_solves_in_every_unit_system(units: str) -> None:
     assert err <= 1e-8, err
     # the spectral estimate matches the spectrum numpy computes, in every unit system alike
     sep = min(abs(a + b) for a in ev for b in ev)
-    T = UNITS[units][1]
+    T = UNIT_SYSTEMS[units][1]
     assert info["separation"] == pytest.approx(sep, rel=1e-6)
     assert info["condition"] == pytest.approx(2 * abs(ev).max() / sep, rel=1e-6)
     assert 9 < info["digits"] < 13
@@ -80,19 +64,12 @@ def test_400_state_tower_solves_in_every_unit_system(units: str) -> None:
 
 
 def test_400_state_tower_redesigns() -> None:
-    truss, D, B, G, *_ = tower_loop(50, 1.0, 0.02)
-    x0 = truss.design_values("area")
-    res = pamix.redesign(
-        truss,
-        B=B,
-        H=np.eye(2 * truss.n_dofs),
-        G=G,
-        D=D,
-        variables="area",
-        lower=0.5 * x0,
-        upper=2.0 * x0,
-    )
-    assert res.check().ok
+    red = []
+    for units in ("SI", "lbf-in"):
+        res = pamix.redesign(**wide_spectrum_tower(50, 1.0, 0.02, units=units))
+        assert res.check().ok
+        red.append(1 - res.U / res.U0)
+    assert red[0] == pytest.approx(red[1], rel=1e-9)
     assert res.U <= res.U0
 
 

@@ -26,6 +26,8 @@ __all__ = [
     "space_truss",
     "planar_frame",
     "fe_tower_problem",
+    "UNIT_SYSTEMS",
+    "wide_spectrum_tower",
     "point_actuators",
     "member_actuators",
     "truss_as_lumped",
@@ -355,6 +357,71 @@ def fe_tower_problem(
         "G": G,
         "D": D,
         "variables": var,
+        "lower": 0.5 * x0,
+        "upper": 2.0 * x0,
+    }
+
+
+# (length, time, mass) factors from SI (metres, seconds, kilograms) into a unit system.
+UNIT_SYSTEMS: dict[str, tuple[float, float, float]] = {
+    "SI": (1.0, 1.0, 1.0),
+    "mm-t-s": (1e3, 1.0, 1e-3),
+    "lbf-in": (1 / 0.0254, 1.0, 1 / 175.126835),
+    "ms": (1.0, 1e3, 1.0),
+}
+
+
+def wide_spectrum_tower(
+    stories: int,
+    width: float = 1.0,
+    story: float = 1.0,
+    dim: int = 2,
+    units: str = "SI",
+) -> dict[str, Any]:
+    """An aluminium truss tower with a wide spectrum and a collocated PD loop at its base:
+    keyword arguments of ``pamix.redesign`` (the model under ``"model"``), in ``units``.
+
+    ``dim=2``: a 1-bay x-braced planar truss (:func:`planar_truss`) of ``stories`` storeys,
+    ``width`` × ``story`` metres each; ``dim=3``: a 1 × 1-bay space truss
+    (:func:`space_truss`) of ``stories`` cells. E = 70 GPa, ρ = 2700 kg/m³, A = 1 cm²,
+    lumped mass; Rayleigh damping 2 % in the first and last modes (fixed). Actuators: point
+    forces in every direction at the nodes of the first storey, u = −k_p Bᵀq − k_d Bᵀq' with
+    k_p = 0.02 E A / story and k_d = 0.6 √(k_p · 2.5 ρ A story); full-state sensing; bounds
+    0.5 × to 2 × the current areas. ``units`` is a key of :data:`UNIT_SYSTEMS` (the same
+    physical tower in SI, mm-t-s, lbf-in or SI with milliseconds).
+
+    Slender towers have state matrices whose ‖A‖_F in SI is 10⁴–10⁵ × their spectral
+    radius, and frequency ratios of 10²–10⁵: the case the Lyapunov solver's balancing and
+    conditioning rules exist for.
+    """
+    from . import fem
+
+    if units not in UNIT_SYSTEMS:
+        raise InputError(f"units: expected one of {sorted(UNIT_SYSTEMS)}, got {units!r}")
+    if dim not in (2, 3):
+        raise InputError(f"dim: expected 2 or 3, got {dim!r}")
+    n = _positive_int("stories", stories)
+    width, story = _positive("width", width), _positive("story", story)
+    L, T, Mf = UNIT_SYSTEMS[units]
+    if dim == 2:
+        geo = planar_truss(1, n, bay=width, story=story)
+        first, dirs = [2, 3], (0, 1)
+    else:
+        geo = space_truss(n, bays=1, width=width, length=story)
+        first, dirs = [4, 5, 6, 7], (0, 1, 2)
+    E, rho, A = 70e9 * Mf / (L * T**2), 2700.0 * Mf / L**3, 1e-4 * L**2
+    model = fem.Truss(geo.nodes * L, geo.members, E=E, rho=rho, A=A, fixed=geo.fixed, mass="lumped")
+    B = point_actuators(model, [(nd, d) for nd in first for d in dirs])
+    kp = 0.02 * E * A / (story * L)
+    kd = 0.6 * np.sqrt(kp * 2.5 * rho * A * story * L)
+    x0 = model.design_values("area")
+    return {
+        "model": model,
+        "B": B,
+        "H": np.eye(2 * model.n_dofs),
+        "G": -np.hstack([kp * B.T, kd * B.T]),
+        "D": model.damping(0.02, modes=(0, -1)),
+        "variables": "area",
         "lower": 0.5 * x0,
         "upper": 2.0 * x0,
     }
