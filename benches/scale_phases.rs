@@ -13,15 +13,14 @@ use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Samplin
 use faer::Mat;
 use pamix::assembly::Linking;
 use pamix::redesign::{redesign, Options, Problem};
-use pamix::structure::{term_sum, Kind};
+use pamix::structure::{term_sum, Kind, Terms};
 use std::time::Duration;
 
 pub struct Truss {
-    pub terms: Mat<f64>,
+    pub terms: Terms,
     pub kinds: Vec<Kind>,
     pub s: Vec<f64>,
     pub b: Mat<f64>,
-    pub h: Mat<f64>,
     pub g: Mat<f64>,
     pub lower: Vec<f64>,
 }
@@ -112,11 +111,10 @@ pub fn truss(bays: usize, stories: usize, zeta: f64) -> Truss {
         .map(|(v, &kd)| if kd == Kind::Mass { 0.9 * v } else { 0.5 * v })
         .collect();
     Truss {
-        terms,
+        terms: Terms::from_dense(terms.as_ref()),
         kinds,
         s,
         b,
-        h: Mat::identity(2 * nq, 2 * nq),
         g,
         lower,
     }
@@ -133,18 +131,18 @@ fn bench(c: &mut Criterion) {
     for &(bays, stories, all) in &[(3usize, 5usize, true), (6, 12, true), (10, 20, false)] {
         let t = truss(bays, stories, 0.005);
         let n = 2 * t.terms.nrows();
-        let m = term_sum(t.terms.as_ref(), &t.kinds, &t.s, Kind::Mass);
-        let d = term_sum(t.terms.as_ref(), &t.kinds, &t.s, Kind::Damping);
-        let k = term_sum(t.terms.as_ref(), &t.kinds, &t.s, Kind::Stiffness);
+        let m = term_sum(&t.terms, &t.kinds, &t.s, Kind::Mass);
+        let d = term_sum(&t.terms, &t.kinds, &t.s, Kind::Damping);
+        let k = term_sum(&t.terms, &t.kinds, &t.s, Kind::Stiffness);
         let nt = t.s.len();
         let p = Problem {
             m: m.as_ref(),
             d: d.as_ref(),
             k: k.as_ref(),
             b: t.b.as_ref(),
-            h: t.h.as_ref(),
+            h: None,
             g: t.g.as_ref(),
-            terms: t.terms.as_ref(),
+            terms: &t.terms,
             kinds: t.kinds.clone(),
             link: Linking::identity(nt),
             s: t.s.clone(),

@@ -152,12 +152,43 @@ def _linking(T: object, nt: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, in
     )
 
 
+#: ``H="full state"`` (or ``H=None``): the sensors measure the whole state x = (q, q').
+FULL_STATE = "full state"
+
+
+def _sensors(H: object, nq: int) -> tuple[np.ndarray | None, bool]:
+    """(H as a checked array or None, whether the sensors measure the full state): ``H`` is
+    None, ``"full state"``, or exactly the identity (recognised in place, without a copy;
+    the core is then not given it)."""
+    if H is None:
+        return None, True
+    if isinstance(H, str):
+        if H == FULL_STATE:
+            return None, True
+        raise InputError(f"H: expected an array or {FULL_STATE!r}, got {H!r}")
+    Hm = as_matrix("H", H, (None, 2 * nq))
+    n = 2 * nq
+    full = Hm.shape == (n, n) and bool(np.all(Hm.diagonal() == 1.0))
+    return Hm, full and np.count_nonzero(Hm) == n
+
+
+def _terms_csc(A: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(indptr, indices, data) of the columns of ``A`` in compressed sparse columns."""
+    cols, rows = np.nonzero(A.T)  # ordered by column, then row
+    ptr = np.zeros(A.shape[1] + 1, dtype=np.int64)
+    np.cumsum(np.bincount(cols, minlength=A.shape[1]), out=ptr[1:])
+    return ptr, rows.astype(np.int64), np.ascontiguousarray(A[rows, cols], dtype=np.float64)
+
+
 def _loop_key(*arrays: np.ndarray | None) -> str:
     """Fingerprint of the arrays that define the ideal closed loop (shapes and bits)."""
     h = hashlib.blake2b(digest_size=16)
     for a in arrays:
         if a is None:
             h.update(b"default")
+            continue
+        if isinstance(a, str):
+            h.update(a.encode())
             continue
         c = np.ascontiguousarray(a, dtype=np.float64)
         h.update(repr(c.shape).encode())
@@ -209,8 +240,10 @@ def redesign_terms(
         Current mass (SPD), damping and stiffness (symmetric) matrices.
     B : (n_q, n_u) array_like
         Actuator influence, full column rank.
-    H : (n_z, 2 n_q) array_like
-        Measurements of x = (q, q'), full row rank.
+    H : (n_z, 2 n_q) array_like, "full state" or None
+        Measurements of x = (q, q'), full row rank; ``"full state"`` or ``None`` (and an
+        exact identity, recognised as such) when the sensors measure the whole state: the
+        identity is then never formed.
     G : (n_u, n_z) array_like
         The controller of the ideal closed loop (must be asymptotically stable).
     terms : (n_q, n_t) array_like
@@ -289,8 +322,8 @@ def redesign_terms(
     Dm = as_matrix("D", D, (nq, nq))
     Km = as_matrix("K", K, (nq, nq))
     Bm_ = as_matrix("B", B, (nq, None))
-    Hm = as_matrix("H", H, (None, 2 * nq))
-    Gm = as_matrix("G", G, (Bm_.shape[1], Hm.shape[0]))
+    Hm, full_state = _sensors(H, nq)
+    Gm = as_matrix("G", G, (Bm_.shape[1], 2 * nq if Hm is None else Hm.shape[0]))
     A = as_matrix("terms", terms, (nq, None))
     nt = A.shape[1]
     kv = np.asarray(kinds)
@@ -314,7 +347,8 @@ def redesign_terms(
     hi = _bounds("upper", upper, nv, np.inf, nm)
     Rm = None if R is None else as_matrix("R", R, (Bm_.shape[1], Bm_.shape[1]))
     X0m = None if X0 is None else as_matrix("X0", X0, (2 * nq, 2 * nq))
-    key = _loop_key(Mm, Dm, Km, Bm_, Hm, Gm, X0m)
+    key = _loop_key(Mm, Dm, Km, Bm_, FULL_STATE if full_state else Hm, Gm, X0m)
+    t_ptr, t_idx, t_val = _terms_csc(A)
     x_ideal = None
     if reuse is not None:
         if not isinstance(reuse, RedesignResult):
@@ -331,9 +365,12 @@ def redesign_terms(
         Dm,
         Km,
         Bm_,
-        Hm,
+        None if full_state else Hm,
         Gm,
-        A,
+        nq,
+        t_ptr,
+        t_idx,
+        t_val,
         kv,
         rows,
         cols,
@@ -371,13 +408,16 @@ def _explain_no_change(inp: Inputs, labels: list[str] | None) -> str:
     lab = labels or [f"coordinate q{i + 1}" for i in range(nq)]
     reached = np.abs(inp.B).sum(axis=1) > 0
     if inp.T is None:
-        T = np.eye(inp.terms.shape[1])
+        T_rows, T_cols = np.arange(inp.terms.shape[1]), np.arange(inp.terms.shape[1])
+    elif hasattr(inp.T, "tocoo"):
+        coo = inp.T.tocoo()
+        T_rows, T_cols = np.asarray(coo.row)[coo.data != 0], np.asarray(coo.col)[coo.data != 0]
     else:
-        T = inp.T.toarray() if hasattr(inp.T, "toarray") else np.asarray(inp.T)
+        T_rows, T_cols = np.nonzero(np.asarray(inp.T))
     kind_name = {STIFFNESS: "stiffness", DAMPING: "damping", MASS: "mass"}
     why = []
     for j, name in enumerate(inp.names[:6]):
-        terms = np.flatnonzero(T[:, j])
+        terms = T_rows[T_cols == j]
         bad: dict[int, set[str]] = {}
         for t in terms:
             for i in np.flatnonzero(inp.terms[:, t]):
@@ -453,7 +493,8 @@ def redesign(
         FE: one variable per member (``variables``), its stiffness and mass terms moved
         together through the linking matrix; the damping ``D`` stays fixed.
     B, H, G : array_like
-        Actuators (n_q × n_u), sensors (n_z × 2n_q), the ideal controller (n_u × n_z).
+        Actuators (n_q × n_u), sensors (n_z × 2n_q; ``"full state"`` when they measure the
+        whole state x = (q, q'), then G is n_u × 2n_q), the ideal controller (n_u × n_z).
     lower, upper : scalar, array over the variables, or dict name -> value, optional
         Bounds on the values after redesign. Default lower 0 (nothing may become negative),
         no upper bound. Names: k1.., d1.., m1.. (lumped), A1.. (areas) or b1.. (depths),
@@ -503,9 +544,9 @@ def redesign(
             "model: expected a pamix.LumpedStructure, pamix.fem.Truss, pamix.fem.Frame2D or "
             f"pamix.MatrixModel, got {type(model).__name__} (model files: pamix.modelfile.load)"
         )
-    for name, v in (("B", B), ("H", H), ("G", G)):
+    for name, v in (("B", B), ("G", G)):
         if v is None:
-            raise InputError(f"{name}: required (actuators B, sensors H, the ideal gain G)")
+            raise InputError(f"{name}: required (actuators B and the ideal gain G)")
     if law not in ("linear", "exact"):
         raise InputError(f"law: expected 'linear' or 'exact', got {law!r}")
     sp = design_space(D=D, variables=variables, members=members, law=law)

@@ -16,6 +16,7 @@ from . import _core
 from .errors import DegenerateSolutionError, InputError, NumericalError
 from .io import results as files
 from .models.base import DAMPING, MASS, STIFFNESS, closed_loop
+from .models.fem import LinkingTriplets
 from .models.lumped import LumpedStructure
 
 __all__ = [
@@ -73,15 +74,20 @@ class Inputs:
     D: np.ndarray
     K: np.ndarray
     B: np.ndarray
-    H: np.ndarray
+    H: np.ndarray | None
     G: np.ndarray
     terms: np.ndarray
     kinds: np.ndarray
-    T: np.ndarray | None
+    #: the linking matrix: an array, a sparse matrix (``tocoo()``, ``toarray()``) or None
+    T: Any
     s: np.ndarray
     lower: np.ndarray
     upper: np.ndarray
     names: list[str]
+
+    def sensors(self) -> np.ndarray:
+        """H; the identity when the sensors measure the full state (``H`` None)."""
+        return np.eye(2 * self.M.shape[0]) if self.H is None else self.H
 
 
 class RedesignResult:
@@ -276,10 +282,10 @@ class RedesignResult:
         """
         inp = self._in
         if which == "original":
-            return Plant(inp.M, inp.D, inp.K, inp.B, inp.H, inp.G)
+            return Plant(inp.M, inp.D, inp.K, inp.B, inp.sensors(), inp.G)
         if which == "redesigned":
             M2, D2, K2 = self._redesigned_matrices()
-            return Plant(M2, D2, K2, inp.B, inp.H, self.Ga)
+            return Plant(M2, D2, K2, inp.B, inp.sensors(), self.Ga)
         raise InputError(f"which: must be 'original' or 'redesigned', got {which!r}")
 
     def check(self, tol: float = 1e-8, raise_on_failure: bool = True) -> CheckReport:
@@ -315,8 +321,8 @@ class RedesignResult:
         )
         if pd:
             nq = inp.M.shape[0]
-            A0 = closed_loop(inp.M, inp.D, inp.K, inp.B, inp.G, inp.H)[nq:]
-            A1 = closed_loop(M2, D2, K2, inp.B, self.Ga, inp.H)[nq:]
+            A0 = closed_loop(inp.M, inp.D, inp.K, inp.B, inp.G, inp.sensors())[nq:]
+            A1 = closed_loop(M2, D2, K2, inp.B, self.Ga, inp.sensors())[nq:]
             w = float(self.scales["omega"])
             # acceleration rows in the frame q̃ = S q, t̃ = ω t: S A S⁻¹/ω², S A S⁻¹/ω
             cs = np.concatenate([1.0 / (S * w * w), 1.0 / (S * w)])
@@ -527,6 +533,9 @@ def result_to_dict(res: Any, model: Any = None) -> dict[str, Any]:
     if not isinstance(res, RedesignResult):
         raise InputError(f"res: expected a pamix.RedesignResult, got {type(res).__name__}")
     inputs = {f.name: getattr(res._in, f.name) for f in dataclasses.fields(res._in)}
+    if isinstance(inputs["T"], LinkingTriplets):  # sparse: stored as its triplets
+        t = inputs["T"]
+        inputs["T"] = {"row": t.row, "col": t.col, "data": t.data, "shape": tuple(t.shape)}
     structure = model if model is not None else res._original
     return {
         "format": files.FORMAT,
@@ -553,6 +562,8 @@ def result_from_dict(d: dict[str, Any], name: str = "<dict>") -> Any:
         missing = sorted(known - set(inp))
         if missing:
             raise InputError(f"{name}: inputs lack {', '.join(missing)}")
+        if isinstance(inp["T"], dict):
+            inp["T"] = LinkingTriplets(**inp["T"])
         inputs = Inputs(**{k: inp[k] for k in known})
         structure = files.structure_from_record(d.get("structure"))
         res = RedesignResult(raw, inputs, structure)

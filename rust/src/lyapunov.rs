@@ -30,7 +30,7 @@ use crate::schur::real_schur;
 use crate::sylvester::{Ctx, refuse_if_noise, spectral_separation, trlyap};
 use faer::linalg::matmul::matmul;
 use faer::linalg::matmul::triangular::{self, BlockStructure};
-use faer::reborrow::{Reborrow, ReborrowMut};
+use faer::reborrow::ReborrowMut;
 use faer::{Accum, Mat, MatMut, MatRef, Par};
 use std::time::Instant;
 
@@ -267,7 +267,7 @@ pub fn lyap_with(
     q: MatRef<'_, f64>,
     opts: &LyapOptions,
 ) -> Result<(Mat<f64>, LyapInfo)> {
-    LyapSolver::new(a, opts)?.solve(q, opts)
+    LyapSolver::new(a, opts)?.solve_last(Rhs::Borrowed(q), opts)
 }
 
 /// A Lyapunov solver for one A: its balancing and real Schur form, computed once, serve
@@ -285,16 +285,43 @@ pub struct LyapSolver {
     t_schur: f64,
 }
 
+/// A right-hand side Q borrowed from the caller, or handed over (then its storage is freed,
+/// or reused as workspace, as soon as the solve no longer reads it).
+enum Rhs<'q> {
+    Borrowed(MatRef<'q, f64>),
+    Owned(Mat<f64>),
+}
+
+impl Rhs<'_> {
+    fn get(&self) -> MatRef<'_, f64> {
+        match self {
+            Rhs::Borrowed(q) => *q,
+            Rhs::Owned(q) => q.as_ref(),
+        }
+    }
+}
+
 impl LyapSolver {
     /// Check A (square, finite), balance it and compute the real Schur form Â = U T Uᵀ.
     pub fn new(a: MatRef<'_, f64>, opts: &LyapOptions) -> Result<LyapSolver> {
         let n = check::square("A", a)?;
-        check::finite("A", a)?;
+        crate::guard::require("lyap", crate::guard::lyap_bytes(n))?;
+        Self::from_owned(a.to_owned(), opts)
+    }
+
+    /// [`LyapSolver::new`] taking A over: it is balanced in place (no second copy of it).
+    pub fn from_owned(mut ab: Mat<f64>, opts: &LyapOptions) -> Result<LyapSolver> {
+        let n = check::square("A", ab.as_ref())?;
+        check::finite("A", ab.as_ref())?;
         crate::guard::require("lyap", crate::guard::lyap_bytes(n))?;
         crate::guard::check()?;
         let t0 = Instant::now();
-        let d = balance(a);
-        let ab = Mat::<f64>::from_fn(n, n, |i, j| a[(i, j)] * (d[j] / d[i]));
+        let d = balance(ab.as_ref());
+        for j in 0..n {
+            for i in 0..n {
+                ab[(i, j)] *= d[j] / d[i];
+            }
+        }
         let schur = real_schur(ab.as_ref(), opts.parallelism)?;
         let (separation, scale) = spectral_separation(&schur.eigenvalues(), None);
         let spectral_radius = 0.5 * scale;
@@ -313,7 +340,7 @@ impl LyapSolver {
 
     /// The order n of A.
     pub fn n(&self) -> usize {
-        self.ab.nrows()
+        self.d.len()
     }
 
     /// Largest real part of the eigenvalues of A (from its Schur form).
@@ -334,10 +361,41 @@ impl LyapSolver {
 
     /// Solve A X + X Aᵀ + Q = 0 with the stored Schur form (module docs for the checks).
     pub fn solve(&self, q: MatRef<'_, f64>, opts: &LyapOptions) -> Result<(Mat<f64>, LyapInfo)> {
-        let ab = self.ab.as_ref();
-        let n = ab.nrows();
-        check::shape("Q", q, Some(n), Some(n))?;
-        check::symmetric("Q", q)?;
+        let mut keep = None;
+        self.solve_impl(Rhs::Borrowed(q), &mut keep, opts)
+    }
+
+    /// [`LyapSolver::solve`] for the last right-hand side of this A: the solver and Q are
+    /// consumed, and their storage is released as soon as the solve stops reading it (the
+    /// balanced A after the residual, Q once the refinement's residual is formed).
+    pub fn solve_owned(self, q: Mat<f64>, opts: &LyapOptions) -> Result<(Mat<f64>, LyapInfo)> {
+        self.solve_last(Rhs::Owned(q), opts)
+    }
+
+    /// The last solve with this A: the balanced A is released after the residual.
+    fn solve_last(mut self, q: Rhs<'_>, opts: &LyapOptions) -> Result<(Mat<f64>, LyapInfo)> {
+        let mut ab = Some(std::mem::replace(&mut self.ab, Mat::zeros(0, 0)));
+        self.solve_impl(q, &mut ab, opts)
+    }
+
+    /// The balanced A: the solver's own, or `owned` when [`LyapSolver::solve_owned`] moved it
+    /// out.
+    fn balanced<'s>(&'s self, owned: &'s Option<Mat<f64>>) -> MatRef<'s, f64> {
+        match owned {
+            Some(a) => a.as_ref(),
+            None => self.ab.as_ref(),
+        }
+    }
+
+    fn solve_impl(
+        &self,
+        q: Rhs<'_>,
+        owned_ab: &mut Option<Mat<f64>>,
+        opts: &LyapOptions,
+    ) -> Result<(Mat<f64>, LyapInfo)> {
+        let n = self.d.len();
+        check::shape("Q", q.get(), Some(n), Some(n))?;
+        check::symmetric("Q", q.get())?;
         let mut info = LyapInfo {
             max_re_eig: f64::NEG_INFINITY,
             ..LyapInfo::default()
@@ -354,8 +412,8 @@ impl LyapSolver {
         let d = self.d.as_slice();
         info.t_schur = self.t_schur;
         // X̂ from the balanced right-hand side D⁻¹ Q D⁻¹ (read scaled, never copied).
-        let mut w = Mat::<f64>::zeros(n, n);
-        let mut x = self.solve_balanced(q, d, w.as_mut(), &mut info, par)?;
+        let (mut x, w) = self.solve_balanced(Rhs::Borrowed(q.get()), d, &mut info, par)?;
+        let mut w = w;
 
         let t0 = Instant::now();
         let nx = x.norm_l2();
@@ -364,11 +422,12 @@ impl LyapSolver {
                 "A: the Lyapunov solution overflowed (λi + λj nearly zero relative to ‖Q‖?)",
             ));
         }
+        let qr = q.get();
         let nq = {
             let mut s = 0.0;
             for j in 0..n {
                 for i in 0..n {
-                    let v = q[(i, j)] / (d[i] * d[j]);
+                    let v = qr[(i, j)] / (d[i] * d[j]);
                     s += v * v;
                 }
             }
@@ -380,7 +439,9 @@ impl LyapSolver {
             0.0
         };
         info.condition = self.spectral_condition();
-        info.residual = residual_sym_in(ab, x.as_ref(), q, Some(d), par, w.as_mut());
+        let ab = self.balanced(owned_ab);
+        info.residual = residual_sym_in(ab, x.as_ref(), qr, Some(d), par, w.as_mut());
+        *owned_ab = None; // the balanced A is not read again
         info.t_residual = t0.elapsed().as_secs_f64();
         if info.residual.is_nan() || info.residual > opts.residual_tol {
             return Err(Error::numerical(format!(
@@ -392,15 +453,13 @@ impl LyapSolver {
             // R = Q̂ + Â X̂ + X̂ Âᵀ in place of W = Â X̂ (left there by the residual).
             for j in 0..n {
                 for i in 0..=j {
-                    let v = w[(i, j)] + w[(j, i)] + q[(i, j)] / (d[i] * d[j]);
+                    let v = w[(i, j)] + w[(j, i)] + qr[(i, j)] / (d[i] * d[j]);
                     w[(i, j)] = v;
                     w[(j, i)] = v;
                 }
             }
-            let r = w;
-            let mut w2 = Mat::<f64>::zeros(n, n);
-            let delta = self.solve_balanced(r.as_ref(), &[], w2.as_mut(), &mut info, par)?;
-            drop(r);
+            drop(q); // an owned Q is freed here
+            let (delta, _) = self.solve_balanced(Rhs::Owned(w), &[], &mut info, par)?;
             info.correction = delta.norm_l2() / nx;
             if !info.correction.is_finite() {
                 return Err(Error::numerical(
@@ -419,22 +478,25 @@ impl LyapSolver {
         Ok((x, info))
     }
 
-    /// X̂ solving Â X̂ + X̂ Âᵀ + D⁻¹ Q D⁻¹ = 0 (`d` empty: D = I), with `w` (n × n) as workspace;
-    /// adds the phases' seconds to `info`.
+    /// X̂ solving Â X̂ + X̂ Âᵀ + D⁻¹ Q D⁻¹ = 0 (`d` empty: D = I), and an n × n workspace
+    /// (an owned Q's storage, reused once C is formed); adds the phases' seconds to `info`.
     fn solve_balanced(
         &self,
-        q: MatRef<'_, f64>,
+        q: Rhs<'_>,
         d: &[f64],
-        mut w: MatMut<'_, f64>,
         info: &mut LyapInfo,
         par: Par,
-    ) -> Result<Mat<f64>> {
+    ) -> Result<(Mat<f64>, Mat<f64>)> {
         let n = self.n();
         let (t, u) = (self.schur.t.as_ref(), self.schur.z.as_ref());
         // C = −Uᵀ Q̂ U, upper triangle (the kernel reads only that).
         let t0 = Instant::now();
         let mut y = Mat::<f64>::zeros(n, n);
-        congruence_upper(q, d, u, y.as_mut(), par);
+        congruence_upper(q.get(), d, u, y.as_mut(), par);
+        let mut w = match q {
+            Rhs::Owned(m) => m,
+            Rhs::Borrowed(_) => Mat::<f64>::zeros(0, 0),
+        };
         info.t_transform += t0.elapsed().as_secs_f64();
         crate::guard::check()?;
 
@@ -446,13 +508,16 @@ impl LyapSolver {
 
         // X̂ = U Y Uᵀ, upper triangle, mirrored.
         let t0 = Instant::now();
-        matmul(w.rb_mut(), Accum::Replace, u, y.as_ref(), 1.0, par);
+        if w.nrows() != n || w.ncols() != n {
+            w = Mat::<f64>::zeros(n, n);
+        }
+        matmul(w.as_mut(), Accum::Replace, u, y.as_ref(), 1.0, par);
         let mut x = y; // reuse the storage
         triangular::matmul(
             x.as_mut(),
             BlockStructure::TriangularUpper,
             Accum::Replace,
-            w.rb(),
+            w.as_ref(),
             BlockStructure::Rectangular,
             u.transpose(),
             BlockStructure::Rectangular,
@@ -461,7 +526,7 @@ impl LyapSolver {
         );
         crate::sylvester::mirror_upper(x.as_mut());
         info.t_back += t0.elapsed().as_secs_f64();
-        Ok(x)
+        Ok((x, w))
     }
 }
 
@@ -558,14 +623,35 @@ pub fn lyap_stable(
     what: &str,
     unstable: impl Fn(f64) -> String,
 ) -> Result<Mat<f64>> {
+    check::square("A", a)?;
+    stable_impl(a.to_owned(), |_| Rhs::Borrowed(q), what, unstable)
+}
+
+/// [`lyap_stable`] taking A over (balanced in place) and Q from `q` — called only once A is
+/// known to be stable, its result handed over too: no copy of either is made.
+pub fn lyap_stable_owned(
+    a: Mat<f64>,
+    q: impl FnOnce() -> Mat<f64>,
+    what: &str,
+    unstable: impl Fn(f64) -> String,
+) -> Result<Mat<f64>> {
+    stable_impl(a, |_| Rhs::Owned(q()), what, unstable)
+}
+
+fn stable_impl<'q>(
+    a: Mat<f64>,
+    q: impl FnOnce(()) -> Rhs<'q>,
+    what: &str,
+    unstable: impl Fn(f64) -> String,
+) -> Result<Mat<f64>> {
     let opts = LyapOptions::default();
     let named = |e: Error| Error::new(e.kind, format!("{what}: {}", e.msg));
-    let solver = LyapSolver::new(a, &opts).map_err(named)?;
+    let solver = LyapSolver::from_owned(a, &opts).map_err(named)?;
     let s = solver.max_re_eig();
     if s.is_nan() || s >= 0.0 {
         return Err(Error::input(unstable(s)));
     }
-    match solver.solve(q, &opts) {
+    match solver.solve_last(q(()), &opts) {
         Ok((x, _)) => Ok(x),
         Err(e) if e.kind == ErrorKind::Singular => Err(Error::input(format!(
             "{} — numerically marginal: {}",

@@ -287,7 +287,7 @@ fn redesign_defaults(py: Python<'_>) -> PyResult<Bound<'_, pyo3::types::PyDict>>
 
 /// redesign_terms(...) -> dict. See python/pamix/redesign.py for the documented API.
 #[pyfunction]
-#[pyo3(signature = (m, d, k, b, h, g, terms, kinds, t_rows, t_cols, t_vals, n_vars, identity,
+#[pyo3(signature = (m, d, k, b, h, g, n_q, terms_ptr, terms_idx, terms_val, kinds, t_rows, t_cols, t_vals, n_vars, identity,
     s, lower, upper, r=None, x0=None, names=None, method="exact", rank_tol=None, max_iter=None,
     alpha=None, eps=None, printed=None, rho0=None, rho_max=None, check_stability=None,
     subspace=None, products=None, check_tol=None, accept_failed=None,
@@ -299,9 +299,12 @@ fn redesign_terms<'py>(
     d: PyReadonlyArray2<'py, f64>,
     k: PyReadonlyArray2<'py, f64>,
     b: PyReadonlyArray2<'py, f64>,
-    h: PyReadonlyArray2<'py, f64>,
+    h: Option<PyReadonlyArray2<'py, f64>>,
     g: PyReadonlyArray2<'py, f64>,
-    terms: PyReadonlyArray2<'py, f64>,
+    n_q: usize,
+    terms_ptr: numpy::PyReadonlyArray1<'py, i64>,
+    terms_idx: numpy::PyReadonlyArray1<'py, i64>,
+    terms_val: numpy::PyReadonlyArray1<'py, f64>,
     kinds: numpy::PyReadonlyArray1<'py, i64>,
     t_rows: numpy::PyReadonlyArray1<'py, i64>,
     t_cols: numpy::PyReadonlyArray1<'py, i64>,
@@ -342,9 +345,25 @@ fn redesign_terms<'py>(
     let dd = to_mat("D", &d)?;
     let kk = to_mat("K", &k)?;
     let bb = to_mat("B", &b)?;
-    let hh = to_mat("H", &h)?;
+    // H = None: the sensors measure the full state (H = I is never formed)
+    let hh = h.as_ref().map(|h| to_mat("H", h)).transpose()?;
     let gg = to_mat("G", &g)?;
-    let tt = to_mat("terms", &terms)?;
+    let index_of = |name: &str, a: &numpy::PyReadonlyArray1<'py, i64>| -> PyResult<Vec<usize>> {
+        a.as_array()
+            .iter()
+            .map(|&v| {
+                usize::try_from(v)
+                    .map_err(|_| PyValueError::new_err(format!("{name}: negative index {v}")))
+            })
+            .collect()
+    };
+    let tt = crate::structure::Terms::from_csc(
+        n_q,
+        index_of("terms", &terms_ptr)?,
+        index_of("terms", &terms_idx)?,
+        terms_val.as_array().to_vec(),
+    )
+    .map_err(|e| to_py(py, e))?;
     let kinds: Vec<Kind> = kinds
         .as_array()
         .iter()
@@ -443,9 +462,9 @@ fn redesign_terms<'py>(
             d: dd.as_ref(),
             k: kk.as_ref(),
             b: bb.as_ref(),
-            h: hh.as_ref(),
+            h: hh.as_ref().map(|x| x.as_ref()),
             g: gg.as_ref(),
-            terms: tt.as_ref(),
+            terms: &tt,
             kinds,
             link,
             s,

@@ -44,22 +44,158 @@ impl Kind {
     }
 }
 
+/// The term vectors a_t (n_q × n_t) in compressed sparse columns: column t holds the
+/// non-zeros of a_t, rows strictly increasing. A finite-element term touches the few DOFs of
+/// its element (a truss member ≤ 6), so the n_q × n_t dense array would be almost all zeros.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Terms {
+    nq: usize,
+    ptr: Vec<usize>,
+    idx: Vec<usize>,
+    val: Vec<f64>,
+}
+
+impl Terms {
+    /// From CSC arrays (`ptr` of length n_t + 1); checks the structure and the values
+    /// (`Input` errors name `terms`). Explicit zeros are dropped.
+    pub fn from_csc(nq: usize, ptr: Vec<usize>, idx: Vec<usize>, val: Vec<f64>) -> Result<Terms> {
+        if ptr.is_empty() || ptr[0] != 0 || *ptr.last().unwrap_or(&0) != idx.len() {
+            return Err(Error::input(
+                "terms: column pointers must start at 0 and end at the number of stored entries",
+            ));
+        }
+        if idx.len() != val.len() {
+            return Err(Error::input(format!(
+                "terms: {} row indices but {} values",
+                idx.len(),
+                val.len()
+            )));
+        }
+        let nt = ptr.len() - 1;
+        let mut out = Terms {
+            nq,
+            ptr: Vec::with_capacity(nt + 1),
+            idx: Vec::with_capacity(idx.len()),
+            val: Vec::with_capacity(val.len()),
+        };
+        out.ptr.push(0);
+        for t in 0..nt {
+            let (a, b) = (ptr[t], ptr[t + 1]);
+            if b < a {
+                return Err(Error::input(format!(
+                    "terms: column pointers decrease at column {t}"
+                )));
+            }
+            let mut last: Option<usize> = None;
+            for k in a..b {
+                let (i, v) = (idx[k], val[k]);
+                if i >= nq || last.is_some_and(|l| i <= l) {
+                    return Err(Error::input(format!(
+                        "terms: column {t}: row index {i} out of range (n_q = {nq}) or not increasing"
+                    )));
+                }
+                if !v.is_finite() {
+                    return Err(Error::input(format!(
+                        "terms: entry ({i}, {t}) is not finite ({v})"
+                    )));
+                }
+                last = Some(i);
+                if v != 0.0 {
+                    out.idx.push(i);
+                    out.val.push(v);
+                }
+            }
+            out.ptr.push(out.idx.len());
+        }
+        Ok(out)
+    }
+
+    /// The non-zeros of a dense n_q × n_t array (non-finite entries are kept and refused by
+    /// the problem's validation).
+    pub fn from_dense(a: MatRef<'_, f64>) -> Terms {
+        let mut ptr = vec![0usize];
+        let (mut idx, mut val) = (Vec::new(), Vec::new());
+        for t in 0..a.ncols() {
+            for i in 0..a.nrows() {
+                let v = a[(i, t)];
+                if v != 0.0 {
+                    idx.push(i);
+                    val.push(v);
+                }
+            }
+            ptr.push(idx.len());
+        }
+        Terms {
+            nq: a.nrows(),
+            ptr,
+            idx,
+            val,
+        }
+    }
+
+    /// n_q.
+    pub fn nrows(&self) -> usize {
+        self.nq
+    }
+
+    /// n_t.
+    pub fn ncols(&self) -> usize {
+        self.ptr.len() - 1
+    }
+
+    /// Stored non-zeros.
+    pub fn nnz(&self) -> usize {
+        self.idx.len()
+    }
+
+    /// Row indices and values of a_t.
+    pub fn col(&self, t: usize) -> (&[usize], &[f64]) {
+        let (a, b) = (self.ptr[t], self.ptr[t + 1]);
+        (&self.idx[a..b], &self.val[a..b])
+    }
+
+    /// The first non-finite value, as (row, column, value).
+    pub fn first_non_finite(&self) -> Option<(usize, usize, f64)> {
+        (0..self.ncols()).find_map(|t| {
+            let (ix, vx) = self.col(t);
+            ix.iter()
+                .zip(vx)
+                .find(|(_, v)| !v.is_finite())
+                .map(|(&i, &v)| (i, t, v))
+        })
+    }
+
+    /// The dense n_q × n_t array (for the dense strategies of small problems).
+    pub fn to_dense(&self) -> Mat<f64> {
+        let mut a = Mat::<f64>::zeros(self.nq, self.ncols());
+        for t in 0..self.ncols() {
+            let (ix, vx) = self.col(t);
+            for (&i, &v) in ix.iter().zip(vx) {
+                a[(i, t)] = v;
+            }
+        }
+        a
+    }
+
+    /// Bytes held.
+    pub fn bytes(&self) -> f64 {
+        (8 * (self.ptr.len() + 2 * self.idx.len())) as f64
+    }
+}
+
 /// Σ_t w_t a_t a_tᵀ over the terms of one kind (n_q × n_q).
-pub fn term_sum(a: MatRef<'_, f64>, kinds: &[Kind], w: &[f64], kind: Kind) -> Mat<f64> {
+pub fn term_sum(a: &Terms, kinds: &[Kind], w: &[f64], kind: Kind) -> Mat<f64> {
     let nq = a.nrows();
     let mut out = Mat::<f64>::zeros(nq, nq);
     for (t, (&kd, &wt)) in kinds.iter().zip(w).enumerate() {
         if kd != kind || wt == 0.0 {
             continue;
         }
-        let col = a.col(t);
-        for j in 0..nq {
-            let aj = col[j] * wt;
-            if aj == 0.0 {
-                continue;
-            }
-            for i in 0..nq {
-                out[(i, j)] += col[i] * aj;
+        let (ix, vx) = a.col(t);
+        for (&j, &vj) in ix.iter().zip(vx) {
+            let aj = vj * wt;
+            for (&i, &vi) in ix.iter().zip(vx) {
+                out[(i, j)] += vi * aj;
             }
         }
     }
@@ -132,22 +268,15 @@ pub fn pinv_full_row_rank(name: &str, h: MatRef<'_, f64>) -> Result<(Mat<f64>, M
     Ok((pinv_t.transpose().to_owned(), basis))
 }
 
-/// Validated structure + controller, with the ideal closed loop precomputed.
+/// Validated structure + controller: M⁻¹ and the ideal acceleration map. The ideal closed
+/// loop is [0 I; acc] and is never stored whole; the inputs themselves are not copied.
 #[derive(Debug, Clone)]
 pub struct Plant {
     pub nq: usize,
-    pub m: Mat<f64>,
-    pub d: Mat<f64>,
-    pub k: Mat<f64>,
-    pub b: Mat<f64>,
-    pub h: Mat<f64>,
-    pub g: Mat<f64>,
     /// M⁻¹
     pub minv: Mat<f64>,
     /// Ideal q'' map: M⁻¹(BGH − [K D]) (n_q × 2n_q), the lower block of L (paper Eq. 21).
     pub acc: Mat<f64>,
-    /// Ideal closed-loop state matrix A + Bs G H (2n_q × 2n_q, paper Eq. 29–30).
-    pub acl: Mat<f64>,
 }
 
 /// Symmetric positive definiteness by Cholesky; names the argument.
@@ -162,45 +291,47 @@ pub fn require_spd(name: &str, a: MatRef<'_, f64>) -> Result<()> {
     Ok(())
 }
 
-/// State matrix [0 I; −M⁻¹K −M⁻¹D] + [0; M⁻¹B] G H for any M, D, K (M invertible).
-pub fn closed_loop(
+/// The acceleration map M⁻¹(B G H − [K D]) (n_q × 2n_q) for any M⁻¹, D, K; `h` = None is
+/// full-state measurement (H = I, never formed).
+pub fn acceleration_map(
     minv: MatRef<'_, f64>,
     d: MatRef<'_, f64>,
     k: MatRef<'_, f64>,
     b: MatRef<'_, f64>,
     gain: MatRef<'_, f64>,
-    h: MatRef<'_, f64>,
+    h: Option<MatRef<'_, f64>>,
 ) -> Mat<f64> {
     let nq = minv.nrows();
-    let mut kd = Mat::<f64>::zeros(nq, 2 * nq);
-    kd.as_mut().submatrix_mut(0, 0, nq, nq).copy_from(k);
-    kd.as_mut().submatrix_mut(0, nq, nq, nq).copy_from(d);
-    // full-state feedback (H = I, the common case): skip the n_x³ product with the identity
-    let bgh = if is_identity(h) {
-        b * gain
-    } else {
-        b * gain * h
-    };
-    let lower = minv * (&bgh - &kd);
-    let mut acl = Mat::<f64>::zeros(2 * nq, 2 * nq);
-    for i in 0..nq {
-        acl[(i, nq + i)] = 1.0;
+    let par = crate::lyapunov::default_parallelism();
+    // rhs = B (G H) − [K D], built in one n_q × 2n_q buffer
+    let mut rhs = Mat::<f64>::zeros(nq, 2 * nq);
+    match h {
+        Some(h) if !is_identity(h) => {
+            let gh = gain * h;
+            matmul(rhs.as_mut(), Accum::Replace, b, gh.as_ref(), 1.0, par);
+        }
+        _ => matmul(rhs.as_mut(), Accum::Replace, b, gain, 1.0, par),
     }
-    acl.as_mut()
-        .submatrix_mut(nq, 0, nq, 2 * nq)
-        .copy_from(&lower);
-    acl
+    for j in 0..nq {
+        for i in 0..nq {
+            rhs[(i, j)] -= k[(i, j)];
+            rhs[(i, nq + j)] -= d[(i, j)];
+        }
+    }
+    let mut acc = Mat::<f64>::zeros(nq, 2 * nq);
+    matmul(acc.as_mut(), Accum::Replace, minv, rhs.as_ref(), 1.0, par);
+    acc
 }
 
 impl Plant {
     /// Check M (SPD), D, K (symmetric), B (n_q × n_u, full column rank), H (n_z × 2n_q, full row
-    /// rank), G (n_u × n_z); build M⁻¹, the ideal q'' map and the closed-loop matrix.
+    /// rank; None: full state), G (n_u × n_z); build M⁻¹ and the ideal q'' map.
     pub fn new(
         m: MatRef<'_, f64>,
         d: MatRef<'_, f64>,
         k: MatRef<'_, f64>,
         b: MatRef<'_, f64>,
-        h: MatRef<'_, f64>,
+        h: Option<MatRef<'_, f64>>,
         g: MatRef<'_, f64>,
     ) -> Result<Plant> {
         let nq = check::square("M", m)?;
@@ -216,107 +347,46 @@ impl Plant {
         check::symmetric("K", k)?;
         check::shape("B", b, Some(nq), None)?;
         check::finite("B", b)?;
-        check::shape("H", h, None, Some(2 * nq))?;
-        check::finite("H", h)?;
-        let (nu, nz) = (b.ncols(), h.nrows());
+        let nz = match h {
+            Some(h) => {
+                check::shape("H", h, None, Some(2 * nq))?;
+                check::finite("H", h)?;
+                h.nrows()
+            }
+            None => 2 * nq,
+        };
+        let nu = b.ncols();
         check::shape("G", g, Some(nu), Some(nz))?;
         check::finite("G", g)?;
         pinv_full_column_rank("B", b)?;
-        pinv_full_row_rank("H", h)?;
+        if let Some(h) = h {
+            if !is_identity(h) {
+                pinv_full_row_rank("H", h)?;
+            }
+        }
         let chol = m
             .llt(Side::Lower)
             .map_err(|_| Error::input("M: must be positive definite"))?;
         let minv = chol.inverse();
-        let acl = closed_loop(minv.as_ref(), d, k, b, g, h);
-        let acc = acl.as_ref().submatrix(nq, 0, nq, 2 * nq).to_owned();
-        Ok(Plant {
-            nq,
-            m: m.to_owned(),
-            d: d.to_owned(),
-            k: k.to_owned(),
-            b: b.to_owned(),
-            h: h.to_owned(),
-            g: g.to_owned(),
-            minv,
-            acc,
-            acl,
-        })
+        let acc = acceleration_map(minv.as_ref(), d, k, b, g, h);
+        Ok(Plant { nq, minv, acc })
     }
 
-    /// Default disturbance X0 = [0; M⁻¹][0; M⁻¹]ᵀ (a unit impulse at each coordinate).
-    pub fn default_x0(&self) -> Mat<f64> {
+    /// The ideal closed-loop state matrix [0 I; acc] (2n_q × 2n_q), formed on request.
+    pub fn closed_loop(&self) -> Mat<f64> {
         let nq = self.nq;
-        let mm = &self.minv * &self.minv; // M⁻¹ M⁻ᵀ (M⁻¹ symmetric)
-        let mut x0 = Mat::<f64>::zeros(2 * nq, 2 * nq);
-        x0.as_mut().submatrix_mut(nq, nq, nq, nq).copy_from(&mm);
-        symmetrize(&mut x0);
-        x0
+        Mat::from_fn(2 * nq, 2 * nq, |i, j| {
+            if i < nq {
+                if j == nq + i { 1.0 } else { 0.0 }
+            } else {
+                self.acc[(i - nq, j)]
+            }
+        })
     }
 
     /// Largest real part of the closed-loop eigenvalues.
     pub fn spectral_abscissa(&self) -> f64 {
-        crate::schur::spectral_abscissa(self.acl.as_ref())
-    }
-
-    /// Rows l_tᵀ = a_tᵀ L_κ of the terms (n_t × 2n_q).
-    pub fn term_rows(&self, a: MatRef<'_, f64>, kinds: &[Kind]) -> Mat<f64> {
-        let nq = self.nq;
-        let nt = a.ncols();
-        let mut lr = Mat::<f64>::zeros(nt, 2 * nq);
-        let mass: Vec<usize> = (0..nt).filter(|&t| kinds[t] == Kind::Mass).collect();
-        for t in 0..nt {
-            match kinds[t] {
-                Kind::Stiffness => {
-                    for i in 0..nq {
-                        lr[(t, i)] = a[(i, t)];
-                    }
-                }
-                Kind::Damping => {
-                    for i in 0..nq {
-                        lr[(t, nq + i)] = a[(i, t)];
-                    }
-                }
-                Kind::Mass => {}
-            }
-        }
-        if !mass.is_empty() {
-            // Mass terms touch a few coordinates (FE element DOFs, one lumped mass): the rows
-            // a_tᵀ acc from the non-zeros of a_t (rows of acc read contiguously from accᵀ),
-            // one GEMM when the terms are dense.
-            let nnz: usize = mass
-                .iter()
-                .map(|&t| (0..nq).filter(|&i| a[(i, t)] != 0.0).count())
-                .sum();
-            if nnz * 8 < mass.len() * nq {
-                let acct = self.acc.transpose().to_owned(); // n_x × n_q: column i = row i of acc
-                for &t in &mass {
-                    for i in (0..nq).filter(|&i| a[(i, t)] != 0.0) {
-                        let ai = a[(i, t)];
-                        let col = acct.col(i);
-                        for j in 0..2 * nq {
-                            lr[(t, j)] += ai * col[j];
-                        }
-                    }
-                }
-            } else {
-                let am = Mat::<f64>::from_fn(mass.len(), nq, |r, i| a[(i, mass[r])]);
-                let mut rows = Mat::<f64>::zeros(mass.len(), 2 * nq);
-                matmul(
-                    rows.as_mut(),
-                    Accum::Replace,
-                    am.as_ref(),
-                    self.acc.as_ref(),
-                    1.0,
-                    crate::lyapunov::default_parallelism(),
-                );
-                for (r, &t) in mass.iter().enumerate() {
-                    for j in 0..2 * nq {
-                        lr[(t, j)] = rows[(r, j)];
-                    }
-                }
-            }
-        }
-        lr
+        crate::schur::spectral_abscissa(self.closed_loop().as_ref())
     }
 }
 

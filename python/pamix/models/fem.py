@@ -174,6 +174,32 @@ class ElementaryTerms:
         )
 
 
+@dataclass(eq=False)
+class LinkingTriplets:
+    """A sparse linking matrix as (row, col, data) triplets of shape ``shape`` (the
+    coordinate form the redesign reads through ``tocoo()``; ``toarray()`` gives it dense)."""
+
+    row: np.ndarray
+    col: np.ndarray
+    data: np.ndarray
+    shape: tuple[int, int]
+
+    def tocoo(self) -> LinkingTriplets:
+        return self
+
+    def toarray(self) -> np.ndarray:
+        out = np.zeros(self.shape)
+        out[self.row, self.col] = self.data
+        return out
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, LinkingTriplets):
+            return NotImplemented
+        return tuple(self.shape) == tuple(other.shape) and all(
+            np.array_equal(getattr(self, k), getattr(other, k)) for k in ("row", "col", "data")
+        )
+
+
 class FEModel(ModalModel):
     """What trusses and frames share: matrices, DOFs, modal quantities, elementary terms
     and the member design variables."""
@@ -310,6 +336,24 @@ class FEModel(ModalModel):
         T[np.arange(tr.n_terms), m] = tr.weights * p * xv[m] ** (p - 1) / x0[m] ** p
         return T
 
+    def _linking_columns(self, variable: str, idx: np.ndarray) -> LinkingTriplets:
+        """The columns ``idx`` of :meth:`linking` at the current design as triplets (one
+        non-zero per term: the dense n_terms × n_members array is never formed)."""
+        x0, p = self._law(variable)
+        tr = self.terms()
+        m = tr.member
+        col = np.full(x0.shape[0], -1, dtype=np.int64)
+        col[idx] = np.arange(len(idx))
+        keep = np.flatnonzero(col[m] >= 0)
+        vals = tr.weights[keep] * p[keep] * x0[m[keep]] ** (p[keep] - 1) / x0[m[keep]] ** p[keep]
+        nz = vals != 0
+        return LinkingTriplets(
+            row=keep[nz].astype(np.int64),
+            col=col[m[keep[nz]]],
+            data=vals[nz].astype(np.float64),
+            shape=(tr.n_terms, len(idx)),
+        )
+
     def design_space(
         self, D: Any = None, variables: str | None = None, members: Any = None, law: str = "linear"
     ) -> DesignSpace:
@@ -342,7 +386,7 @@ class FEModel(ModalModel):
             K=self.K,
             terms=tr.vectors,
             kinds=np.where(tr.kind == "mass", MASS, STIFFNESS).astype(np.int64),
-            T=self.linking(variable=var)[:, idx],
+            T=self._linking_columns(var, idx),
             s=x0_all[idx],
             names=[all_names[m] for m in idx],
             labels=[f"{d} at node {n + 1}" for n, d in self.dof_labels],

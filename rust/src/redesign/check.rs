@@ -53,9 +53,9 @@ pub fn self_check(
         tol,
         ..Default::default()
     };
-    let m2 = &plant.m + term_sum(p.terms, &p.kinds, w, Kind::Mass);
-    let d2 = &plant.d + term_sum(p.terms, &p.kinds, w, Kind::Damping);
-    let k2 = &plant.k + term_sum(p.terms, &p.kinds, w, Kind::Stiffness);
+    let m2 = p.m + term_sum(p.terms, &p.kinds, w, Kind::Mass);
+    let d2 = p.d + term_sum(p.terms, &p.kinds, w, Kind::Damping);
+    let k2 = p.k + term_sum(p.terms, &p.kinds, w, Kind::Stiffness);
     // M' ≻ 0, in the frame where M has unit diagonal.
     let mt = Mat::<f64>::from_fn(nq, nq, |i, j| {
         0.5 * (m2[(i, j)] + m2[(j, i)]) / (sc.coord[i] * sc.coord[j])
@@ -70,8 +70,10 @@ pub fn self_check(
         Err(_) => 0.0,
     };
     // R = B Ga H − [K' D'] − M' acc, nondimensional, per block.
-    let gah = mm(ga, p.h);
-    let bgah = mm(p.b, gah.as_ref());
+    let bgah = match p.h {
+        Some(h) if !crate::structure::is_identity(h) => mm(p.b, mm(ga, h).as_ref()),
+        _ => mm(p.b, ga),
+    };
     let macc = mm(m2.as_ref(), plant.acc.as_ref());
     let mut num = [0.0f64; 2];
     let mut den = [0.0f64; 2];

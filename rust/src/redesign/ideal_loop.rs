@@ -63,27 +63,50 @@ pub fn ideal_loop_with(
     known: Option<MatRef<'_, f64>>,
 ) -> Result<Ideal> {
     let (plant, names) = validate(p, o)?;
-    let x0 = match p.x0 {
-        Some(x0) => x0.to_owned(),
-        None => plant.default_x0(),
-    };
     // Solve in the nondimensional frame x̃ = T_x x (units.rs): Ãcl = T_x Acl T_x⁻¹ is
     // balanced whatever the units of time and of each coordinate, so X = T_x⁻¹ X̃ T_x⁻ᵀ is
-    // as accurate in SI as in unit-sized data.
-    let (coord, omega) = Scales::frame(plant.m.as_ref(), plant.acc.as_ref());
-    let nx = 2 * plant.nq;
+    // as accurate in SI as in unit-sized data. Ãcl is built from acc (Acl = [0 I; acc]) and
+    // handed to the solver, which balances it in place; X̃ is brought back in place.
+    let (coord, omega) = Scales::frame(p.m, plant.acc.as_ref());
+    let nq = plant.nq;
+    let nx = 2 * nq;
     let tx: Vec<f64> = (0..nx)
         .map(|j| 1.0 / Scales::state_factor(&coord, omega, j))
         .collect();
-    let acl_t = Mat::<f64>::from_fn(nx, nx, |i, j| tx[i] * plant.acl[(i, j)] / tx[j]);
-    let x0_t = Mat::<f64>::from_fn(nx, nx, |i, j| tx[i] * x0[(i, j)] * tx[j]);
-    let xt = if let Some(xk) = known {
+    let acl_t = || {
+        Mat::<f64>::from_fn(nx, nx, |i, j| {
+            let a = if i < nq {
+                if j == nq + i { 1.0 } else { 0.0 }
+            } else {
+                plant.acc[(i - nq, j)]
+            };
+            tx[i] * a / tx[j]
+        })
+    };
+    // X̃0 = T_x X0 T_xᵀ; the default X0 = diag(0, M⁻¹M⁻ᵀ) is formed in the frame directly
+    let x0_t = || -> Mat<f64> {
+        match p.x0 {
+            Some(x0) => Mat::<f64>::from_fn(nx, nx, |i, j| tx[i] * x0[(i, j)] * tx[j]),
+            None => {
+                let m2 = mm(plant.minv.as_ref(), plant.minv.as_ref());
+                let mut x0 = Mat::<f64>::zeros(nx, nx);
+                for j in 0..nq {
+                    for i in 0..nq {
+                        let v = 0.5 * (m2[(i, j)] + m2[(j, i)]);
+                        x0[(nq + i, nq + j)] = tx[nq + i] * v * tx[nq + j];
+                    }
+                }
+                x0
+            }
+        }
+    };
+    let mut xt = if let Some(xk) = known {
         check::shape("reuse X", xk, Some(nx), Some(nx))?;
         check::finite("reuse X", xk)?;
         check::symmetric("reuse X", xk)?;
         let xt = Mat::<f64>::from_fn(nx, nx, |i, j| tx[i] * xk[(i, j)] * tx[j]);
         let par = lyapunov::default_parallelism();
-        let res = lyapunov::residual_sym(acl_t.as_ref(), xt.as_ref(), x0_t.as_ref(), par);
+        let res = lyapunov::residual_sym(acl_t().as_ref(), xt.as_ref(), x0_t().as_ref(), par);
         if !(res <= lyapunov::RESIDUAL_TOL) {
             return Err(Error::input(format!(
                 "reuse: the given X does not solve the Lyapunov equation of this ideal closed loop (relative residual {res:.2e} > {:.0e}): it belongs to a different M, D, K, B, G, H or X0",
@@ -91,40 +114,46 @@ pub fn ideal_loop_with(
             )));
         }
         xt
-    } else if o.check_stability {
-        lyapunov::lyap_stable(
-            acl_t.as_ref(),
-            x0_t.as_ref(),
-            "the ideal closed loop A + B·G·H",
-            |abscissa| {
-                format!(
-                    "G: the ideal closed loop (M, D, K, B, G, H) is not asymptotically stable (largest real part of its eigenvalues {abscissa:.4e})"
-                )
-            },
-        )?
     } else {
-        lyapunov::lyap(acl_t.as_ref(), x0_t.as_ref())?
+        let opts = lyapunov::LyapOptions::default();
+        if o.check_stability {
+            lyapunov::lyap_stable_owned(
+                acl_t(),
+                x0_t,
+                "the ideal closed loop A + B·G·H",
+                |abscissa| {
+                    format!(
+                        "G: the ideal closed loop (M, D, K, B, G, H) is not asymptotically stable (largest real part of its eigenvalues {abscissa:.4e})"
+                    )
+                },
+            )?
+        } else {
+            lyapunov::LyapSolver::from_owned(acl_t(), &opts)?
+                .solve_owned(x0_t(), &opts)?
+                .0
+        }
     };
-    drop(acl_t);
-    drop(x0_t);
-    let mut x = Mat::<f64>::from_fn(nx, nx, |i, j| xt[(i, j)] / (tx[i] * tx[j]));
-    drop(xt);
-    drop(x0);
+    for j in 0..nx {
+        for i in 0..nx {
+            xt[(i, j)] /= tx[i] * tx[j];
+        }
+    }
+    let mut x = xt;
     crate::structure::symmetrize(&mut x);
     let r = match p.r {
         Some(r) => r.to_owned(),
         None => Mat::<f64>::identity(p.b.ncols(), p.b.ncols()),
     };
     let (bp, _) = pinv_full_column_rank("B", p.b)?;
-    let h_id = is_identity(p.h);
-    let (hp, y) = if h_id {
-        (None, None)
-    } else {
-        let (hp, _) = pinv_full_row_rank("H", p.h)?;
-        let hx = mm(p.h, x.as_ref());
-        let mut y = mm(hx.as_ref(), p.h.transpose());
-        crate::structure::symmetrize(&mut y);
-        (Some(hp), Some(y))
+    let (hp, y) = match p.h {
+        Some(h) if !is_identity(h) => {
+            let (hp, _) = pinv_full_row_rank("H", h)?;
+            let hx = mm(h, x.as_ref());
+            let mut y = mm(hx.as_ref(), h.transpose());
+            crate::structure::symmetrize(&mut y);
+            (Some(hp), Some(y))
+        }
+        _ => (None, None),
     };
     let mut ideal = Ideal {
         plant,

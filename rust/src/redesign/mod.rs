@@ -99,9 +99,12 @@ pub struct Outcome {
     pub timings: Vec<(&'static str, f64)>,
 }
 
-/// Estimated peak working memory of [`redesign`] in bytes: the Lyapunov solve and the
-/// ideal loop (≈ 16 n_x² doubles), the rows of L in user and scaled units (3 n_t n_x), and
-/// the explicit products or the dense subspace when they are used (≈ 4 n_t² + 3 n_v²).
+/// Estimated peak working memory of [`redesign`] in bytes, n_x = 2n_q states: M⁻¹ and the
+/// acceleration map (¾ n_x²), the Lyapunov solve at its peak (the balanced loop, its Schur
+/// form and vectors, X0, the solve's two n_x × n_x buffers and the congruence's product:
+/// 7 n_x²), X and the outcome's copy of it; the rows of L are an operator over the sparse
+/// terms (the Gram of the acceleration rows, ¼ n_x²). The dense subspace or the explicit
+/// products add the dense scaled terms and rows (n_q n_t + 2 n_t n_x) and ≈ 4 n_t² + 3 n_v².
 pub fn working_memory(p: &Problem<'_>, o: &Options) -> f64 {
     let nq = p.m.nrows() as f64;
     let nx = 2.0 * nq;
@@ -118,9 +121,9 @@ pub fn working_memory(p: &Problem<'_>, o: &Options) -> f64 {
         Strategy::Structured => false,
         Strategy::Auto => !big || subspace::coordinate_selection(p.b).is_none(),
     };
-    let mut doubles = 16.0 * nx * nx + 3.0 * nt * nx;
+    let mut doubles = 7.75 * nx * nx + p.terms.bytes() / 8.0;
     if explicit || dense {
-        doubles += 4.0 * nt * nt + 3.0 * nv * nv;
+        doubles += nq * nt + 2.0 * nt * nx + 4.0 * nt * nt + 3.0 * nv * nv;
     }
     8.0 * doubles
 }
@@ -148,7 +151,7 @@ pub fn redesign_with(
     lap("ideal_loop", &mut timings)?;
     let rows = rows(p, &ideal);
     lap("rows", &mut timings)?;
-    let mut sub = feasible_subspace(p, &rows, o)?;
+    let mut sub = feasible_subspace(p, &rows, &ideal, o)?;
     lap("subspace", &mut timings)?;
     let prod = reduce(p, &ideal, &rows, &mut sub, o)?;
     lap("reduce", &mut timings)?;
@@ -184,7 +187,7 @@ pub fn redesign_with(
     }
     let w = p.link.apply(&g);
     // Ga = G + Â diag(w) Λ   (paper Eq. 24)
-    let ga = p.g.to_owned() + &w_of_all(p, &rows, std::slice::from_ref(&g))[0];
+    let ga = p.g.to_owned() + &w_of_all(p, &rows, &ideal, std::slice::from_ref(&g))[0];
     let rga = mm(ideal.r.as_ref(), ga.as_ref());
     let u = fro_dot(mm(rga.as_ref(), ideal.y()).as_ref(), ga.as_ref());
     let checks = self_check(p, &ideal, &rows, &g, &w, ga.as_ref(), u, u_qp, o.check_tol);
@@ -262,7 +265,7 @@ pub use crate::assembly::PowerQp;
 mod tests {
     use super::*;
     use crate::assembly::Linking;
-    use crate::structure::{Kind, term_sum};
+    use crate::structure::{Kind, Terms, term_sum};
 
     /// The paper's Examples 1 and 2 (Sec. V), lumped: terms = columns of Bk, Bd, Bm.
     fn example(lower_m: [f64; 3], method: Method) -> Outcome {
@@ -279,7 +282,7 @@ mod tests {
         let k = [2.0, 2.0, 4.0, 1.0, 3.0, 1.0].map(|v| v * tau * tau);
         let d = [0.42, 0.22, 1.04, 0.01, 0.03, 0.01].map(|v| v * tau);
         let m = [4.0, 2.0, 10.0];
-        let terms = Mat::<f64>::from_fn(3, 15, |i, t| {
+        let terms_d = Mat::<f64>::from_fn(3, 15, |i, t| {
             if t < 6 {
                 bk[i][t]
             } else if t < 12 {
@@ -302,9 +305,10 @@ mod tests {
             })
             .collect();
         let s: Vec<f64> = k.iter().chain(d.iter()).chain(m.iter()).cloned().collect();
-        let mm_ = term_sum(terms.as_ref(), &kinds, &s, Kind::Mass);
-        let dd = term_sum(terms.as_ref(), &kinds, &s, Kind::Damping);
-        let kk = term_sum(terms.as_ref(), &kinds, &s, Kind::Stiffness);
+        let terms = Terms::from_dense(terms_d.as_ref());
+        let mm_ = term_sum(&terms, &kinds, &s, Kind::Mass);
+        let dd = term_sum(&terms, &kinds, &s, Kind::Damping);
+        let kk = term_sum(&terms, &kinds, &s, Kind::Stiffness);
         let b = Mat::<f64>::from_fn(3, 2, |i, j| if i == j + 1 { 1.0 } else { 0.0 });
         let h = Mat::<f64>::identity(6, 6);
         let gv = [
@@ -319,9 +323,9 @@ mod tests {
             d: dd.as_ref(),
             k: kk.as_ref(),
             b: b.as_ref(),
-            h: h.as_ref(),
+            h: Some(h.as_ref()),
             g: g.as_ref(),
-            terms: terms.as_ref(),
+            terms: &terms,
             kinds,
             link: Linking::identity(15),
             s,

@@ -7,7 +7,7 @@ use super::subspace::{DEFAULT_RANK_TOL, Strategy};
 use crate::assembly::Linking;
 use crate::check;
 use crate::error::{Error, Result};
-use crate::structure::{Kind, Plant, require_spd};
+use crate::structure::{Kind, Plant, Terms, require_spd};
 use faer::MatRef;
 
 /// Problems with at least this many terms take the large-problem strategies under "auto"
@@ -121,10 +121,11 @@ pub struct Problem<'a> {
     pub d: MatRef<'a, f64>,
     pub k: MatRef<'a, f64>,
     pub b: MatRef<'a, f64>,
-    pub h: MatRef<'a, f64>,
+    /// The sensors, n_z × n_x; None: the full state (H = I, never formed).
+    pub h: Option<MatRef<'a, f64>>,
     pub g: MatRef<'a, f64>,
-    /// n_q × n_t: column t is a_t.
-    pub terms: MatRef<'a, f64>,
+    /// n_q × n_t, sparse: column t is a_t.
+    pub terms: &'a Terms,
     pub kinds: Vec<Kind>,
     pub link: Linking,
     /// Current values of the design variables (n_v).
@@ -159,8 +160,17 @@ fn check_vec(name: &str, v: &[f64], n: usize, allow_inf: bool) -> Result<()> {
 pub(super) fn validate(p: &Problem<'_>, o: &Options) -> Result<(Plant, Vec<String>)> {
     let plant = Plant::new(p.m, p.d, p.k, p.b, p.h, p.g)?;
     let nq = plant.nq;
-    check::shape("terms", p.terms, Some(nq), None)?;
-    check::finite("terms", p.terms)?;
+    if p.terms.nrows() != nq {
+        return Err(Error::input(format!(
+            "terms: expected {nq} rows (one per coordinate), found {}",
+            p.terms.nrows()
+        )));
+    }
+    if let Some((i, t, v)) = p.terms.first_non_finite() {
+        return Err(Error::input(format!(
+            "terms: entry ({i}, {t}) is not finite ({v})"
+        )));
+    }
     let nt = p.terms.ncols();
     if p.kinds.len() != nt {
         return Err(Error::input(format!(

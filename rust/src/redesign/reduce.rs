@@ -66,7 +66,7 @@ pub fn reduce(
             let vs: Vec<Vec<f64>> = (0..nf)
                 .map(|k| (0..nv).map(|j| sg[j] * z[(j, k)]).collect())
                 .collect();
-            let ws = w_of_all(p, rows, &vs);
+            let ws = w_of_all(p, rows, ideal, &vs);
             // [R G; R W_1; …; R W_f] · Y in one product (Y is read once, not f + 1 times).
             let nu = p.g.nrows();
             let r = ideal.r.as_ref();
@@ -102,13 +102,20 @@ pub fn reduce(
             })
         }
         _ => {
+            // Λ = L H⁺ dense: the explicit products are for small problems
+            let lr = rows.op(p, ideal).dense(false);
+            let lam = match ideal.hp.as_ref() {
+                Some(hp) => mm(lr.as_ref(), hp.as_ref()),
+                None => lr,
+            };
             let qp = power_qp(
                 rows.ahat.as_ref(),
-                rows.lam(),
+                lam.as_ref(),
                 ideal.y(),
                 ideal.r.as_ref(),
                 p.g,
             );
+            drop(lam);
             let pv = p.link.congruence(qp.p.as_ref());
             drop(qp.p);
             let qv = p.link.apply_t(&qp.q);

@@ -1,86 +1,276 @@
-//! Phase 2, the rows of L: l_tᵀ of every term, Â = B⁺[a_t], Λ = L H⁺, and the
-//! nondimensional frame of the design variables ([`super::units`]).
+//! Phase 2, the rows of L: l_tᵀ of every term, Â = B⁺[a_t], and the nondimensional frame
+//! of the design variables ([`super::units`]).
+//!
+//! The rows are never stored as an n_t × n_x matrix. They have structure:
+//! l_tᵀ = a_tᵀ L_κ is the sparse a_t placed in the position block (stiffness) or the velocity
+//! block (damping), and a_tᵀ acc for a mass term — every mass term of a coordinate shares
+//! that coordinate's row of the ideal acceleration map acc (n_q × n_x). [`RowOp`] gives the
+//! consumers what they need from that operator: inner products of two scaled rows (through
+//! the Gram ãcc ãccᵀ of the scaled acceleration rows, n_q × n_q), single rows, the force map
+//! W(v) = Â diag(T v) Λ, and — for the dense strategies of small problems only — the dense
+//! rows.
 
 use super::ideal_loop::Ideal;
 use super::problem::Problem;
 use super::units::{self, Scales};
 use crate::assembly::mm;
-use faer::{Mat, MatRef};
+use crate::structure::{Kind, Terms};
+use faer::linalg::matmul::matmul;
+use faer::{Accum, Mat, MatRef};
 
-/// Phase 2: rows of L and the nondimensional frame.
+/// Phase 2: Â, the scaled terms' non-zeros, the Gram of the scaled acceleration rows, the
+/// scales.
 pub struct Rows {
-    /// l_tᵀ (n_t × n_x), user units.
-    pub lr: Mat<f64>,
     /// Â = B⁺[a_t] (n_u × n_t).
     pub ahat: Mat<f64>,
-    /// Λ = L H⁺ (n_t × n_z); None when H = I (then Λ = L).
-    lam: Option<Mat<f64>>,
-    /// Non-zeros of each ã_t.
+    /// Non-zeros of each ã_t = S⁻¹a_t.
     pub nz_terms: Vec<Vec<(usize, f64)>>,
-    /// ã = S⁻¹a (n_q × n_t) and l̃ = l T_x⁻¹/ω_c² (n_t × n_x).
-    pub at: Mat<f64>,
-    pub lt: Mat<f64>,
+    /// c_j with l̃_j = l_j c_j over the state ([`Scales::state_factor`]).
+    pub c: Vec<f64>,
+    /// ãcc ãccᵀ (n_q × n_q), ãcc = acc diag(c); 0 × 0 when no term is a mass term.
+    gacc: Mat<f64>,
     pub scales: Scales,
 }
 
+/// The rows l̃_t (nondimensional frame) and l_t (user units) as an operator (module docs).
+pub struct RowOp<'a> {
+    terms: &'a Terms,
+    kinds: &'a [Kind],
+    /// acc in user units (n_q × n_x).
+    acc: MatRef<'a, f64>,
+    c: &'a [f64],
+    gacc: MatRef<'a, f64>,
+}
+
 impl Rows {
-    pub fn lam(&self) -> MatRef<'_, f64> {
-        self.lam.as_ref().unwrap_or(&self.lr).as_ref()
+    /// The row operator of this problem.
+    pub fn op<'a>(&'a self, p: &'a Problem<'_>, ideal: &'a Ideal) -> RowOp<'a> {
+        RowOp {
+            terms: p.terms,
+            kinds: &p.kinds,
+            acc: ideal.plant.acc.as_ref(),
+            c: &self.c,
+            gacc: self.gacc.as_ref(),
+        }
     }
 }
 
-/// Phase 2: l_t, Â, Λ and the scales (coordinates, time, design variables).
+impl RowOp<'_> {
+    fn nq(&self) -> usize {
+        self.acc.nrows()
+    }
+
+    /// Non-zeros (state index, value) of the scaled row of a stiffness or damping term.
+    fn sparse_row(&self, t: usize) -> Vec<(usize, f64)> {
+        let off = if self.kinds[t] == Kind::Damping {
+            self.nq()
+        } else {
+            0
+        };
+        let (ix, vx) = self.terms.col(t);
+        ix.iter()
+            .zip(vx)
+            .map(|(&i, &v)| (off + i, v * self.c[off + i]))
+            .collect()
+    }
+
+    /// l̃_tᵀ l̃_u.
+    pub fn dot(&self, t: usize, u: usize) -> f64 {
+        let (mt, mu) = (self.kinds[t] == Kind::Mass, self.kinds[u] == Kind::Mass);
+        match (mt, mu) {
+            (false, false) => units::sparse_dot(&self.sparse_row(t), &self.sparse_row(u)),
+            (true, true) => {
+                let (it, vt) = self.terms.col(t);
+                let (iu, vu) = self.terms.col(u);
+                let mut s = 0.0;
+                for (&i, &a) in it.iter().zip(vt) {
+                    for (&k, &b) in iu.iter().zip(vu) {
+                        s += a * b * self.gacc[(i, k)];
+                    }
+                }
+                s
+            }
+            _ => {
+                let (m, o) = if mt { (t, u) } else { (u, t) };
+                let (im, vm) = self.terms.col(m);
+                self.sparse_row(o)
+                    .iter()
+                    .map(|&(j, lv)| {
+                        let cj = self.c[j];
+                        let row: f64 = im
+                            .iter()
+                            .zip(vm)
+                            .map(|(&i, &a)| a * self.acc[(i, j)] * cj)
+                            .sum();
+                        row * lv
+                    })
+                    .sum()
+            }
+        }
+    }
+
+    /// The dense scaled row l̃_t (length n_x) into `out`.
+    pub fn row_into(&self, t: usize, out: &mut [f64]) {
+        out.iter_mut().for_each(|x| *x = 0.0);
+        if self.kinds[t] == Kind::Mass {
+            let (ix, vx) = self.terms.col(t);
+            for (j, o) in out.iter_mut().enumerate() {
+                let s: f64 = ix.iter().zip(vx).map(|(&i, &a)| a * self.acc[(i, j)]).sum();
+                *o = s * self.c[j];
+            }
+        } else {
+            for (j, v) in self.sparse_row(t) {
+                out[j] = v;
+            }
+        }
+    }
+
+    /// All rows, dense: l̃ (scaled, n_t × n_x) when `scaled`, else l (user units). For the
+    /// dense subspace strategy and the explicit products of small problems.
+    pub fn dense(&self, scaled: bool) -> Mat<f64> {
+        let (nq, nt) = (self.nq(), self.terms.ncols());
+        let nx = 2 * nq;
+        let mut l = Mat::<f64>::zeros(nt, nx);
+        for t in 0..nt {
+            let (ix, vx) = self.terms.col(t);
+            match self.kinds[t] {
+                Kind::Stiffness => ix.iter().zip(vx).for_each(|(&i, &v)| l[(t, i)] = v),
+                Kind::Damping => ix.iter().zip(vx).for_each(|(&i, &v)| l[(t, nq + i)] = v),
+                Kind::Mass => {
+                    for j in 0..nx {
+                        l[(t, j)] = ix.iter().zip(vx).map(|(&i, &a)| a * self.acc[(i, j)]).sum();
+                    }
+                }
+            }
+        }
+        if scaled {
+            for j in 0..nx {
+                for t in 0..nt {
+                    l[(t, j)] *= self.c[j];
+                }
+            }
+        }
+        l
+    }
+}
+
+/// Phase 2: Â, the scaled terms, the Gram of the scaled acceleration rows, the scales.
 pub fn rows(p: &Problem<'_>, ideal: &Ideal) -> Rows {
     let plant = &ideal.plant;
-    let lr = plant.term_rows(p.terms, &p.kinds);
-    let ahat = mm(ideal.bp.as_ref(), p.terms);
-    let lam = ideal.hp.as_ref().map(|hp| mm(lr.as_ref(), hp.as_ref()));
+    let (nq, nt) = (plant.nq, p.terms.ncols());
+    let nx = 2 * nq;
+    let nu = ideal.bp.nrows();
+    // Â = B⁺ A from the non-zeros of A
+    let mut ahat = Mat::<f64>::zeros(nu, nt);
+    for t in 0..nt {
+        let (ix, vx) = p.terms.col(t);
+        for (&i, &v) in ix.iter().zip(vx) {
+            for r in 0..nu {
+                ahat[(r, t)] += ideal.bp[(r, i)] * v;
+            }
+        }
+    }
     let (coord, omega) = (ideal.coord.clone(), ideal.omega);
-    let at = units::scale_terms(p.terms, &coord);
-    let lt = units::scale_state_rows(lr.as_ref(), &coord, omega);
-    let nz_terms: Vec<Vec<(usize, f64)>> = (0..at.ncols())
+    let c: Vec<f64> = (0..nx)
+        .map(|j| Scales::state_factor(&coord, omega, j))
+        .collect();
+    let nz_terms: Vec<Vec<(usize, f64)>> = (0..nt)
         .map(|t| {
-            (0..at.nrows())
-                .filter_map(|i| {
-                    let v = at[(i, t)];
-                    (v != 0.0).then_some((i, v))
-                })
+            let (ix, vx) = p.terms.col(t);
+            ix.iter()
+                .zip(vx)
+                .map(|(&i, &v)| (i, v / coord[i]))
                 .collect()
         })
         .collect();
-    let var = Scales::variables(&nz_terms, lt.as_ref(), &p.link, &p.s);
-    Rows {
-        lr,
+    let gacc = if p.kinds.contains(&Kind::Mass) {
+        let acc_s = Mat::<f64>::from_fn(nq, nx, |i, j| plant.acc[(i, j)] * c[j]);
+        let mut g = Mat::<f64>::zeros(nq, nq);
+        matmul(
+            g.as_mut(),
+            Accum::Replace,
+            acc_s.as_ref(),
+            acc_s.transpose(),
+            1.0,
+            crate::assembly::par(),
+        );
+        crate::structure::symmetrize(&mut g);
+        g
+    } else {
+        Mat::zeros(0, 0)
+    };
+    let mut out = Rows {
         ahat,
-        lam,
         nz_terms,
-        at,
-        lt,
-        scales: Scales { coord, omega, var },
-    }
+        c,
+        gacc,
+        scales: Scales {
+            coord,
+            omega,
+            var: Vec::new(),
+        },
+    };
+    let var = Scales::variables(&out.nz_terms, &out.op(p, ideal), &p.link, &p.s);
+    out.scales.var = var;
+    out
 }
 
-/// W(v) = Â diag(T v) Λ (n_u × n_z) for a change v of the design variables (user units).
-/// W_k = Â diag(T v_k) Λ for every direction v_k (the rows of one stacked product).
+/// W_k = Â diag(T v_k) Λ (n_u × n_z) for every change v_k of the design variables (user
+/// units), Λ = L H⁺ (L when H = I).
 ///
-/// One GEMM for all directions, with only the terms some direction moves: Λ (n_t × n_z)
-/// is read once, not once per direction (a GEMM with 3 rows per direction would repack it
-/// every time).
-pub(super) fn w_of_all(p: &Problem<'_>, rows: &Rows, vs: &[Vec<f64>]) -> Vec<Mat<f64>> {
+/// From the structure of L: the stiffness and damping terms add Â_t w_t a_tᵀ to the
+/// position or velocity columns, the mass terms C = Σ_t Â_t w_t a_tᵀ (n_u × n_q), times acc
+/// — one product for all directions (acc is read once), then H⁺ once when H is not I.
+pub(super) fn w_of_all(
+    p: &Problem<'_>,
+    rows: &Rows,
+    ideal: &Ideal,
+    vs: &[Vec<f64>],
+) -> Vec<Mat<f64>> {
     let nu = rows.ahat.nrows();
-    let ws: Vec<Vec<f64>> = vs.iter().map(|v| p.link.apply(v)).collect();
-    let nt = ws.first().map_or(0, |w| w.len());
-    let moved: Vec<usize> = (0..nt)
-        .filter(|&t| ws.iter().any(|w| w[t] != 0.0))
-        .collect();
-    let lam = rows.lam();
-    let aw = Mat::<f64>::from_fn(nu * ws.len(), moved.len(), |r, k| {
-        let (dir, i) = (r / nu, r % nu);
-        rows.ahat[(i, moved[k])] * ws[dir][moved[k]]
-    });
-    let lam_moved = Mat::<f64>::from_fn(moved.len(), lam.ncols(), |k, j| lam[(moved[k], j)]);
-    let all = mm(aw.as_ref(), lam_moved.as_ref());
-    (0..ws.len())
+    let nq = ideal.plant.nq;
+    let nx = 2 * nq;
+    let nd = vs.len();
+    let mut wx = Mat::<f64>::zeros(nu * nd, nx);
+    let mut cm = Mat::<f64>::zeros(nu * nd, nq);
+    let mut any_mass = false;
+    for (dir, v) in vs.iter().enumerate() {
+        let w = p.link.apply(v);
+        for (t, &wt) in w.iter().enumerate() {
+            if wt == 0.0 {
+                continue;
+            }
+            let (ix, vx) = p.terms.col(t);
+            let (dst, off) = match p.kinds[t] {
+                Kind::Stiffness => (&mut wx, 0),
+                Kind::Damping => (&mut wx, nq),
+                Kind::Mass => {
+                    any_mass = true;
+                    (&mut cm, 0)
+                }
+            };
+            for (&i, &a) in ix.iter().zip(vx) {
+                for r in 0..nu {
+                    dst[(dir * nu + r, off + i)] += rows.ahat[(r, t)] * wt * a;
+                }
+            }
+        }
+    }
+    if any_mass {
+        matmul(
+            wx.as_mut(),
+            Accum::Add,
+            cm.as_ref(),
+            ideal.plant.acc.as_ref(),
+            1.0,
+            crate::assembly::par(),
+        );
+    }
+    let all = match ideal.hp.as_ref() {
+        Some(hp) => mm(wx.as_ref(), hp.as_ref()),
+        None => wx,
+    };
+    (0..nd)
         .map(|dir| all.as_ref().subrows(dir * nu, nu).to_owned())
         .collect()
 }

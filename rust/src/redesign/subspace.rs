@@ -27,8 +27,9 @@
 
 #![allow(clippy::needless_range_loop)] // index loops over matrix rows read best here
 
+use super::ideal_loop::Ideal;
 use super::problem::{DISPATCH_TERMS, Method, Options, Problem};
-use super::rows::Rows;
+use super::rows::{RowOp, Rows};
 use super::units;
 use crate::assembly::{Linking, constraint_gram};
 use crate::error::{Error, Result};
@@ -98,14 +99,15 @@ impl Info {
 
 /// The constraint's ingredients in the nondimensional frame.
 pub struct Input<'a> {
-    /// ã (n_q × n_t).
-    pub at: MatRef<'a, f64>,
+    /// The terms a_t (user units) and the coordinate scales S (ã = S⁻¹a).
+    pub terms: &'a crate::structure::Terms,
+    pub coord: &'a [f64],
     /// Non-zeros of each ã_t.
     pub nz_terms: &'a [Vec<(usize, f64)>],
     /// Term kinds.
     pub kinds: &'a [crate::structure::Kind],
-    /// l̃ (n_t × n_x).
-    pub lt: MatRef<'a, f64>,
+    /// The rows l̃_t.
+    pub lt: &'a RowOp<'a>,
     /// Orthonormal basis of range(B̃) (n_q × n_u).
     pub ub: MatRef<'a, f64>,
     /// Actuated coordinates when B selects coordinates.
@@ -155,7 +157,10 @@ pub fn feasible(inp: &Input<'_>, strategy: Strategy, rank_tol: f64, par: Par) ->
 }
 
 fn dense(inp: &Input<'_>, rank_tol: f64) -> Result<Subspace> {
-    let ete_t = constraint_gram(inp.at, inp.lt, inp.ub, inp.vh);
+    let at = units::scale_terms(inp.terms, inp.coord);
+    let lt = inp.lt.dense(true);
+    let ete_t = constraint_gram(at.as_ref(), lt.as_ref(), inp.ub, inp.vh);
+    drop((at, lt));
     let ete_v = inp.link.congruence(ete_t.as_ref());
     drop(ete_t);
     let nv = ete_v.nrows();
@@ -206,21 +211,6 @@ fn dense(inp: &Input<'_>, rank_tol: f64) -> Result<Subspace> {
         info,
         ete: Some(ete),
     })
-}
-
-enum Row {
-    Sparse(Vec<(usize, f64)>),
-    Dense(Vec<f64>),
-}
-
-fn dot(a: &Row, b: &Row) -> f64 {
-    match (a, b) {
-        (Row::Sparse(x), Row::Sparse(y)) => super::units::sparse_dot(x, y),
-        (Row::Sparse(x), Row::Dense(y)) | (Row::Dense(y), Row::Sparse(x)) => {
-            x.iter().map(|&(i, v)| v * y[i]).sum()
-        }
-        (Row::Dense(x), Row::Dense(y)) => x.iter().zip(y).map(|(a, b)| a * b).sum(),
-    }
 }
 
 /// Symmetric sparse matrix in compressed columns (full pattern), for products.
@@ -296,9 +286,8 @@ fn merge(mut trip: Vec<(usize, usize, f64)>) -> Vec<(usize, usize, f64)> {
 }
 
 fn structured(inp: &Input<'_>, act: &[bool], rank_tol: f64, par: Par) -> Result<Subspace> {
-    use crate::structure::Kind;
-    let nq = inp.at.nrows();
-    let nt = inp.at.ncols();
+    let nq = inp.terms.nrows();
+    let nt = inp.terms.ncols();
     let nx = 2 * nq;
     let lt = inp.lt;
     // Terms touching each coordinate.
@@ -308,28 +297,21 @@ fn structured(inp: &Input<'_>, act: &[bool], rank_tol: f64, par: Par) -> Result<
             touching[i].push((t, v));
         }
     }
-    let rows: Vec<Row> = (0..nt)
-        .map(|t| match inp.kinds[t] {
-            Kind::Stiffness | Kind::Damping => Row::Sparse(
-                (0..nx)
-                    .filter_map(|j| {
-                        let v = lt[(t, j)];
-                        (v != 0.0).then_some((j, v))
-                    })
-                    .collect(),
-            ),
-            Kind::Mass => Row::Dense((0..nx).map(|j| lt[(t, j)]).collect()),
-        })
-        .collect();
-    // (I − H̃⁺H̃) l̃_t for the terms at actuated coordinates, when H is not square.
-    let mut prow: Vec<Option<Row>> = (0..nt).map(|_| None).collect();
+    // (I − H̃⁺H̃) l̃_t for the terms at actuated coordinates, when H is not square (dense:
+    // only the terms touching an actuated coordinate).
+    let mut prow: Vec<Option<Vec<f64>>> = (0..nt).map(|_| None).collect();
     if let Some(vh) = inp.vh {
+        let mut l = Mat::<f64>::zeros(nx, 1);
+        let mut buf = vec![0.0; nx];
         for i in (0..nq).filter(|&i| act[i]) {
             for &(t, _) in &touching[i] {
                 if prow[t].is_some() {
                     continue;
                 }
-                let l = Mat::from_fn(nx, 1, |j, _| lt[(t, j)]);
+                lt.row_into(t, &mut buf);
+                for j in 0..nx {
+                    l[(j, 0)] = buf[j];
+                }
                 let mut c = Mat::<f64>::zeros(vh.ncols(), 1);
                 matmul(
                     c.as_mut(),
@@ -341,12 +323,11 @@ fn structured(inp: &Input<'_>, act: &[bool], rank_tol: f64, par: Par) -> Result<
                 );
                 let mut pl = Mat::<f64>::zeros(nx, 1);
                 matmul(pl.as_mut(), Accum::Replace, vh, c.as_ref(), 1.0, Par::Seq);
-                prow[t] = Some(Row::Dense(
-                    (0..nx).map(|j| l[(j, 0)] - pl[(j, 0)]).collect(),
-                ));
+                prow[t] = Some((0..nx).map(|j| l[(j, 0)] - pl[(j, 0)]).collect());
             }
         }
     }
+    let dense_dot = |x: &[f64], y: &[f64]| -> f64 { x.iter().zip(y).map(|(a, b)| a * b).sum() };
     // EᵀE over the terms.
     let mut trip: Vec<(usize, usize, f64)> = Vec::new();
     for i in 0..nq {
@@ -355,18 +336,12 @@ fn structured(inp: &Input<'_>, act: &[bool], rank_tol: f64, par: Par) -> Result<
         }
         let list = &touching[i];
         for (x, &(t, at)) in list.iter().enumerate() {
-            let rt = if act[i] {
-                prow[t].as_ref().unwrap_or(&rows[t])
-            } else {
-                &rows[t]
-            };
             for &(s, as_) in &list[..=x] {
-                let rs = if act[i] {
-                    prow[s].as_ref().unwrap_or(&rows[s])
-                } else {
-                    &rows[s]
+                let d = match (act[i], &prow[t], &prow[s]) {
+                    (true, Some(pt), Some(ps)) => dense_dot(pt, ps),
+                    _ => lt.dot(t, s),
                 };
-                let v = at * as_ * dot(rt, rs);
+                let v = at * as_ * d;
                 if v != 0.0 {
                     trip.push((t, s, v));
                     if s != t {
@@ -534,16 +509,22 @@ fn structured(inp: &Input<'_>, act: &[bool], rank_tol: f64, par: Par) -> Result<
 }
 
 /// Phase 3: the feasible subspace in the scaled variables.
-pub fn feasible_subspace(p: &Problem<'_>, rows: &Rows, o: &Options) -> Result<Subspace> {
+pub fn feasible_subspace(
+    p: &Problem<'_>,
+    rows: &Rows,
+    ideal: &Ideal,
+    o: &Options,
+) -> Result<Subspace> {
     let sc = &rows.scales;
     let nq = p.b.nrows();
     let bt = Mat::from_fn(nq, p.b.ncols(), |i, j| p.b[(i, j)] / sc.coord[i]);
     let (_, ub) = pinv_full_column_rank("B", bt.as_ref())?;
-    let vh = if p.h.nrows() < p.h.ncols() {
-        let ht = units::scale_state_rows(p.h, &sc.coord, sc.omega);
-        Some(pinv_full_row_rank("H", ht.as_ref())?.1)
-    } else {
-        None
+    let vh = match p.h {
+        Some(h) if h.nrows() < h.ncols() => {
+            let ht = units::scale_state_rows(h, &sc.coord, sc.omega);
+            Some(pinv_full_row_rank("H", ht.as_ref())?.1)
+        }
+        _ => None,
     };
     let selection = coordinate_selection(p.b);
     let nt = p.terms.ncols();
@@ -563,11 +544,13 @@ pub fn feasible_subspace(p: &Problem<'_>, rows: &Rows, o: &Options) -> Result<Su
             o.method.name()
         )));
     }
+    let op = rows.op(p, ideal);
     let inp = Input {
-        at: rows.at.as_ref(),
+        terms: p.terms,
+        coord: &sc.coord,
         nz_terms: &rows.nz_terms,
         kinds: &p.kinds,
-        lt: rows.lt.as_ref(),
+        lt: &op,
         ub: ub.as_ref(),
         selection: selection.as_deref(),
         vh: vh.as_ref().map(|v| v.as_ref()),

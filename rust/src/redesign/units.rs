@@ -27,7 +27,9 @@
 
 #![allow(clippy::needless_range_loop)] // index loops over matrix rows read best here
 
+use super::rows::RowOp;
 use crate::assembly::Linking;
+use crate::structure::Terms;
 use faer::{Mat, MatRef};
 
 /// The scales of the nondimensional frame (module docs).
@@ -74,11 +76,11 @@ impl Scales {
     }
 
     /// σ_j = 1/‖F̃_j‖_F over the design variables, from the non-zeros of the scaled terms
-    /// ã_t = S⁻¹a_t and the rows l̃_t (n_t × 2n_q): ‖F̃_j‖² = Σ_{t,s} T_tj T_sj (ã_tᵀã_s)(l̃_tᵀl̃_s).
+    /// ã_t = S⁻¹a_t and the rows l̃_t ([`RowOp`]): ‖F̃_j‖² = Σ_{t,s} T_tj T_sj (ã_tᵀã_s)(l̃_tᵀl̃_s).
     /// A variable that moves nothing (‖F̃_j‖ = 0) gets σ_j = max(|s_j|, 1).
     pub fn variables(
         nz: &[Vec<(usize, f64)>],
-        lt: MatRef<'_, f64>,
+        lt: &RowOp<'_>,
         link: &Linking,
         s: &[f64],
     ) -> Vec<f64> {
@@ -87,20 +89,16 @@ impl Scales {
         for &(t, v, x) in &link.entries {
             by_var[v].push((t, x));
         }
-        // Gram entries from the non-zeros of ã_t and from l̃ᵀ (rows of l̃ as contiguous columns)
-        let ltt = lt.transpose().to_owned();
-        let dot_a = |t: usize, u: usize| -> f64 { sparse_dot(&nz[t], &nz[u]) };
-        let dot_l = |t: usize, u: usize| -> f64 {
-            let (x, y) = (ltt.col(t), ltt.col(u));
-            (0..x.nrows()).map(|j| x[j] * y[j]).sum()
-        };
         (0..nv)
             .map(|v| {
                 let list = &by_var[v];
                 let mut f2 = 0.0;
                 for &(t, x) in list {
                     for &(u, y) in list {
-                        f2 += x * y * dot_a(t, u) * dot_l(t, u);
+                        let da = sparse_dot(&nz[t], &nz[u]);
+                        if da != 0.0 {
+                            f2 += x * y * da * lt.dot(t, u);
+                        }
                     }
                 }
                 let f = f2.max(0.0).sqrt();
@@ -131,11 +129,15 @@ pub fn sparse_dot(x: &[(usize, f64)], y: &[(usize, f64)]) -> f64 {
     s
 }
 
-/// ã = S⁻¹ a (n_q × n_t).
-pub fn scale_terms(terms: MatRef<'_, f64>, coord: &[f64]) -> Mat<f64> {
-    Mat::from_fn(terms.nrows(), terms.ncols(), |i, t| {
-        terms[(i, t)] / coord[i]
-    })
+/// ã = S⁻¹ a (n_q × n_t), dense (the dense subspace strategy of small problems).
+pub fn scale_terms(terms: &Terms, coord: &[f64]) -> Mat<f64> {
+    let mut a = terms.to_dense();
+    for t in 0..a.ncols() {
+        for i in 0..a.nrows() {
+            a[(i, t)] /= coord[i];
+        }
+    }
+    a
 }
 
 /// l̃ = l T_x⁻¹ / ω_c² for rows l over the state (n × 2n_q).
