@@ -274,3 +274,125 @@ pub(super) fn w_of_all(
         .map(|dir| all.as_ref().subrows(dir * nu, nu).to_owned())
         .collect()
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::assembly::Linking;
+    use crate::redesign::{Options, ideal_loop};
+    use crate::structure::term_sum;
+
+    /// A 4-mass chain (ground spring at mass 0) with spring, damper and mass terms and one
+    /// collocated PD actuator at mass 3; H = I (None) or a row-permuted full H.
+    fn chain(permuted: bool, f: impl FnOnce(&Problem<'_>)) {
+        let nq = 4;
+        let mut dense = Mat::<f64>::zeros(nq, 3 * nq);
+        let mut kinds = Vec::new();
+        let mut s = Vec::new();
+        for (blk, kind) in [Kind::Stiffness, Kind::Damping, Kind::Mass]
+            .iter()
+            .enumerate()
+        {
+            for e in 0..nq {
+                let t = blk * nq + e;
+                if *kind == Kind::Mass {
+                    dense[(e, t)] = 1.0;
+                } else {
+                    dense[(e, t)] = 1.0;
+                    if e > 0 {
+                        dense[(e - 1, t)] = -1.0;
+                    }
+                }
+                kinds.push(*kind);
+                s.push(match kind {
+                    Kind::Stiffness => 100.0 + 10.0 * e as f64,
+                    Kind::Damping => 0.3 + 0.1 * e as f64,
+                    Kind::Mass => 1.0 + 0.5 * e as f64,
+                });
+            }
+        }
+        let terms = Terms::from_dense(dense.as_ref());
+        let m = term_sum(&terms, &kinds, &s, Kind::Mass);
+        let d = term_sum(&terms, &kinds, &s, Kind::Damping);
+        let k = term_sum(&terms, &kinds, &s, Kind::Stiffness);
+        let b = Mat::<f64>::from_fn(nq, 1, |i, _| if i == 3 { 1.0 } else { 0.0 });
+        let g0 = Mat::<f64>::from_fn(1, 2 * nq, |_, j| match j {
+            3 => -50.0,
+            7 => -5.0,
+            _ => 0.0,
+        });
+        let perm: Vec<usize> = vec![5, 0, 7, 2, 1, 6, 3, 4];
+        let h = Mat::<f64>::from_fn(8, 8, |i, j| if perm[i] == j { 1.0 } else { 0.0 });
+        // G H = g0  ⇔  G = g0 Hᵀ
+        let g = if permuted {
+            Mat::<f64>::from_fn(1, 8, |_, i| g0[(0, perm[i])])
+        } else {
+            g0.clone()
+        };
+        let nt = s.len();
+        let p = Problem {
+            m: m.as_ref(),
+            d: d.as_ref(),
+            k: k.as_ref(),
+            b: b.as_ref(),
+            h: permuted.then(|| h.as_ref()),
+            g: g.as_ref(),
+            terms: &terms,
+            kinds,
+            link: Linking::identity(nt),
+            s,
+            lower: vec![f64::NEG_INFINITY; nt],
+            upper: vec![f64::INFINITY; nt],
+            r: None,
+            x0: None,
+            names: None,
+        };
+        f(&p);
+    }
+
+    #[test]
+    fn row_operator_matches_the_dense_rows() {
+        for permuted in [false, true] {
+            chain(permuted, |p| {
+                let ideal = ideal_loop(p, &Options::default()).unwrap();
+                let r = rows(p, &ideal);
+                let op = r.op(p, &ideal);
+                let lt = op.dense(true);
+                let lr = op.dense(false);
+                let nt = p.terms.ncols();
+                let nx = lt.ncols();
+                let scale = lt.norm_l2().powi(2);
+                let mut buf = vec![0.0; nx];
+                for t in 0..nt {
+                    op.row_into(t, &mut buf);
+                    for j in 0..nx {
+                        assert_eq!(buf[j], lt[(t, j)]);
+                        assert!((lt[(t, j)] - lr[(t, j)] * r.c[j]).abs() <= 1e-15 * scale.sqrt());
+                    }
+                    for u in 0..nt {
+                        let want: f64 = (0..nx).map(|j| lt[(t, j)] * lt[(u, j)]).sum();
+                        let got = op.dot(t, u);
+                        assert!(
+                            (got - want).abs() <= 1e-13 * scale,
+                            "({t},{u}) {got} {want}"
+                        );
+                    }
+                }
+                // W(v) = Â diag(v) Λ, Λ = L H⁺, against the dense product
+                let v: Vec<f64> = (0..nt).map(|t| 0.1 * (t as f64 + 1.0).sin()).collect();
+                let w = &w_of_all(p, &r, &ideal, std::slice::from_ref(&v))[0];
+                let lam = match ideal.hp.as_ref() {
+                    Some(hp) => mm(lr.as_ref(), hp.as_ref()),
+                    None => lr.clone(),
+                };
+                let aw = Mat::<f64>::from_fn(r.ahat.nrows(), nt, |i, t| r.ahat[(i, t)] * v[t]);
+                let want = mm(aw.as_ref(), lam.as_ref());
+                let err = (w - &want).norm_l2();
+                assert!(
+                    err <= 1e-13 * want.norm_l2(),
+                    "permuted {permuted}: {err:e}"
+                );
+            });
+        }
+    }
+}

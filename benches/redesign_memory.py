@@ -1,0 +1,110 @@
+"""Peak memory and time of ``pamix.redesign`` on the 3-D SI space truss, one fresh process
+per size.
+
+    python benches/redesign_memory.py 19 37 74            # cells of space_truss(cells, bays=2)
+    python benches/redesign_memory.py 185 --gemm --out /tmp/mem10k.json
+
+The model: ``generators.space_truss(cells, bays=2)``, aluminium in SI units (E = 70e9,
+rho = 2700, A = 1e-4, lumped mass), Rayleigh damping 2 % on the first and last modes,
+collocated PD actuators in x, y, z at the 3 nodes nearest the tip, areas as design variables
+bounded to [0.5, 2] × their values. ``cells`` = 19, 37, 74, 111, 185 give about 1,000, 2,000,
+4,000, 6,000 and 10,000 states.
+
+Reported per size: the states n, the peak RSS of the redesign above the process's peak before
+it (the interpreter, numpy, pamix and the model already built), that figure in n² doubles
+(8 n² bytes), the wall time and the pipeline's phases, and the self-check. ``--gemm`` times
+one numpy n × n matrix product in the same process, after the redesign (so that its three
+n × n arrays do not raise the baseline), and reports the redesign's time as a multiple of it.
+``--sensors identity`` passes ``H=np.eye(n)`` (recognised as full-state feedback without a
+copy) instead of ``H="full state"``. Output: one JSON line per size on stdout, and the list
+in ``--out`` when given (keep it outside the repository's tracked files).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+
+CHILD = r"""
+import json, resource, sys, time
+import numpy as np, pamix
+from pamix.generators import space_truss, point_actuators
+
+cells, sensors, gemm = int(sys.argv[1]), sys.argv[2], sys.argv[3] == "1"
+geo = space_truss(cells, bays=2)
+truss = pamix.fem.Truss(geo.nodes, geo.members, E=70e9, rho=2700.0, A=1e-4, fixed=geo.fixed,
+                        mass="lumped")
+n = 2 * truss.n_dofs
+D = truss.damping(0.02, modes=(0, -1))
+tip = len(geo.nodes) - 1
+B = point_actuators(truss, [(nd, d) for nd in (tip, tip - 1, tip - 2) for d in (0, 1, 2)])
+E, A, L = 70e9, 1e-4, 1.0
+kp = 0.02 * E * A / L
+kd = 2 * 0.3 * np.sqrt(kp * 2700 * A * L * 2.5)
+G = -np.hstack([kp * B.T, kd * B.T])
+x0 = truss.design_values("area")
+base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+t = time.perf_counter()
+H = "full state" if sensors == "full-state" else np.eye(n)
+res = pamix.redesign(truss, B=B, H=H, G=G, D=D, variables="area", lower=0.5 * x0, upper=2 * x0)
+el = time.perf_counter() - t
+peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+del H
+out = {
+    "states": n,
+    "members": len(geo.members),
+    "terms": int(truss.terms().n_terms),
+    "sensors": sensors,
+    "time_s": round(el, 2),
+    "baseline_mib": round(base),
+    "peak_mib": round(peak),
+    "above_mib": round(peak - base),
+    "n2_doubles": round((peak - base) * 2**20 / 8 / n**2, 2),
+    "timings": {k: round(v, 2) for k, v in res.timings.items()},
+    "reduction_pct": round(100 * (1 - res.U / res.U0), 4),
+    "check": bool(res.check().ok),
+}
+del res
+if gemm:
+    rng = np.random.default_rng(0)
+    a = rng.standard_normal((n, n))
+    b = rng.standard_normal((n, n))
+    t = time.perf_counter()
+    c = a @ b
+    out["gemm_s"] = round(time.perf_counter() - t, 2)
+    out["time_per_gemm"] = round(el / out["gemm_s"], 2)
+    del a, b, c
+print(json.dumps(out))
+"""
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("cells", type=int, nargs="+", help="space_truss cells (19, 37, 74, ...)")
+    ap.add_argument("--sensors", choices=("full-state", "identity"), default="full-state")
+    ap.add_argument("--gemm", action="store_true", help="time one n × n numpy product too")
+    ap.add_argument("--out", help="write the rows as JSON to this file")
+    args = ap.parse_args()
+    rows = []
+    for cells in args.cells:
+        run = subprocess.run(
+            [sys.executable, "-c", CHILD, str(cells), args.sensors, "1" if args.gemm else "0"],
+            capture_output=True,
+            text=True,
+        )
+        if run.returncode != 0:
+            print(run.stderr, file=sys.stderr)
+            return run.returncode
+        row = json.loads(run.stdout.strip().splitlines()[-1])
+        rows.append(row)
+        print(json.dumps(row), flush=True)
+    if args.out:
+        with open(args.out, "w") as fh:
+            json.dump(rows, fh, indent=1)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
