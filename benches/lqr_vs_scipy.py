@@ -8,6 +8,8 @@ Q = I and R = I, and times
 * ``pamix.control.lqr(A, B, Q, R)`` (Hamiltonian sign function, then Newton–Kleinman),
 * with ``--newton`` also ``lqr(..., method="newton")`` (Newton–Kleinman from K₀ = 0),
 * ``scipy.linalg.solve_continuous_are(A, B, Q, R)`` (ordered QZ of the 2n × 2n pencil),
+  or with ``--peer lyap`` one ``pamix.lyap(Aᵀ, Q)`` of the same size (the ratio is then
+  lyap / lqr),
 
 (or, with ``--model truss``, a finite-element truss tower: ‖A‖ ~ 1e8, Q = diag(K, M)),
 and prints the times (steps: sign-function + Newton), the ratio scipy/pamix, the relative gain difference ‖K_pamix − K_scipy‖_F /
@@ -88,6 +90,12 @@ def main() -> None:
         help="damped chain (default) or a finite-element truss tower",
     )
     ap.add_argument(
+        "--peer",
+        choices=["scipy", "lyap"],
+        default="scipy",
+        help="scipy's CARE (default), or one pamix.lyap(A, Q) of the same size",
+    )
+    ap.add_argument(
         "--csv",
         type=Path,
         default=HERE.parent / "bench-results" / "lqr_vs_scipy.csv",
@@ -98,7 +106,7 @@ def main() -> None:
     rows = []
     print(
         f"{'states':>6} {'pamix s':>8} {'steps':>7} {'newton s':>8} {'steps':>5} "
-        f"{'scipy s':>8} {'ratio':>6} {'ΔK rel':>8} {'res pamix':>9} {'res scipy':>9}"
+        f"{args.peer + ' s':>8} {'ratio':>6} {'ΔK rel':>8} {'res pamix':>9} {'res peer':>9}"
     )
     for n in args.sizes:
         make = truss_problem if args.model == "truss" else problem
@@ -115,11 +123,17 @@ def main() -> None:
                 tn, nn = time.perf_counter() - t, rn.iterations
             except pamix.PamixError as e:  # Newton–Kleinman from 0 can fail (cheap control)
                 print(f"   method='newton' failed: {e}", flush=True)
-        t = time.perf_counter()
-        P = sla.solve_continuous_are(A, B, Q, R)
-        ts = time.perf_counter() - t
-        K = np.linalg.solve(R, B.T @ P)
-        dk = float(np.linalg.norm(r.K - K) / np.linalg.norm(K))
+        if args.peer == "lyap":
+            t = time.perf_counter()
+            pamix.lyap(A.T, Q)
+            ts = time.perf_counter() - t
+            P, dk = r.P, float("nan")
+        else:
+            t = time.perf_counter()
+            P = sla.solve_continuous_are(A, B, Q, R)
+            ts = time.perf_counter() - t
+            K = np.linalg.solve(R, B.T @ P)
+            dk = float(np.linalg.norm(r.K - K) / np.linalg.norm(K))
         row = dict(
             model=args.model,
             states=n,
@@ -130,17 +144,18 @@ def main() -> None:
             newton_steps=r.iterations,
             newton_only_s=tn,
             newton_only_steps=nn,
-            scipy_s=ts,
+            peer=args.peer,
+            peer_s=ts,
             ratio=ts / tp,
             gain_rel_diff=dk,
             residual_pamix=care_residual(A, B, Q, R, r.P),
-            residual_scipy=care_residual(A, B, Q, R, P),
+            residual_peer=care_residual(A, B, Q, R, P) if args.peer == "scipy" else float("nan"),
         )
         rows.append(row)
         steps = f"{r.sign_iterations}+{r.iterations}"
         print(
             f"{n:>6} {tp:>8.2f} {steps:>7} {tn:>8.2f} {nn:>5} {ts:>8.2f} {ts / tp:>6.1f} "
-            f"{dk:>8.1e} {row['residual_pamix']:>9.1e} {row['residual_scipy']:>9.1e}",
+            f"{dk:>8.1e} {row['residual_pamix']:>9.1e} {row['residual_peer']:>9.1e}",
             flush=True,
         )
     args.csv.parent.mkdir(parents=True, exist_ok=True)

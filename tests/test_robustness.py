@@ -255,3 +255,137 @@ def test_mcnemar_p_value() -> None:
     rep.discordant = {0.1: (3, 5)}  # 2 · (1 + 8 + 28 + 56) / 256
     assert rep.paired_p_value(0.1) == pytest.approx(2 * 93 / 256)
     assert "McNemar" in rep.table()
+
+
+def _chain_loop(q: int, scale: float, seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A lightly damped chain of q masses (frequencies ~ ``scale``), two forces at the first
+    masses from positions and velocities of the last ones (not collocated), the gain halved
+    until the loop is stable: (A_open, B_s, G H)."""
+    rng = np.random.default_rng(seed)
+    m = 1.0 + 0.5 * rng.random(q)
+    K = scale**2 * (2 * np.eye(q) - np.eye(q, k=1) - np.eye(q, k=-1))
+    D = 0.004 / scale * K + 0.002 * scale * np.diag(m)
+    B = np.zeros((q, 2))
+    B[0, 0] = B[1, 1] = 1.0
+    GH = np.zeros((2, 2 * q))
+    GH[0, q - 1], GH[1, q - 2] = -0.08 * scale**2, -0.05 * scale**2
+    GH[0, 2 * q - 1], GH[1, 2 * q - 2] = -0.05 * scale, 0.03 * scale
+    A, Bs = control.state_space(np.diag(m), D, K, B)
+    while np.linalg.eigvals(A + Bs @ GH).real.max() >= 0:
+        GH *= 0.5
+    return A, Bs, GH
+
+
+def test_transfer_method_agrees_with_the_exact_kronecker_method() -> None:
+    """≤ 20 states: the loop transfer and the Kronecker pencils give the same interval."""
+    cases = []
+    for n in (1, 2, 3):
+        res = pamix.examples.paper_example(n).run()
+        for which in ("original", "redesigned"):
+            p = res.plant(which)
+            A, W = _state_matrices(p.M, p.D, p.K, p.B, p.G, p.H)
+            cases.append((A, W))
+    for q, scale, seed in ((4, 1.0, 0), (6, 50.0, 1), (10, 2e3, 2), (10, 1.0, 3)):
+        A, Bs, GH = _chain_loop(q, scale, seed)
+        cases.append((A, Bs @ GH))
+    finite = 0
+    for A, W in cases:
+        assert A.shape[0] <= EXACT_MAX_STATES
+        exact = stability_interval(A, W, "exact")
+        transfer = stability_interval(A, W, "transfer")
+        for x, y in zip(exact, transfer):
+            if math.isfinite(x) and x > 0:
+                finite += 1
+                assert y == pytest.approx(x, rel=1e-6)
+            else:
+                assert x == y
+    assert finite >= 4  # the comparison is not only of (0, inf)
+
+
+def test_transfer_method_agrees_with_bisection_on_the_spectral_abscissa() -> None:
+    """Larger loops (40–120 states): the interval of the scan + bisection on the spectral
+    abscissa, to 1e-6, in two unit systems (frequencies ~1 and ~3e3 rad/s)."""
+    for q, scale, seed in ((20, 1.0, 4), (60, 3e3, 5)):
+        A, Bs, GH = _chain_loop(q, scale, seed)
+        W = Bs @ GH
+        ref = stability_interval(A, W, "scan")
+        got = stability_interval(A, W, "transfer", B=Bs, C=GH)
+        assert math.isfinite(ref[1])
+        for x, y in zip(ref, got):
+            if math.isfinite(x) and x > 0:
+                assert y == pytest.approx(x, rel=1e-6)
+            else:
+                assert x == y
+        # the same loop on a time scale 1000× slower: the same factors
+        slow = stability_interval(A / 1e3, W / 1e3, "transfer")
+        assert slow == pytest.approx(got, rel=1e-9)
+
+
+def test_fe_monte_carlo_flags_match_numpy_batched_spectra() -> None:
+    """The core's element and gain flags equal numpy's eigenvalues of the same matrices."""
+    from pamix.robustness import _gain_unstable, _unstable_counts
+    from pamix.studies import placement_problems, truss_tower
+    from pamix.sweeps import solve_problem
+
+    truss, D = truss_tower(1, 3)
+    probs, _, _ = placement_problems(truss, D, nodes=[6, 7])
+    res = solve_problem(probs[0])
+    el, w0, _ = _describe(res, "member")
+    p = res.plant("original")
+    rng = np.random.default_rng(11)
+    xi = rng.uniform(-1, 1, (120, el.n_groups))
+    xg = rng.uniform(-1, 1, (120,) + p.G.shape)
+    errs = (0.2, 0.6)
+    got = _unstable_counts(el, w0, xi, errs, p.B, p.G @ p.H, "uniform")
+    A, W = _state_matrices(p.M, p.D, p.K, p.B, p.G, p.H)
+    MB = np.linalg.solve(p.M, p.B)
+    gg = _gain_unstable(A, MB, p.G, p.H, xg, errs)
+    n = p.M.shape[0]
+    for e in errs:
+        Ms, Ds, Ks = el.matrices(w0[None, :] * (1.0 + e * xi[:, el.groups]))
+        low = np.linalg.solve(Ms, (p.B @ p.G @ p.H)[None] - np.concatenate([Ks, Ds], axis=2))
+        As = np.zeros((xi.shape[0], 2 * n, 2 * n))
+        As[:, :n, n:] = np.eye(n)
+        As[:, n:, :] = low
+        lam = np.linalg.eigvals(As)
+        ref = lam.real.max(axis=-1) >= -1e-12 * np.abs(lam).max(axis=-1)
+        assert np.array_equal(got[e], ref)
+        Ag = np.repeat(A[None], xg.shape[0], axis=0)
+        Ag[:, n:, :] += MB[None] @ (p.G[None] * (1 + e * xg)) @ p.H[None]
+        lam = np.linalg.eigvals(Ag)
+        ref = lam.real.max(axis=-1) >= -1e-12 * np.abs(lam).max(axis=-1)
+        assert np.array_equal(gg[e], ref)
+    assert got[0.6].any() or gg[0.6].any()  # something is unstable: the test can fail
+
+
+@pytest.mark.parametrize("geometry", ["frame", "braced"])
+def test_transfer_method_on_example_4(geometry: str) -> None:
+    """Example 4 (36 states, three actuators): eigenvalue curves of L(jω) that move far
+    between two grid frequencies (an unstable window (0.29, 0.40) below the redesigned
+    frame's κ_lo) are followed, and both loops' intervals are the scan's to 1e-6."""
+    from pamix.example4 import build
+    from pamix.sweeps import solve_problem
+
+    ex = build(geometry=geometry)
+    res = solve_problem(
+        dict(model=ex.model, variables="depth", D=ex.D, B=ex.B, H=ex.H, G=ex.G, X0=ex.X0, lower=0.0)
+    )
+    for which in ("original", "redesigned"):
+        p = res.plant(which)
+        A, W = _state_matrices(p.M, p.D, p.K, p.B, p.G, p.H)
+        ref = stability_interval(A, W, "scan")
+        got = stability_interval(A, W, "transfer")
+        for x, y in zip(ref, got):
+            if math.isfinite(x) and x > 0:
+                assert y == pytest.approx(x, rel=1e-6)
+            else:
+                assert x == y
+        # H∞ of the loop (least damping ratio ~1e-3: a sharp peak): not below a fine grid
+        nq = p.M.shape[0]
+        Bw = np.vstack([np.zeros((nq, nq)), np.linalg.inv(p.M)])
+        hinf, wpk = hinf_norm(A + W, Bw)
+        grid = max(
+            np.linalg.svd(np.linalg.solve(1j * w * np.eye(2 * nq) - A - W, Bw), compute_uv=False)[0]
+            for w in np.linspace(0.999 * wpk, 1.001 * wpk, 401)
+        )
+        assert grid <= hinf * (1 + 1e-8) and grid >= hinf * (1 - 1e-6)

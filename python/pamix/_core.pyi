@@ -27,6 +27,11 @@ __all__ = [
     "fem_frame2d",
     "care",
     "lyap_balanced",
+    "eigenvalues",
+    "stability_interval",
+    "stability_interval_w",
+    "element_flags",
+    "gain_flags",
 ]
 
 __version__: str
@@ -140,3 +145,30 @@ def care(
     sign: bool = True,
 ) -> tuple[_F, _F, int, int, float, float, str]:
     """(P, K, iterations, sign_iterations, residual, step, start) of the CARE."""
+
+def eigenvalues(a: _F) -> NDArray[np.complex128]:
+    """Eigenvalues of A without eigenvectors (diagonal balancing, the core's Hessenberg form and QR)."""
+
+def stability_interval(a: _F, b: _F, c: _F, kappa_max: float) -> tuple[float, float, int, int]:
+    """(κ_lo, κ_hi, frequencies, checks): the gain interval of A + κ B C by the loop transfer."""
+
+def stability_interval_w(a: _F, w: _F, kappa_max: float) -> tuple[float, float, int, int]:
+    """``stability_interval`` of A + κ W, W factored by its singular value decomposition."""
+
+def element_flags(
+    vectors: _F,
+    kinds: _I,
+    groups: _I,
+    m_fix: _F,
+    d_fix: _F,
+    k_fix: _F,
+    w: _F,
+    xi: _F,
+    errors: _F,
+    bgh: _F,
+    clip: bool,
+) -> NDArray[np.bool_]:
+    """Unstable flags (levels × samples) of element-error samples."""
+
+def gain_flags(a_open: _F, mb: _F, g: _F, h: _F, xg: _F, errors: _F) -> NDArray[np.bool_]:
+    """Unstable flags (levels × samples) of gain-error samples (xg: samples × m·p)."""

@@ -23,12 +23,19 @@ thread_local! {
     static TOKEN: RefCell<Option<Arc<AtomicBool>>> = const { RefCell::new(None) };
 }
 
-/// Run `f` with `token` as this thread's cancellation token.
+/// Run `f` with `token` as this thread's cancellation token (the previous one is restored
+/// afterwards).
 pub fn with_token<T>(token: Arc<AtomicBool>, f: impl FnOnce() -> T) -> T {
-    TOKEN.with(|t| *t.borrow_mut() = Some(token));
+    let before = TOKEN.with(|t| t.borrow_mut().replace(token));
     let out = f();
-    TOKEN.with(|t| *t.borrow_mut() = None);
+    TOKEN.with(|t| *t.borrow_mut() = before);
     out
+}
+
+/// This thread's cancellation token, for handing on to worker threads with [`with_token`]
+/// (rayon's workers do not inherit it).
+pub fn current() -> Option<Arc<AtomicBool>> {
+    TOKEN.with(|t| t.borrow().clone())
 }
 
 /// `Err(Interrupted)` when this thread's token has been set.

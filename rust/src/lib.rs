@@ -3,6 +3,7 @@
 //! Pure Rust (no Python): `cargo test` exercises everything here. The Python
 //! binding lives in `python.rs` behind the `python` feature.
 
+pub mod analysis;
 pub mod assembly;
 pub mod check;
 pub mod error;

@@ -810,6 +810,172 @@ fn py_lyap_balanced<'py>(
     Ok(to_numpy(py, x.as_ref()))
 }
 
+// ───────────────────────────── analysis: robustness numerics ─────────────────────────────
+
+/// Copy a 1-D numpy array into a Vec.
+fn analysis_vec<T: numpy::Element + Copy>(a: &PyReadonlyArray1<'_, T>) -> Vec<T> {
+    a.as_array().iter().copied().collect()
+}
+
+fn analysis_flags<'py>(py: Python<'py>, f: &[Vec<bool>]) -> Bound<'py, PyArray2<bool>> {
+    let cols = f.first().map_or(0, |r| r.len());
+    numpy::ndarray::Array2::from_shape_fn((f.len(), cols), |(i, j)| f[i][j]).to_pyarray(py)
+}
+
+/// eigenvalues(A) -> complex array: eigenvalues without vectors (balanced, the core's Schur form).
+#[pyfunction]
+#[pyo3(name = "eigenvalues")]
+fn py_eigenvalues<'py>(
+    py: Python<'py>,
+    a: PyReadonlyArray2<'py, f64>,
+) -> PyResult<Bound<'py, numpy::PyArray1<numpy::Complex64>>> {
+    let a = to_mat("A", &a)?;
+    if a.nrows() != a.ncols() {
+        return Err(to_py(
+            py,
+            Error::input(format!(
+                "A: must be square, found shape ({}, {})",
+                a.nrows(),
+                a.ncols()
+            )),
+        ));
+    }
+    let ev = interruptible(py, move || {
+        crate::analysis::eigenvalues(a.as_ref(), crate::lyapunov::default_parallelism())
+    })?;
+    let v: Vec<numpy::Complex64> = ev.iter().map(|z| numpy::Complex64::new(z.0, z.1)).collect();
+    Ok(numpy::PyArray1::from_vec(py, v))
+}
+
+/// stability_interval(A, B, C, kappa_max) -> (lo, hi, frequencies, checks): the gain
+/// interval of A + κ B C by the loop transfer (see rust/src/analysis/gain.rs).
+#[pyfunction]
+#[pyo3(name = "stability_interval")]
+fn py_stability_interval<'py>(
+    py: Python<'py>,
+    a: PyReadonlyArray2<'py, f64>,
+    b: PyReadonlyArray2<'py, f64>,
+    c: PyReadonlyArray2<'py, f64>,
+    kappa_max: f64,
+) -> PyResult<(f64, f64, usize, usize)> {
+    let a = to_mat("A_open", &a)?;
+    let b = to_mat("B", &b)?;
+    let c = to_mat("C", &c)?;
+    let g = interruptible(py, move || {
+        crate::analysis::gain::stability_interval(
+            a.as_ref(),
+            b.as_ref(),
+            c.as_ref(),
+            kappa_max,
+            crate::lyapunov::default_parallelism(),
+        )
+    })?;
+    Ok((g.lo, g.hi, g.frequencies, g.checks))
+}
+
+/// stability_interval_w(A, W, kappa_max) -> (lo, hi, frequencies, checks): as
+/// `stability_interval` with W factored by its SVD.
+#[pyfunction]
+#[pyo3(name = "stability_interval_w")]
+fn py_stability_interval_w<'py>(
+    py: Python<'py>,
+    a: PyReadonlyArray2<'py, f64>,
+    w: PyReadonlyArray2<'py, f64>,
+    kappa_max: f64,
+) -> PyResult<(f64, f64, usize, usize)> {
+    let a = to_mat("A_open", &a)?;
+    let w = to_mat("W", &w)?;
+    let g = interruptible(py, move || {
+        crate::analysis::gain::stability_interval_w(
+            a.as_ref(),
+            w.as_ref(),
+            kappa_max,
+            crate::lyapunov::default_parallelism(),
+        )
+    })?;
+    Ok((g.lo, g.hi, g.frequencies, g.checks))
+}
+
+/// element_flags(vectors, kinds, groups, M_fix, D_fix, K_fix, w, xi, errors, BGH, clip) ->
+/// bool array (levels × samples): which element-error samples are unstable.
+#[pyfunction]
+#[pyo3(name = "element_flags")]
+#[allow(clippy::too_many_arguments)]
+fn py_element_flags<'py>(
+    py: Python<'py>,
+    vectors: PyReadonlyArray2<'py, f64>,
+    kinds: PyReadonlyArray1<'py, i64>,
+    groups: PyReadonlyArray1<'py, i64>,
+    m_fix: PyReadonlyArray2<'py, f64>,
+    d_fix: PyReadonlyArray2<'py, f64>,
+    k_fix: PyReadonlyArray2<'py, f64>,
+    w: PyReadonlyArray1<'py, f64>,
+    xi: PyReadonlyArray2<'py, f64>,
+    errors: PyReadonlyArray1<'py, f64>,
+    bgh: PyReadonlyArray2<'py, f64>,
+    clip: bool,
+) -> PyResult<Bound<'py, PyArray2<bool>>> {
+    let vectors = to_mat("vectors", &vectors)?;
+    let (kinds, groups) = (analysis_vec(&kinds), analysis_vec(&groups));
+    let (m_fix, d_fix, k_fix) = (
+        to_mat("M_fix", &m_fix)?,
+        to_mat("D_fix", &d_fix)?,
+        to_mat("K_fix", &k_fix)?,
+    );
+    let (w, errors) = (analysis_vec(&w), analysis_vec(&errors));
+    let xi = to_mat("xi", &xi)?;
+    let bgh = to_mat("BGH", &bgh)?;
+    let f = interruptible(py, move || {
+        let el = crate::analysis::montecarlo::Elements::new(
+            vectors.as_ref(),
+            &kinds,
+            &groups,
+            m_fix.as_ref(),
+            d_fix.as_ref(),
+            k_fix.as_ref(),
+        )?;
+        crate::analysis::montecarlo::element_flags(
+            &el,
+            &w,
+            xi.as_ref(),
+            &errors,
+            bgh.as_ref(),
+            clip,
+        )
+    })?;
+    Ok(analysis_flags(py, &f))
+}
+
+/// gain_flags(A_open, MB, G, H, xg, errors) -> bool array (levels × samples): which
+/// gain-error samples are unstable; xg is samples × (m·p), each row Ξ_s row-major.
+#[pyfunction]
+#[pyo3(name = "gain_flags")]
+fn py_gain_flags<'py>(
+    py: Python<'py>,
+    a_open: PyReadonlyArray2<'py, f64>,
+    mb: PyReadonlyArray2<'py, f64>,
+    g: PyReadonlyArray2<'py, f64>,
+    h: PyReadonlyArray2<'py, f64>,
+    xg: PyReadonlyArray2<'py, f64>,
+    errors: PyReadonlyArray1<'py, f64>,
+) -> PyResult<Bound<'py, PyArray2<bool>>> {
+    let a = to_mat("A_open", &a_open)?;
+    let (mb, g, h) = (to_mat("MB", &mb)?, to_mat("G", &g)?, to_mat("H", &h)?);
+    let xg = xg.as_array().iter().copied().collect::<Vec<f64>>();
+    let errors = analysis_vec(&errors);
+    let f = interruptible(py, move || {
+        crate::analysis::montecarlo::gain_flags(
+            a.as_ref(),
+            mb.as_ref(),
+            g.as_ref(),
+            h.as_ref(),
+            &xg,
+            &errors,
+        )
+    })?;
+    Ok(analysis_flags(py, &f))
+}
+
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     // faer's own high-level calls (eigendecompositions, QR, SVD, operators) use its global
@@ -830,5 +996,11 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     // control
     m.add_function(wrap_pyfunction!(py_care, m)?)?;
     m.add_function(wrap_pyfunction!(py_lyap_balanced, m)?)?;
+    // analysis
+    m.add_function(wrap_pyfunction!(py_eigenvalues, m)?)?;
+    m.add_function(wrap_pyfunction!(py_stability_interval, m)?)?;
+    m.add_function(wrap_pyfunction!(py_stability_interval_w, m)?)?;
+    m.add_function(wrap_pyfunction!(py_element_flags, m)?)?;
+    m.add_function(wrap_pyfunction!(py_gain_flags, m)?)?;
     Ok(())
 }

@@ -133,21 +133,35 @@ pub fn care_sign(
         }
         let mu = (-logdet / n2 as f64).exp();
         let zi = lu.inverse();
-        // Z⁺ = ½(μZ + Z⁻¹/μ), then its Hamiltonian part [E F; G −Eᵀ] with F, G symmetric.
-        let zn = Mat::from_fn(n2, n2, |i, j| 0.5 * (mu * z[(i, j)] + zi[(i, j)] / mu));
-        let zn = Mat::from_fn(n2, n2, |i, j| match (i < n, j < n) {
-            (true, true) => 0.5 * (zn[(i, j)] - zn[(j + n, i + n)]),
-            (false, false) => 0.5 * (zn[(i, j)] - zn[(j - n, i - n)]),
-            (true, false) => 0.5 * (zn[(i, j)] + zn[(j - n, i + n)]),
-            (false, true) => 0.5 * (zn[(i, j)] + zn[(j + n, i - n)]),
-        });
-        let nz = zn.norm_l2();
+        // Z⁺ = ½(μZ + Z⁻¹/μ), and at once its Hamiltonian part [E F; G −Eᵀ] (F, G
+        // symmetric): entry (i, j) pairs with its partner (j ± n, i ± n) of the same block
+        // structure, with the sign −1 on the diagonal blocks. One pass, also giving the norms.
+        let (half_mu, half_inv) = (0.5 * mu, 0.5 / mu);
+        let raw = |i: usize, j: usize| half_mu * z[(i, j)] + half_inv * zi[(i, j)];
+        let mut zn = Mat::<f64>::zeros(n2, n2);
+        let (mut nz2, mut dz2) = (0.0f64, 0.0f64);
+        for j in 0..n2 {
+            for i in 0..n2 {
+                let (pi, pj, sign) = match (i < n, j < n) {
+                    (true, true) => (j + n, i + n, -1.0),
+                    (false, false) => (j - n, i - n, -1.0),
+                    (true, false) => (j - n, i + n, 1.0),
+                    (false, true) => (j + n, i - n, 1.0),
+                };
+                let v = 0.5 * (raw(i, j) + sign * raw(pi, pj));
+                let d = v - z[(i, j)];
+                nz2 += v * v;
+                dz2 += d * d;
+                zn[(i, j)] = v;
+            }
+        }
+        let nz = nz2.sqrt();
         if !nz.is_finite() {
             return Err(Error::numerical(
                 "sign function of the Hamiltonian: the iterates overflowed",
             ));
         }
-        let change = (&zn - &z).norm_l2() / nz;
+        let change = dz2.sqrt() / nz;
         z = zn;
         // Stop at SIGN_TOL, or at the rounding floor (the change no longer shrinks).
         if change <= SIGN_TOL || (change <= 1e-6 && change >= prev) {

@@ -147,7 +147,7 @@ def lqr(
       selects this.
 
     Every Newton step checks that A − BK is stable (from the Schur form of its Lyapunov
-    solve). Stops when the relative step of P is below ``tol`` (or at the rounding floor)
+    solve), and so is the returned gain's A − BK (its eigenvalues, computed in the core). Stops when the relative step of P is below ``tol`` (or at the rounding floor)
     and checks the relative CARE residual (≤ ``residual_tol``, default 1e-9, else
     :class:`ConvergenceError`; very ill-conditioned problems, e.g. ‖Q‖/‖R‖ ≥ 1e10, can need
     a looser one) and that the returned K stabilises A − BK (else :class:`ConvergenceError`).
@@ -211,7 +211,8 @@ def lqr(
             f"Newton steps (stalled at the rounding floor, step {step:.1e}: an ill-conditioned "
             "problem; a larger residual_tol accepts this P)"
         )
-    ev = np.linalg.eigvals(a - b @ K)
+    # the closed loop's spectrum in the core (eigenvalues without vectors)
+    ev = _core.eigenvalues(a - b @ K) if n else np.zeros(0, dtype=complex)
     abscissa = float(np.max(ev.real)) if n else -np.inf
     if not abscissa < 0:
         raise ConvergenceError(

@@ -22,9 +22,15 @@ Gain margin
     :math:`(-A_{open}, W)` (crossing at 0) or of :math:`(-(A_{open}\oplus A_{open}),
     W \oplus W)` (a pair :math:`\pm j\omega`; :math:`\oplus` the Kronecker sum,
     :math:`W = B_sGH`), and stability is checked between consecutive candidates; above
-    that size, a geometric scan (ratio :data:`SCAN_RATIO`) refined by bisection to
-    :math:`10^{-10}` relative (an instability window narrower than the scan step can be
-    missed).
+    that size, by the loop transfer :math:`L(j\omega) = GH(j\omega I - A_{open})^{-1}B_s`
+    (m × m, m actuators): κ is on the stability boundary iff 1/κ is a real eigenvalue of
+    :math:`L(j\omega)` (or of L(0)). One Hessenberg reduction of :math:`A_{open}`, then
+    O(n²m) per frequency on a grid that resolves every open-loop pole; each sign change of
+    the imaginary part of an eigenvalue curve is refined to rounding level and stability is
+    checked between consecutive candidates, in the core (``rust/src/analysis/gain.rs``; an
+    instability window narrower than the grid's resolution of a curve can be missed).
+    ``method="scan"`` keeps the former geometric scan (ratio :data:`SCAN_RATIO`, bisection
+    to :math:`10^{-10}` relative) as an independent check.
 
 Unstable fraction under element errors (Monte-Carlo)
     Every element value :math:`v_e` (lumped: each spring k, damper d, mass m; FE: each
@@ -33,7 +39,9 @@ Unstable fraction under element errors (Monte-Carlo)
     independent, uniform on [−1, 1] (``distribution="uniform"``, default: the relative error
     is at most :math:`\epsilon`) or standard normal (``"normal"``: :math:`\epsilon` is the
     standard deviation; factors are clipped at 0). The controller (G or Ga) is kept, the
-    perturbed closed loop's eigenvalues computed, and a sample counts as unstable when its
+    perturbed closed loop's eigenvalues computed (in the core, without eigenvectors, the
+    samples in parallel; the flags do not depend on the number of threads), and a sample
+    counts as unstable when its
     spectral abscissa is :math:`\ge -10^{-12}\rho` (ρ its spectral radius). The same
     :math:`\xi` (one draw of ``samples`` × elements from ``numpy.random.default_rng(seed)``)
     is used for every error level and for both loops (common random numbers): the
@@ -72,6 +80,7 @@ from typing import Any
 
 import numpy as np
 
+from .. import _core
 from ..errors import InputError
 from ..models.base import first_order
 from ..models.lumped import LumpedStructure
@@ -97,7 +106,8 @@ EXACT_MAX_STATES: int = 20
 SCAN_RATIO: float = 1.01
 #: A matrix is stable iff its spectral abscissa < −STAB_TOL · spectral radius.
 STAB_TOL: float = 1e-12
-_CHUNK = 250
+#: Poles whose frequencies start the H∞ iteration (this many least damped, this many slowest).
+_HINF_START: int = 8
 
 
 @contextlib.contextmanager
@@ -127,8 +137,12 @@ def _state_matrices(
 
 def _abscissa(A: np.ndarray) -> np.ndarray:
     """Spectral abscissa of one matrix or of a stack, relative-tolerance aware: returns
-    max Re λ + STAB_TOL·ρ (so that ``< 0`` means stable)."""
-    lam = np.linalg.eigvals(A)
+    max Re λ + STAB_TOL·ρ (so that ``< 0`` means stable). One matrix: the core's
+    eigenvalues; a stack: numpy's."""
+    A = np.asarray(A, dtype=float)
+    lam = _core.eigenvalues(A) if A.ndim == 2 else np.linalg.eigvals(A)
+    if lam.shape[-1] == 0:
+        return np.full(A.shape[:-2], -np.inf)
     return lam.real.max(axis=-1) + STAB_TOL * np.abs(lam).max(axis=-1)
 
 
@@ -137,15 +151,22 @@ def _is_stable(A: np.ndarray) -> bool:
 
 
 def stability_interval(
-    A_open: np.ndarray, W: np.ndarray, method: str = "auto"
+    A_open: np.ndarray,
+    W: np.ndarray,
+    method: str = "auto",
+    *,
+    B: np.ndarray | None = None,
+    C: np.ndarray | None = None,
 ) -> tuple[float, float]:
     r"""The largest interval :math:`(\kappa_{lo}, \kappa_{hi}) \ni 1` of factors
     :math:`\kappa \ge 0` on which :math:`A_{open} + \kappa W` is asymptotically stable.
 
-    ``method``: "exact" (Kronecker pencils, see the module docstring), "scan" (geometric
-    scan + bisection) or "auto" (exact up to :data:`EXACT_MAX_STATES` states). Both search
-    :math:`[1/K, K]`, K = :data:`KAPPA_MAX`: κ_lo = 0 when every κ in [1/K, 1] is stable,
-    κ_hi = inf when every κ in [1, K] is.
+    ``method``: "exact" (Kronecker pencils, see the module docstring), "transfer" (the
+    loop transfer L(jω), in the core), "scan" (geometric scan + bisection) or "auto" (exact
+    up to :data:`EXACT_MAX_STATES` states, else transfer). All search :math:`[1/K, K]`,
+    K = :data:`KAPPA_MAX`: κ_lo = 0 when every κ in [1/K, 1] is stable, κ_hi = inf when
+    every κ in [1, K] is. ``B`` and ``C`` (optional): factors W = B C (B_s and G H); without
+    them the transfer method factors W by its singular value decomposition.
 
     Raises
     ------
@@ -158,12 +179,20 @@ def stability_interval(
     if not _is_stable(A_open + W):
         raise InputError("W: the nominal loop A_open + W is not asymptotically stable")
     if method == "auto":
-        method = "exact" if n <= EXACT_MAX_STATES else "scan"
+        method = "exact" if n <= EXACT_MAX_STATES else "transfer"
     if method == "exact":
         return _interval_exact(A_open, W)
+    if method == "transfer":
+        if B is not None and C is not None:
+            lo, hi, _, _ = _core.stability_interval(
+                A_open, np.asarray(B, dtype=float), np.asarray(C, dtype=float), KAPPA_MAX
+            )
+        else:
+            lo, hi, _, _ = _core.stability_interval_w(A_open, W, KAPPA_MAX)
+        return float(lo), float(hi)
     if method == "scan":
         return _interval_scan(A_open, W)
-    raise InputError(f"method: expected 'auto', 'exact' or 'scan', got {method!r}")
+    raise InputError(f"method: expected 'auto', 'exact', 'transfer' or 'scan', got {method!r}")
 
 
 def _real_pencil_eigs(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -263,10 +292,16 @@ def hinf_norm(A: np.ndarray, Bw: np.ndarray, rtol: float = 1e-9) -> tuple[float,
     r""":math:`H_\infty` norm of :math:`(sI - A)^{-1} B_w` (C = I, A stable) and the peak
     frequency (rad/s), by the Hamiltonian iteration of Bruinsma & Steinbuch (1990): γ is a
     singular value at frequency ω iff :math:`[A, B_wB_w^T/\gamma^2; -I, -A^T]` has the
-    eigenvalue jω. Relative accuracy ``rtol`` (in γ)."""
+    eigenvalue jω. Relative accuracy ``rtol`` (in γ). The first lower bound is the largest
+    gain at ω = 0 and at the frequencies of the :data:`_HINF_START` least damped and the
+    :data:`_HINF_START` slowest poles (the iteration converges from any lower bound; a good one
+    saves Hamiltonian eigenvalue computations)."""
     n = A.shape[0]
-    lam = np.linalg.eigvals(A)
-    cand = np.unique(np.concatenate([[0.0], np.abs(lam.imag), np.abs(lam)]))
+    lam = _core.eigenvalues(A)
+    mag = np.abs(lam)
+    zeta = -lam.real / np.maximum(mag, 1e-300)
+    pick = np.concatenate([np.argsort(zeta)[:_HINF_START], np.argsort(mag)[:_HINF_START]])
+    cand = np.unique(np.concatenate([[0.0], np.abs(lam.imag[pick]), mag[pick]]))
     vals = [_sigma_max(A, Bw, w) for w in cand]
     j = int(np.argmax(vals))
     lb, wpk = vals[j], float(cand[j])
@@ -274,7 +309,7 @@ def hinf_norm(A: np.ndarray, Bw: np.ndarray, rtol: float = 1e-9) -> tuple[float,
     for _ in range(100):
         g = (1.0 + 2.0 * rtol) * lb
         Hm = np.block([[A, BB / g**2], [-np.eye(n), -A.T]])
-        ev = np.linalg.eigvals(Hm)
+        ev = _core.eigenvalues(Hm)
         scale = max(1.0, float(np.abs(ev).max()))
         im = np.sort(ev.imag[(np.abs(ev.real) <= 1e-8 * scale) & (ev.imag >= 0)])
         if im.size < 2:
@@ -608,27 +643,19 @@ def _unstable_counts(
     GH: np.ndarray,
     distribution: str,
 ) -> dict[float, np.ndarray]:
-    """Per error level, the boolean vector of unstable samples."""
-    S = xi.shape[0]
-    n = el.vectors.shape[0]
-    out: dict[float, np.ndarray] = {}
-    BGH = B @ GH
-    for e in errors:
-        flags = np.empty(S, dtype=bool)
-        for s0 in range(0, S, _CHUNK):
-            fac = 1.0 + e * xi[s0 : s0 + _CHUNK][:, el.groups]
-            if distribution == "normal":
-                fac = np.maximum(fac, 0.0)
-            Ms, Ds, Ks = el.matrices(w[None, :] * fac)
-            rhs = BGH[None] - np.concatenate([Ks, Ds], axis=2)
-            low = np.linalg.solve(Ms, rhs)
-            m = low.shape[0]
-            A = np.zeros((m, 2 * n, 2 * n))
-            A[:, :n, n:] = np.eye(n)
-            A[:, n:, :] = low
-            flags[s0 : s0 + m] = _abscissa(A) >= 0
-        out[float(e)] = flags
-    return out
+    """Per error level, the boolean vector of unstable samples (in the core, in parallel)."""
+    flags = _core.element_flags(
+        np.ascontiguousarray(el.vectors, dtype=float),
+        np.ascontiguousarray(el.kinds, dtype=np.int64),
+        np.ascontiguousarray(el.groups, dtype=np.int64),
+        *(np.asarray(f, dtype=float) for f in el.fixed),
+        np.asarray(w, dtype=float),
+        np.asarray(xi, dtype=float),
+        np.asarray(errors, dtype=float),
+        np.asarray(B @ GH, dtype=float),
+        distribution == "normal",
+    )
+    return {float(e): flags[k] for k, e in enumerate(errors)}
 
 
 def _gain_unstable(
@@ -639,19 +666,18 @@ def _gain_unstable(
     xg: np.ndarray,
     errors: Sequence[float],
 ) -> dict[float, np.ndarray]:
-    """Per error level, which samples of A + [0; M⁻¹B] (G ∘ (1 + ε Ξ)) H are unstable."""
+    """Per error level, which samples of A + [0; M⁻¹B] (G ∘ (1 + ε Ξ)) H are unstable (in
+    the core, in parallel)."""
     S = xg.shape[0]
-    n = A.shape[0] // 2
-    out: dict[float, np.ndarray] = {}
-    for e in errors:
-        flags = np.empty(S, dtype=bool)
-        for s0 in range(0, S, _CHUNK):
-            Gs = G[None] * (1.0 + e * xg[s0 : s0 + _CHUNK])
-            As = np.repeat(A[None], Gs.shape[0], axis=0)
-            As[:, n:, :] += MB[None] @ Gs @ H[None]
-            flags[s0 : s0 + Gs.shape[0]] = _abscissa(As) >= 0
-        out[float(e)] = flags
-    return out
+    flags = _core.gain_flags(
+        A,
+        np.asarray(MB, dtype=float),
+        np.asarray(G, dtype=float),
+        np.asarray(H, dtype=float),
+        np.ascontiguousarray(xg, dtype=float).reshape(S, -1),
+        np.asarray(errors, dtype=float),
+    )
+    return {float(e): flags[k] for k, e in enumerate(errors)}
 
 
 def robustness(
@@ -681,7 +707,7 @@ def robustness(
         ξ uniform on [−1, 1] (errors at most ε) or standard normal (ε = standard deviation).
     group : {"term", "member"}
         FE models: one random factor per elementary term, or per member and kind.
-    gain_method : {"auto", "exact", "scan"}
+    gain_method : {"auto", "exact", "transfer", "scan"}
         See :func:`stability_interval`.
     model : optional
         The structure that was redesigned (default ``res._original``); needed for results
@@ -711,8 +737,10 @@ def robustness(
         raise InputError(f"errors: each relative error level must lie in (0, 1), got {errors!r}")
     if distribution not in ("uniform", "normal"):
         raise InputError(f"distribution: expected 'uniform' or 'normal', got {distribution!r}")
-    if gain_method not in ("auto", "exact", "scan"):
-        raise InputError(f"gain_method: expected 'auto', 'exact' or 'scan', got {gain_method!r}")
+    if gain_method not in ("auto", "exact", "transfer", "scan"):
+        raise InputError(
+            f"gain_method: expected 'auto', 'exact', 'transfer' or 'scan', got {gain_method!r}"
+        )
     el, w_before, w_after = _describe(res, group, model)
     p0, p1 = res.plant("original"), res.plant("redesigned")
     rng = np.random.default_rng(seed)
@@ -737,10 +765,12 @@ def robustness(
             A, W = _state_matrices(p.M, p.D, p.K, p.B, p.G, p.H)
             loops.append((A, W))
             Acl = A + W
-            interval = stability_interval(A, W, gain_method)
+            MB = np.linalg.solve(p.M, p.B)
+            Bs = np.vstack([np.zeros_like(MB), MB])
+            interval = stability_interval(A, W, gain_method, B=Bs, C=p.G @ p.H)
             fl = _unstable_counts(el, w, xi, errs, p.B, p.G @ p.H, distribution)
             flags.append(fl)
-            fg = _gain_unstable(A, np.linalg.solve(p.M, p.B), p.G, p.H, xg, errs)
+            fg = _gain_unstable(A, MB, p.G, p.H, xg, errs)
             gflags.append(fg)
             Bw_own = first_order(p.M, p.D, p.K)[1]
             hinf, wpk = hinf_norm(Acl, Bw_ideal)
@@ -756,8 +786,8 @@ def robustness(
                     hinf_frequency=wpk,
                     h2_own_mass=h2_norm(Acl, Bw_own),
                     hinf_own_mass=hinf_norm(Acl, Bw_own)[0],
-                    abscissa=float(np.linalg.eigvals(Acl).real.max()),
-                    open_loop_abscissa=float(np.linalg.eigvals(A).real.max()),
+                    abscissa=float(_core.eigenvalues(Acl).real.max()),
+                    open_loop_abscissa=float(_core.eigenvalues(A).real.max()),
                     gain_unstable_count={e: int(fg[e].sum()) for e in errs},
                 )
             )

@@ -1,0 +1,620 @@
+//! The stability interval of a gain factor: the largest (κ_lo, κ_hi) ∋ 1 on which
+//! A(κ) = A_open + κ B C is asymptotically stable, by the loop transfer
+//! L(jω) = C (jωI − A_open)⁻¹ B (m × m).
+//!
+//! A(κ) has the eigenvalue jω iff det(I − κ L(jω)) = 0, i.e. iff 1/κ is a real eigenvalue
+//! of L(jω) (ω = 0: a real eigenvalue of A(κ) through the origin). After one balancing and
+//! Hessenberg reduction A_open = Q H Qᵀ, each frequency costs one complex Hessenberg solve,
+//! O(n² m). The eigenvalue curves of L(jω), ω ≥ 0, are followed on a grid that resolves
+//! every open-loop pole p = σ + jμ (points at μ + c·|σ|, c up to ±8, where the curves turn
+//! fastest) on a geometric background grid, each interval halved until every curve moves by
+//! at most a fifth of its modulus from one point to the next (so that the eigenvalues of
+//! neighbouring points are matched to the right curves); where the imaginary part of a curve changes sign
+//! the crossing frequency is found to rounding level (Illinois regula falsi on Im r(ω)) and
+//! gives the candidate κ = 1/Re r. Stability is constant between consecutive candidates, so
+//! walking outwards from κ = 1 the first candidate beyond which A(κ) is unstable (checked by
+//! its eigenvalues) is the boundary; candidates that do not change stability (touches,
+//! curves swapped between grid points) cost one check each. An unstable window narrower than
+//! the grid's resolution of a curve can be missed.
+
+use super::{par_map, stability_margin};
+use crate::check;
+use crate::error::{Error, Result};
+use faer::{Mat, MatRef, Par, c64};
+
+/// Points per decade of the background grid.
+const PER_DECADE: f64 = 40.0;
+/// Offsets c of the grid points μ + c·|σ| around each open-loop pole σ + jμ.
+const POLE_OFFSETS: [f64; 15] = [
+    -8.0, -4.0, -2.5, -1.5, -1.0, -0.5, -0.25, 0.0, 0.25, 0.5, 1.0, 1.5, 2.5, 4.0, 8.0,
+];
+/// Between consecutive frequencies every eigenvalue curve of L moves by at most this fraction
+/// of its modulus (else the interval is halved), so that curves are matched correctly.
+const STEP_MAX: f64 = 0.2;
+/// Most halvings of one grid interval.
+const DEPTH_MAX: usize = 16;
+/// Most regula-falsi steps per crossing.
+const REFINE_MAX: usize = 100;
+
+/// The stability interval and how it was found.
+#[derive(Debug, Clone)]
+pub struct GainInterval {
+    /// κ_lo (0: stable on all of [1/κ_max, 1]).
+    pub lo: f64,
+    /// κ_hi (∞: stable on all of [1, κ_max]).
+    pub hi: f64,
+    /// Frequencies at which L(jω) was evaluated (grid and subdivisions, without the
+    /// refinement of the crossings).
+    pub frequencies: usize,
+    /// Candidate factors κ in [1/κ_max, κ_max], sorted.
+    pub candidates: Vec<f64>,
+    /// Stability checks (eigenvalue computations of A(κ)) made.
+    pub checks: usize,
+}
+
+/// L(jω) = C (jωI − H)⁻¹ B for upper Hessenberg H (the balanced, reduced A_open).
+struct Transfer {
+    h: Mat<f64>,
+    b: Mat<f64>,
+    c: Mat<f64>,
+}
+
+impl Transfer {
+    /// The eigenvalues of L(jω); None when jωI − H is singular (ω at an undamped pole).
+    /// `work`: n·n complex scratch (row-major jωI − H; entries below the subdiagonal are
+    /// never read, so only the Hessenberg part is written).
+    fn eig(&self, w: f64, work: &mut Vec<c64>) -> Option<Vec<c64>> {
+        let n = self.h.nrows();
+        let m = self.b.ncols();
+        let zero = c64::new(0.0, 0.0);
+        if work.len() != n * n {
+            work.clear();
+            work.resize(n * n, zero);
+        }
+        for j in 0..n {
+            let col = self.h.col(j);
+            for i in 0..(j + 2).min(n) {
+                work[i * n + j] = c64::new(-col[i], if i == j { w } else { 0.0 });
+            }
+        }
+        // y: n × m row-major
+        let mut y: Vec<c64> = (0..n * m)
+            .map(|k| c64::new(self.b[(k / m, k % m)], 0.0))
+            .collect();
+        // Gaussian elimination with partial pivoting (rows k, k + 1 only)
+        for k in 0..n.saturating_sub(1) {
+            let (p, s) = (work[k * n + k], work[(k + 1) * n + k]);
+            if s.norm_sqr() > p.norm_sqr() {
+                for j in k..n {
+                    work.swap(k * n + j, (k + 1) * n + j);
+                }
+                for r in 0..m {
+                    y.swap(k * m + r, (k + 1) * m + r);
+                }
+            }
+            let piv = work[k * n + k];
+            if piv == zero {
+                return None;
+            }
+            let l = work[(k + 1) * n + k] / piv;
+            if l != zero {
+                let (top, bot) = work.split_at_mut((k + 1) * n);
+                let (rk, rk1) = (&top[k * n + k + 1..k * n + n], &mut bot[k + 1..n]);
+                for (x, &v) in rk1.iter_mut().zip(rk) {
+                    *x -= l * v;
+                }
+                for r in 0..m {
+                    let v = y[k * m + r];
+                    y[(k + 1) * m + r] -= l * v;
+                }
+            }
+        }
+        // back substitution with the upper triangle, row by row
+        let mut acc = vec![zero; m];
+        for i in (0..n).rev() {
+            let d = work[i * n + i];
+            if d == zero || !d.is_finite() {
+                return None;
+            }
+            acc.copy_from_slice(&y[i * m..(i + 1) * m]);
+            let row = &work[i * n + i + 1..i * n + n];
+            for (off, &u) in row.iter().enumerate() {
+                let yj = &y[(i + 1 + off) * m..(i + 2 + off) * m];
+                for (a, &v) in acc.iter_mut().zip(yj) {
+                    *a -= u * v;
+                }
+            }
+            let inv = d.inv();
+            for (r, a) in acc.iter().enumerate() {
+                y[i * m + r] = a * inv;
+            }
+        }
+        let l = Mat::<c64>::from_fn(m, m, |r, s| {
+            (0..n).fold(zero, |acc, k| acc + self.c[(r, k)] * y[k * m + s])
+        });
+        let ev = small_eigenvalues(&l)?;
+        ev.iter().all(|z| z.is_finite()).then_some(ev)
+    }
+}
+
+/// Eigenvalues of a small complex matrix (closed forms for m ≤ 2).
+fn small_eigenvalues(l: &Mat<c64>) -> Option<Vec<c64>> {
+    match l.nrows() {
+        0 => Some(Vec::new()),
+        1 => Some(vec![l[(0, 0)]]),
+        2 => {
+            let (a, b, c, d) = (l[(0, 0)], l[(0, 1)], l[(1, 0)], l[(1, 1)]);
+            let half = (a + d) * 0.5;
+            let disc = ((a - d) * 0.5 * ((a - d) * 0.5) + b * c).sqrt();
+            let r1 = if (half + disc).norm() >= (half - disc).norm() {
+                half + disc
+            } else {
+                half - disc
+            };
+            // the smaller root from the determinant (no cancellation)
+            let det = a * d - b * c;
+            let r2 = if r1.norm() > 0.0 {
+                det / r1
+            } else {
+                half - disc
+            };
+            Some(vec![r1, r2])
+        }
+        _ => l.eigenvalues().ok(),
+    }
+}
+
+/// Greedy matching: `next` reordered so that next[i] is the nearest unused value to prev[i].
+fn matched(prev: &[c64], next: &[c64]) -> Vec<c64> {
+    let mut used = vec![false; next.len()];
+    let mut pairs: Vec<(f64, usize, usize)> = Vec::with_capacity(prev.len() * next.len());
+    for (i, p) in prev.iter().enumerate() {
+        for (j, q) in next.iter().enumerate() {
+            pairs.push(((p - q).norm(), i, j));
+        }
+    }
+    pairs.sort_by(|x, y| x.0.total_cmp(&y.0));
+    let mut out = vec![c64::new(f64::NAN, f64::NAN); prev.len()];
+    let mut done = vec![false; prev.len()];
+    for (_, i, j) in pairs {
+        if !done[i] && !used[j] {
+            out[i] = next[j];
+            done[i] = true;
+            used[j] = true;
+        }
+    }
+    out
+}
+
+fn nearest(values: &[c64], to: c64) -> c64 {
+    values
+        .iter()
+        .copied()
+        .min_by(|x, y| (x - to).norm().total_cmp(&(y - to).norm()))
+        .unwrap_or(c64::new(f64::NAN, f64::NAN))
+}
+
+/// The grid: 0, the geometric background over the poles' range, and points around every
+/// lightly damped pole.
+fn grid(poles: &[(f64, f64)]) -> Vec<f64> {
+    let mags: Vec<f64> = poles
+        .iter()
+        .map(|p| p.0.hypot(p.1))
+        .filter(|&r| r > 0.0)
+        .collect();
+    let lo = mags.iter().copied().fold(f64::INFINITY, f64::min);
+    let hi = mags.iter().copied().fold(0.0, f64::max);
+    let mut w = vec![0.0];
+    if lo.is_finite() && hi > 0.0 {
+        let (a, b) = ((1e-3 * lo).log10(), (1e2 * hi).log10());
+        let steps = ((b - a) * PER_DECADE).ceil() as usize;
+        w.extend((0..=steps).map(|k| 10f64.powf(a + (b - a) * k as f64 / steps as f64)));
+    }
+    for &(re, im) in poles {
+        if im > 0.0 {
+            let width = re.abs().max(1e-9 * im);
+            w.extend(
+                POLE_OFFSETS
+                    .iter()
+                    .map(|c| im + c * width)
+                    .filter(|&x| x > 0.0 && (re != 0.0 || (x - im).abs() > 1e-14 * im)),
+            );
+        }
+    }
+    w.retain(|x| x.is_finite() && *x >= 0.0);
+    w.sort_by(f64::total_cmp);
+    w.dedup_by(|a, b| (*a - *b).abs() <= 1e-15 * b.abs());
+    w
+}
+
+/// Points strictly between `a` and `b` (in order) at which every eigenvalue curve moves by at
+/// most [`STEP_MAX`] of its size from one point to the next (curves below `floor` in modulus
+/// are not followed), by bisection of the interval, at most [`DEPTH_MAX`] times.
+fn subdivide(
+    t: &Transfer,
+    a: &(f64, Vec<c64>),
+    b: &(f64, Vec<c64>),
+    floor: f64,
+    depth: usize,
+    work: &mut Vec<c64>,
+    out: &mut Vec<(f64, Vec<c64>)>,
+) {
+    let rb = matched(&a.1, &b.1);
+    let smooth = a.1.iter().zip(&rb).all(|(x, y)| {
+        let size = x.norm().max(y.norm());
+        size < floor || (x - y).norm() <= STEP_MAX * size
+    });
+    if smooth || depth == DEPTH_MAX {
+        return;
+    }
+    let wm = 0.5 * (a.0 + b.0);
+    if !(wm > a.0 && wm < b.0) {
+        return;
+    }
+    let Some(em) = t.eig(wm, work) else { return };
+    let mid = (wm, em);
+    subdivide(t, a, &mid, floor, depth + 1, work, out);
+    out.push(mid.clone());
+    subdivide(t, &mid, b, floor, depth + 1, work, out);
+}
+
+/// The crossing of the curve `i` (values ra at wa, rb at wb, Im of opposite signs): the
+/// frequency where its imaginary part vanishes, to rounding level, and Re r there.
+fn refine(t: &Transfer, mut wa: f64, mut ra: c64, mut wb: f64, mut rb: c64) -> Option<f64> {
+    let mut work = Vec::new();
+    let mut side = 0i32;
+    for _ in 0..REFINE_MAX {
+        if (wb - wa).abs() <= 4.0 * f64::EPSILON * wb.abs().max(wa.abs()) {
+            break;
+        }
+        let (fa, fb) = (ra.im, rb.im);
+        let mut wm = if fa != fb {
+            wa - fa * (wb - wa) / (fb - fa)
+        } else {
+            0.5 * (wa + wb)
+        };
+        if !(wm > wa.min(wb) && wm < wa.max(wb)) {
+            wm = 0.5 * (wa + wb);
+        }
+        let guess = ra + (rb - ra) * ((wm - wa) / (wb - wa));
+        let Some(ev) = t.eig(wm, &mut work) else {
+            wm = 0.5 * (wa + wb);
+            let ev = t.eig(wm, &mut work)?;
+            let rm = nearest(&ev, guess);
+            if (rm.im > 0.0) == (ra.im > 0.0) {
+                (wa, ra) = (wm, rm);
+            } else {
+                (wb, rb) = (wm, rm);
+            }
+            continue;
+        };
+        let rm = nearest(&ev, guess);
+        if rm.im == 0.0 {
+            return Some(rm.re);
+        }
+        // Illinois: halve the retained end's value when the same end is kept twice
+        if (rm.im > 0.0) == (ra.im > 0.0) {
+            (wa, ra) = (wm, rm);
+            if side == -1 {
+                rb.im *= 0.5;
+            }
+            side = -1;
+        } else {
+            (wb, rb) = (wm, rm);
+            if side == 1 {
+                ra.im *= 0.5;
+            }
+            side = 1;
+        }
+    }
+    let r = if ra.im.abs() <= rb.im.abs() { ra } else { rb };
+    Some(r.re)
+}
+
+/// The stability interval of A_open + κ B C on [1/κ_max, κ_max] (module docs).
+///
+/// Errors: shapes/finiteness, κ_max ≤ 1 (`Input`); the nominal A_open + B C not stable
+/// (`Input`); the eigenvalue solver's errors; `Interrupted`.
+pub fn stability_interval(
+    a: MatRef<'_, f64>,
+    b: MatRef<'_, f64>,
+    c: MatRef<'_, f64>,
+    kappa_max: f64,
+    par: Par,
+) -> Result<GainInterval> {
+    let n = check::square("A_open", a)?;
+    check::finite("A_open", a)?;
+    check::shape("B", b, Some(n), None)?;
+    check::finite("B", b)?;
+    let m = b.ncols();
+    check::shape("C", c, Some(m), Some(n))?;
+    check::finite("C", c)?;
+    if !(kappa_max > 1.0 && kappa_max.is_finite()) {
+        return Err(Error::input(format!(
+            "kappa_max: must be a finite number > 1, got {kappa_max}"
+        )));
+    }
+    let at = |k: f64| a + (b * c) * k;
+    let mut checks = 1;
+    if stability_margin(at(1.0).as_ref(), par)? >= 0.0 {
+        return Err(Error::input(
+            "W: the nominal loop A_open + W is not asymptotically stable",
+        ));
+    }
+    // balance and reduce once: D⁻¹ A D = Q H Qᵀ, B̂ = Qᵀ D⁻¹ B, Ĉ = C D Q
+    let d = crate::lyapunov::balance(a);
+    let ab = Mat::from_fn(n, n, |i, j| a[(i, j)] * d[j] / d[i]);
+    let bb = Mat::from_fn(n, m, |i, j| b[(i, j)] / d[i]);
+    let cb = Mat::from_fn(m, n, |i, j| c[(i, j)] * d[j]);
+    let poles = crate::schur::eigenvalues(ab.as_ref(), par)?;
+    let (h, q) = crate::schur::hessenberg(ab.as_ref(), par);
+    let t = Transfer {
+        h,
+        b: q.transpose() * &bb,
+        c: &cb * &q,
+    };
+    let omegas = grid(&poles);
+    let chunk = 64;
+    let chunks = omegas.len().div_ceil(chunk);
+    let evs: Vec<Option<Vec<c64>>> = par_map(chunks, |k| {
+        let mut work = Vec::new();
+        Ok(omegas[k * chunk..((k + 1) * chunk).min(omegas.len())]
+            .iter()
+            .map(|&w| t.eig(w, &mut work))
+            .collect::<Vec<_>>())
+    })?
+    .into_iter()
+    .flatten()
+    .collect();
+    let kmin = 1.0 / kappa_max;
+    let mut cands: Vec<f64> = Vec::new();
+    let mut push = |re: f64| {
+        if re > 0.0 {
+            let k = 1.0 / re;
+            if (kmin..=kappa_max).contains(&k) {
+                cands.push(k);
+            }
+        }
+    };
+    // ω = 0: real eigenvalues of the real matrix L(0)
+    if let Some(ev0) = &evs[0] {
+        for z in ev0 {
+            if z.im.abs() <= 1e-12 * z.norm() {
+                push(z.re);
+            }
+        }
+    }
+    // the curves between grid points: subdivide until every matched step is small
+    let points: Vec<(f64, Vec<c64>)> = omegas
+        .iter()
+        .zip(evs)
+        .filter_map(|(&w, ev)| ev.map(|e| (w, e)))
+        .collect();
+    let floor = 0.01 * kmin;
+    let inner = par_map(points.len().saturating_sub(1), |k| {
+        let mut work = Vec::new();
+        let mut out = Vec::new();
+        subdivide(
+            &t,
+            &points[k],
+            &points[k + 1],
+            floor,
+            0,
+            &mut work,
+            &mut out,
+        );
+        Ok(out)
+    })?;
+    let mut curve: Vec<(f64, Vec<c64>)> = Vec::with_capacity(points.len());
+    for (k, p) in points.iter().enumerate() {
+        curve.push(p.clone());
+        if let Some(more) = inner.get(k) {
+            curve.extend(more.iter().cloned());
+        }
+    }
+    let frequencies = curve.len();
+    // sign changes of Im r along the curves, refined
+    let mut brackets: Vec<(f64, c64, f64, c64)> = Vec::new();
+    let mut prev: Option<(f64, Vec<c64>)> = None;
+    for (w, ev) in &curve {
+        if let Some((wp, rp)) = &prev {
+            let rn = matched(rp, ev);
+            for (x, y) in rp.iter().zip(&rn) {
+                // a crossing far outside [1/κ_max, κ_max] (|r| < 0.01/κ_max or > 100 κ_max
+                // at both ends) cannot give a candidate
+                let (lo_r, hi_r) = (x.norm().min(y.norm()), x.norm().max(y.norm()));
+                let inside = hi_r >= floor && lo_r <= 100.0 * kappa_max;
+                if inside
+                    && (x.re > 0.0 || y.re > 0.0)
+                    && x.im != 0.0
+                    && (x.im > 0.0) != (y.im > 0.0)
+                {
+                    brackets.push((*wp, *x, *w, *y));
+                }
+            }
+            prev = Some((*w, rn));
+        } else {
+            prev = Some((*w, ev.clone()));
+        }
+    }
+    let refined = par_map(brackets.len(), |i| {
+        let (wa, ra, wb, rb) = brackets[i];
+        Ok(refine(&t, wa, ra, wb, rb))
+    })?;
+    for re in refined.into_iter().flatten() {
+        push(re);
+    }
+    cands.sort_by(f64::total_cmp);
+    cands.dedup_by(|x, y| (*x - *y).abs() <= 1e-13 * y.abs());
+    // walk outwards from 1: the first candidate beyond which A(κ) is unstable
+    let mut walk =
+        |side: &[f64], beyond: &dyn Fn(f64, Option<f64>) -> f64| -> Result<Option<f64>> {
+            for (j, &cj) in side.iter().enumerate() {
+                let probe = beyond(cj, side.get(j + 1).copied());
+                checks += 1;
+                if stability_margin(at(probe).as_ref(), par)? >= 0.0 {
+                    return Ok(Some(cj));
+                }
+            }
+            Ok(None)
+        };
+    let up: Vec<f64> = cands.iter().copied().filter(|&k| k > 1.0).collect();
+    let hi = walk(&up, &|cj, next| match next {
+        Some(x) => 0.5 * (cj + x),
+        None => 2.0 * cj,
+    })?
+    .unwrap_or(f64::INFINITY);
+    let down: Vec<f64> = cands.iter().rev().copied().filter(|&k| k < 1.0).collect();
+    let lo = walk(&down, &|cj, next| match next {
+        Some(x) => 0.5 * (cj + x),
+        None => 0.5 * cj,
+    })?
+    .unwrap_or(0.0);
+    Ok(GainInterval {
+        lo,
+        hi,
+        frequencies,
+        candidates: cands,
+        checks,
+    })
+}
+
+/// [`stability_interval`] of A_open + κ W: W is factored as B C by its thin SVD (the
+/// singular values above 1e-13 · the largest kept).
+pub fn stability_interval_w(
+    a: MatRef<'_, f64>,
+    w: MatRef<'_, f64>,
+    kappa_max: f64,
+    par: Par,
+) -> Result<GainInterval> {
+    let n = check::square("A_open", a)?;
+    check::shape("W", w, Some(n), Some(n))?;
+    check::finite("W", w)?;
+    let svd = w
+        .thin_svd()
+        .map_err(|_| Error::numerical("W: the singular value decomposition did not converge"))?;
+    let s = svd.S().column_vector();
+    let s0 = if n > 0 { s[0] } else { 0.0 };
+    let r = (0..n).filter(|&i| s[i] > 1e-13 * s0).count();
+    let (u, v) = (svd.U(), svd.V());
+    let b = Mat::from_fn(n, r, |i, j| u[(i, j)] * s[j]);
+    let c = Mat::from_fn(r, n, |i, j| v[(j, i)]);
+    stability_interval(a, b.as_ref(), c.as_ref(), kappa_max, par)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn max_re(a: &Mat<f64>) -> f64 {
+        let ev = a.eigenvalues().unwrap();
+        ev.iter().map(|z| z.re).fold(f64::NEG_INFINITY, f64::max)
+    }
+
+    #[test]
+    fn one_mass_in_closed_form() {
+        // stiffness 1 − 0.5κ > 0 ⇔ κ < 2 (a real eigenvalue through 0);
+        // damping −0.2 + κ > 0 ⇔ κ > 0.2 (a pair through ±j√0.9)
+        let a = Mat::from_fn(2, 2, |i, j| [[0.0, 1.0], [-1.0, 0.2]][i][j]);
+        let b = Mat::from_fn(2, 1, |i, _| i as f64);
+        let c = Mat::from_fn(1, 2, |_, j| [0.5, -1.0][j]);
+        let g = stability_interval(a.as_ref(), b.as_ref(), c.as_ref(), 1e4, Par::Seq).unwrap();
+        assert!(
+            (g.lo - 0.2).abs() <= 1e-12 && (g.hi - 2.0).abs() <= 1e-12,
+            "{g:?}"
+        );
+        // the same through W = B C
+        let w = &b * &c;
+        let g2 = stability_interval_w(a.as_ref(), w.as_ref(), 1e4, Par::Seq).unwrap();
+        assert!((g2.lo - g.lo).abs() <= 1e-12 && (g2.hi - g.hi).abs() <= 1e-12);
+        // a stabilising loop on a damped mass: no crossing in [1e-4, 1e4]
+        let a = Mat::from_fn(2, 2, |i, j| [[0.0, 1.0], [-0.5, -0.05]][i][j]);
+        let c = Mat::from_fn(1, 2, |_, j| [-0.5, -0.25][j]);
+        let g = stability_interval(a.as_ref(), b.as_ref(), c.as_ref(), 1e4, Par::Seq).unwrap();
+        assert!(g.lo == 0.0 && g.hi == f64::INFINITY, "{g:?}");
+        // an unstable nominal loop is refused
+        let c = Mat::from_fn(1, 2, |_, j| [0.0, 1.0][j]);
+        let e = stability_interval(a.as_ref(), b.as_ref(), c.as_ref(), 1e4, Par::Seq).unwrap_err();
+        assert!(e.msg.contains("not asymptotically stable"), "{}", e.msg);
+    }
+
+    /// A chain of `q` masses (lightly damped, in units where ω ~ `scale`), two actuators at
+    /// the first masses driven by position and velocity of the last ones (not collocated).
+    fn chain(q: usize, scale: f64) -> (Mat<f64>, Mat<f64>, Mat<f64>) {
+        let n = 2 * q;
+        let k = scale * scale;
+        let mut a = Mat::<f64>::zeros(n, n);
+        for i in 0..q {
+            a[(i, q + i)] = 1.0;
+            let mass = 1.0 + 0.3 * (i % 3) as f64;
+            for (j, s) in [(i, 2.0), (i.wrapping_sub(1), -1.0), (i + 1, -1.0)] {
+                if j < q {
+                    a[(q + i, j)] -= s * k / mass;
+                    a[(q + i, q + j)] -= s * 0.004 * scale / mass;
+                }
+            }
+        }
+        let b = Mat::from_fn(n, 2, |i, j| if i == q + j { 1.0 } else { 0.0 });
+        let c = Mat::from_fn(2, n, |i, j| {
+            if j == q - 1 - i {
+                -0.08 * k
+            } else if j == n - 1 - i {
+                -0.05 * scale
+            } else {
+                0.0
+            }
+        });
+        (a, b, c)
+    }
+
+    /// Independent reference: a scan of ratio 1.001 on faer's eigenvalues, then bisection.
+    fn by_bisection(a: &Mat<f64>, w: &Mat<f64>, up: bool) -> f64 {
+        let stable = |k: f64| max_re(&(a + w * k)) < 0.0;
+        let (mut good, mut bad) = (1.0, f64::NAN);
+        let mut k = 1.0f64;
+        while (1e-4..=1e4).contains(&k) {
+            let nk = if up { k * 1.001 } else { k / 1.001 };
+            if !stable(nk) {
+                bad = nk;
+                break;
+            }
+            good = nk;
+            k = nk;
+        }
+        if bad.is_nan() {
+            return if up { f64::INFINITY } else { 0.0 };
+        }
+        for _ in 0..80 {
+            let mid = (good * bad).sqrt();
+            if stable(mid) { good = mid } else { bad = mid }
+        }
+        bad
+    }
+
+    #[test]
+    fn agrees_with_bisection_on_the_spectral_abscissa() {
+        for (q, scale) in [(12, 1.0), (25, 3e3)] {
+            let (a, b, mut c) = chain(q, scale);
+            // halve the gain until the nominal loop is stable
+            while max_re(&(&a + &b * &c)) >= 0.0 {
+                c *= 0.5;
+            }
+            let w = &b * &c;
+            let g =
+                stability_interval(a.as_ref(), b.as_ref(), c.as_ref(), 1e4, Par::rayon(2)).unwrap();
+            let (lo, hi) = (by_bisection(&a, &w, false), by_bisection(&a, &w, true));
+            assert!(
+                hi.is_finite(),
+                "the test loop must have a finite upper bound"
+            );
+            for (got, want) in [(g.lo, lo), (g.hi, hi)] {
+                let ok = if want.is_finite() && want > 0.0 {
+                    (got - want).abs() <= 1e-6 * want
+                } else {
+                    got == want
+                };
+                assert!(ok, "q={q} scale={scale}: {got} vs {want} ({g:?})");
+            }
+        }
+    }
+}

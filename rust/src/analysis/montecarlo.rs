@@ -1,0 +1,403 @@
+//! Monte-Carlo stability of a structural loop under relative errors of its elements or of
+//! its gain entries.
+//!
+//! Elements: M = M_fix + Σ_{mass t} w_t a_t a_tᵀ, likewise D and K; sample s at level ε
+//! multiplies w_t by 1 + ε ξ_{s, g(t)} (g(t) the term's group; clipped at 0 for unbounded
+//! draws), and the loop M q″ + D q′ + K q = B G H x is stable when
+//! A = [0 I; M⁻¹(BGH − [K D])] is ([`super::stability_margin`]).
+//! Gains: A_open + [0; M⁻¹B (G ∘ (1 + ε Ξ_s)) H].
+//!
+//! The draws ξ come from the caller; samples run in parallel, each on one thread, so the
+//! flags do not depend on the number of threads.
+
+use super::{finite, par_map, stability_margin};
+use crate::check;
+use crate::error::{Error, Result};
+use faer::linalg::solvers::Solve;
+use faer::{Mat, MatRef, Par};
+
+/// Stiffness, damping, mass (the `kinds` code 0, 1, 2).
+const KINDS: usize = 3;
+
+/// One elementary term w a aᵀ: its kind, group and the non-zeros of a.
+#[derive(Debug, Clone)]
+struct Term {
+    kind: usize,
+    group: usize,
+    idx: Vec<usize>,
+    val: Vec<f64>,
+}
+
+/// The element description of a structure (module docs).
+#[derive(Debug, Clone)]
+pub struct Elements {
+    n: usize,
+    groups: usize,
+    terms: Vec<Term>,
+    /// M_fix, D_fix, K_fix.
+    fixed: [Mat<f64>; 3],
+}
+
+impl Elements {
+    /// `vectors` (n × n_t): the term vectors a_t; `kinds[t]` 0 stiffness, 1 damping, 2 mass;
+    /// `groups[t]`: the index of the random factor of term t; the fixed parts (n × n).
+    pub fn new(
+        vectors: MatRef<'_, f64>,
+        kinds: &[i64],
+        groups: &[i64],
+        m_fix: MatRef<'_, f64>,
+        d_fix: MatRef<'_, f64>,
+        k_fix: MatRef<'_, f64>,
+    ) -> Result<Self> {
+        let n = vectors.nrows();
+        let nt = vectors.ncols();
+        check::finite("vectors", vectors)?;
+        for (name, m) in [("M_fix", m_fix), ("D_fix", d_fix), ("K_fix", k_fix)] {
+            check::shape(name, m, Some(n), Some(n))?;
+            check::finite(name, m)?;
+        }
+        if kinds.len() != nt || groups.len() != nt {
+            return Err(Error::input(format!(
+                "kinds, groups: expected {nt} entries (one per term), found {} and {}",
+                kinds.len(),
+                groups.len()
+            )));
+        }
+        let mut terms = Vec::with_capacity(nt);
+        let mut ng = 0;
+        for t in 0..nt {
+            let kind = match kinds[t] {
+                2 => 0,
+                1 => 1,
+                0 => 2,
+                k => {
+                    return Err(Error::input(format!(
+                        "kinds[{t}]: expected 0 (stiffness), 1 (damping) or 2 (mass), got {k}"
+                    )));
+                }
+            };
+            let group = usize::try_from(groups[t])
+                .map_err(|_| Error::input(format!("groups[{t}]: must be >= 0")))?;
+            ng = ng.max(group + 1);
+            let (idx, val): (Vec<usize>, Vec<f64>) = (0..n)
+                .filter(|&i| vectors[(i, t)] != 0.0)
+                .map(|i| (i, vectors[(i, t)]))
+                .unzip();
+            terms.push(Term {
+                kind,
+                group,
+                idx,
+                val,
+            });
+        }
+        Ok(Self {
+            n,
+            groups: ng,
+            terms,
+            fixed: [m_fix.to_owned(), d_fix.to_owned(), k_fix.to_owned()],
+        })
+    }
+
+    /// Number of random factors (groups).
+    pub fn groups(&self) -> usize {
+        self.groups
+    }
+
+    /// M, D, K for the term weights `w`.
+    fn matrices(&self, w: &[f64]) -> [Mat<f64>; 3] {
+        let mut out = self.fixed.clone();
+        for (t, term) in self.terms.iter().enumerate() {
+            let m = &mut out[term.kind];
+            let wt = w[t];
+            for (a, &j) in term.idx.iter().enumerate() {
+                let s = wt * term.val[a];
+                for (b, &i) in term.idx.iter().enumerate() {
+                    m[(i, j)] += s * term.val[b];
+                }
+            }
+        }
+        debug_assert_eq!(KINDS, out.len());
+        out
+    }
+}
+
+/// A = [0 I; M⁻¹(BGH − [K D])] (LU with partial pivoting of M).
+fn state_matrix(m: &Mat<f64>, d: &Mat<f64>, k: &Mat<f64>, bgh: MatRef<'_, f64>) -> Mat<f64> {
+    let n = m.nrows();
+    let rhs = Mat::from_fn(n, 2 * n, |i, j| {
+        bgh[(i, j)] - if j < n { k[(i, j)] } else { d[(i, j - n)] }
+    });
+    let low = m.partial_piv_lu().solve(&rhs);
+    Mat::from_fn(2 * n, 2 * n, |i, j| {
+        if i < n {
+            if j == i + n { 1.0 } else { 0.0 }
+        } else {
+            low[(i - n, j)]
+        }
+    })
+}
+
+fn check_errors(errors: &[f64]) -> Result<()> {
+    if errors.iter().all(|e| e.is_finite() && *e > 0.0 && *e < 1.0) {
+        Ok(())
+    } else {
+        Err(Error::input(format!(
+            "errors: each relative error level must lie in (0, 1), got {errors:?}"
+        )))
+    }
+}
+
+/// Unstable flags `[level][sample]` of the element-error samples: weights `w` (one per term),
+/// draws `xi` (samples × groups), `bgh` = B G H (n × 2n), `clip`: factors clipped at 0.
+///
+/// Errors: shapes, non-finite input (`Input`); a perturbed matrix that is not finite (a
+/// singular perturbed M, `Input` naming the sample); the eigenvalue solver's errors;
+/// `Interrupted`.
+pub fn element_flags(
+    el: &Elements,
+    w: &[f64],
+    xi: MatRef<'_, f64>,
+    errors: &[f64],
+    bgh: MatRef<'_, f64>,
+    clip: bool,
+) -> Result<Vec<Vec<bool>>> {
+    let n = el.n;
+    if w.len() != el.terms.len() {
+        return Err(Error::input(format!(
+            "w: expected {} weights (one per term), found {}",
+            el.terms.len(),
+            w.len()
+        )));
+    }
+    finite("w", w)?;
+    check::shape("xi", xi, None, Some(el.groups))?;
+    check::finite("xi", xi)?;
+    check::shape("BGH", bgh, Some(n), Some(2 * n))?;
+    check::finite("BGH", bgh)?;
+    check_errors(errors)?;
+    let s = xi.nrows();
+    let flags = par_map(errors.len() * s, |job| {
+        let (e, i) = (errors[job / s.max(1)], job % s.max(1));
+        let wi: Vec<f64> = el
+            .terms
+            .iter()
+            .enumerate()
+            .map(|(t, term)| {
+                let f = 1.0 + e * xi[(i, term.group)];
+                w[t] * if clip { f.max(0.0) } else { f }
+            })
+            .collect();
+        let [m, d, k] = el.matrices(&wi);
+        let a = state_matrix(&m, &d, &k, bgh);
+        if !check::fro(a.as_ref()).is_finite() {
+            return Err(Error::input(format!(
+                "xi: sample {i} at error level {e} gives a singular mass matrix"
+            )));
+        }
+        Ok(stability_margin(a.as_ref(), Par::Seq)? >= 0.0)
+    })?;
+    Ok(flags.chunks(s.max(1)).map(|c| c.to_vec()).collect())
+}
+
+/// Unstable flags `[level][sample]` of the gain-error samples A_open + [0; M⁻¹B (G ∘ (1 + ε
+/// Ξ_s)) H]: `a_open` (2n × 2n), `mb` = M⁻¹B (n × m), `g` (m × p), `h` (p × 2n); `xg` holds
+/// the draws Ξ_s row-major, sample after sample (samples · m · p entries).
+pub fn gain_flags(
+    a_open: MatRef<'_, f64>,
+    mb: MatRef<'_, f64>,
+    g: MatRef<'_, f64>,
+    h: MatRef<'_, f64>,
+    xg: &[f64],
+    errors: &[f64],
+) -> Result<Vec<Vec<bool>>> {
+    let n2 = check::square("A_open", a_open)?;
+    check::finite("A_open", a_open)?;
+    if !n2.is_multiple_of(2) {
+        return Err(Error::input(format!(
+            "A_open: expected an even size (positions and velocities), found {n2}"
+        )));
+    }
+    let n = n2 / 2;
+    check::shape("MB", mb, Some(n), None)?;
+    check::finite("MB", mb)?;
+    let m = mb.ncols();
+    check::shape("G", g, Some(m), None)?;
+    check::finite("G", g)?;
+    let p = g.ncols();
+    check::shape("H", h, Some(p), Some(n2))?;
+    check::finite("H", h)?;
+    finite("xg", xg)?;
+    check_errors(errors)?;
+    let per = m * p;
+    if per == 0 || !xg.len().is_multiple_of(per) {
+        return Err(Error::input(format!(
+            "xg: expected a multiple of m·p = {per} entries, found {}",
+            xg.len()
+        )));
+    }
+    let s = xg.len() / per;
+    let flags = par_map(errors.len() * s, |job| {
+        let (e, i) = (errors[job / s], job % s);
+        let x = &xg[i * per..(i + 1) * per];
+        let gs = Mat::from_fn(m, p, |r, c| g[(r, c)] * (1.0 + e * x[r * p + c]));
+        let low = mb * &gs * h;
+        let a = Mat::from_fn(n2, n2, |r, c| {
+            a_open[(r, c)] + if r >= n { low[(r - n, c)] } else { 0.0 }
+        });
+        Ok(stability_margin(a.as_ref(), Par::Seq)? >= 0.0)
+    })?;
+    Ok(flags.chunks(s).map(|c| c.to_vec()).collect())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::testutil::TestRng;
+
+    /// A 3-mass chain: springs k between masses (and to ground), dampers d, masses m.
+    fn chain() -> (Mat<f64>, Vec<i64>, Vec<f64>) {
+        // terms: k1 (ground–1), k2 (1–2), k3 (2–3), d1, d2, d3, m1, m2, m3
+        let v = |t: usize| -> [f64; 3] {
+            match t % 3 {
+                0 => [1.0, 0.0, 0.0],
+                1 => [1.0, -1.0, 0.0],
+                _ => [0.0, 1.0, -1.0],
+            }
+        };
+        let vectors = Mat::from_fn(3, 9, |i, t| {
+            if t < 6 {
+                v(t)[i]
+            } else if i == t - 6 {
+                1.0
+            } else {
+                0.0
+            }
+        });
+        let kinds = vec![0, 0, 0, 1, 1, 1, 2, 2, 2];
+        let w = vec![4.0, 3.0, 2.0, 0.02, 0.03, 0.01, 1.0, 2.0, 1.5];
+        (vectors, kinds, w)
+    }
+
+    #[test]
+    fn flags_do_not_depend_on_the_thread_count() {
+        let (vec, kinds, w) = chain();
+        let groups: Vec<i64> = (0..9).collect();
+        let z = Mat::<f64>::zeros(3, 3);
+        let el = Elements::new(
+            vec.as_ref(),
+            &kinds,
+            &groups,
+            z.as_ref(),
+            z.as_ref(),
+            z.as_ref(),
+        )
+        .unwrap();
+        // a non-collocated velocity feedback: force at mass 1 from the velocity of mass 3
+        let bgh = Mat::from_fn(3, 6, |i, j| if i == 0 && j == 5 { -0.05 } else { 0.0 });
+        let mut rng = TestRng::seed_from_u64(5);
+        let xi = Mat::from_fn(64, 9, |_, _| 2.0 * rng.uniform::<f64>() - 1.0);
+        let errs = [0.05, 0.5, 0.9];
+        let run = |threads: usize| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap()
+                .install(|| element_flags(&el, &w, xi.as_ref(), &errs, bgh.as_ref(), false))
+                .unwrap()
+        };
+        let one = run(1);
+        assert_eq!(one, run(2));
+        assert_eq!(one, run(3));
+        // Each flag is the sign of the margin of the matrix built independently here.
+        for (l, &e) in errs.iter().enumerate() {
+            for s in 0..64 {
+                let wi: Vec<f64> = (0..9).map(|t| w[t] * (1.0 + e * xi[(s, t)])).collect();
+                let mut mdk = [z.clone(), z.clone(), z.clone()];
+                for t in 0..9 {
+                    let slot = [2, 1, 0][kinds[t] as usize];
+                    let a = vec.col(t);
+                    mdk[slot] += wi[t] * (a * a.transpose());
+                }
+                let a = state_matrix(&mdk[0], &mdk[1], &mdk[2], bgh.as_ref());
+                let ev = a.eigenvalues().unwrap();
+                let re = ev.iter().map(|z| z.re).fold(f64::NEG_INFINITY, f64::max);
+                assert_eq!(one[l][s], re >= 0.0, "level {e} sample {s}: max Re λ {re}");
+            }
+        }
+        // the case is not trivial: some samples are unstable at the largest level, and the
+        // count grows with the level
+        let count = |l: usize| one[l].iter().filter(|&&f| f).count();
+        assert!(
+            count(2) > 0 && count(0) <= count(2),
+            "{:?}",
+            [0, 1, 2].map(count)
+        );
+    }
+
+    #[test]
+    fn bad_input_is_refused_by_name() {
+        let (vec, kinds, w) = chain();
+        let groups: Vec<i64> = (0..9).collect();
+        let z = Mat::<f64>::zeros(3, 3);
+        let el = Elements::new(
+            vec.as_ref(),
+            &kinds,
+            &groups,
+            z.as_ref(),
+            z.as_ref(),
+            z.as_ref(),
+        )
+        .unwrap();
+        let xi = Mat::<f64>::zeros(2, 9);
+        let bgh = Mat::<f64>::zeros(3, 6);
+        let e = element_flags(&el, &w, xi.as_ref(), &[1.5], bgh.as_ref(), false).unwrap_err();
+        assert!(e.msg.starts_with("errors:"), "{}", e.msg);
+        let e = element_flags(&el, &w[..3], xi.as_ref(), &[0.1], bgh.as_ref(), false).unwrap_err();
+        assert!(e.msg.starts_with("w:"), "{}", e.msg);
+        let bad = Elements::new(
+            vec.as_ref(),
+            &[7; 9],
+            &groups,
+            z.as_ref(),
+            z.as_ref(),
+            z.as_ref(),
+        );
+        assert!(bad.unwrap_err().msg.starts_with("kinds[0]"));
+        let a = Mat::<f64>::zeros(4, 4);
+        let e = gain_flags(
+            a.as_ref(),
+            z.as_ref(),
+            z.as_ref(),
+            z.as_ref(),
+            &[0.0; 5],
+            &[0.1],
+        )
+        .unwrap_err();
+        assert!(
+            e.msg.starts_with("MB:") || e.msg.starts_with("H:"),
+            "{}",
+            e.msg
+        );
+    }
+
+    #[test]
+    fn gain_flags_match_a_direct_check() {
+        // one mass, u = g1 q + g2 q': stable iff k − g1 > 0 and d − g2 > 0
+        let a = Mat::from_fn(2, 2, |i, j| [[0.0, 1.0], [-1.0, -0.1]][i][j]);
+        let mb = Mat::from_fn(1, 1, |_, _| 1.0);
+        let g = Mat::from_fn(1, 2, |_, j| [-0.5, 0.08][j]);
+        let h = Mat::<f64>::identity(2, 2);
+        // Ξ = (0, 1): damping −0.1 + 0.08(1 + ε) > 0 fails for ε > 0.25
+        let xg = [0.0, 1.0, 0.0, -1.0];
+        let f = gain_flags(
+            a.as_ref(),
+            mb.as_ref(),
+            g.as_ref(),
+            h.as_ref(),
+            &xg,
+            &[0.2, 0.3],
+        )
+        .unwrap();
+        assert_eq!(f, vec![vec![false, false], vec![true, false]]);
+    }
+}
