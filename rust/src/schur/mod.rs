@@ -85,32 +85,6 @@ fn default_par() -> Par {
 }
 
 impl RealSchur {
-    /// The eigenvalues `(re, im)` read off the diagonal blocks (a 2×2 block, standardised,
-    /// gives a ± i·√(−bc)); complex pairs as two entries, `im > 0` first.
-    pub fn eigenvalues(&self) -> Vec<(f64, f64)> {
-        let t = &self.t;
-        let mut out = Vec::with_capacity(t.nrows());
-        for &(k, size) in &self.blocks {
-            if size == 1 {
-                out.push((t[(k, k)], 0.0));
-            } else {
-                let (a, b, c, d) = (t[(k, k)], t[(k, k + 1)], t[(k + 1, k)], t[(k + 1, k + 1)]);
-                let re = 0.5 * (a + d);
-                let disc = 0.25 * (a - d) * (a - d) + b * c;
-                if disc >= 0.0 {
-                    let r = disc.sqrt();
-                    out.push((re + r, 0.0));
-                    out.push((re - r, 0.0));
-                } else {
-                    let im = (-disc).sqrt();
-                    out.push((re, im));
-                    out.push((re, -im));
-                }
-            }
-        }
-        out
-    }
-
     /// Largest real part of the eigenvalues (the spectral abscissa), from the diagonal blocks.
     pub fn max_re_eig(&self) -> f64 {
         let t = &self.t;
