@@ -66,6 +66,20 @@ pub fn spectral_abscissa(a: MatRef<'_, f64>) -> f64 {
     }
 }
 
+/// Eigenvalues of a finite square matrix as `(re, im)` pairs, from its Schur form computed
+/// without Schur vectors (Hessenberg reduction and the multishift QR of this module); a
+/// complex pair appears as two entries, `im > 0` first.
+///
+/// Errors: `Input` for a non-finite matrix, `Convergence` if the QR iteration fails,
+/// `Interrupted` when this thread's cancellation token is set.
+pub fn eigenvalues(a: MatRef<'_, f64>, par: Par) -> Result<Vec<(f64, f64)>> {
+    if !(0..a.ncols()).all(|j| (0..a.nrows()).all(|i| a[(i, j)].is_finite())) {
+        return Err(Error::input("A: must be finite"));
+    }
+    let (s, _) = schur_impl(a, par, false)?;
+    Ok(s.eigenvalues())
+}
+
 fn default_par() -> Par {
     crate::lyapunov::default_parallelism()
 }
