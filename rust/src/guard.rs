@@ -86,9 +86,11 @@ pub fn require(what: &str, bytes: f64) -> Result<()> {
     ))
 }
 
-/// Working memory of a Lyapunov solve of size n (A, T, Z, Q, C, X, Y and product buffers).
+/// Working memory of a Lyapunov solve of size n beyond its A and Q: the balanced A, the
+/// Schur form T and vectors U, the solution and one n × n workspace (the refinement step
+/// frees the balanced A first and works in the residual's buffer).
 pub fn lyap_bytes(n: usize) -> f64 {
-    10.0 * 8.0 * (n as f64) * (n as f64)
+    5.0 * 8.0 * (n as f64) * (n as f64)
 }
 
 #[cfg(test)]

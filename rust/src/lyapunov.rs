@@ -30,7 +30,7 @@ use crate::schur::real_schur;
 use crate::sylvester::{Ctx, refuse_if_noise, spectral_separation, trlyap};
 use faer::linalg::matmul::matmul;
 use faer::linalg::matmul::triangular::{self, BlockStructure};
-use faer::reborrow::ReborrowMut;
+use faer::reborrow::{Reborrow, ReborrowMut};
 use faer::{Accum, Mat, MatMut, MatRef, Par};
 use std::time::Instant;
 
@@ -305,7 +305,8 @@ impl LyapSolver {
     /// Check A (square, finite), balance it and compute the real Schur form Â = U T Uᵀ.
     pub fn new(a: MatRef<'_, f64>, opts: &LyapOptions) -> Result<LyapSolver> {
         let n = check::square("A", a)?;
-        crate::guard::require("lyap", crate::guard::lyap_bytes(n))?;
+        // before the copy (from_owned checks again, for its own callers)
+        crate::guard::require("lyap", crate::guard::lyap_bytes(n) + 8.0 * (n * n) as f64)?;
         Self::from_owned(a.to_owned(), opts)
     }
 
@@ -531,17 +532,22 @@ impl LyapSolver {
 }
 
 /// `dst` ← −Uᵀ Q̂ U on and above the diagonal (below it: unspecified), Q̂ = D⁻¹ Q D⁻¹
-/// symmetric (`d` the diagonal of D).
+/// symmetric (`d` the diagonal of D; empty: D = I).
 ///
 /// Only the rows and columns of Q that are not identically zero (its support S, r of the n)
 /// take part: −U_Sᵀ (Q̂_SS U_S) with U_S the rows S of U, 2r²n + r n² flops instead of
 /// 3n³; a diagonal Q_SS is a row scaling (r n). Structural covariances are like that: the
 /// default X₀ = diag(0, M⁻¹M⁻ᵀ) and B Bᵀ with force inputs have no position rows.
+///
+/// Memory: the product is formed in blocks of [`CONGRUENCE_BLOCK`] columns, dst[0..c₁, J] =
+/// −U_S[:, 0..c₁]ᵀ (Q̂_SS U_S[:, J]), so no r × n intermediate is held; U_S is a view of U when
+/// S is a range of indices (a copy otherwise), Q̂_SS is read from Q (scaled on the fly) when
+/// S is everything.
 fn congruence_upper(
     q: MatRef<'_, f64>,
     d: &[f64],
     u: MatRef<'_, f64>,
-    dst: MatMut<'_, f64>,
+    mut dst: MatMut<'_, f64>,
     par: Par,
 ) {
     let n = q.nrows();
@@ -549,65 +555,73 @@ fn congruence_upper(
         .filter(|&i| (0..n).any(|j| q[(i, j)] != 0.0))
         .collect();
     let r = support.len();
+    if r == 0 {
+        dst.fill(0.0);
+        return;
+    }
     let diagonal = support
         .iter()
         .all(|&i| support.iter().all(|&j| i == j || q[(i, j)] == 0.0));
-    let qs = |i: usize, j: usize| {
-        if d.is_empty() {
-            q[(i, j)]
-        } else {
-            q[(i, j)] / (d[i] * d[j])
-        }
+    let dinv = |i: usize| if d.is_empty() { 1.0 } else { 1.0 / d[i] };
+    let qs = |i: usize, j: usize| q[(i, j)] * dinv(i) * dinv(j);
+    let range = support.windows(2).all(|w| w[1] == w[0] + 1);
+    let us_copy;
+    let us: MatRef<'_, f64> = if range {
+        u.subrows(support[0], r)
+    } else {
+        us_copy = Mat::<f64>::from_fn(r, n, |k, j| u[(support[k], j)]);
+        us_copy.as_ref()
     };
-    let product = |dst: MatMut<'_, f64>, lhs: MatRef<'_, f64>, rhs: MatRef<'_, f64>| {
-        triangular::matmul(
-            dst,
-            BlockStructure::TriangularUpper,
-            Accum::Replace,
-            lhs,
-            BlockStructure::Rectangular,
-            rhs,
-            BlockStructure::Rectangular,
-            -1.0,
-            par,
-        )
-    };
-    if r == n && !diagonal {
-        // Q̂ U = D⁻¹ Q (D⁻¹ U): the row scalings on U's copy and on the product.
-        let mut w = Mat::<f64>::zeros(n, n);
-        if d.is_empty() {
-            matmul(w.as_mut(), Accum::Replace, q, u, 1.0, par);
+    // Q̂_SS as a matrix when it is neither diagonal nor all of Q (then r < n)
+    let qss =
+        (!diagonal && r < n).then(|| Mat::<f64>::from_fn(r, r, |k, l| qs(support[k], support[l])));
+    let mut wj = Mat::<f64>::zeros(r, CONGRUENCE_BLOCK.min(n));
+    let mut tmp = Mat::<f64>::zeros(0, 0);
+    for c0 in (0..n).step_by(CONGRUENCE_BLOCK) {
+        let c1 = (c0 + CONGRUENCE_BLOCK).min(n);
+        let nb = c1 - c0;
+        let mut w = wj.as_mut().subcols_mut(0, nb);
+        let ub = us.subcols(c0, nb);
+        if diagonal {
+            for j in 0..nb {
+                for k in 0..r {
+                    let i = support[k];
+                    w[(k, j)] = qs(i, i) * ub[(k, j)];
+                }
+            }
+        } else if let Some(qss) = qss.as_ref() {
+            matmul(w.rb_mut(), Accum::Replace, qss.as_ref(), ub, 1.0, par);
         } else {
-            let us = Mat::<f64>::from_fn(n, n, |i, j| u[(i, j)] / d[i]);
-            matmul(w.as_mut(), Accum::Replace, q, us.as_ref(), 1.0, par);
-            drop(us);
-            for j in 0..n {
+            // r = n: Q̂ U_J = D⁻¹ Q (D⁻¹ U_J)
+            if tmp.nrows() != n || tmp.ncols() < nb {
+                tmp = Mat::<f64>::zeros(n, nb);
+            }
+            let mut t = tmp.as_mut().subcols_mut(0, nb);
+            for j in 0..nb {
                 for i in 0..n {
-                    w[(i, j)] /= d[i];
+                    t[(i, j)] = ub[(i, j)] * dinv(i);
+                }
+            }
+            matmul(w.rb_mut(), Accum::Replace, q, t.rb(), 1.0, par);
+            for j in 0..nb {
+                for i in 0..n {
+                    w[(i, j)] *= dinv(i);
                 }
             }
         }
-        product(dst, u.transpose(), w.as_ref());
-        return;
-    }
-    let us = Mat::<f64>::from_fn(r, n, |k, j| u[(support[k], j)]);
-    let w = if diagonal {
-        Mat::<f64>::from_fn(r, n, |k, j| qs(support[k], support[k]) * us[(k, j)])
-    } else {
-        let qss = Mat::<f64>::from_fn(r, r, |k, l| qs(support[k], support[l]));
-        let mut w = Mat::<f64>::zeros(r, n);
         matmul(
-            w.as_mut(),
+            dst.rb_mut().submatrix_mut(0, c0, c1, nb),
             Accum::Replace,
-            qss.as_ref(),
-            us.as_ref(),
-            1.0,
+            us.subcols(0, c1).transpose(),
+            w.rb(),
+            -1.0,
             par,
         );
-        w
-    };
-    product(dst, us.transpose(), w.as_ref());
+    }
 }
+
+/// Columns per block of [`congruence_upper`].
+const CONGRUENCE_BLOCK: usize = 256;
 
 /// X of a closed loop that must be stable: A X + X Aᵀ + Q = 0 with A's stability read off
 /// the Schur form the solve computes anyway (no extra eigenvalue computation).

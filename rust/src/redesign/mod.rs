@@ -101,10 +101,10 @@ pub struct Outcome {
 
 /// Estimated peak working memory of [`redesign`] in bytes, n_x = 2n_q states: M⁻¹ and the
 /// acceleration map (¾ n_x²), the Lyapunov solve at its peak (the balanced loop, its Schur
-/// form and vectors, X0, the solve's two n_x × n_x buffers and the congruence's product:
-/// 7 n_x²), X and the outcome's copy of it; the rows of L are an operator over the sparse
-/// terms (the Gram of the acceleration rows, ¼ n_x²). The dense subspace or the explicit
-/// products add the dense scaled terms and rows (n_q n_t + 2 n_t n_x) and ≈ 4 n_t² + 3 n_v².
+/// form and vectors, X0, X and one n_x × n_x workspace: 6 n_x²), the outcome's X; the rows
+/// of L are an operator over the sparse terms (the Gram of the acceleration rows, ¼ n_x²).
+/// The dense subspace or the explicit products add the dense scaled terms and rows
+/// (n_q n_t + 2 n_t n_x) and ≈ 4 n_t² + 3 n_v².
 pub fn working_memory(p: &Problem<'_>, o: &Options) -> f64 {
     let nq = p.m.nrows() as f64;
     let nx = 2.0 * nq;
@@ -121,7 +121,7 @@ pub fn working_memory(p: &Problem<'_>, o: &Options) -> f64 {
         Strategy::Structured => false,
         Strategy::Auto => !big || subspace::coordinate_selection(p.b).is_none(),
     };
-    let mut doubles = 7.75 * nx * nx + p.terms.bytes() / 8.0;
+    let mut doubles = 7.0 * nx * nx + p.terms.bytes() / 8.0;
     if explicit || dense {
         doubles += nq * nt + 2.0 * nt * nx + 4.0 * nt * nt + 3.0 * nv * nv;
     }
