@@ -26,7 +26,6 @@ __all__ = [
     "fem_truss",
     "fem_frame2d",
     "care",
-    "lyap_balanced",
     "eigenvalues",
     "stability_interval",
     "stability_interval_w",
@@ -49,9 +48,6 @@ class LyapunovSolver:
     @property
     def max_re_eig(self) -> float: ...
     def solve(self, q: _F, full_output: bool = False) -> Any: ...
-
-def lyap_balanced(a: _F, q: _F) -> _F:
-    """Lyapunov solve after diagonal balancing of A (structural models)."""
 
 def schur(a: _F) -> tuple[_F, _F, dict[str, float]]:
     """(T, Z, times): real Schur form A = Z T Zᵀ (pamix's multishift QR)."""

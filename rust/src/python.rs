@@ -813,22 +813,6 @@ fn py_care<'py>(
     ))
 }
 
-/// lyap_balanced(A, Q) -> X: Lyapunov after diagonal balancing of A (structural models).
-#[pyfunction]
-#[pyo3(name = "lyap_balanced")]
-fn py_lyap_balanced<'py>(
-    py: Python<'py>,
-    a: PyReadonlyArray2<'py, f64>,
-    q: PyReadonlyArray2<'py, f64>,
-) -> PyResult<Bound<'py, PyArray2<f64>>> {
-    let a = to_mat("A", &a)?;
-    let q = to_mat("Q", &q)?;
-    let x = interruptible(py, move || {
-        crate::riccati::lyap_balanced(a.as_ref(), q.as_ref())
-    })?;
-    Ok(to_numpy(py, x.as_ref()))
-}
-
 // ───────────────────────────── analysis: robustness numerics ─────────────────────────────
 
 /// Copy a 1-D numpy array into a Vec.
@@ -1014,7 +998,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(py_fem_frame2d, m)?)?;
     // control
     m.add_function(wrap_pyfunction!(py_care, m)?)?;
-    m.add_function(wrap_pyfunction!(py_lyap_balanced, m)?)?;
     // analysis
     m.add_function(wrap_pyfunction!(py_eigenvalues, m)?)?;
     m.add_function(wrap_pyfunction!(py_stability_interval, m)?)?;

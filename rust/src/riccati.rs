@@ -23,7 +23,7 @@
 
 use crate::check;
 use crate::error::{Error, Result};
-use crate::lyapunov::{LyapOptions, lyap_with};
+use crate::lyapunov::{LyapOptions, balance, lyap_with};
 pub use crate::schur::spectral_abscissa;
 use faer::linalg::solvers::DenseSolveCore;
 use faer::prelude::*;
@@ -184,24 +184,6 @@ pub fn care_sign(
     Ok((p, iterations))
 }
 
-/// Diagonal balancing of A (powers of 2): [`crate::lyapunov::balance`].
-pub use crate::lyapunov::balance;
-
-/// The Lyapunov equation A X + X Aᵀ + Q = 0 after diagonal balancing of A: every
-/// [`crate::lyapunov::lyap`] balances, so this is that solve (kept for its callers).
-pub fn lyap_balanced(a: MatRef<'_, f64>, q: MatRef<'_, f64>) -> Result<Mat<f64>> {
-    lyap_with(a, q, &LyapOptions::default()).map(|(x, _)| x)
-}
-
-/// [`lyap_balanced`] with options: [`crate::lyapunov::lyap_with`].
-pub fn lyap_balanced_with(
-    a: MatRef<'_, f64>,
-    q: MatRef<'_, f64>,
-    opts: &LyapOptions,
-) -> Result<(Mat<f64>, crate::lyapunov::LyapInfo)> {
-    lyap_with(a, q, opts)
-}
-
 fn sym(m: &Mat<f64>) -> Mat<f64> {
     Mat::from_fn(m.nrows(), m.ncols(), |i, j| 0.5 * (m[(i, j)] + m[(j, i)]))
 }
@@ -356,7 +338,7 @@ fn newton(
         let acl = a - b * &k;
         let rhs = sym(&(q.to_owned() + k.transpose() * r * &k));
         // The solve balances A − B·K_k itself (K_k changes its scaling at every step).
-        let (p, info) = lyap_balanced_with(acl.transpose(), rhs.as_ref(), &opts).map_err(|e| {
+        let (p, info) = lyap_with(acl.transpose(), rhs.as_ref(), &opts).map_err(|e| {
             let msg = format!(
                 "closed loop A − B·K of Newton–Kleinman step {it}: {}",
                 e.msg

@@ -66,7 +66,7 @@ def covariance(A: Any, X0: Any) -> np.ndarray:
     n = a.shape[0]
     if a.shape[1] != n:
         raise InputError(f"A: must be square, found shape {a.shape}")
-    return _core.lyap_balanced(a, as_matrix("X0", X0, (n, n)))
+    return _core.lyap(a, as_matrix("X0", X0, (n, n)), False)
 
 
 def impulse_covariance_input(M: Any) -> np.ndarray:
@@ -345,7 +345,7 @@ def ovc(
         Q = c.T @ (q[:, None] * c)
         res = lqr(a, b, 0.5 * (Q + Q.T), r, K0=K_prev, tol=lqr_tol)
         K = res.K
-        X = _core.lyap_balanced(a - b @ K, X0m)
+        X = _core.lyap(a - b @ K, X0m, False)
         var = np.einsum("ij,jk,ik->i", c, X, c)
         history.append((q.copy(), var.copy()))
         ratio = var / s2
