@@ -151,6 +151,7 @@ fn bench(c: &mut Criterion) {
             r: None,
             x0: None,
             names: None,
+            controller: None,
         };
         let o = Options::default();
         let phases: &[&str] = if all {

@@ -38,6 +38,7 @@ import numpy as np
 
 from . import _core
 from ._validate import as_matrix, as_vector
+from .analysis.controller import Controller, as_controller
 from .errors import (
     AccuracyWarning,
     DegenerateSolutionError,
@@ -172,6 +173,34 @@ def _sensors(H: object, nq: int) -> tuple[np.ndarray | None, bool]:
     return Hm, full and np.count_nonzero(Hm) == n
 
 
+def _gain_or_controller(
+    G: object, controller: object, nu: int, nz: int
+) -> tuple[Controller | None, np.ndarray]:
+    """(the checked controller or None, the gain on the measurements: G, or its Dc)."""
+    if controller is not None and G is not None:
+        raise InputError(
+            "controller: give either G (a static gain u = G y) or controller= (a dynamic "
+            "one), not both"
+        )
+    if controller is None:
+        if G is None:
+            raise InputError("G: required (the ideal gain G, or controller=)")
+        return None, as_matrix("G", G, (nu, nz))
+    ctrl = as_controller(controller, nu, nz)
+    return ctrl, ctrl.D
+
+
+def _initial(name: str, X0: object, nx: int, nc: int) -> np.ndarray:
+    """X0 over x (n_x × n_x) or, with a controller, over (x, x_c)."""
+    a = as_matrix(name, X0)
+    if nc and a.shape == (nx + nc, nx + nc):
+        return a
+    if a.shape != (nx, nx):
+        also = f" or ({nx + nc}, {nx + nc}) over (x, x_c)" if nc else ""
+        raise InputError(f"{name}: expected shape ({nx}, {nx}){also}, found {a.shape}")
+    return a
+
+
 def _terms_csc(A: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(indptr, indices, data) of the columns of ``A`` in compressed sparse columns."""
     cols, rows = np.nonzero(A.T)  # ordered by column, then row
@@ -219,6 +248,7 @@ def redesign_terms(
     _labels: list[str] | None = None,
     _law: dict[str, np.ndarray] | None = None,
     reuse: RedesignResult | None = None,
+    controller: Any = None,
     **options: Any,
 ) -> RedesignResult:
     r"""Minimum-active-power redesign over elementary rank-one terms (the generic entry).
@@ -244,8 +274,9 @@ def redesign_terms(
         Measurements of x = (q, q'), full row rank; ``"full state"`` or ``None`` (and an
         exact identity, recognised as such) when the sensors measure the whole state: the
         identity is then never formed.
-    G : (n_u, n_z) array_like
-        The controller of the ideal closed loop (must be asymptotically stable).
+    G : (n_u, n_z) array_like or None
+        The controller of the ideal closed loop (must be asymptotically stable); None when
+        ``controller`` is given.
     terms : (n_q, n_t) array_like
         Column t is the vector a_t of term t.
     kinds : (n_t,) array_like of int or str
@@ -271,6 +302,12 @@ def redesign_terms(
         X is reused instead of solving the Lyapunov equation again, after checking that it
         solves this loop's equation (relative residual ≤ 1e-10). At 2,000 states this
         skips ~4/5 of the time. :class:`InputError` if the loop differs.
+    controller : (Ac, Bc, Cc, Dc), python-control or scipy.signal StateSpace, optional
+        A dynamic controller of the measurements y = H x instead of the static ``G``:
+        x_c' = Ac x_c + Bc y, u = Cc x_c + Dc y (docs/controllers.md). The augmented closed
+        loop over (q, q', x_c) is kept; the new controller has the same Ac, Bc and new
+        Cc', Dc' (``res.controller``; ``res.Ga`` is Dc'). ``X0`` may then be over x (the
+        controller starts at rest) or over (x, x_c).
     **options
         ``rank_tol`` (feasible-subspace rank tolerance on the eigenvalues of the
         nondimensional, variable-scaled constraint Gram ÊᵀÊ, default 1e-10: README
@@ -323,7 +360,9 @@ def redesign_terms(
     Km = as_matrix("K", K, (nq, nq))
     Bm_ = as_matrix("B", B, (nq, None))
     Hm, full_state = _sensors(H, nq)
-    Gm = as_matrix("G", G, (Bm_.shape[1], 2 * nq if Hm is None else Hm.shape[0]))
+    nz = 2 * nq if Hm is None else Hm.shape[0]
+    ctrl, Gm = _gain_or_controller(G, controller, Bm_.shape[1], nz)
+    nc = 0 if ctrl is None else ctrl.n_states
     A = as_matrix("terms", terms, (nq, None))
     nt = A.shape[1]
     kv = np.asarray(kinds)
@@ -346,8 +385,17 @@ def redesign_terms(
     lo = _bounds("lower", lower, nv, -np.inf, nm)
     hi = _bounds("upper", upper, nv, np.inf, nm)
     Rm = None if R is None else as_matrix("R", R, (Bm_.shape[1], Bm_.shape[1]))
-    X0m = None if X0 is None else as_matrix("X0", X0, (2 * nq, 2 * nq))
-    key = _loop_key(Mm, Dm, Km, Bm_, FULL_STATE if full_state else Hm, Gm, X0m)
+    X0m = None if X0 is None else _initial("X0", X0, 2 * nq, nc)
+    key = _loop_key(
+        Mm,
+        Dm,
+        Km,
+        Bm_,
+        FULL_STATE if full_state else Hm,
+        Gm,
+        X0m,
+        *(() if nc == 0 else (ctrl.A, ctrl.B, ctrl.C)),  # type: ignore[union-attr]
+    )
     t_ptr, t_idx, t_val = _terms_csc(A)
     x_ideal = None
     if reuse is not None:
@@ -356,8 +404,8 @@ def redesign_terms(
         if reuse.loop_key != key:
             raise InputError(
                 "reuse: the earlier result is of a different ideal closed loop "
-                "(M, D, K, B, G, H or X0 differ); only R, the bounds, the variables and "
-                "the method may change"
+                "(M, D, K, B, G, H, X0 or the controller differ); only R, the bounds, the "
+                "variables and the method may change"
             )
         x_ideal = reuse.X
     raw = _core.redesign_terms(
@@ -387,9 +435,13 @@ def redesign_terms(
         **(_law or {}),
         x_ideal=x_ideal,
         **options,
+        **({} if nc == 0 else {"controller": (ctrl.A, ctrl.B, ctrl.C)}),  # type: ignore[union-attr]
     )
     raw["loop_key"] = key
     inputs = Inputs(Mm, Dm, Km, Bm_, Hm, Gm, A, kv, Tdense, sv, lo, hi, nm)
+    inputs.R = Rm
+    if ctrl is not None:
+        inputs.controller = ctrl
     res = RedesignResult(raw, inputs, _structure)
     _warn_quality(res, _labels)
     if res.degenerate and res.converged and not allow_degenerate:
@@ -477,6 +529,7 @@ def redesign(
     law: str = "linear",
     *,
     allow_degenerate: bool = False,
+    controller: Any = None,
     **options: Any,
 ) -> RedesignResult:
     r"""Redesign a structure for minimum active control power (paper Secs. II–IV).
@@ -516,6 +569,12 @@ def redesign(
         until the exact law (A = w b, I = w b³/12 for depths) keeps the closed loop.
     allow_degenerate : bool
         Return instead of raising when the optimum deletes the structure (M' singular).
+    controller : (Ac, Bc, Cc, Dc), python-control or scipy.signal StateSpace, optional
+        A dynamic controller u = C(s) y of the measurements y = H x in place of ``G``
+        (x_c' = Ac x_c + Bc y, u = Cc x_c + Dc y; e.g. :func:`pamix.control.lqg`). The
+        augmented closed loop over (q, q', x_c) stays identical; ``res.controller`` is the
+        new controller (same Ac, Bc; new Cc', Dc'), ``res.Ga`` its Dc'. ``G`` and
+        ``controller`` together: :class:`InputError`. See docs/controllers.md.
     **options
         Solver options, see :func:`redesign_terms` (e.g. ``subspace``, ``products``,
         ``rank_tol``, ``check_tol``, ``accept_failed``), and ``reuse=earlier_result``: a
@@ -544,9 +603,10 @@ def redesign(
             "model: expected a pamix.LumpedStructure, pamix.fem.Truss, pamix.fem.Frame2D or "
             f"pamix.MatrixModel, got {type(model).__name__} (model files: pamix.modelfile.load)"
         )
-    for name, v in (("B", B), ("G", G)):
-        if v is None:
-            raise InputError(f"{name}: required (actuators B and the ideal gain G)")
+    if B is None:
+        raise InputError("B: required (actuators B and the ideal gain G)")
+    if G is None and controller is None:
+        raise InputError("G: required (actuators B and the ideal gain G, or controller=)")
     if law not in ("linear", "exact"):
         raise InputError(f"law: expected 'linear' or 'exact', got {law!r}")
     sp = design_space(D=D, variables=variables, members=members, law=law)
@@ -571,6 +631,7 @@ def redesign(
         _structure=model,
         _labels=sp.labels,
         _law=sp.law,
+        controller=controller,
         **options,
     )
     res.law = sp.law_name

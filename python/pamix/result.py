@@ -13,6 +13,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from . import _core
+from .analysis.controller import Controller, augmented_loop
 from .errors import DegenerateSolutionError, InputError, NumericalError
 from .io import results as files
 from .models.base import DAMPING, MASS, STIFFNESS, closed_loop
@@ -84,6 +85,10 @@ class Inputs:
     lower: np.ndarray
     upper: np.ndarray
     names: list[str]
+    #: the ideal dynamic controller (Ac, Bc, Cc, Dc = G), None for a static gain
+    controller: Controller | None = None
+    #: the power weight R (None: the identity)
+    R: np.ndarray | None = None
 
     def sensors(self) -> np.ndarray:
         """H; the identity when the sensors measure the full state (``H`` None)."""
@@ -215,6 +220,61 @@ class RedesignResult:
         """Design-variable values after redesign, s + delta."""
         return self.s + self.delta
 
+    @property
+    def controller(self) -> Controller:
+        """The new controller of the measurements y = H x: the same Ac, Bc as the ideal
+        one with the new Cc' (:attr:`Cc`) and Dc' = :attr:`Ga`; a static redesign gives the
+        controller without states, D = Ga (docs/controllers.md)."""
+        c = self._in.controller
+        if c is None or c.n_states == 0:
+            nu, nz = self.Ga.shape
+            return Controller(np.zeros((0, 0)), np.zeros((0, nz)), np.zeros((nu, 0)), self.Ga)
+        return Controller(c.A, c.B, self.Cc, self.Ga)
+
+    @property
+    def ideal_controller(self) -> Controller:
+        """The controller of the ideal loop (Ac, Bc, Cc, Dc; the static G without states)."""
+        c = self._in.controller
+        if c is not None:
+            return c
+        nu, nz = self._in.G.shape
+        return Controller(np.zeros((0, 0)), np.zeros((0, nz)), np.zeros((nu, 0)), self._in.G)
+
+    @property
+    def Cc(self) -> np.ndarray:
+        """The new controller's output matrix Cc' (n_u × n_c; n_u × 0 for a static gain)."""
+        cc = self._raw.get("Cc")
+        if cc is None:
+            return np.zeros((self.Ga.shape[0], 0))
+        return np.asarray(cc)
+
+    def effort(self) -> dict[str, float]:
+        """The active power split by where u comes from, ideal and redesigned:
+        ``U0``/``U`` (total), ``*_measurements`` = trace(R Dc Y_yy Dcᵀ) (the direct feedback
+        of y) and ``*_states`` = trace(R Cc X_cc Ccᵀ) (the controller states' effort); the
+        rest is their cross term. For a static gain the states' parts are 0."""
+        inp = self._in
+        nx = 2 * inp.M.shape[0]
+        X = self.X
+        H = inp.sensors()
+        R = self._R()
+        Yyy = H @ X[:nx, :nx] @ H.T
+        Xcc = X[nx:, nx:]
+        out: dict[str, float] = {}
+        for tag, c in (("U0", self.ideal_controller), ("U", self.controller)):
+            out[tag] = self.U0 if tag == "U0" else self.U
+            out[f"{tag}_measurements"] = float(np.trace(R @ c.D @ Yyy @ c.D.T))
+            out[f"{tag}_states"] = (
+                float(np.trace(R @ c.C @ Xcc @ c.C.T)) if c.n_states else 0.0
+            )
+        return out
+
+    def _R(self) -> np.ndarray:
+        """The power weight R the core used (the identity unless given)."""
+        R = self._in.R
+        nu = self._in.B.shape[1]
+        return np.eye(nu) if R is None else np.asarray(R)
+
     def _part(self, i: int) -> np.ndarray:
         if not isinstance(self._original, LumpedStructure):
             raise AttributeError("dk/dd/dm exist for LumpedStructure redesigns only")
@@ -319,7 +379,9 @@ class RedesignResult:
                 f"smallest eigenvalue of S⁻¹M'S⁻¹ = {ev.min():.4e} (S = √diag M)",
             )
         )
-        if pd:
+        if pd and self.ideal_controller.n_states:
+            rep.items.append(self._check_augmented(M2, D2, K2, tol))
+        elif pd:
             nq = inp.M.shape[0]
             A0 = closed_loop(inp.M, inp.D, inp.K, inp.B, inp.G, inp.sensors())[nq:]
             A1 = closed_loop(M2, D2, K2, inp.B, self.Ga, inp.sensors())[nq:]
@@ -376,6 +438,44 @@ class RedesignResult:
                 )
             raise NumericalError("check: the redesign failed its checks:\n" + str(rep))
         return rep
+
+    def _check_augmented(
+        self, M2: np.ndarray, D2: np.ndarray, K2: np.ndarray, tol: float
+    ) -> tuple[str, bool, str]:
+        """The augmented loop over (q, q', x_c) rebuilt in numpy for the ideal structure and
+        controller and for the redesigned ones, compared block by block in the frame
+        (positions, velocities, controller states; the controller's own rows too)."""
+        inp = self._in
+        nq = inp.M.shape[0]
+        H = inp.sensors()
+        A0 = augmented_loop(inp.M, inp.D, inp.K, inp.B, H, self.ideal_controller)
+        A1 = augmented_loop(M2, D2, K2, inp.B, H, self.controller)
+        S = np.sqrt(np.diag(inp.M))
+        w = float(self.scales["omega"])
+        tau = np.asarray(self._raw.get("ctrl_scale"), dtype=float)
+        # ξ̃ = T ξ, T = diag(S, S/ω, τ); rows of the scaled loop T A T⁻¹/ω
+        t = np.concatenate([S, S / w, tau])
+        d0 = t[:, None] * A0 / t[None, :] / w
+        d1 = t[:, None] * A1 / t[None, :] / w
+        nx = 2 * nq
+        parts = {
+            "position": (slice(nq, nx), slice(0, nq)),
+            "velocity": (slice(nq, nx), slice(nq, nx)),
+            "controller states": (slice(nq, nx), slice(nx, None)),
+            "controller rows": (slice(nx, None), slice(None)),
+        }
+        blocks = {}
+        for name, (r, c) in parts.items():
+            n0 = np.linalg.norm(d0[r, c])
+            diff = np.linalg.norm(d1[r, c] - d0[r, c])
+            blocks[name] = float(diff / n0) if n0 > 0 else float(diff)
+        res = max(blocks.values())
+        detail = ", ".join(f"{k} block {v:.2e}" for k, v in blocks.items())
+        return (
+            "augmented closed loop unchanged",
+            res <= tol,
+            f"{detail} (relative, nondimensional; tolerance {tol:.0e})",
+        )
 
     def summary(self) -> str:
         """A few lines: method, status, powers, the feasible subspace, checks, the changes."""
@@ -539,6 +639,9 @@ def result_to_dict(res: Any, model: Any = None) -> dict[str, Any]:
     if not isinstance(res, RedesignResult):
         raise InputError(f"res: expected a pamix.RedesignResult, got {type(res).__name__}")
     inputs = {f.name: getattr(res._in, f.name) for f in dataclasses.fields(res._in)}
+    if isinstance(inputs.get("controller"), Controller):  # stored as its four matrices
+        c = inputs["controller"]
+        inputs["controller"] = {"A": c.A, "B": c.B, "C": c.C, "D": c.D}
     if isinstance(inputs["T"], LinkingTriplets):  # sparse: stored as its triplets
         t = inputs["T"]
         inputs["T"] = {"row": t.row, "col": t.col, "data": t.data, "shape": tuple(t.shape)}
@@ -565,12 +668,16 @@ def result_from_dict(d: dict[str, Any], name: str = "<dict>") -> Any:
         raw = files.decode(d["raw"])
         inp = files.decode(d["inputs"])
         known = {f.name for f in dataclasses.fields(Inputs)}
-        missing = sorted(known - set(inp))
+        required = {f.name for f in dataclasses.fields(Inputs) if f.default is dataclasses.MISSING}
+        missing = sorted(required - set(inp))
         if missing:
             raise InputError(f"{name}: inputs lack {', '.join(missing)}")
         if isinstance(inp["T"], dict):
             inp["T"] = LinkingTriplets(**inp["T"])
-        inputs = Inputs(**{k: inp[k] for k in known})
+        if isinstance(inp.get("controller"), dict):
+            c = inp["controller"]
+            inp["controller"] = Controller(c["A"], c["B"], c["C"], c["D"])
+        inputs = Inputs(**{k: inp[k] for k in known if k in inp})
         structure = files.structure_from_record(d.get("structure"))
         res = RedesignResult(raw, inputs, structure)
         for k, v in files.decode(d.get("extra", {})).items():

@@ -285,13 +285,58 @@ fn redesign_defaults(py: Python<'_>) -> PyResult<Bound<'_, pyo3::types::PyDict>>
     Ok(d)
 }
 
+/// A dynamic controller's (Ac, Bc, Cc) from Python (Dc is the gain `g`).
+type ControllerArrays<'py> = (
+    PyReadonlyArray2<'py, f64>,
+    PyReadonlyArray2<'py, f64>,
+    PyReadonlyArray2<'py, f64>,
+);
+
+/// The owned (Ac, Bc, Cc) of a dynamic controller.
+type ControllerMats = (Mat<f64>, Mat<f64>, Mat<f64>);
+
+fn controller_mats(c: Option<&ControllerArrays<'_>>) -> PyResult<Option<ControllerMats>> {
+    c.map(|(a, b, cc)| {
+        Ok((
+            to_mat("controller A (Ac)", a)?,
+            to_mat("controller B (Bc)", b)?,
+            to_mat("controller C (Cc)", cc)?,
+        ))
+    })
+    .transpose()
+}
+
+fn controller_ref(c: &ControllerMats) -> crate::structure::Controller<'_> {
+    crate::structure::Controller {
+        a: c.0.as_ref(),
+        b: c.1.as_ref(),
+        c: c.2.as_ref(),
+    }
+}
+
+/// The redesigned controller's output matrix Cc' (None for a static gain) and the frame's
+/// scales of the controller states.
+fn set_controller_output(
+    py: Python<'_>,
+    dct: &Bound<'_, pyo3::types::PyDict>,
+    out: &crate::redesign::Outcome,
+) -> PyResult<()> {
+    match &out.cc {
+        Some(c) => dct.set_item("Cc", to_numpy(py, c.as_ref()))?,
+        None => dct.set_item("Cc", py.None())?,
+    }
+    dct.set_item("ctrl_scale", vec_to_numpy(py, &out.scales.ctrl))?;
+    Ok(())
+}
+
 /// redesign_terms(...) -> dict. See python/pamix/redesign.py for the documented API.
 #[pyfunction]
 #[pyo3(signature = (m, d, k, b, h, g, n_q, terms_ptr, terms_idx, terms_val, kinds, t_rows, t_cols, t_vals, n_vars, identity,
     s, lower, upper, r=None, x0=None, names=None, method="exact", rank_tol=None, max_iter=None,
     alpha=None, eps=None, printed=None, rho0=None, rho_max=None, check_stability=None,
     subspace=None, products=None, check_tol=None, accept_failed=None,
-    law_member=None, law_power=None, law_w0=None, law_x0=None, law_vars=None, law_max_iter=30, x_ideal=None))]
+    law_member=None, law_power=None, law_w0=None, law_x0=None, law_vars=None, law_max_iter=30, x_ideal=None,
+    controller=None))]
 #[allow(clippy::too_many_arguments)]
 fn redesign_terms<'py>(
     py: Python<'py>,
@@ -337,6 +382,7 @@ fn redesign_terms<'py>(
     law_vars: Option<numpy::PyReadonlyArray1<'py, i64>>,
     law_max_iter: usize,
     x_ideal: Option<PyReadonlyArray2<'py, f64>>,
+    controller: Option<ControllerArrays<'py>>,
 ) -> PyResult<Bound<'py, pyo3::types::PyDict>> {
     use crate::assembly::Linking;
     use crate::redesign::{Method, Options, Problem, Products, Strategy};
@@ -455,6 +501,7 @@ fn redesign_terms<'py>(
         }
     };
     let known_x = x_ideal.map(|x| to_mat("reuse X", &x)).transpose()?;
+    let ctrl = controller_mats(controller.as_ref())?;
     let (out, law_iterations) = interruptible(py, move || {
         let known = known_x.as_ref().map(|x| x.as_ref());
         let p = Problem {
@@ -473,6 +520,7 @@ fn redesign_terms<'py>(
             r: rr.as_ref().map(|x| x.as_ref()),
             x0: xx0.as_ref().map(|x| x.as_ref()),
             names,
+            controller: ctrl.as_ref().map(controller_ref),
         };
         match &law {
             Some(l) => crate::redesign::law::redesign_exact_law(&p, l, &opts, law_max_iter, known),
@@ -488,6 +536,7 @@ fn redesign_terms<'py>(
     dct.set_item("U", out.u)?;
     dct.set_item("U_qp", out.u_qp)?;
     dct.set_item("Ga", to_numpy(py, out.ga.as_ref()))?;
+    set_controller_output(py, &dct, &out)?;
     dct.set_item("iterations", out.iterations)?;
     dct.set_item("converged", out.converged)?;
     dct.set_item("message", out.message)?;

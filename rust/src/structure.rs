@@ -268,15 +268,35 @@ pub fn pinv_full_row_rank(name: &str, h: MatRef<'_, f64>) -> Result<(Mat<f64>, M
     Ok((pinv_t.transpose().to_owned(), basis))
 }
 
-/// Validated structure + controller: M⁻¹ and the ideal acceleration map. The ideal closed
-/// loop is [0 I; acc] and is never stored whole; the inputs themselves are not copied.
+/// A dynamic output-feedback controller xc' = Ac xc + Bc y, u = Cc xc + Dc y with y = H x
+/// (Dc is the problem's gain G): Ac (n_c × n_c), Bc (n_c × n_z), Cc (n_u × n_c).
+#[derive(Debug, Clone, Copy)]
+pub struct Controller<'a> {
+    pub a: MatRef<'a, f64>,
+    pub b: MatRef<'a, f64>,
+    pub c: MatRef<'a, f64>,
+}
+
+/// Validated structure + controller: M⁻¹ and the ideal acceleration map over the loop's
+/// state ξ = (q, q', xc) (ξ = x = (q, q') for a static gain, n_c = 0). The ideal closed loop
+/// is [0 I 0; acc; ctrl] and is never stored whole; the inputs themselves are not copied.
 #[derive(Debug, Clone)]
 pub struct Plant {
     pub nq: usize,
+    /// Controller states n_c (0 for a static gain u = G H x).
+    pub nc: usize,
     /// M⁻¹
     pub minv: Mat<f64>,
-    /// Ideal q'' map: M⁻¹(BGH − [K D]) (n_q × 2n_q), the lower block of L (paper Eq. 21).
+    /// Ideal q'' map over ξ: M⁻¹(B G_ξ H_ξ − [K D 0]) (n_q × (2n_q + n_c)), the lower block of L
+    /// (paper Eq. 21); G_ξ = [Dc Cc], H_ξ = blkdiag(H, I).
     pub acc: Mat<f64>,
+    /// The controller's rows of the loop, [Bc H, Ac] (n_c × (2n_q + n_c); 0 rows when static).
+    pub ctrl: Mat<f64>,
+    /// G_ξ = [Dc Cc] (n_u × (n_z + n_c)) when n_c > 0.
+    pub gain: Option<Mat<f64>>,
+    /// H_ξ = blkdiag(H, I_nc) when n_c > 0 and H is given and not the identity (with the full
+    /// state H_ξ is the identity and is not formed).
+    pub sensors: Option<Mat<f64>>,
 }
 
 /// Symmetric positive definiteness by Cholesky; names the argument.
@@ -325,7 +345,8 @@ pub fn acceleration_map(
 
 impl Plant {
     /// Check M (SPD), D, K (symmetric), B (n_q × n_u, full column rank), H (n_z × 2n_q, full row
-    /// rank; None: full state), G (n_u × n_z); build M⁻¹ and the ideal q'' map.
+    /// rank; None: full state), G (n_u × n_z), and the controller's Ac, Bc, Cc when given;
+    /// build M⁻¹ and the ideal q'' map over ξ.
     pub fn new(
         m: MatRef<'_, f64>,
         d: MatRef<'_, f64>,
@@ -333,6 +354,7 @@ impl Plant {
         b: MatRef<'_, f64>,
         h: Option<MatRef<'_, f64>>,
         g: MatRef<'_, f64>,
+        controller: Option<Controller<'_>>,
     ) -> Result<Plant> {
         let nq = check::square("M", m)?;
         if nq == 0 {
@@ -356,8 +378,25 @@ impl Plant {
             None => 2 * nq,
         };
         let nu = b.ncols();
-        check::shape("G", g, Some(nu), Some(nz))?;
-        check::finite("G", g)?;
+        let gname = if controller.is_some() {
+            "controller D (Dc)"
+        } else {
+            "G"
+        };
+        check::shape(gname, g, Some(nu), Some(nz))?;
+        check::finite(gname, g)?;
+        let nc = match controller {
+            Some(c) => {
+                let nc = check::square("controller A (Ac)", c.a)?;
+                check::finite("controller A (Ac)", c.a)?;
+                check::shape("controller B (Bc)", c.b, Some(nc), Some(nz))?;
+                check::finite("controller B (Bc)", c.b)?;
+                check::shape("controller C (Cc)", c.c, Some(nu), Some(nc))?;
+                check::finite("controller C (Cc)", c.c)?;
+                nc
+            }
+            None => 0,
+        };
         pinv_full_column_rank("B", b)?;
         if let Some(h) = h {
             if !is_identity(h) {
@@ -368,26 +407,126 @@ impl Plant {
             .llt(Side::Lower)
             .map_err(|_| Error::input("M: must be positive definite"))?;
         let minv = chol.inverse();
-        let acc = acceleration_map(minv.as_ref(), d, k, b, g, h);
-        Ok(Plant { nq, minv, acc })
+        let Some(c) = controller.filter(|_| nc > 0) else {
+            let acc = acceleration_map(minv.as_ref(), d, k, b, g, h);
+            return Ok(Plant {
+                nq,
+                nc: 0,
+                minv,
+                acc,
+                ctrl: Mat::zeros(0, 2 * nq),
+                gain: None,
+                sensors: None,
+            });
+        };
+        let nx = 2 * nq;
+        let nxi = nx + nc;
+        let gain = Mat::<f64>::from_fn(nu, nz + nc, |i, j| {
+            if j < nz { g[(i, j)] } else { c.c[(i, j - nz)] }
+        });
+        let sensors = match h {
+            Some(h) if !is_identity(h) => Some(Mat::<f64>::from_fn(nz + nc, nxi, |i, j| {
+                match (i < nz, j < nx) {
+                    (true, true) => h[(i, j)],
+                    (false, false) => f64::from(u8::from(i - nz == j - nx)),
+                    _ => 0.0,
+                }
+            })),
+            _ => None,
+        };
+        // K and D act on the first 2n_q columns only: pad them with the n_c zero columns
+        let acc = acceleration_map_xi(
+            minv.as_ref(),
+            d,
+            k,
+            b,
+            gain.as_ref(),
+            sensors.as_ref().map(|s| s.as_ref()),
+            nc,
+        );
+        // [Bc H, Ac]
+        let bch = match h {
+            Some(h) if !is_identity(h) => c.b * h,
+            _ => c.b.to_owned(),
+        };
+        let ctrl = Mat::<f64>::from_fn(nc, nxi, |i, j| {
+            if j < nx {
+                bch[(i, j)]
+            } else {
+                c.a[(i, j - nx)]
+            }
+        });
+        Ok(Plant {
+            nq,
+            nc,
+            minv,
+            acc,
+            ctrl,
+            gain: Some(gain),
+            sensors,
+        })
     }
 
-    /// The ideal closed-loop state matrix [0 I; acc] (2n_q × 2n_q), formed on request.
-    pub fn closed_loop(&self) -> Mat<f64> {
+    /// 2n_q + n_c, the size of the loop's state ξ.
+    pub fn n_state(&self) -> usize {
+        2 * self.nq + self.nc
+    }
+
+    /// Entry (i, j) of the ideal closed-loop state matrix [0 I 0; acc; ctrl].
+    pub fn loop_entry(&self, i: usize, j: usize) -> f64 {
         let nq = self.nq;
-        Mat::from_fn(2 * nq, 2 * nq, |i, j| {
-            if i < nq {
-                if j == nq + i { 1.0 } else { 0.0 }
-            } else {
-                self.acc[(i - nq, j)]
-            }
-        })
+        if i < nq {
+            if j == nq + i { 1.0 } else { 0.0 }
+        } else if i < 2 * nq {
+            self.acc[(i - nq, j)]
+        } else {
+            self.ctrl[(i - 2 * nq, j)]
+        }
+    }
+
+    /// The ideal closed-loop state matrix [0 I 0; acc; ctrl] (n_ξ × n_ξ), formed on request.
+    pub fn closed_loop(&self) -> Mat<f64> {
+        let n = self.n_state();
+        Mat::from_fn(n, n, |i, j| self.loop_entry(i, j))
     }
 
     /// Largest real part of the closed-loop eigenvalues.
     pub fn spectral_abscissa(&self) -> f64 {
         crate::schur::spectral_abscissa(self.closed_loop().as_ref())
     }
+}
+
+/// The acceleration map over ξ = (q, q', xc): M⁻¹(B G_ξ H_ξ − [K D 0]) (n_q × (2n_q + n_c));
+/// `h` = None is the identity H_ξ.
+fn acceleration_map_xi(
+    minv: MatRef<'_, f64>,
+    d: MatRef<'_, f64>,
+    k: MatRef<'_, f64>,
+    b: MatRef<'_, f64>,
+    gain: MatRef<'_, f64>,
+    h: Option<MatRef<'_, f64>>,
+    nc: usize,
+) -> Mat<f64> {
+    let nq = minv.nrows();
+    let par = crate::lyapunov::default_parallelism();
+    let nxi = 2 * nq + nc;
+    let mut rhs = Mat::<f64>::zeros(nq, nxi);
+    match h {
+        Some(h) => {
+            let gh = gain * h;
+            matmul(rhs.as_mut(), Accum::Replace, b, gh.as_ref(), 1.0, par);
+        }
+        None => matmul(rhs.as_mut(), Accum::Replace, b, gain, 1.0, par),
+    }
+    for j in 0..nq {
+        for i in 0..nq {
+            rhs[(i, j)] -= k[(i, j)];
+            rhs[(i, nq + j)] -= d[(i, j)];
+        }
+    }
+    let mut acc = Mat::<f64>::zeros(nq, nxi);
+    matmul(acc.as_mut(), Accum::Replace, minv, rhs.as_ref(), 1.0, par);
+    acc
 }
 
 /// Whether `a` is exactly the identity (full-state measurement H = I takes shortcuts).

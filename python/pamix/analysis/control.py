@@ -19,8 +19,12 @@ from .. import _core
 from .._validate import as_matrix, as_vector
 from ..errors import ConvergenceError, InputError
 from ..models.base import first_order
+from .controller import Controller
 
 __all__ = [
+    "lqg",
+    "LQGController",
+    "Controller",
     "lqr",
     "ovc",
     "state_space",
@@ -373,4 +377,142 @@ def ovc(
     raise ConvergenceError(
         f"ovc: no convergence in {max_iter} iterations (max violation {viol:.2e}, "
         f"complementarity {comp:.2e} > tol {tol:.0e}); try beta < 1 or more iterations"
+    )
+
+
+@dataclass(frozen=True, eq=False)
+class LQGController(Controller):
+    r"""The observer-based (LQG) controller of :func:`lqg`, a :class:`Controller` with
+    :math:`A_c = A - BK - LC + LD_pK`, :math:`B_c = L`, :math:`C_c = -K`, :math:`D_c = 0`.
+
+    Attributes
+    ----------
+    A, B, C, D : the controller (Ac, Bc, Cc, Dc)
+    K : (m, n) regulator gain (u = −K x̂); L : (n, p) Kalman filter gain
+    regulator, filter : the two :class:`LQRResult` (the filter's is the dual problem: its
+    ``P`` is the estimation error covariance and its ``K`` is Lᵀ)
+    """
+
+    K: np.ndarray
+    L: np.ndarray
+    regulator: LQRResult
+    filter: LQRResult
+
+    def __repr__(self) -> str:
+        return (
+            f"LQGController(n_states={self.n_states}, measurements={self.n_measurements}, "
+            f"actuators={self.n_actuators}, regulator residual {self.regulator.residual:.1e}, "
+            f"filter residual {self.filter.residual:.1e})"
+        )
+
+
+def lqg(
+    A_or_model: Any,
+    B: Any,
+    C: Any,
+    Q: Any,
+    R: Any,
+    W: Any,
+    V: Any,
+    *,
+    D: Any | None = None,
+    tol: float = NK_TOL,
+    residual_tol: float = CARE_RESIDUAL_MAX,
+) -> LQGController:
+    r"""The LQG controller: an LQR state feedback on a Kalman filter's estimate.
+
+    For the plant :math:`\dot x = A x + B u + w`, :math:`y = C x + D u + v` with white
+    noises of intensities :math:`E[ww^T] = W` (on the state) and :math:`E[vv^T] = V`, it
+    solves two Riccati equations on the core's CARE solver (:func:`lqr`):
+
+    * the regulator :math:`A^TP + PA - PBR^{-1}B^TP + Q = 0`, :math:`K = R^{-1}B^TP`;
+    * the filter (the dual problem) :math:`AS + SA^T - SC^TV^{-1}CS + W = 0`,
+      :math:`L = SC^TV^{-1}`;
+
+    and returns the observer-based controller
+    :math:`\dot{\hat x} = A\hat x + Bu + L(y - C\hat x - Du)`, :math:`u = -K\hat x` in the
+    form :math:`\dot x_c = A_c x_c + B_c y`, :math:`u = C_c x_c + D_c y` that
+    :func:`pamix.redesign` takes as ``controller=``:
+
+    .. math:: A_c = A - BK - LC + LDK,\quad B_c = L,\quad C_c = -K,\quad D_c = 0.
+
+    Signs: u = Cc x_c + Dc y is the actuator command (positive feedback convention of the
+    redesign, u = G y); :math:`x_c = \hat x` is the state estimate.
+
+    Parameters
+    ----------
+    A_or_model : (n, n) array_like, or a structural model with ``M``, ``K`` and ``D``
+        With a model, A and the input matrix come from :func:`state_space` (``B`` is then
+        the force input over the coordinates, n_q × m, as in :func:`lqr`).
+    B : (n, m) array_like (or n_q × m forces with a model)
+    C : (p, n) array_like, the measured outputs (for a redesign: the sensors H)
+    Q : (n, n) state weight ⪰ 0;  R : (m, m) control weight ≻ 0
+    W : (n, n) process-noise intensity ⪰ 0;  V : (p, p) measurement-noise intensity ≻ 0
+    D : (p, m) array_like, optional
+        The plant's feedthrough y = C x + D u (default 0).
+    tol, residual_tol : as in :func:`lqr` (both Riccati equations)
+
+    Returns
+    -------
+    LQGController
+        A :class:`Controller` (``A``, ``B``, ``C``, ``D``, ``to_statespace()``) with the
+        gains ``K``, ``L`` and both Riccati solutions.
+
+    Examples
+    --------
+    >>> import numpy as np, pamix.control as pc
+    >>> A = np.array([[0.0, 1.0], [-1.0, -0.1]]); B = np.array([[0.0], [1.0]])
+    >>> c = pc.lqg(A, B, np.array([[1.0, 0.0]]), np.eye(2), np.eye(1), np.eye(2), np.eye(1))
+    >>> c.n_states, c.D.shape
+    (2, (1, 1))
+    """
+    if hasattr(A_or_model, "M") and hasattr(A_or_model, "K"):
+        Dm = getattr(A_or_model, "D", None)
+        if Dm is None:
+            raise InputError(
+                "A_or_model: structural model has no damping D (set model.D = model.damping(...))"
+            )
+        A, B = state_space(A_or_model.M, Dm, A_or_model.K, B)
+    else:
+        A = A_or_model
+    a = as_matrix("A", A)
+    n = a.shape[0]
+    if a.shape[1] != n:
+        raise InputError(f"A: must be square, found shape {a.shape}")
+    b = as_matrix("B", B, (n, None))
+    m = b.shape[1]
+    c = as_matrix("C", C, (None, n))
+    p = c.shape[0]
+    q = as_matrix("Q", Q, (n, n))
+    r = as_matrix("R", R, (m, m))
+    w = as_matrix("W", W, (n, n))
+    v = as_matrix("V", V, (p, p))
+    d = np.zeros((p, m)) if D is None else as_matrix("D", D, (p, m))
+    for name, x in (("R", r), ("V", v)):
+        xs = 0.5 * (x + x.T)
+        if not np.allclose(x, x.T, rtol=0, atol=1e-12 * max(1.0, float(np.abs(x).max()))):
+            raise InputError(f"{name}: must be symmetric")
+        if np.linalg.eigvalsh(xs)[0] <= 0:
+            raise InputError(f"{name}: must be positive definite")
+    try:
+        reg = lqr(a, b, q, r, tol=tol, residual_tol=residual_tol)
+    except (InputError, ConvergenceError) as exc:
+        raise type(exc)(f"lqg (regulator: A, B, Q, R): {exc}") from None
+    try:
+        fil = lqr(a.T, c.T, w, v, tol=tol, residual_tol=residual_tol)
+    except (InputError, ConvergenceError) as exc:
+        msg = str(exc).replace("Q:", "W:").replace("R:", "V:")
+        raise type(exc)(f"lqg (filter: A, C, W, V; the dual problem): {msg}") from None
+    K = reg.K
+    L = fil.K.T
+    Ac = a - b @ K - L @ c + L @ d @ K
+    return LQGController(
+        A=Ac,
+        B=L,
+        C=-K,
+        D=np.zeros((m, p)),
+        K=K,
+        L=L,
+        regulator=reg,
+        filter=fil,
     )

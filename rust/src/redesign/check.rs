@@ -4,7 +4,6 @@
 use super::ideal_loop::Ideal;
 use super::problem::Problem;
 use super::rows::Rows;
-use super::units::Scales;
 use crate::assembly::mm;
 use crate::structure::{Kind, term_sum};
 use faer::{Mat, MatRef, Side};
@@ -15,8 +14,9 @@ pub const DEFAULT_CHECK_TOL: f64 = 1e-8;
 /// The self-check of an answer (phase 6).
 #[derive(Debug, Clone, Default)]
 pub struct Checks {
-    /// max over the position and velocity blocks of ‖R̃_blk‖_F / ‖(M' acc)~_blk‖_F with
-    /// R = B Ga H − [K' D'] − M' acc in the nondimensional frame (NaN when M' is singular).
+    /// max over the position and velocity blocks (and the controller states' block) of
+    /// ‖R̃_blk‖_F / ‖(M' acc)~_blk‖_F with R = B Ga H − [K' D' 0] − M' acc in the
+    /// nondimensional frame (NaN when M' is singular).
     pub closed_loop_residual: f64,
     /// |U(QP) − trace(R Ga Y Gaᵀ)| / max(U0, U).
     pub power_mismatch: f64,
@@ -48,7 +48,7 @@ pub fn self_check(
     let plant = &ideal.plant;
     let sc = &rows.scales;
     let nq = plant.nq;
-    let nx = 2 * nq;
+    let nx = plant.n_state();
     let mut out = Checks {
         tol,
         ..Default::default()
@@ -69,19 +69,27 @@ pub fn self_check(
         }
         Err(_) => 0.0,
     };
-    // R = B Ga H − [K' D'] − M' acc, nondimensional, per block.
-    let bgah = match p.h {
+    // R = B Ga H − [K' D' 0] − M' acc, nondimensional, per block (positions, velocities and,
+    // with a controller, its states: Ga = [Dc' Cc'], H = H_ξ over ξ). The controller's own
+    // rows [Bc H, Ac] are not changed by the redesign.
+    let bgah = match ideal.sensors(p) {
         Some(h) if !crate::structure::is_identity(h) => mm(p.b, mm(ga, h).as_ref()),
         _ => mm(p.b, ga),
     };
     let macc = mm(m2.as_ref(), plant.acc.as_ref());
-    let mut num = [0.0f64; 2];
-    let mut den = [0.0f64; 2];
+    let mut num = [0.0f64; 3];
+    let mut den = [0.0f64; 3];
     for j in 0..nx {
-        let cj = Scales::state_factor(&sc.coord, sc.omega, j);
-        let blk = usize::from(j >= nq);
+        let cj = sc.factor(j);
+        let blk = usize::from(j >= nq) + usize::from(j >= 2 * nq);
         for i in 0..nq {
-            let kd = if j < nq { k2[(i, j)] } else { d2[(i, j - nq)] };
+            let kd = if j < nq {
+                k2[(i, j)]
+            } else if j < 2 * nq {
+                d2[(i, j - nq)]
+            } else {
+                0.0
+            };
             let e = (bgah[(i, j)] - kd - macc[(i, j)]) * cj / sc.coord[i];
             let r = macc[(i, j)] * cj / sc.coord[i];
             num[blk] += e * e;
@@ -98,7 +106,8 @@ pub fn self_check(
         }
     };
     out.closed_loop_residual = if out.mass_min_pivot > 1e-10 {
-        block(0).max(block(1))
+        let xv = block(0).max(block(1));
+        if plant.nc > 0 { xv.max(block(2)) } else { xv }
     } else {
         f64::NAN
     };

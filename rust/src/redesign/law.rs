@@ -137,6 +137,7 @@ pub fn redesign_exact_law(
             r: p.r,
             x0: p.x0,
             names: Some(ext_names(&names)),
+            controller: p.controller,
         };
         let out = redesign_with(&step_problem, o, x_ideal.as_ref().map(|x| x.as_ref()))?;
         if x_ideal.is_none() {

@@ -70,7 +70,10 @@ pub struct Outcome {
     pub u: f64,
     /// The QP's value U0 + 2qᵀg + gᵀPg (agrees with `u` up to rounding).
     pub u_qp: f64,
+    /// The new gain on the measurements: Ga (static), Dc' (with a controller).
     pub ga: Mat<f64>,
+    /// With a controller: its new output matrix Cc' (n_u × n_c); Ac and Bc are unchanged.
+    pub cc: Option<Mat<f64>>,
     pub iterations: usize,
     pub converged: bool,
     pub message: String,
@@ -107,7 +110,8 @@ pub struct Outcome {
 /// (n_q n_t + 2 n_t n_x) and ≈ 4 n_t² + 3 n_v².
 pub fn working_memory(p: &Problem<'_>, o: &Options) -> f64 {
     let nq = p.m.nrows() as f64;
-    let nx = 2.0 * nq;
+    let nc = p.controller.map_or(0, |c| c.a.nrows()) as f64;
+    let nx = 2.0 * nq + nc;
     let nt = p.terms.ncols() as f64;
     let nv = p.link.n_vars as f64;
     let big = p.terms.ncols() >= DISPATCH_TERMS && o.method == Method::Exact;
@@ -186,11 +190,21 @@ pub fn redesign_with(
         kkt.lambda_upper[j] *= prod.u_ref / sg[j];
     }
     let w = p.link.apply(&g);
-    // Ga = G + Â diag(w) Λ   (paper Eq. 24)
-    let ga = p.g.to_owned() + &w_of_all(p, &rows, &ideal, std::slice::from_ref(&g))[0];
+    // Ga = G + Â diag(w) Λ   (paper Eq. 24); with a controller over ξ: [Dc' Cc']
+    let ga = ideal.gain(p).to_owned() + &w_of_all(p, &rows, &ideal, std::slice::from_ref(&g))[0];
     let rga = mm(ideal.r.as_ref(), ga.as_ref());
     let u = fro_dot(mm(rga.as_ref(), ideal.y()).as_ref(), ga.as_ref());
     let checks = self_check(p, &ideal, &rows, &g, &w, ga.as_ref(), u, u_qp, o.check_tol);
+    let (ga, cc) = if ideal.plant.nc > 0 {
+        let nz = p.g.ncols();
+        let nc = ideal.plant.nc;
+        (
+            ga.as_ref().subcols(0, nz).to_owned(),
+            Some(ga.as_ref().subcols(nz, nc).to_owned()),
+        )
+    } else {
+        (ga, None)
+    };
     if kkt.equality.is_nan() {
         kkt.equality = checks.closed_loop_residual;
     }
@@ -237,6 +251,7 @@ pub fn redesign_with(
         u,
         u_qp,
         ga,
+        cc,
         iterations: sol.iterations,
         converged,
         message,
@@ -334,6 +349,7 @@ mod tests {
             r: None,
             x0: None,
             names: None,
+            controller: None,
         };
         let o = Options {
             method,

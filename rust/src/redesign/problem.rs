@@ -7,7 +7,7 @@ use super::subspace::{DEFAULT_RANK_TOL, Strategy};
 use crate::assembly::Linking;
 use crate::check;
 use crate::error::{Error, Result};
-use crate::structure::{Kind, Plant, Terms, require_spd};
+use crate::structure::{Controller, Kind, Plant, Terms, require_spd};
 use faer::MatRef;
 
 /// Problems with at least this many terms take the large-problem strategies under "auto"
@@ -137,6 +137,10 @@ pub struct Problem<'a> {
     pub x0: Option<MatRef<'a, f64>>,
     /// Names of the design variables for messages (default "g[i]").
     pub names: Option<Vec<String>>,
+    /// A dynamic controller (Ac, Bc, Cc) with Dc = `g`; None: the static gain u = G H x.
+    /// The loop's state is then ξ = (q, q', xc), and X, Y, Ga are over ξ (module docs of
+    /// [`super`]).
+    pub controller: Option<Controller<'a>>,
 }
 
 fn check_vec(name: &str, v: &[f64], n: usize, allow_inf: bool) -> Result<()> {
@@ -158,7 +162,7 @@ fn check_vec(name: &str, v: &[f64], n: usize, allow_inf: bool) -> Result<()> {
 
 /// Validate the problem and return the plant and names.
 pub(super) fn validate(p: &Problem<'_>, o: &Options) -> Result<(Plant, Vec<String>)> {
-    let plant = Plant::new(p.m, p.d, p.k, p.b, p.h, p.g)?;
+    let plant = Plant::new(p.m, p.d, p.k, p.b, p.h, p.g, p.controller)?;
     let nq = plant.nq;
     if p.terms.nrows() != nq {
         return Err(Error::input(format!(
@@ -225,7 +229,13 @@ pub(super) fn validate(p: &Problem<'_>, o: &Options) -> Result<(Plant, Vec<Strin
         require_spd("R", r)?;
     }
     if let Some(x0) = p.x0 {
-        check::shape("X0", x0, Some(2 * nq), Some(2 * nq))?;
+        // over x (the controller starts at rest) or over the whole loop state ξ
+        let n = if x0.nrows() == plant.n_state() {
+            plant.n_state()
+        } else {
+            2 * nq
+        };
+        check::shape("X0", x0, Some(n), Some(n))?;
         check::finite("X0", x0)?;
         check::symmetric("X0", x0)?;
     }

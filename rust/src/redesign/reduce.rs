@@ -68,11 +68,12 @@ pub fn reduce(
                 .collect();
             let ws = w_of_all(p, rows, ideal, &vs);
             // [R G; R W_1; …; R W_f] · Y in one product (Y is read once, not f + 1 times).
-            let nu = p.g.nrows();
+            let gain = ideal.gain(p);
+            let nu = gain.nrows();
             let r = ideal.r.as_ref();
-            let rg = mm(r, p.g);
+            let rg = mm(r, gain);
             let rws: Vec<Mat<f64>> = ws.iter().map(|w| mm(r, w.as_ref())).collect();
-            let stacked = Mat::<f64>::from_fn(nu * (nf + 1), p.g.ncols(), |i, j| {
+            let stacked = Mat::<f64>::from_fn(nu * (nf + 1), gain.ncols(), |i, j| {
                 let (blk, row) = (i / nu, i % nu);
                 if blk == 0 {
                     rg[(row, j)]
@@ -113,7 +114,7 @@ pub fn reduce(
                 lam.as_ref(),
                 ideal.y(),
                 ideal.r.as_ref(),
-                p.g,
+                ideal.gain(p),
             );
             drop(lam);
             let pv = p.link.congruence(qp.p.as_ref());

@@ -9,6 +9,10 @@
 //! the Gram ãcc ãccᵀ of the scaled acceleration rows, n_q × n_q), single rows, the force map
 //! W(v) = Â diag(T v) Λ, and — for the dense strategies of small problems only — the dense
 //! rows.
+//!
+//! With a dynamic controller the rows are over the loop's state ξ = (q, q', xc): the
+//! stiffness and damping rows are zero on the controller states, a mass row is a_tᵀ acc over
+//! all of ξ (acc includes the columns M⁻¹B Cc of the controller states).
 
 use super::ideal_loop::Ideal;
 use super::problem::Problem;
@@ -109,7 +113,7 @@ impl RowOp<'_> {
         }
     }
 
-    /// The dense scaled row l̃_t (length n_x) into `out`.
+    /// The dense scaled row l̃_t (length n_ξ = 2n_q + n_c) into `out`.
     pub fn row_into(&self, t: usize, out: &mut [f64]) {
         out.iter_mut().for_each(|x| *x = 0.0);
         if self.kinds[t] == Kind::Mass {
@@ -129,7 +133,7 @@ impl RowOp<'_> {
     /// dense subspace strategy and the explicit products of small problems.
     pub fn dense(&self, scaled: bool) -> Mat<f64> {
         let (nq, nt) = (self.nq(), self.terms.ncols());
-        let nx = 2 * nq;
+        let nx = self.acc.ncols();
         let mut l = Mat::<f64>::zeros(nt, nx);
         for t in 0..nt {
             let (ix, vx) = self.terms.col(t);
@@ -158,7 +162,7 @@ impl RowOp<'_> {
 pub fn rows(p: &Problem<'_>, ideal: &Ideal) -> Rows {
     let plant = &ideal.plant;
     let (nq, nt) = (plant.nq, p.terms.ncols());
-    let nx = 2 * nq;
+    let nx = plant.n_state();
     let nu = ideal.bp.nrows();
     // Â = B⁺ A from the non-zeros of A
     let mut ahat = Mat::<f64>::zeros(nu, nt);
@@ -171,9 +175,7 @@ pub fn rows(p: &Problem<'_>, ideal: &Ideal) -> Rows {
         }
     }
     let (coord, omega) = (ideal.coord.clone(), ideal.omega);
-    let c: Vec<f64> = (0..nx)
-        .map(|j| Scales::state_factor(&coord, omega, j))
-        .collect();
+    let c: Vec<f64> = (0..nx).map(|j| ideal.factor(j)).collect();
     let nz_terms: Vec<Vec<(usize, f64)>> = (0..nt)
         .map(|t| {
             let (ix, vx) = p.terms.col(t);
@@ -208,6 +210,7 @@ pub fn rows(p: &Problem<'_>, ideal: &Ideal) -> Rows {
             coord,
             omega,
             var: Vec::new(),
+            ctrl: ideal.ctrl_scale.clone(),
         },
     };
     let var = Scales::variables(&out.nz_terms, &out.op(p, ideal), &p.link, &p.s);
@@ -216,7 +219,7 @@ pub fn rows(p: &Problem<'_>, ideal: &Ideal) -> Rows {
 }
 
 /// W_k = Â diag(T v_k) Λ (n_u × n_z) for every change v_k of the design variables (user
-/// units), Λ = L H⁺ (L when H = I).
+/// units), Λ = L H⁺ (L when H = I); over ξ with a controller (Λ = L H_ξ⁺, n_u × (n_z + n_c)).
 ///
 /// From the structure of L: the stiffness and damping terms add Â_t w_t a_tᵀ to the
 /// position or velocity columns, the mass terms C = Σ_t Â_t w_t a_tᵀ (n_u × n_q), times acc
@@ -229,7 +232,7 @@ pub(super) fn w_of_all(
 ) -> Vec<Mat<f64>> {
     let nu = rows.ahat.nrows();
     let nq = ideal.plant.nq;
-    let nx = 2 * nq;
+    let nx = ideal.plant.n_state();
     let nd = vs.len();
     let mut wx = Mat::<f64>::zeros(nu * nd, nx);
     let mut cm = Mat::<f64>::zeros(nu * nd, nq);
@@ -346,6 +349,7 @@ mod tests {
             r: None,
             x0: None,
             names: None,
+            controller: None,
         };
         f(&p);
     }

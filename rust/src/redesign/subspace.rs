@@ -113,7 +113,10 @@ pub struct Input<'a> {
     /// Actuated coordinates when B selects coordinates.
     pub selection: Option<&'a [bool]>,
     /// Orthonormal basis of the row space of H̃ as columns (n_x × n_z); None when H is square.
+    /// With a controller, of H̃_ξ: blkdiag(V_H̃, I_nc) (n_ξ × (n_z + n_c)).
     pub vh: Option<MatRef<'a, f64>>,
+    /// Controller states n_c (the last n_c entries of ξ; 0 for a static gain).
+    pub nc: usize,
     pub link: &'a Linking,
     /// σ_j.
     pub sigma: &'a [f64],
@@ -288,7 +291,7 @@ fn merge(mut trip: Vec<(usize, usize, f64)>) -> Vec<(usize, usize, f64)> {
 fn structured(inp: &Input<'_>, act: &[bool], rank_tol: f64, par: Par) -> Result<Subspace> {
     let nq = inp.terms.nrows();
     let nt = inp.terms.ncols();
-    let nx = 2 * nq;
+    let nx = 2 * nq + inp.nc;
     let lt = inp.lt;
     // Terms touching each coordinate.
     let mut touching: Vec<Vec<(usize, f64)>> = vec![Vec::new(); nq];
@@ -301,7 +304,10 @@ fn structured(inp: &Input<'_>, act: &[bool], rank_tol: f64, par: Par) -> Result<
     // only the terms touching an actuated coordinate).
     let mut prow: Vec<Option<Vec<f64>>> = (0..nt).map(|_| None).collect();
     if let Some(vh) = inp.vh {
-        let mut l = Mat::<f64>::zeros(nx, 1);
+        // vh = blkdiag(V, I_nc): the projection (I − vh vhᵀ) l̃ is ((I − V Vᵀ) l̃_x, 0)
+        let nxx = nx - inp.nc;
+        let vh = vh.submatrix(0, 0, nxx, vh.ncols() - inp.nc);
+        let mut l = Mat::<f64>::zeros(nxx, 1);
         let mut buf = vec![0.0; nx];
         for i in (0..nq).filter(|&i| act[i]) {
             for &(t, _) in &touching[i] {
@@ -309,7 +315,7 @@ fn structured(inp: &Input<'_>, act: &[bool], rank_tol: f64, par: Par) -> Result<
                     continue;
                 }
                 lt.row_into(t, &mut buf);
-                for j in 0..nx {
+                for j in 0..nxx {
                     l[(j, 0)] = buf[j];
                 }
                 let mut c = Mat::<f64>::zeros(vh.ncols(), 1);
@@ -321,9 +327,13 @@ fn structured(inp: &Input<'_>, act: &[bool], rank_tol: f64, par: Par) -> Result<
                     1.0,
                     Par::Seq,
                 );
-                let mut pl = Mat::<f64>::zeros(nx, 1);
+                let mut pl = Mat::<f64>::zeros(nxx, 1);
                 matmul(pl.as_mut(), Accum::Replace, vh, c.as_ref(), 1.0, Par::Seq);
-                prow[t] = Some((0..nx).map(|j| l[(j, 0)] - pl[(j, 0)]).collect());
+                prow[t] = Some(
+                    (0..nx)
+                        .map(|j| if j < nxx { l[(j, 0)] - pl[(j, 0)] } else { 0.0 })
+                        .collect(),
+                );
             }
         }
     }
@@ -519,10 +529,24 @@ pub fn feasible_subspace(
     let nq = p.b.nrows();
     let bt = Mat::from_fn(nq, p.b.ncols(), |i, j| p.b[(i, j)] / sc.coord[i]);
     let (_, ub) = pinv_full_column_rank("B", bt.as_ref())?;
+    let nc = ideal.plant.nc;
     let vh = match p.h {
         Some(h) if h.nrows() < h.ncols() => {
-            let ht = units::scale_state_rows(h, &sc.coord, sc.omega);
-            Some(pinv_full_row_rank("H", ht.as_ref())?.1)
+            let ht = units::scale_state_rows(h, sc);
+            let v = pinv_full_row_rank("H", ht.as_ref())?.1;
+            if nc == 0 {
+                Some(v)
+            } else {
+                // the row space of H̃_ξ = blkdiag(H̃, diag(c_xc)) is blkdiag(V, I)
+                let (nxx, nz) = (v.nrows(), v.ncols());
+                Some(Mat::<f64>::from_fn(nxx + nc, nz + nc, |i, j| {
+                    match (i < nxx, j < nz) {
+                        (true, true) => v[(i, j)],
+                        (false, false) => f64::from(u8::from(i - nxx == j - nz)),
+                        _ => 0.0,
+                    }
+                }))
+            }
         }
         _ => None,
     };
@@ -554,6 +578,7 @@ pub fn feasible_subspace(
         ub: ub.as_ref(),
         selection: selection.as_deref(),
         vh: vh.as_ref().map(|v| v.as_ref()),
+        nc,
         link: &p.link,
         sigma: &sc.var,
     };

@@ -19,6 +19,16 @@
 //! invariant to the units of mass, of time and of each coordinate (any diagonal rescaling),
 //! and to a rescaling of the whole problem.
 //!
+//! A dynamic controller's states xc (units of their own, any realisation) are scaled by
+//! x̃c_j = τ_j xc_j with τ_j chosen so that, in the scaled loop T Acl T⁻¹/ω_c
+//! (T = diag(S, S/ω_c, τ)), the column of state j in the acceleration rows and its row of
+//! the controller's input Bc H have the same norm: τ_j² = α_j/β_j with
+//! α_j = ‖S acc_{:,j}‖/ω_c², β_j = ‖(Bc H)_{j,:} T_x⁻¹‖/ω_c (a state that only drives or is
+//! only driven gets the unit norm on that side; neither: τ_j = 1). τ_j carries the inverse
+//! units of xc_j, so the frame is invariant to any diagonal change of the controller's
+//! realisation, and the columns of the controller states in the constraint weigh what the
+//! state passes from the sensors to the actuators.
+//!
 //! Design variables are scaled by σ_j = 1/‖F̃_j‖_F, the change of variable j that moves the
 //! nondimensional force map by one unit (ĝ_j = g_j/σ_j). σ_j carries exactly the units of
 //! g_j, so the scaled QP (P̂ = ΣPΣ/U0, q̂ = Σq/U0, bounds /σ) and the scaled constraint Gram
@@ -41,6 +51,8 @@ pub struct Scales {
     pub omega: f64,
     /// σ_j = 1/‖F̃_j‖_F, one per design variable (units of that variable).
     pub var: Vec<f64>,
+    /// τ_j of the controller states, x̃c_j = τ_j xc_j (empty for a static gain).
+    pub ctrl: Vec<f64>,
 }
 
 impl Scales {
@@ -64,15 +76,62 @@ impl Scales {
         (s, omega)
     }
 
-    /// Factor c_j with l̃_j = l_j c_j for a row vector l over the state x (module docs):
-    /// 1/(S_j ω_c²) on positions, 1/(S_j ω_c) on velocities.
-    pub fn state_factor(coord: &[f64], omega: f64, j: usize) -> f64 {
+    /// τ of the controller states from the loop's acceleration rows `acc` (n_q × n_ξ) and
+    /// controller rows `ctrl` = [Bc H, Ac] (n_c × n_ξ) (module docs).
+    pub fn controller(
+        coord: &[f64],
+        omega: f64,
+        acc: MatRef<'_, f64>,
+        ctrl: MatRef<'_, f64>,
+    ) -> Vec<f64> {
+        let nq = coord.len();
+        let nx = 2 * nq;
+        (0..ctrl.nrows())
+            .map(|j| {
+                let mut a2 = 0.0;
+                for i in 0..nq {
+                    a2 += (coord[i] * acc[(i, nx + j)]).powi(2);
+                }
+                let mut b2 = 0.0;
+                for k in 0..nx {
+                    // T_x⁻¹: 1/S on positions, ω/S on velocities
+                    let t = if k < nq {
+                        1.0 / coord[k]
+                    } else {
+                        omega / coord[k - nq]
+                    };
+                    b2 += (ctrl[(j, k)] * t).powi(2);
+                }
+                let alpha = a2.sqrt() / (omega * omega);
+                let beta = b2.sqrt() / omega;
+                let ok = |v: f64| v.is_finite() && v > 0.0;
+                match (ok(alpha), ok(beta)) {
+                    (true, true) => (alpha / beta).sqrt(),
+                    (true, false) => alpha,
+                    (false, true) => 1.0 / beta,
+                    (false, false) => 1.0,
+                }
+            })
+            .collect()
+    }
+
+    /// Factor c_j with l̃_j = l_j c_j for a row vector l over the loop's state ξ (module
+    /// docs): 1/(S_j ω_c²) on positions, 1/(S_j ω_c) on velocities, 1/(τ_j ω_c²) on the
+    /// controller states (`ctrl` = τ).
+    pub fn state_factor(coord: &[f64], omega: f64, ctrl: &[f64], j: usize) -> f64 {
         let nq = coord.len();
         if j < nq {
             1.0 / (coord[j] * omega * omega)
-        } else {
+        } else if j < 2 * nq {
             1.0 / (coord[j - nq] * omega)
+        } else {
+            1.0 / (ctrl[j - 2 * nq] * omega * omega)
         }
+    }
+
+    /// [`Scales::state_factor`] of this frame.
+    pub fn factor(&self, j: usize) -> f64 {
+        Self::state_factor(&self.coord, self.omega, &self.ctrl, j)
     }
 
     /// σ_j = 1/‖F̃_j‖_F over the design variables, from the non-zeros of the scaled terms
@@ -140,10 +199,8 @@ pub fn scale_terms(terms: &Terms, coord: &[f64]) -> Mat<f64> {
     a
 }
 
-/// l̃ = l T_x⁻¹ / ω_c² for rows l over the state (n × 2n_q).
-pub fn scale_state_rows(rows: MatRef<'_, f64>, coord: &[f64], omega: f64) -> Mat<f64> {
-    let c: Vec<f64> = (0..rows.ncols())
-        .map(|j| Scales::state_factor(coord, omega, j))
-        .collect();
+/// l̃ = l T_x⁻¹ / ω_c² for rows l over the state x or ξ (n × (2n_q + n_c)).
+pub fn scale_state_rows(rows: MatRef<'_, f64>, sc: &Scales) -> Mat<f64> {
+    let c: Vec<f64> = (0..rows.ncols()).map(|j| sc.factor(j)).collect();
     Mat::from_fn(rows.nrows(), rows.ncols(), |i, j| rows[(i, j)] * c[j])
 }
