@@ -94,9 +94,7 @@ def reference_redesign(
     """
     import time
 
-    import clarabel
     import scipy.linalg as sla
-    import scipy.sparse as sp
 
     t: dict[str, float] = {}
     t0 = time.perf_counter()
@@ -157,41 +155,7 @@ def reference_redesign(
     t0 = time.perf_counter()
     nv = P.shape[0]
     U0 = float(np.trace(R @ G @ H @ X @ H.T @ G.T))
-    if N.shape[1] == 0:
-        y = np.zeros(0)
-    else:
-        uref = U0 if U0 > 0 else 1.0
-        Pr = N.T @ P @ N / uref
-        Pr = 0.5 * (Pr + Pr.T)
-        qr = N.T @ q / uref
-        # rows of variables the constraint pins (zero rows of the orthonormal basis) drop out
-        moves = np.linalg.norm(N / sig[:, None], axis=1) > 1e-10
-        fl = np.isfinite(lower) & moves
-        rows = [-N[fl] / sig[fl, None]]
-        rhs = [(s - lower)[fl] / sig[fl]]
-        if upper is not None:
-            fu = np.isfinite(upper) & moves
-            rows.append(N[fu] / sig[fu, None])
-            rhs.append((upper - s)[fu] / sig[fu])
-        Acon = np.vstack(rows)
-        bcon = np.concatenate(rhs)
-        settings = clarabel.DefaultSettings()
-        settings.verbose = False
-        settings.tol_gap_abs = settings.tol_gap_rel = 1e-12
-        settings.tol_feas = 1e-12
-        solver = clarabel.DefaultSolver(
-            sp.csc_matrix(np.triu(2.0 * Pr)),
-            2.0 * qr,
-            sp.csc_matrix(Acon),
-            bcon,
-            [clarabel.NonnegativeConeT(Acon.shape[0])],
-            settings,
-        )
-        sol = solver.solve()
-        status = str(sol.status)
-        if status not in ("Solved", "AlmostSolved"):
-            raise RuntimeError(f"reference: Clarabel did not solve the QP ({status})")
-        y = np.asarray(sol.x)
+    y = _qp_on_subspace(P, q, U0, N, sig, s, lower, upper)
     g = N @ y if N.shape[1] else np.zeros(nv)
     t["qp"] = time.perf_counter() - t0
     U = U0 + float(g @ P @ g + 2.0 * q @ g)
@@ -200,6 +164,198 @@ def reference_redesign(
     F = (terms * g_terms) @ _rows(M, D, K, B, H, G, terms, kinds)
     Ga = G + np.linalg.pinv(B) @ F @ np.linalg.pinv(H)
     return ReferenceResult(g=g, U0=U0, U=U, Ga=Ga, null_dim=N.shape[1], timings=t)
+
+
+def _qp_on_subspace(
+    P: np.ndarray,
+    q: np.ndarray,
+    U0: float,
+    N: np.ndarray,
+    sig: np.ndarray,
+    s: np.ndarray,
+    lower: np.ndarray,
+    upper: np.ndarray | None,
+) -> np.ndarray:
+    """min U0 + 2qᵀg + gᵀPg over g = N y with lower ≤ s + g ≤ upper, by Clarabel (returns y)."""
+    import clarabel
+    import scipy.sparse as sp
+
+    if N.shape[1] == 0:
+        return np.zeros(0)
+    uref = U0 if U0 > 0 else 1.0
+    Pr = N.T @ P @ N / uref
+    Pr = 0.5 * (Pr + Pr.T)
+    qr = N.T @ q / uref
+    # rows of variables the constraint pins (zero rows of the orthonormal basis) drop out
+    moves = np.linalg.norm(N / sig[:, None], axis=1) > 1e-10
+    fl = np.isfinite(lower) & moves
+    rows = [-N[fl] / sig[fl, None]]
+    rhs = [(s - lower)[fl] / sig[fl]]
+    if upper is not None:
+        fu = np.isfinite(upper) & moves
+        rows.append(N[fu] / sig[fu, None])
+        rhs.append((upper - s)[fu] / sig[fu])
+    Acon = np.vstack(rows)
+    bcon = np.concatenate(rhs)
+    settings = clarabel.DefaultSettings()
+    settings.verbose = False
+    settings.tol_gap_abs = settings.tol_gap_rel = 1e-12
+    settings.tol_feas = 1e-12
+    solver = clarabel.DefaultSolver(
+        sp.csc_matrix(np.triu(2.0 * Pr)),
+        2.0 * qr,
+        sp.csc_matrix(Acon),
+        bcon,
+        [clarabel.NonnegativeConeT(Acon.shape[0])],
+        settings,
+    )
+    sol = solver.solve()
+    status = str(sol.status)
+    if status not in ("Solved", "AlmostSolved"):
+        raise RuntimeError(f"reference: Clarabel did not solve the QP ({status})")
+    return np.asarray(sol.x)
+
+
+@dataclass
+class ReferenceControllerResult:
+    """Outcome of :func:`reference_redesign_controller` (values in the design variables)."""
+
+    g: np.ndarray
+    U0: float
+    U: float
+    Cc: np.ndarray
+    Dc: np.ndarray
+    null_dim: int
+    X: np.ndarray
+
+
+def augmented_loop_matrix(
+    M: np.ndarray,
+    D: np.ndarray,
+    K: np.ndarray,
+    B: np.ndarray,
+    H: np.ndarray,
+    Ac: np.ndarray,
+    Bc: np.ndarray,
+    Cc: np.ndarray,
+    Dc: np.ndarray,
+) -> np.ndarray:
+    """The closed loop of M q'' + D q' + K q = B u, u = Cc xc + Dc H x, xc' = Ac xc + Bc H x
+    over ξ = (q, q', xc), written out from the equations of motion."""
+    nq = M.shape[0]
+    nc = Ac.shape[0]
+    Minv = np.linalg.inv(M)
+    Hq, Hv = H[:, :nq], H[:, nq:]
+    top = np.hstack([np.zeros((nq, nq)), np.eye(nq), np.zeros((nq, nc))])
+    acc = Minv @ np.hstack([-K + B @ Dc @ Hq, -D + B @ Dc @ Hv, B @ Cc])
+    ctrl = np.hstack([Bc @ Hq, Bc @ Hv, Ac])
+    return np.vstack([top, acc, ctrl])
+
+
+def reference_redesign_controller(
+    M: np.ndarray,
+    D: np.ndarray,
+    K: np.ndarray,
+    B: np.ndarray,
+    H: np.ndarray,
+    controller: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+    terms: np.ndarray,
+    kinds: np.ndarray,
+    s: np.ndarray,
+    lower: np.ndarray,
+    upper: np.ndarray | None = None,
+    T: np.ndarray | None = None,
+    R: np.ndarray | None = None,
+    rank_tol: float = 1e-10,
+) -> ReferenceControllerResult:
+    """Minimum-power redesign under a dynamic controller, from the closed-loop identity.
+
+    The augmented loop over ξ = (q, q', xc) stays the same when the passive change of the
+    structure is produced by new controller outputs: for all ξ,
+    ΔM q''(ξ) + ΔD q' + ΔK q = B ΔG H_ξ ξ with H_ξ = blkdiag(H, I) and ΔG = [ΔDc ΔCc], q''(ξ)
+    the ideal acceleration. Each term t gives its force map F_t over ξ; the identity
+    F_t = B ΔG_t H_ξ is solved by least squares on its Kronecker form
+    vec F_t = (H_ξᵀ ⊗ B) vec ΔG_t, in a frame of its own (coordinates by √M_ii, time by the
+    loop's frequency, each controller state by its RMS value in the ideal loop), and the
+    residuals of the design variables' force maps, scaled to unit force maps, span the
+    constraint (eigenvalues of its Gram ≤ ``rank_tol`` are zero). The power is
+    trace(R G' Y G'ᵀ) with Y = H_ξ X H_ξᵀ, X the augmented loop's Lyapunov solution with
+    X0 = blkdiag([0; M⁻¹][0; M⁻¹]ᵀ, 0), and G' = G_ξ + Σ w_t ΔG_t; the QP by Clarabel.
+    """
+    import scipy.linalg as sla
+
+    Ac, Bc, Cc, Dc = (np.asarray(x, dtype=float) for x in controller)
+    nq = M.shape[0]
+    nx = 2 * nq
+    nc = Ac.shape[0]
+    nz = H.shape[0]
+    nxi = nx + nc
+    nu = B.shape[1]
+    R = np.eye(nu) if R is None else R
+    A = augmented_loop_matrix(M, D, K, B, H, Ac, Bc, Cc, Dc)
+    Minv = np.linalg.inv(M)
+    W = np.vstack([np.zeros((nq, nq)), Minv, np.zeros((nc, nq))])
+    X0 = W @ W.T
+    # scipy's balancing (a diagonal similarity), then its Lyapunov solver
+    _, (sc, _) = sla.matrix_balance(A, permute=False, separate=True)
+    Ab = A * (1.0 / sc)[:, None] * sc[None, :]
+    Xb = sla.solve_continuous_lyapunov(Ab, -(X0 / sc[:, None] / sc[None, :]))
+    X = Xb * sc[:, None] * sc[None, :]
+    X = 0.5 * (X + X.T)
+    Hxi = np.zeros((nz + nc, nxi))
+    Hxi[:nz, :nx] = H
+    Hxi[nz:, nx:] = np.eye(nc)
+    Gxi = np.hstack([Dc, Cc])
+    Y = Hxi @ X @ Hxi.T
+    U0 = float(np.trace(R @ Gxi @ Y @ Gxi.T))
+    acc = A[nq:nx]  # the ideal q'' over ξ
+    nt = terms.shape[1]
+    F = np.zeros((nt, nq, nxi))
+    for t in range(nt):
+        a = terms[:, t]
+        if kinds[t] == STIFFNESS:
+            F[t, :, :nq] = np.outer(a, a)
+        elif kinds[t] == DAMPING:
+            F[t, :, nq:nx] = np.outer(a, a)
+        else:
+            F[t] = np.outer(a, a @ acc)
+    # the frame
+    S = np.sqrt(np.diag(M))
+    om = np.sqrt(np.linalg.norm(S[:, None] * acc[:, :nq] / S[None, :]) / np.sqrt(nq))
+    rho = np.sqrt(np.mean(S**2 * np.diag(X)[:nq]))
+    xc_rms = np.sqrt(np.maximum(np.diag(X)[nx:], 0.0))
+    tau = np.where(xc_rms > 0, rho / np.where(xc_rms > 0, xc_rms, 1.0), 1.0)
+    c = np.concatenate([1.0 / (S * om * om), 1.0 / (S * om), 1.0 / (tau * om * om)])
+    Ft = F / S[None, :, None] * c[None, None, :]
+    Bt = B / S[:, None]
+    Ht = Hxi * c[None, :]
+    # vec in column-major order: vec(B X H) = (Hᵀ ⊗ B) vec X
+    Kr = np.kron(Ht.T, Bt)
+    vecF = Ft.transpose(0, 2, 1).reshape(nt, -1).T  # (nq·nxi) × nt
+    sol, *_ = np.linalg.lstsq(Kr, vecF, rcond=None)
+    resid = vecF - Kr @ sol
+    dG = sol.T.reshape(nt, nz + nc, nu).transpose(0, 2, 1)  # ΔG_t (nu × (nz + nc))
+    Tm = np.eye(nt) if T is None else np.asarray(T)
+    Fv = vecF @ Tm
+    f = np.linalg.norm(Fv, axis=0)
+    sig = np.where(f > 0, 1.0 / np.where(f > 0, f, 1.0), np.maximum(np.abs(s), 1.0))
+    Ev = (resid @ Tm) * sig[None, :]
+    w, V = np.linalg.eigh(Ev.T @ Ev)
+    N = sig[:, None] * V[:, w <= rank_tol]
+    # the power over the terms
+    RdG = np.einsum("ij,tjk->tik", R, dG)
+    P = np.einsum("tik,kl,sil->ts", RdG, Y, dG)
+    P = 0.5 * (P + P.T)
+    q = np.einsum("ik,kl,til->t", R @ Gxi, Y, dG)
+    Pv, qv = Tm.T @ P @ Tm, Tm.T @ q
+    y = _qp_on_subspace(Pv, qv, U0, N, sig, s, lower, upper)
+    g = N @ y if N.shape[1] else np.zeros(Tm.shape[1])
+    wt = Tm @ g
+    Gn = Gxi + np.einsum("t,tij->ij", wt, dG)
+    U = float(np.trace(R @ Gn @ Y @ Gn.T))
+    return ReferenceControllerResult(
+        g=g, U0=U0, U=U, Cc=Gn[:, nz:], Dc=Gn[:, :nz], null_dim=N.shape[1], X=X
+    )
 
 
 def _rows(M, D, K, B, H, G, terms, kinds) -> np.ndarray:  # noqa: ANN001

@@ -264,9 +264,7 @@ class RedesignResult:
         for tag, c in (("U0", self.ideal_controller), ("U", self.controller)):
             out[tag] = self.U0 if tag == "U0" else self.U
             out[f"{tag}_measurements"] = float(np.trace(R @ c.D @ Yyy @ c.D.T))
-            out[f"{tag}_states"] = (
-                float(np.trace(R @ c.C @ Xcc @ c.C.T)) if c.n_states else 0.0
-            )
+            out[f"{tag}_states"] = float(np.trace(R @ c.C @ Xcc @ c.C.T)) if c.n_states else 0.0
         return out
 
     def _R(self) -> np.ndarray:

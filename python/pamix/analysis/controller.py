@@ -116,7 +116,9 @@ def as_controller(
         try:
             a = np.asarray(m, dtype=np.float64)
         except (TypeError, ValueError) as exc:
-            raise InputError(f"{name} {lab}: cannot be converted to a float array ({exc})") from None
+            raise InputError(
+                f"{name} {lab}: cannot be converted to a float array ({exc})"
+            ) from None
         if a.ndim == 0:
             a = a.reshape(1, 1)
         arrs.append(a)
