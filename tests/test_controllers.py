@@ -413,3 +413,94 @@ def test_reuse_and_save_with_a_controller(tmp_path: Path) -> None:
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         assert "U0" in a.effort()
+
+
+# --------------------------------------------------------------------------------------
+# model files and the command line
+# --------------------------------------------------------------------------------------
+
+_EX1_HEAD = """
+format = "pamix-model/1"
+title = "Example 1 with a dynamic controller"
+[structure]
+type = "lumped"
+Bk = [[1.0, 0.0, 0.0, 1.0, -1.0, 0.0], [0.0, 1.0, 0.0, -1.0, 0.0, -1.0], [0.0, 0.0, 1.0, 0.0, 1.0, 1.0]]
+k = [2.0, 2.0, 4.0, 1.0, 3.0, 1.0]
+Bd = "Bk"
+d = [0.42, 0.22, 1.04, 0.01, 0.03, 0.01]
+Bm = "identity"
+m = [4.0, 2.0, 10.0]
+[actuators]
+coordinates = [1, 2]
+[sensors]
+H = [[1.0, 0, 0, 0, 0, 0], [0, 1.0, 0, 0, 0, 0], [0, 0, 1.0, 0, 0, 0]]
+[bounds]
+lower = { m3 = 5.0 }
+"""
+
+
+def test_model_file_lqg_and_statespace(tmp_path: Path) -> None:
+    ex, st, H, C = example1_lqg("positions")
+    text = (
+        _EX1_HEAD
+        + """
+[controller]
+type = "lqg"
+Q = "identity"
+R = 1.0
+W = "forces"
+V = 0.01
+"""
+    )
+    kw = pamix.modelfile.loads(text, "lqg.toml").kwargs
+    assert "G" not in kw and kw["controller"].n_states == 6
+    res = pamix.redesign(**kw)
+    assert res.check() and res.controller.n_states == 6
+    # the same controller as a file of matrices
+    np.save(tmp_path / "Ac.npy", C.A)
+    np.savez(tmp_path / "ctrl.npz", Bc=C.B, Cc=C.C)
+    ss = (
+        _EX1_HEAD
+        + """
+[controller]
+type = "statespace"
+Ac = { file = "Ac.npy" }
+Bc = { file = "ctrl.npz", key = "Bc" }
+Cc = { file = "ctrl.npz", key = "Cc" }
+"""
+    )
+    (tmp_path / "ss.toml").write_text(ss)
+    kw2 = pamix.modelfile.load(tmp_path / "ss.toml")
+    r2 = pamix.redesign(**kw2)
+    r1 = pamix.redesign(st, B=ex.B, H=H, controller=C, lower=ex.lower)
+    assert r2.U == r1.U and np.array_equal(r2.delta, r1.delta)
+    bad = ss.replace('Ac = { file = "Ac.npy" }', "Ac = [[1.0, 2.0]]")
+    with pytest.raises(pamix.InputError, match=r"\[controller\]"):
+        pamix.modelfile.loads(bad, "bad.toml", base=tmp_path)
+    with pytest.raises(pamix.InputError, match="V"):
+        pamix.modelfile.loads(text.replace("V = 0.01", ""), "noV.toml")
+
+
+def test_cli_prints_the_controller_states_effort(
+    tmp_path: Path, capsys: pytest.CaptureFixture
+) -> None:
+    from pamix.cli import main
+
+    text = (
+        _EX1_HEAD
+        + """
+[controller]
+type = "lqg"
+V = 0.01
+"""
+    )
+    p = tmp_path / "lqg.toml"
+    p.write_text(text)
+    assert main(["redesign", str(p), "--plot", str(tmp_path / "r.png")]) == 0
+    out = capsys.readouterr().out
+    assert "controller: 6 states" in out and "states" in out and "measurements" in out
+    assert (tmp_path / "r.png").exists()
+    assert main(["redesign", str(p), "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["controller"]["states"] == 6
+    assert doc["controller"]["U0_states"] == pytest.approx(doc["U0"], rel=1e-9)

@@ -101,6 +101,7 @@ def redesign_terms(
     law_vars: _I | None = None,
     law_max_iter: int = 30,
     x_ideal: _F | None = None,
+    controller: tuple[_F, _F, _F] | None = None,
 ) -> dict[str, Any]:
     """The redesign pipeline over elementary terms (with ``law_*``: the exact section law by
     re-linearisation); the dict behind pamix.RedesignResult."""

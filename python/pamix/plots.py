@@ -149,15 +149,18 @@ def impulse_responses(
     separately and exactly (:math:`x_{k+1} = e^{A\,\Delta t}x_k`).
 
     Returns a dict with ``t``, ``x_ideal``, ``x_redesigned`` (n_t × 2n_q), ``u`` (G H x of
-    the ideal loop) and ``u_a`` (Ga H x of the redesigned loop), n_t × n_u each.
+    the ideal loop) and ``u_a`` (Ga H x of the redesigned loop), n_t × n_u each. With a
+    dynamic controller ``u`` and ``u_a`` are Cc x_c + Dc H x, and ``u_states``,
+    ``u_a_states`` their controller states' parts Cc x_c.
     ``t`` defaults to the time until the active effort u stays below 2 % of its peak
     (searched over 5 time constants of the slowest closed-loop mode, at most 60 periods of
     its slowest oscillation), plus 15 %.
     """
     A0, Bw, C0, _ = closed_loop_matrices(res, "ideal")
     A1, _, C1, _ = closed_loop_matrices(res, "redesigned")
-    n2 = A0.shape[0]
-    nq = n2 // 2
+    nq = Bw.shape[1]
+    n2 = 2 * nq  # the effort rows of C follow the states x (a controller's x_c are extra)
+    nu = res.inputs.B.shape[1]
     if input is None:
         x0 = Bw @ np.ones(nq)
     else:
@@ -177,7 +180,7 @@ def impulse_responses(
         x_probe = _propagate(A0, x0, tv)
         # the active effort is what the picture compares: show it until it has died out
         # (below 2 % of its peak; a lightly damped mode the controller leaves alone may ring on)
-        env = np.abs(x_probe @ C0[n2:].T).max(axis=1)
+        env = np.abs(x_probe @ C0[n2 : n2 + nu].T).max(axis=1)
         if not env.max() > 0:
             env = np.abs(x_probe[:, :nq]).max(axis=1)
         above = np.flatnonzero(env > 0.02 * env.max())
@@ -192,13 +195,17 @@ def impulse_responses(
     out = {}
     for key, A in (("ideal", A0), ("redesigned", A1)):
         out[key] = _propagate(A, x0, tv)
-    return {
+    r = {
         "t": tv,
-        "x_ideal": out["ideal"],
-        "x_redesigned": out["redesigned"],
-        "u": out["ideal"] @ C0[n2:].T,
-        "u_a": out["redesigned"] @ C1[n2:].T,
+        "x_ideal": out["ideal"][:, :n2],
+        "x_redesigned": out["redesigned"][:, :n2],
+        "u": out["ideal"] @ C0[n2 : n2 + nu].T,
+        "u_a": out["redesigned"] @ C1[n2 : n2 + nu].T,
     }
+    if A0.shape[0] > n2:  # a dynamic controller: the controller states' part Cc x_c
+        r["u_states"] = out["ideal"] @ C0[n2 + nu :].T
+        r["u_a_states"] = out["redesigned"] @ C1[n2 + nu :].T
+    return r
 
 
 def plot_response(
@@ -236,12 +243,31 @@ def _draw_response(res: Any, r: dict[str, np.ndarray], ax1: Any, ax2: Any, max_s
         f"impulse response: ideal and redesigned loops coincide (max rel. diff {diff:.1e})"
     )
     ax1.legend(fontsize=7, ncol=2, loc="upper right")
+    dyn = "u_a_states" in r
+    ideal_lab, new_lab = ("Cc x_c + Dc y", "Cc' x_c + Dc' y") if dyn else ("G H x", "Ga H x")
     for j in range(r["u"].shape[1]):
         c = cyc[j % 10]
-        ax2.plot(r["t"], r["u"][:, j], "-", color=c, lw=1.8, label=f"u{j + 1} = (G H x){j + 1}")
         ax2.plot(
-            r["t"], r["u_a"][:, j], "--", color=c, lw=1.4, label=f"u{j + 1} after redesign (Ga H x)"
+            r["t"], r["u"][:, j], "-", color=c, lw=1.8, label=f"u{j + 1} = ({ideal_lab}){j + 1}"
         )
+        ax2.plot(
+            r["t"],
+            r["u_a"][:, j],
+            "--",
+            color=c,
+            lw=1.4,
+            label=f"u{j + 1} after redesign ({new_lab})",
+        )
+    if "u_a_states" in r:  # the controller states' effort Cc' x_c after the redesign
+        for j in range(r["u_a_states"].shape[1]):
+            ax2.plot(
+                r["t"],
+                r["u_a_states"][:, j],
+                ":",
+                color=cyc[j % 10],
+                lw=1.2,
+                label=f"u{j + 1}: controller states' part (Cc' x_c)",
+            )
     ax2.axhline(0.0, color="k", lw=0.6)
     ax2.set_xlabel("time t")
     ax2.set_ylabel("active effort")

@@ -727,6 +727,12 @@ def robustness(
         element description.
     """
     t0 = time.perf_counter()
+    ctrl = getattr(res, "ideal_controller", None)
+    if ctrl is not None and ctrl.n_states:
+        raise InputError(
+            "res: robustness() measures static gains u = G H x; this redesign has a dynamic "
+            f"controller ({ctrl.n_states} states), which it does not cover"
+        )
     if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) or samples < 1:
         raise InputError(f"samples: expected a positive integer, got {samples!r}")
     try:

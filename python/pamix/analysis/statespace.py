@@ -9,6 +9,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..models.base import closed_loop, first_order
+from .controller import augmented_loop
 
 __all__ = ["closed_loop_matrices", "statespace"]
 
@@ -32,6 +33,13 @@ def closed_loop_matrices(
 
     Outputs: the states x, then the active control effort :math:`u = G H x` (ideal) or
     :math:`u_a = G_a H x` (redesigned); ``D`` is zero.
+
+    With a dynamic controller (``res.controller.n_states > 0``) the state is
+    :math:`\xi = (q, \dot q, x_c)` and A the augmented loop
+    (:func:`pamix.analysis.controller.augmented_loop`; the controller starts at rest: the
+    rows of ``B`` for x_c are zero); the outputs are x, then
+    :math:`u = C_c x_c + D_c H x` (ideal or redesigned controller), then the controller
+    states' part :math:`C_c x_c` alone.
     """
     if which in ("ideal", "original"):
         p = res.plant("original")
@@ -42,10 +50,24 @@ def closed_loop_matrices(
     if inputs not in ("impulse", "force"):
         raise InputError(f"inputs: must be 'impulse' or 'force', got {inputs!r}")
     n = p.M.shape[0]
-    A = closed_loop(p.M, p.D, p.K, p.B, p.G, p.H)
     Mw = res.plant("original").M if inputs == "impulse" else p.M
     Bw = first_order(Mw, p.D, p.K)[1]
-    C = np.vstack([np.eye(2 * n), p.G @ p.H])
+    ctrl = res.ideal_controller if which in ("ideal", "original") else res.controller
+    if ctrl.n_states:
+        nc = ctrl.n_states
+        A = augmented_loop(p.M, p.D, p.K, p.B, p.H, ctrl)
+        Bw = np.vstack([Bw, np.zeros((nc, n))])
+        Z = np.zeros((ctrl.C.shape[0], 2 * n))
+        C = np.block(
+            [
+                [np.eye(2 * n), np.zeros((2 * n, nc))],
+                [ctrl.D @ p.H, ctrl.C],
+                [Z, ctrl.C],
+            ]
+        )
+    else:
+        A = closed_loop(p.M, p.D, p.K, p.B, p.G, p.H)
+        C = np.vstack([np.eye(2 * n), p.G @ p.H])
     Dm = np.zeros((C.shape[0], n))
     return A, Bw, C, Dm
 
@@ -77,14 +99,18 @@ def statespace(res: Any, which: str = "redesigned", inputs: str = "impulse") -> 
             "statespace() needs python-control: pip install control (or pamix[control])"
         ) from None
     A, B, C, D = closed_loop_matrices(res, which, inputs)
-    n = A.shape[0] // 2
+    n = B.shape[1]
+    nc = A.shape[0] - 2 * n
     m = C.shape[0] - 2 * n
     names = {
         "inputs": [f"w{i + 1}" for i in range(n)],
         "outputs": [f"q{i + 1}" for i in range(n)]
         + [f"v{i + 1}" for i in range(n)]
-        + [f"u{i + 1}" for i in range(m)],
-        "states": [f"q{i + 1}" for i in range(n)] + [f"v{i + 1}" for i in range(n)],
+        + [f"u{i + 1}" for i in range(m if nc == 0 else m // 2)]
+        + ([] if nc == 0 else [f"uc{i + 1}" for i in range(m // 2)]),
+        "states": [f"q{i + 1}" for i in range(n)]
+        + [f"v{i + 1}" for i in range(n)]
+        + [f"xc{i + 1}" for i in range(nc)],
     }
     try:
         return control.ss(A, B, C, D, name=f"{which} closed loop", **names)

@@ -304,13 +304,18 @@ def cmd_redesign(args: argparse.Namespace) -> int:
         from ..analysis.robustness import robustness_cli_report
 
         robust = robustness_cli_report(res)
+    dynamic = res.ideal_controller.n_states > 0
     if out.json:
         doc = {"model": mf.path, "title": mf.title, **summary, "seconds": seconds, "files": files}
+        if dynamic:
+            doc["controller"] = {"states": res.ideal_controller.n_states, **res.effort()}
         if robust is not None:
             doc["robustness"] = robust
         print(json.dumps(doc, indent=1, allow_nan=False))
     out(f"{mf.title or mf.path}")
     out(res.summary())
+    if dynamic:
+        out(_effort_text(res))
     out(_changes_table(res))
     if robust is not None:
         out(robust)
@@ -320,6 +325,21 @@ def cmd_redesign(args: argparse.Namespace) -> int:
     for what, path in files.items():
         out(f"{what}: {path}")
     return EXIT_OK if ok else EXIT_CHECK
+
+
+def _effort_text(res: Any) -> str:
+    """Where the active power comes from: the controller states (Cc xc) and the direct
+    feedback of the measurements (Dc y), before and after the redesign."""
+    e = res.effort()
+    n = res.ideal_controller.n_states
+    lines = [f"  controller: {n} states (Ac, Bc kept; Cc, Dc redesigned)"]
+    for tag, name in (("U0", "ideal"), ("U", "redesigned")):
+        cross = e[tag] - e[f"{tag}_states"] - e[f"{tag}_measurements"]
+        lines.append(
+            f"    {name:10s} power {e[tag]:.6g} = states {e[f'{tag}_states']:.6g} + "
+            f"measurements {e[f'{tag}_measurements']:.6g} + cross {cross:.3g}"
+        )
+    return "\n".join(lines)
 
 
 def cmd_show(args: argparse.Namespace) -> int:

@@ -15,6 +15,7 @@ package (:func:`example_path`, ``pamix examples --export DIR``). In short::
     [actuators]   B = matrix | coordinates = [i, ...] | at = [[node, "x"], ...]
     [sensors]     H = "full state" | matrix | at = [[node, "x", "displacement"], ...]
     [controller]  type = "gain" (G = ...) | "lqr" (Q, R) | "ovc" (outputs, sigma2, R)
+                  | "statespace" (Ac, Bc, Cc, Dc) | "lqg" (Q, R, W, V)
     [bounds]      lower, upper = scalar | list | {name = value}
     [redesign]    method, R, X0, variables, members, law, [redesign.options]
 
@@ -420,8 +421,13 @@ def _build(data: dict[str, Any], src: _Source, base: Path) -> ModelFile:
         with _Ctx(src, "redesign", "R"):
             R = _weight(rd["R"], B.shape[1])
     Dfull = model.D if kind == "lumped" else D
-    G, ctrl = _controller(_table(src, data, "controller"), src, model, kind, B, H, Dfull, R)
+    G, ctrl = _controller(
+        _table(src, data, "controller"), src, model, kind, B, H, Dfull, R, base=base
+    )
     kw: dict[str, Any] = {"model": model, "B": B, "H": H, "G": G}
+    if "controller" in ctrl:  # a dynamic controller of the measurements y = H x
+        kw.pop("G")
+        kw["controller"] = ctrl["controller"]
     bd = _table(src, data, "bounds", required=False)
     _unknown(src, "bounds", bd, {"lower", "upper"})
     for key in ("lower", "upper"):
@@ -847,22 +853,27 @@ def _controller(
     H: np.ndarray,
     D: np.ndarray,
     R: np.ndarray | None,
-) -> tuple[np.ndarray, dict[str, Any]]:
+    base: Path | None = None,
+) -> tuple[np.ndarray | None, dict[str, Any]]:
     from ..analysis import control
 
     T = "controller"
     typ = c.get("type", "gain" if "G" in c else None)
     nq = int(model.M.shape[0])
     with _Ctx(src, T, "type"):
-        if typ not in ("gain", "lqr", "ovc"):
-            raise ValueError(f"expected 'gain', 'lqr' or 'ovc', got {typ!r}")
+        if typ not in ("gain", "lqr", "ovc", "statespace", "lqg"):
+            raise ValueError(f"expected 'gain', 'lqr', 'ovc', 'statespace' or 'lqg', got {typ!r}")
     if typ == "gain":
         _unknown(src, T, c, {"type", "G"})
         with _Ctx(src, T, "G"):
             return _matrix(c["G"], B.shape[1], H.shape[0]), {"type": "gain"}
+    if typ == "statespace":
+        return None, _statespace_controller(c, src, B.shape[1], H.shape[0], base or Path("."))
     with _Ctx(src, T, None):
         A, Bs = control.state_space(model.M, D, model.K, B)
     m = B.shape[1]
+    if typ == "lqg":
+        return None, _lqg_controller(c, src, model, A, Bs, H, m)
     if typ == "lqr":
         _unknown(src, T, c, {"type", "Q", "R"})
         with _Ctx(src, T, "Q"):
@@ -923,6 +934,85 @@ def _controller(
                 f"must measure the whole state (G H = -K misses by {err:.1e} relative)"
             )
     return G, info
+
+
+def _state_weight(q: Any, nq: int) -> np.ndarray:
+    """Q over x = (q, q'): "identity", {displacement = a, velocity = b}, a number, a list or
+    a matrix."""
+    if isinstance(q, dict):
+        bad = sorted(set(q) - {"displacement", "velocity"})
+        if bad:
+            raise ValueError(f"unknown key {bad[0]!r} (displacement, velocity)")
+        return np.diag(
+            np.concatenate(
+                [
+                    np.full(nq, float(q.get("displacement", 1.0))),
+                    np.full(nq, float(q.get("velocity", 1.0))),
+                ]
+            )
+        )
+    return _weight(q, 2 * nq)
+
+
+def _statespace_controller(
+    c: dict[str, Any], src: _Source, nu: int, nz: int, base: Path
+) -> dict[str, Any]:
+    """[controller] type = "statespace": Ac, Bc, Cc (and Dc, default 0), inline or files."""
+    from ..analysis.controller import as_controller
+
+    T = "controller"
+    _unknown(src, T, c, {"type", "Ac", "Bc", "Cc", "Dc"})
+    mats = []
+    for key in ("Ac", "Bc", "Cc", "Dc"):
+        with _Ctx(src, T, key):
+            if key == "Dc" and key not in c:
+                mats.append(np.zeros((nu, nz)))
+                continue
+            v = c[key]
+            a = _file_matrix(v, base) if isinstance(v, dict) else _matrix(v)
+            mats.append(np.asarray(a.toarray() if hasattr(a, "toarray") else a, dtype=float))
+    with _Ctx(src, T, None):
+        ctrl = as_controller(tuple(mats), nu, nz)
+    return {"type": "statespace", "controller": ctrl}
+
+
+def _lqg_controller(
+    c: dict[str, Any],
+    src: _Source,
+    model: Any,
+    A: np.ndarray,
+    Bs: np.ndarray,
+    H: np.ndarray,
+    m: int,
+) -> dict[str, Any]:
+    """[controller] type = "lqg": Q, R (the regulator), W, V (the filter) on y = H x.
+
+    W defaults to "forces" (unit force noise at every coordinate: [0; M⁻¹][0; M⁻¹]ᵀ; a
+    number scales it); V (required) is a number (times I), a list (diagonal) or a matrix
+    over the measurements."""
+    from ..analysis import control
+
+    T = "controller"
+    nq = int(model.M.shape[0])
+    _unknown(src, T, c, {"type", "Q", "R", "W", "V"})
+    with _Ctx(src, T, "Q"):
+        Q = _state_weight(c.get("Q", "identity"), nq)
+    with _Ctx(src, T, "R"):
+        Rc = _weight(c.get("R", 1.0), m)
+    with _Ctx(src, T, "W"):
+        w = c.get("W", "forces")
+        forces = control.impulse_covariance_input(model.M)
+        if isinstance(w, str) and w == "forces":
+            W = forces
+        elif isinstance(w, (int, float)) and not isinstance(w, bool):
+            W = float(w) * forces
+        else:
+            W = _weight(w, 2 * nq)
+    with _Ctx(src, T, "V"):
+        V = _weight(c["V"], H.shape[0])
+    with _Ctx(src, T, None):
+        ctrl = control.lqg(A, Bs, H, Q, Rc, W, V)
+    return {"type": "lqg", "controller": ctrl, "result": ctrl}
 
 
 # --------------------------------------------------------------------------------------
