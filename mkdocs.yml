@@ -10,6 +10,7 @@ nav:
   - Home: index.md
   - Walkthrough (notebook): walkthrough.md
   - Model files: model-files.md
+  - Dynamic controllers (LQG): controllers.md
   - Models from OpenSees: opensees.md
   - Command line: cli.md
   - Results, pictures, python-control: results.md

@@ -81,6 +81,7 @@ def test_example1_lqg_matches_the_reference(sensors: str) -> None:
         st.M, st.D, st.K, ex.B, H, tuple(C), st.terms, st.kinds, st.values, ex.lower
     )
     assert res.converged and res.checks["passed"] and res.check()
+    assert res.lyapunov == "observer form"
     assert res.feasible_dim == ref.null_dim > 0
     assert abs(res.U0 - ref.U0) <= 1e-12 * ref.U0
     assert abs(res.U - ref.U) <= 1e-9 * ref.U0
@@ -135,6 +136,9 @@ def test_controller_forms_agree() -> None:
     for form in ((C.A, C.B, C.C, C.D), signal.StateSpace(*C), Duck(C), list(C)):
         r = pamix.redesign(st, controller=form, **kw)
         assert r.U == base.U and np.array_equal(r.delta, base.delta)
+    # a general controller (not an observer: Ac perturbed) takes the general solve
+    g = pamix.redesign(st, controller=(C.A - 0.01 * np.eye(6), C.B, C.C, C.D), **kw)
+    assert g.lyapunov == "general" and g.check()
 
 
 def test_controller_statespace_round_trip() -> None:
@@ -245,6 +249,11 @@ def test_controller_realisation_does_not_matter(tau: float) -> None:
     T = np.diag(tau ** np.linspace(-1, 1, C.n_states))
     Ti = np.linalg.inv(T)
     r = _redesign_truss(t, D, B, H, (T @ C.A @ Ti, T @ C.B, C.C @ Ti, C.D))
+    # the LQG loop is solved in observer form, the rescaled one by the general solve
+    assert (base.lyapunov, r.lyapunov) == ("observer form", "general")
+    assert np.abs(r.X[:64, :64][:32, :32] - base.X[:32, :32]).max() <= 1e-9 * np.abs(
+        base.X[:32, :32]
+    ).max()
     assert r.feasible_dim == base.feasible_dim
     assert abs(r.reduction - base.reduction) <= 1e-8
     assert np.allclose(r.delta, base.delta, rtol=1e-7, atol=1e-9 * t.A.max())

@@ -248,6 +248,13 @@ class RedesignResult:
             return np.zeros((self.Ga.shape[0], 0))
         return np.asarray(cc)
 
+    @property
+    def lyapunov(self) -> str:
+        """How the ideal loop's Gramian X was found: "general", "observer form" (a dynamic
+        controller in observer form, e.g. LQG: from two Schur forms of order n_x) or
+        "reused" (``reuse=``, checked against the equation)."""
+        return str(self._raw.get("lyapunov", "general"))
+
     def effort(self) -> dict[str, float]:
         """The active power split by where u comes from, ideal and redesigned:
         ``U0``/``U`` (total), ``*_measurements`` = trace(R Dc Y_yy Dcᵀ) (the direct feedback

@@ -326,6 +326,7 @@ fn set_controller_output(
         None => dct.set_item("Cc", py.None())?,
     }
     dct.set_item("ctrl_scale", vec_to_numpy(py, &out.scales.ctrl))?;
+    dct.set_item("lyapunov", out.lyapunov)?;
     Ok(())
 }
 

@@ -315,6 +315,93 @@ pub fn lyap_quasi_triangular(t: MatRef<'_, f64>, r: MatRef<'_, f64>) -> Result<M
     Ok(y)
 }
 
+/// Solve A X + X Aᵀ + Q = 0 for a block upper-triangular A = [A11 A12; 0 A22] (symmetric
+/// Q) from the real Schur forms of the two diagonal blocks — two factorisations of orders
+/// n1 and n2 instead of one of order n1 + n2 — by block back substitution:
+///
+/// ```text
+///   A22 X22 + X22 A22ᵀ = −Q22,
+///   A11 X12 + X12 A22ᵀ = −(Q12 + A12 X22),
+///   A11 X11 + X11 A11ᵀ = −(Q11 + A12 X12ᵀ + X12 A12ᵀ),
+/// ```
+///
+/// each on the quasi-triangular kernels. Returns X and the largest real part of the
+/// eigenvalues of A (those of A11 and A22). Errors: `Singular` when λi + λj ≈ 0 over the
+/// union of the two spectra ([`refuse_if_noise`]), as for the unstructured solve.
+pub fn lyap_block_triangular(
+    a11: MatRef<'_, f64>,
+    a12: MatRef<'_, f64>,
+    a22: MatRef<'_, f64>,
+    q: MatRef<'_, f64>,
+) -> Result<(Mat<f64>, f64)> {
+    let n1 = check::square("A11", a11)?;
+    let n2 = check::square("A22", a22)?;
+    check::shape("A12", a12, Some(n1), Some(n2))?;
+    let n = n1 + n2;
+    check::shape("Q", q, Some(n), Some(n))?;
+    let par = crate::lyapunov::default_parallelism();
+    let s1 = real_schur(a11, par)?;
+    crate::guard::check()?;
+    let s2 = real_schur(a22, par)?;
+    crate::guard::check()?;
+    let max_re = s1.max_re_eig().max(s2.max_re_eig());
+    let mut eig = s1.eigenvalues();
+    eig.extend(s2.eigenvalues());
+    let (sep, scale) = spectral_separation(&eig, None);
+    refuse_if_noise("A", sep, scale)?;
+    let ctx = Ctx { par, what: "A" };
+    let (u1, t1) = (s1.z.as_ref(), s1.t.as_ref());
+    let (u2, t2) = (s2.z.as_ref(), s2.t.as_ref());
+    let mm = |a: MatRef<'_, f64>, b: MatRef<'_, f64>, alpha: f64| {
+        let mut out = Mat::<f64>::zeros(a.nrows(), b.ncols());
+        matmul(out.as_mut(), Accum::Replace, a, b, alpha, par);
+        out
+    };
+    // X22: T2 Y + Y T2ᵀ = −U2ᵀ Q22 U2
+    let q22 = q.submatrix(n1, n1, n2, n2);
+    let mut y = mm(u2.transpose(), mm(q22, u2, 1.0).as_ref(), -1.0);
+    trlyap(t2, y.as_mut(), &ctx)?;
+    let x22 = mm(mm(u2, y.as_ref(), 1.0).as_ref(), u2.transpose(), 1.0);
+    crate::guard::check()?;
+    // X12: T1 Y + Y T2ᵀ = −U1ᵀ (Q12 + A12 X22) U2
+    let mut c12 = q.submatrix(0, n1, n1, n2).to_owned();
+    matmul(c12.as_mut(), Accum::Add, a12, x22.as_ref(), 1.0, par);
+    let mut y = mm(u1.transpose(), mm(c12.as_ref(), u2, 1.0).as_ref(), -1.0);
+    trsyl(t1, t2, y.as_mut(), &ctx)?;
+    let x12 = mm(mm(u1, y.as_ref(), 1.0).as_ref(), u2.transpose(), 1.0);
+    crate::guard::check()?;
+    // X11: T1 Y + Y T1ᵀ = −U1ᵀ (Q11 + W + Wᵀ) U1, W = A12 X12ᵀ
+    let w = mm(a12, x12.transpose(), 1.0);
+    let c11 = Mat::<f64>::from_fn(n1, n1, |i, j| q[(i, j)] + w[(i, j)] + w[(j, i)]);
+    let mut y = mm(u1.transpose(), mm(c11.as_ref(), u1, 1.0).as_ref(), -1.0);
+    for j in 0..n1 {
+        for i in 0..j {
+            let v = 0.5 * (y[(i, j)] + y[(j, i)]);
+            y[(i, j)] = v;
+            y[(j, i)] = v;
+        }
+    }
+    trlyap(t1, y.as_mut(), &ctx)?;
+    let x11 = mm(mm(u1, y.as_ref(), 1.0).as_ref(), u1.transpose(), 1.0);
+    let mut x = Mat::<f64>::from_fn(n, n, |i, j| match (i < n1, j < n1) {
+        (true, true) => x11[(i, j)],
+        (true, false) => x12[(i, j - n1)],
+        (false, true) => x12[(j, i - n1)],
+        (false, false) => x22[(i - n1, j - n1)],
+    });
+    for j in 0..n {
+        for i in 0..j {
+            let v = 0.5 * (x[(i, j)] + x[(j, i)]);
+            x[(i, j)] = v;
+            x[(j, i)] = v;
+        }
+    }
+    if !x.norm_l2().is_finite() {
+        return Err(Error::numerical("A: the Lyapunov solution overflowed"));
+    }
+    Ok((x, max_re))
+}
+
 /// Copy the strict upper triangle of a square matrix onto its lower triangle.
 pub(crate) fn mirror_upper(mut y: MatMut<'_, f64>) {
     let n = y.nrows();
@@ -392,6 +479,35 @@ mod tests {
 
     fn rand_mat(m: usize, n: usize, rng: &mut TestRng) -> Mat<f64> {
         Mat::from_fn(m, n, |_, _| rng.uniform::<f64>() - 0.5)
+    }
+
+    #[test]
+    fn block_triangular_lyapunov_matches_the_dense_solve() {
+        let mut rng = TestRng::seed_from_u64(11);
+        for (n1, n2) in [(3, 2), (60, 70), (101, 99)] {
+            let n = n1 + n2;
+            let shift = |m: Mat<f64>, s: f64| {
+                let k = m.nrows();
+                Mat::from_fn(k, k, |i, j| m[(i, j)] - if i == j { s } else { 0.0 })
+            };
+            let a11 = shift(rand_mat(n1, n1, &mut rng), 0.6 * (n1 as f64).sqrt());
+            let a22 = shift(rand_mat(n2, n2, &mut rng), 0.6 * (n2 as f64).sqrt());
+            let a12 = rand_mat(n1, n2, &mut rng);
+            let g = rand_mat(n, n, &mut rng);
+            let q = &g * g.transpose();
+            let (x, max_re) =
+                lyap_block_triangular(a11.as_ref(), a12.as_ref(), a22.as_ref(), q.as_ref())
+                    .unwrap();
+            assert!(max_re < 0.0);
+            let a = Mat::<f64>::from_fn(n, n, |i, j| match (i < n1, j < n1) {
+                (true, true) => a11[(i, j)],
+                (true, false) => a12[(i, j - n1)],
+                (false, true) => 0.0,
+                (false, false) => a22[(i - n1, j - n1)],
+            });
+            let res = crate::lyapunov::residual(a.as_ref(), x.as_ref(), q.as_ref());
+            assert!(res < 1e-13, "({n1}, {n2}): residual {res:e}");
+        }
     }
 
     #[test]

@@ -44,6 +44,9 @@ pub struct Ideal {
     pub omega: f64,
     /// The frame's scales τ of the controller states (empty for a static gain).
     pub ctrl_scale: Vec<f64>,
+    /// How X was found: "general", "observer form" (a dynamic controller in observer form,
+    /// from two Schur forms of order n_x) or "reused" (checked against the equation).
+    pub lyapunov: &'static str,
 }
 
 impl Ideal {
@@ -129,7 +132,33 @@ pub fn ideal_loop_with(
         }
     };
     let dynamic = plant.nc > 0;
-    let mut xt = if let Some(xk) = known {
+    let unstable_msg = |abscissa: f64| {
+        if dynamic {
+            format!(
+                "controller: the augmented closed loop of the structure (M, D, K, B, H) and the controller (Ac, Bc, Cc, Dc) is not asymptotically stable (largest real part of its eigenvalues {abscissa:.4e})"
+            )
+        } else {
+            format!(
+                "G: the ideal closed loop (M, D, K, B, G, H) is not asymptotically stable (largest real part of its eigenvalues {abscissa:.4e})"
+            )
+        }
+    };
+    // an observer-form controller (LQG and every full-order observer with state feedback)
+    // splits the augmented loop: solved from two Schur forms of order n_x, else the
+    // general solve below
+    let observer = match known {
+        None if dynamic && plant.nc == 2 * nq => {
+            observer_form(&plant, &tx[..2 * nq], p, o.check_stability, &unstable_msg)?
+        }
+        _ => None,
+    };
+    let (observer_x, observer_t) = match observer {
+        Some((x, t)) => (Some(x), Some(t)),
+        None => (None, None),
+    };
+    let mut xt = if let Some(xo) = observer_x {
+        xo
+    } else if let Some(xk) = known {
         check::shape("reuse X", xk, Some(nx), Some(nx))?;
         check::finite("reuse X", xk)?;
         check::symmetric("reuse X", xk)?;
@@ -154,17 +183,7 @@ pub fn ideal_loop_with(
                 } else {
                     "the ideal closed loop A + B·G·H"
                 },
-                |abscissa| {
-                    if dynamic {
-                        format!(
-                            "controller: the augmented closed loop of the structure (M, D, K, B, H) and the controller (Ac, Bc, Cc, Dc) is not asymptotically stable (largest real part of its eigenvalues {abscissa:.4e})"
-                        )
-                    } else {
-                        format!(
-                            "G: the ideal closed loop (M, D, K, B, G, H) is not asymptotically stable (largest real part of its eigenvalues {abscissa:.4e})"
-                        )
-                    }
-                },
+                unstable_msg,
             )?
         } else {
             lyapunov::LyapSolver::from_owned(acl_t(), &opts)?
@@ -172,9 +191,15 @@ pub fn ideal_loop_with(
                 .0
         }
     };
+    let lyap_strategy = match (&observer_t, known) {
+        (Some(_), _) => "observer form",
+        (None, Some(_)) => "reused",
+        _ => "general",
+    };
+    let txv: &[f64] = observer_t.as_deref().unwrap_or(&tx);
     for j in 0..nx {
         for i in 0..nx {
-            xt[(i, j)] /= tx[i] * tx[j];
+            xt[(i, j)] /= txv[i] * txv[j];
         }
     }
     let mut x = xt;
@@ -187,8 +212,9 @@ pub fn ideal_loop_with(
     let (hp, y) = match p.h {
         Some(h) if !is_identity(h) => {
             let (hp, _) = pinv_full_row_rank("H", h)?;
-            // H_ξ⁺ = blkdiag(H⁺, I) with a controller
-            let (hp, hxi) = if dynamic {
+            if dynamic {
+                // H_ξ = blkdiag(H, I): H_ξ⁺ = blkdiag(H⁺, I) and, by blocks of X over (x, xc),
+                // Y = [H Xxx Hᵀ, H Xxc; Xcx Hᵀ, Xcc]
                 let nc = plant.nc;
                 let (nxx, nz) = (hp.nrows(), hp.ncols());
                 let hpx = Mat::<f64>::from_fn(nxx + nc, nz + nc, |i, j| match (i < nxx, j < nz) {
@@ -196,14 +222,22 @@ pub fn ideal_loop_with(
                     (false, false) => f64::from(u8::from(i - nxx == j - nz)),
                     _ => 0.0,
                 });
-                (hpx, plant.sensors.as_ref().map(|s| s.as_ref()).unwrap_or(h))
+                let hx = mm(h, x.as_ref().subrows(0, nxx));
+                let yxx = mm(hx.as_ref().subcols(0, nxx), h.transpose());
+                let mut y = Mat::<f64>::from_fn(nz + nc, nz + nc, |i, j| match (i < nz, j < nz) {
+                    (true, true) => yxx[(i, j)],
+                    (true, false) => hx[(i, nxx + j - nz)],
+                    (false, true) => hx[(j, nxx + i - nz)],
+                    (false, false) => x[(nxx + i - nz, nxx + j - nz)],
+                });
+                crate::structure::symmetrize(&mut y);
+                (Some(hpx), Some(y))
             } else {
-                (hp, h)
-            };
-            let hx = mm(hxi, x.as_ref());
-            let mut y = mm(hx.as_ref(), hxi.transpose());
-            crate::structure::symmetrize(&mut y);
-            (Some(hp), Some(y))
+                let hx = mm(h, x.as_ref());
+                let mut y = mm(hx.as_ref(), h.transpose());
+                crate::structure::symmetrize(&mut y);
+                (Some(hp), Some(y))
+            }
         }
         _ => (None, None),
     };
@@ -219,9 +253,157 @@ pub fn ideal_loop_with(
         coord,
         omega,
         ctrl_scale,
+        lyapunov: lyap_strategy,
     };
     let gain = ideal.gain(p).to_owned();
     let rg = mm(ideal.r.as_ref(), gain.as_ref());
     ideal.u0 = fro_dot(mm(rg.as_ref(), ideal.y()).as_ref(), gain.as_ref());
     Ok(ideal)
+}
+
+/// Relative size (Frobenius, in the frame) below which the estimation error's coupling to
+/// the state is taken as rounding: the loop is then in observer form.
+pub const OBSERVER_FORM_TOL: f64 = 1e-12;
+
+/// The augmented Lyapunov solve for a controller in observer form, or None.
+///
+/// With n_c = n_x and the controller states in the units of x, the change of variables
+/// (x, e = x − xc) makes the loop block upper-triangular exactly when
+/// Ac = A + B_s(Cc + Dc H) − Bc H — a full-order observer driven by u, with any state
+/// feedback (LQG: Ac = A − B_sK − LC, Cc = −K, Bc = L, Dc = 0): then
+/// e' = (Ac − B_s Cc) e alone, and X follows from the Schur forms of A + B_s(Cc + Dc H) and
+/// Ac − B_s Cc (order n_x each) by block back substitution
+/// ([`crate::sylvester::lyap_block_triangular`]), a quarter of the work of one Schur form of
+/// order 2n_x. The loop's eigenvalues are those of the two blocks (the stability proof). The
+/// coupling must be ≤ [`OBSERVER_FORM_TOL`] of the loop, and the answer must meet the
+/// Lyapunov residual [`lyapunov::RESIDUAL_TOL`] of the full loop (the coupling included),
+/// else None: the caller solves the general equation. Returns X̃ in the frame of `tx_x`
+/// (both halves of ξ) and that frame.
+fn observer_form(
+    plant: &Plant,
+    tx_x: &[f64],
+    p: &Problem<'_>,
+    check_stability: bool,
+    unstable: &dyn Fn(f64) -> String,
+) -> Result<Option<(Mat<f64>, Vec<f64>)>> {
+    let n = tx_x.len();
+    let nxi = 2 * n;
+    let t: Vec<f64> = tx_x.iter().chain(tx_x.iter()).copied().collect();
+    let a = |i: usize, j: usize| t[i] * plant.loop_entry(i, j) / t[j];
+    // blocks of Ã over (x, xc), then over (x, e): A11 = Axx + Axc, A12 = −Axc,
+    // A21 = Axx + Axc − Acx − Acc, A22 = Acc − Axc
+    let a11 = Mat::<f64>::from_fn(n, n, |i, j| a(i, j) + a(i, n + j));
+    let a12 = Mat::<f64>::from_fn(n, n, |i, j| -a(i, n + j));
+    let a22 = Mat::<f64>::from_fn(n, n, |i, j| a(n + i, n + j) - a(i, n + j));
+    let mut c2 = 0.0;
+    let mut a2 = 0.0;
+    for j in 0..n {
+        for i in 0..n {
+            let v = a(i, j) + a(i, n + j) - a(n + i, j) - a(n + i, n + j);
+            c2 += v * v;
+            for (r, c) in [(i, j), (i, n + j), (n + i, j), (n + i, n + j)] {
+                a2 += a(r, c).powi(2);
+            }
+        }
+    }
+    if !(c2.sqrt() <= OBSERVER_FORM_TOL * a2.sqrt()) {
+        return Ok(None);
+    }
+    // X̃0 over ξ in this frame, then over (x, e): Q' = T X̃0 T, T = [I 0; I −I] (T = T⁻¹)
+    let minv2 = mm(plant.minv.as_ref(), plant.minv.as_ref());
+    let nq = plant.nq;
+    let x0 = |i: usize, j: usize| -> f64 {
+        match p.x0 {
+            Some(x0) => {
+                if i < x0.nrows() && j < x0.ncols() {
+                    t[i] * x0[(i, j)] * t[j]
+                } else {
+                    0.0
+                }
+            }
+            None if (nq..n).contains(&i) && (nq..n).contains(&j) => {
+                t[i] * 0.5 * (minv2[(i - nq, j - nq)] + minv2[(j - nq, i - nq)]) * t[j]
+            }
+            None => 0.0,
+        }
+    };
+    let q = Mat::<f64>::from_fn(nxi, nxi, |i, j| {
+        // (T X0 T)_{ij}: row i of T picks x_i (i < n) or x_i − xc_i
+        let rows: &[(usize, f64)] = if i < n {
+            &[(i, 1.0)][..]
+        } else {
+            &[(i - n, 1.0), (i, -1.0)][..]
+        };
+        let cols: &[(usize, f64)] = if j < n {
+            &[(j, 1.0)][..]
+        } else {
+            &[(j - n, 1.0), (j, -1.0)][..]
+        };
+        let mut v = 0.0;
+        for &(r, wr) in rows {
+            for &(c, wc) in cols {
+                v += wr * wc * x0(r, c);
+            }
+        }
+        v
+    });
+    let (xp, max_re) = match crate::sylvester::lyap_block_triangular(
+        a11.as_ref(),
+        a12.as_ref(),
+        a22.as_ref(),
+        q.as_ref(),
+    ) {
+        Ok(v) => v,
+        Err(e) if e.kind == crate::error::ErrorKind::Singular && check_stability => {
+            return Err(Error::input(format!(
+                "{} — numerically marginal: {}",
+                unstable(f64::NAN),
+                e.msg
+            )));
+        }
+        Err(_) => return Ok(None),
+    };
+    if check_stability && (max_re.is_nan() || max_re >= 0.0) {
+        return Err(Error::input(unstable(max_re)));
+    }
+    // the residual of the full loop over (x, e), its coupling A21 included
+    let afull = Mat::<f64>::from_fn(nxi, nxi, |i, j| match (i < n, j < n) {
+        (true, true) => a11[(i, j)],
+        (true, false) => a12[(i, j - n)],
+        (false, true) => {
+            let (r, c) = (i - n, j);
+            a(r, c) + a(r, n + c) - a(n + r, c) - a(n + r, n + c)
+        }
+        (false, false) => a22[(i - n, j - n)],
+    });
+    let res = lyapunov::residual_sym(
+        afull.as_ref(),
+        xp.as_ref(),
+        q.as_ref(),
+        lyapunov::default_parallelism(),
+    );
+    if !(res <= lyapunov::RESIDUAL_TOL) {
+        return Ok(None);
+    }
+    // back to ξ: X̃ = T X' T
+    let xt = Mat::<f64>::from_fn(nxi, nxi, |i, j| {
+        let rows: &[(usize, f64)] = if i < n {
+            &[(i, 1.0)][..]
+        } else {
+            &[(i - n, 1.0), (i, -1.0)][..]
+        };
+        let cols: &[(usize, f64)] = if j < n {
+            &[(j, 1.0)][..]
+        } else {
+            &[(j - n, 1.0), (j, -1.0)][..]
+        };
+        let mut v = 0.0;
+        for &(r, wr) in rows {
+            for &(c, wc) in cols {
+                v += wr * wc * xp[(r, c)];
+            }
+        }
+        v
+    });
+    Ok(Some((xt, t)))
 }

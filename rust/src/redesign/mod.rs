@@ -86,6 +86,8 @@ pub struct Outcome {
     pub subspace: subspace::Info,
     /// "explicit" or "matrix_free".
     pub products: &'static str,
+    /// How the ideal loop's X was found ([`Ideal::lyapunov`]).
+    pub lyapunov: &'static str,
     pub kkt: Kkt,
     pub checks: Checks,
     /// M' not positive definite (the structure is deleted or a mass vanishes).
@@ -260,6 +262,7 @@ pub fn redesign_with(
         movable,
         subspace: sub.info.clone(),
         products: prod.name,
+        lyapunov: ideal.lyapunov,
         kkt,
         checks,
         degenerate,
