@@ -251,9 +251,7 @@ def test_controller_realisation_does_not_matter(tau: float) -> None:
     r = _redesign_truss(t, D, B, H, (T @ C.A @ Ti, T @ C.B, C.C @ Ti, C.D))
     # the LQG loop is solved in observer form, the rescaled one by the general solve
     assert (base.lyapunov, r.lyapunov) == ("observer form", "general")
-    assert np.abs(r.X[:64, :64][:32, :32] - base.X[:32, :32]).max() <= 1e-9 * np.abs(
-        base.X[:32, :32]
-    ).max()
+    assert np.abs(r.X[:32, :32] - base.X[:32, :32]).max() <= 1e-9 * np.abs(base.X[:32, :32]).max()
     assert r.feasible_dim == base.feasible_dim
     assert abs(r.reduction - base.reduction) <= 1e-8
     assert np.allclose(r.delta, base.delta, rtol=1e-7, atol=1e-9 * t.A.max())
