@@ -218,3 +218,49 @@ def test_cli_scaling_writes_csv_json_png(tmp_path, capsys):
     assert (tmp_path / "sc.csv").read_text().startswith("bays,stories,n_states")
     assert (tmp_path / "sc.png").stat().st_size > 1000
     assert main(["scaling", "--sizes", "2y2", "--out", str(stem)]) == 2
+
+
+def test_cli_scaling_space_truss_memory_per_phase(tmp_path, capsys):
+    """The FE space-truss family: per-phase resident memory, the memory exponent, and
+    sizes given as cell counts (a planar size is refused for it)."""
+    import json
+
+    from pamix.cli import main
+
+    stem = tmp_path / "st"
+    assert (
+        main(
+            ["scaling", "--model", "space-truss", "--sizes", "2,3,4", "--gemm", "--out", str(stem)]
+        )
+        == 0
+    )
+    data = json.loads((tmp_path / "st.json").read_text())
+    rows = data["rows"]
+    assert [r["cells"] for r in rows] == [2, 3, 4]
+    assert [r["n_states"] for r in rows] == [108, 162, 216]
+    for r in rows:
+        assert r["closed_loop_residual"] <= 1e-9 and r["U"] < r["U0"]
+        peaks = [r[f"{p}_mib"] for p in ("ideal_loop", "rows", "subspace", "reduce", "qp", "check")]
+        assert all(np.isfinite(peaks)) and min(peaks) > 0
+        assert max(peaks) >= r["before_mib"] - 64  # samples of the same process, in MiB
+        assert r["gemm_s"] > 0 and r["total_per_gemm"] > 0
+    assert np.isfinite(data["memory_exponent_vs_states"])
+    assert "states" in capsys.readouterr().out
+    assert main(["scaling", "--model", "space-truss", "--sizes", "2x2", "--out", str(stem)]) == 2
+
+
+def test_memory_sampler_windows():
+    from pamix.studies.scaling import MemorySampler
+
+    with MemorySampler(0.005) as mem:
+        big = np.ones((2000, 2000))  # 30 MiB, touched
+        import time
+
+        time.sleep(0.05)
+        del big
+        time.sleep(0.05)
+    assert mem.peak() >= mem.samples[0][1] + 20
+    peaks = mem.peaks([("a", 0.05), ("b", 0.05)])
+    assert set(peaks) == {"a", "b"} and peaks["a"] >= peaks["b"] - 1
+    with pytest.raises(InputError, match="interval"):
+        MemorySampler(0)

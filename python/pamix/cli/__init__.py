@@ -421,39 +421,77 @@ def add_scaling_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore
     sc = sub.add_parser(
         "scaling",
         help="size sweep of the large-scale exact redesign: CSV, JSON and a log-log PNG",
-        description="Size sweep of the large-scale exact redesign on generated planar truss "
-        "towers: prints a table of seconds per phase and writes STEM.csv, STEM.json, STEM.png.",
+        description="Size sweep of the exact redesign on generated structures: prints a "
+        "table of seconds and resident memory per phase and writes STEM.csv, STEM.json and "
+        "STEM.png (log-log, with fitted exponents). --model space-truss: 3-D aluminium space "
+        "trusses in SI units as FE models (sizes = cells; 185 cells = 10,000 states); "
+        "--model planar: planar truss towers as lumped models (sizes = BAYSxSTORIES).",
         epilog=_EPILOG,
     )
     sc.add_argument(
+        "--model",
+        choices=("planar", "space-truss"),
+        default="planar",
+        help="the family of generated problems (default planar)",
+    )
+    sc.add_argument(
         "--sizes",
-        default="2x2,3x4,4x8,6x12,8x20,10x30,10x45",
-        help="comma-separated bays x stories of planar truss towers (default up to 1,980 states)",
+        default=None,
+        help="comma-separated sizes: BAYSxSTORIES for planar (default "
+        f"{_SCALING_DEFAULTS['planar']}, up to 1,980 states), cells for space-truss (default "
+        f"{_SCALING_DEFAULTS['space-truss']}: about 500 to 10,000 states)",
     )
     sc.add_argument("--out", default="scaling", help="output stem (writes STEM.csv/.json/.png)")
     sc.add_argument("--no-plot", action="store_true", help="skip the PNG (no matplotlib needed)")
+    sc.add_argument(
+        "--gemm",
+        action="store_true",
+        help="also time one numpy n x n matrix product per size and report the redesign's "
+        "time as a multiple of it",
+    )
     sc.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     sc.set_defaults(func=cmd_scaling)
+
+
+_SCALING_DEFAULTS = {
+    "planar": "2x2,3x4,4x8,6x12,8x20,10x30,10x45",
+    "space-truss": "10,19,37,74,111,148,185",
+}
 
 
 def cmd_scaling(args: argparse.Namespace) -> int:
     """Run the sweep, print a table, write the files."""
     from ..studies.scaling import PHASES, sweep, write_outputs
 
+    text = args.sizes or _SCALING_DEFAULTS[args.model]
+    sizes: list[object]
     try:
-        sizes = [tuple(int(v) for v in s.lower().split("x")) for s in args.sizes.split(",")]
-        if any(len(t) != 2 for t in sizes):
-            raise ValueError
+        if args.model == "planar":
+            sizes = [tuple(int(v) for v in s.lower().split("x")) for s in text.split(",")]
+            if any(len(t) != 2 or min(t) < 1 for t in sizes):  # type: ignore[arg-type]
+                raise ValueError
+        else:
+            sizes = [int(s) for s in text.split(",")]
+            if any(c < 1 for c in sizes):  # type: ignore[operator]
+                raise ValueError
     except ValueError:
-        raise InputError(f"--sizes: expected e.g. 2x2,4x8, got {args.sizes!r}") from None
-    rows = sweep(sizes, progress=not args.quiet)  # type: ignore[arg-type]
-    head = ["states", "terms", "d"] + [p[:8] for p in PHASES] + ["total", "RSS MiB"]
+        want = "e.g. 2x2,4x8" if args.model == "planar" else "cell counts, e.g. 19,37,74"
+        raise InputError(f"--sizes: expected {want}, got {text!r}") from None
+    rows = sweep(sizes, progress=not args.quiet, model=args.model, gemm=args.gemm)
+    head = ["states", "terms", "d"] + [p[:8] for p in PHASES] + ["total", "peak MiB", "model MiB"]
+    head += ["x GEMM"] if args.gemm else []
     print(" ".join(f"{h:>9}" for h in head))
     for r in rows:
         vals = [r["n_states"], r["n_terms"], r["null_dim"]] + [r[p] for p in PHASES]
-        vals += [r["total"], r["peak_rss_mb"]]
+        vals += [r["total"], max(r[f"{p}_mib"] for p in PHASES), r["before_mib"]]
+        vals += [r["total_per_gemm"]] if args.gemm else []
         print(" ".join(f"{v:>9}" if isinstance(v, int) else f"{v:>9.3f}" for v in vals))
-    files = write_outputs(rows, args.out, plot=not args.no_plot)
+    title = (
+        "pamix exact redesign at scale (planar truss towers, 3 point actuators)"
+        if args.model == "planar"
+        else "pamix exact redesign at scale (3-D SI space trusses, 9 collocated actuators)"
+    )
+    files = write_outputs(rows, args.out, plot=not args.no_plot, title=title)
     print("wrote " + ", ".join(files.values()))
     bad = [r for r in rows if not r["closed_loop_residual"] <= 1e-9]
     if bad:

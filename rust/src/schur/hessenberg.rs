@@ -22,13 +22,18 @@ const PAR_ROWS: usize = 256;
 /// A second thread for the Level-2 products of the panels: it spins while a panel is being
 /// factored (the products come every few microseconds, too often for a pool's sleep/wake
 /// cycle) and parks during the GEMM updates, so at most two threads are busy at a time.
-/// Protocol: the owner writes `job` only while the helper is idle (done == seq), then
-/// publishes it by a Release store of seq + 1; the helper reads `job` after an Acquire load
-/// of the new seq and signals completion by a Release store to `done`, which the owner waits
-/// for (Acquire) before touching the job's memory again. Each row of y is computed by the
-/// same kernel whichever thread computes it, so results do not depend on the split timing.
+/// Protocol: the owner writes `job` only while no thread works on it (done == seq), then
+/// publishes it by a Release store of seq + 1. Whoever claims the job first (a
+/// compare-exchange of `claimed` from seq to seq + 1) computes it: the helper, which then
+/// reads `job` and signals completion by a Release store to `done` that the owner waits for
+/// (Acquire) before touching the job's memory again; or the owner itself, once its own half
+/// is done and the helper has not started — so a helper that the operating system has
+/// descheduled (a loaded machine) costs nothing but its half done serially, instead of a
+/// wait of a scheduler quantum per product. Each row of y is computed by the same kernel
+/// whichever thread computes it, so results do not depend on the split or its timing.
 pub struct TeamRef<'s> {
     seq: &'s AtomicUsize,
+    claimed: &'s AtomicUsize,
     done: &'s AtomicUsize,
     job: &'s std::cell::UnsafeCell<Job>,
     helper: std::thread::Thread,
@@ -50,6 +55,7 @@ fn spin_limit() -> usize {
 
 fn helper_loop(
     seq: &AtomicUsize,
+    claimed: &AtomicUsize,
     done: &AtomicUsize,
     quit: &AtomicBool,
     job: &std::cell::UnsafeCell<Job>,
@@ -72,14 +78,20 @@ fn helper_loop(
                 std::thread::park();
             }
         };
-        // SAFETY: see `TeamRef`
+        last = cur;
+        if claimed
+            .compare_exchange(cur - 1, cur, Ordering::AcqRel, Ordering::Acquire)
+            .is_err()
+        {
+            continue; // the owner took this job itself
+        }
+        // SAFETY: see `TeamRef`: the job is ours until we store `done`
         let j = unsafe { *job.get() };
         unsafe {
             let y = std::slice::from_raw_parts_mut(j.y, j.m);
             let x = std::slice::from_raw_parts(j.x, j.k);
             gemv_raw(y, j.a, j.lda, j.m, x);
         }
-        last = cur;
         done.store(cur, Ordering::Release);
     }
 }
@@ -127,6 +139,18 @@ fn gemv_team(
         unsafe {
             let y0 = std::slice::from_raw_parts_mut(yp, half);
             gemv_raw(y0, ap, lda, half, &xs);
+        }
+        if t.claimed
+            .compare_exchange(s - 1, s, Ordering::AcqRel, Ordering::Acquire)
+            .is_ok()
+        {
+            // the helper has not started: do its half here (same kernel, same rows)
+            unsafe {
+                let y1 = std::slice::from_raw_parts_mut(yp.add(half), m - half);
+                gemv_raw(y1, ap.add(half), lda, m - half, &xs);
+            }
+            t.done.store(s, Ordering::Release);
+            return;
         }
         let mut spins = 0usize;
         while t.done.load(Ordering::Acquire) != s {
@@ -241,6 +265,7 @@ pub fn reduce(a: MatMut<'_, f64>, par: Par) -> Vec<Panel> {
     let n = a.nrows();
     if par.degree() > 1 && n >= 2 * PAR_ROWS {
         let seq = AtomicUsize::new(0);
+        let claimed = AtomicUsize::new(0);
         let done = AtomicUsize::new(0);
         let quit = AtomicBool::new(false);
         let job = std::cell::UnsafeCell::new(Job {
@@ -254,16 +279,17 @@ pub fn reduce(a: MatMut<'_, f64>, par: Par) -> Vec<Panel> {
         struct Shared<'s>(
             &'s AtomicUsize,
             &'s AtomicUsize,
+            &'s AtomicUsize,
             &'s AtomicBool,
             &'s std::cell::UnsafeCell<Job>,
         );
         // SAFETY: see `TeamRef`
         unsafe impl Send for Shared<'_> {}
-        let sh = Shared(&seq, &done, &quit, &job);
+        let sh = Shared(&seq, &claimed, &done, &quit, &job);
         return std::thread::scope(|s| {
             let h = s.spawn(move || {
                 let sh = sh;
-                helper_loop(sh.0, sh.1, sh.2, sh.3)
+                helper_loop(sh.0, sh.1, sh.2, sh.3, sh.4)
             });
             let _stop = StopOnDrop(&quit, h.thread().clone());
             let out = reduce_impl(
@@ -271,6 +297,7 @@ pub fn reduce(a: MatMut<'_, f64>, par: Par) -> Vec<Panel> {
                 par,
                 Some(TeamRef {
                     seq: &seq,
+                    claimed: &claimed,
                     done: &done,
                     job: &job,
                     helper: h.thread().clone(),
