@@ -350,7 +350,10 @@ def test_results_come_back_linked_to_the_callers_shared_objects(dask_client, mon
         _same(a, c)
         for r in (a, b, c):
             assert r._original is truss and r._in.H is H
-            assert r._in.terms is truss.terms().vectors  # the model's own array
+            cols = truss.terms().columns  # the model's own arrays, not copies
+            assert all(
+                getattr(r._in.terms, k) is getattr(cols, k) for k in ("indptr", "indices", "data")
+            )
     from pamix.sweeps import _pack, _registry
 
     reg = _registry(truss, "t") | _registry(H, "h")

@@ -44,7 +44,7 @@ from .errors import (
     InputError,
     NoFeasibleChangeWarning,
 )
-from .models.base import DAMPING, KIND_CODES, MASS, STIFFNESS
+from .models.base import DAMPING, KIND_CODES, MASS, STIFFNESS, TermColumns, as_term_columns
 from .models.lumped import LumpedStructure
 from .models.matrix import MatrixModel
 from .result import CheckReport, Inputs, Plant, RedesignResult
@@ -172,12 +172,10 @@ def _sensors(H: object, nq: int) -> tuple[np.ndarray | None, bool]:
     return Hm, full and np.count_nonzero(Hm) == n
 
 
-def _terms_csc(A: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _terms_csc(A: np.ndarray | TermColumns) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(indptr, indices, data) of the columns of ``A`` in compressed sparse columns."""
-    cols, rows = np.nonzero(A.T)  # ordered by column, then row
-    ptr = np.zeros(A.shape[1] + 1, dtype=np.int64)
-    np.cumsum(np.bincount(cols, minlength=A.shape[1]), out=ptr[1:])
-    return ptr, rows.astype(np.int64), np.ascontiguousarray(A[rows, cols], dtype=np.float64)
+    tc = A if isinstance(A, TermColumns) else TermColumns.from_dense(A)
+    return tc.indptr, tc.indices, tc.data
 
 
 def _loop_key(*arrays: np.ndarray | None) -> str:
@@ -324,7 +322,7 @@ def redesign_terms(
     Bm_ = as_matrix("B", B, (nq, None))
     Hm, full_state = _sensors(H, nq)
     Gm = as_matrix("G", G, (Bm_.shape[1], 2 * nq if Hm is None else Hm.shape[0]))
-    A = as_matrix("terms", terms, (nq, None))
+    A = as_term_columns(terms, nq)
     nt = A.shape[1]
     kv = np.asarray(kinds)
     if kv.ndim != 1 or kv.shape[0] != nt:
@@ -420,7 +418,12 @@ def _explain_no_change(inp: Inputs, labels: list[str] | None) -> str:
         terms = T_rows[T_cols == j]
         bad: dict[int, set[str]] = {}
         for t in terms:
-            for i in np.flatnonzero(inp.terms[:, t]):
+            rows_t = (
+                inp.terms.column(t)[0]
+                if isinstance(inp.terms, TermColumns)
+                else np.flatnonzero(inp.terms[:, t])
+            )
+            for i in rows_t:
                 if not reached[i]:
                     bad.setdefault(int(i), set()).add(kind_name[int(inp.kinds[t])])
         if bad:

@@ -15,7 +15,7 @@ import numpy as np
 from . import _core
 from .errors import DegenerateSolutionError, InputError, NumericalError
 from .io import results as files
-from .models.base import DAMPING, MASS, STIFFNESS, closed_loop
+from .models.base import DAMPING, MASS, STIFFNESS, TermColumns, closed_loop, sum_terms
 from .models.fem import LinkingTriplets
 from .models.lumped import LumpedStructure
 
@@ -76,7 +76,7 @@ class Inputs:
     B: np.ndarray
     H: np.ndarray | None
     G: np.ndarray
-    terms: np.ndarray
+    terms: np.ndarray | TermColumns
     kinds: np.ndarray
     #: the linking matrix: an array, a sparse matrix (``tocoo()``, ``toarray()``) or None
     T: Any
@@ -266,11 +266,9 @@ class RedesignResult:
                 (Bk * v[:nk]) @ Bk.T,
             )
         w = self.w
-        A = inp.terms
         out = []
         for kind, base in ((MASS, inp.M), (DAMPING, inp.D), (STIFFNESS, inp.K)):
-            sel = inp.kinds == kind
-            out.append(base + (A[:, sel] * w[sel]) @ A[:, sel].T)
+            out.append(base + sum_terms(inp.terms, w, inp.kinds == kind))
         return out[0], out[1], out[2]
 
     def plant(self, which: str = "redesigned") -> Plant:

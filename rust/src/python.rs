@@ -636,15 +636,25 @@ fn fem_to_dict<'py>(py: Python<'py>, m: crate::fem::Model) -> PyResult<Bound<'py
         (if j == 0 { m.dofs[i].0 } else { m.dofs[i].1 }) as i64
     });
     d.set_item("dofs", dofs.to_pyarray(py))?;
-    let nq = m.dofs.len();
-    let nt = m.terms.len();
-    let mut a = numpy::ndarray::Array2::<f64>::zeros((nq, nt));
-    for (t, term) in m.terms.iter().enumerate() {
-        for &(i, v) in &term.entries {
-            a[[i, t]] = v;
+    // the term vectors as compressed sparse columns (a member touches a few DOFs)
+    let mut ptr: Vec<i64> = Vec::with_capacity(m.terms.len() + 1);
+    let mut idx: Vec<i64> = Vec::new();
+    let mut val: Vec<f64> = Vec::new();
+    ptr.push(0);
+    for term in &m.terms {
+        let mut e = term.entries.clone();
+        e.sort_by_key(|&(i, _)| i);
+        for (i, v) in e {
+            if v != 0.0 {
+                idx.push(i as i64);
+                val.push(v);
+            }
         }
+        ptr.push(idx.len() as i64);
     }
-    d.set_item("term_vectors", a.to_pyarray(py))?;
+    d.set_item("term_ptr", ptr.to_pyarray(py))?;
+    d.set_item("term_idx", idx.to_pyarray(py))?;
+    d.set_item("term_val", val.to_pyarray(py))?;
     let member: Vec<i64> = m.terms.iter().map(|t| t.member as i64).collect();
     let kind: Vec<i64> = m
         .terms

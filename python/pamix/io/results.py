@@ -13,6 +13,8 @@ the :class:`pamix.RedesignResult` exactly. Arrays are stored as
 ``{"__ndarray__": {"dtype": "float64", "shape": [...], "data": [...]}}``; floats are written
 with Python's shortest round-trip ``repr``, so every bit survives; ±inf and NaN are the
 strings ``"inf"``, ``"-inf"``, ``"nan"`` inside arrays and ``{"__float__": "inf"}`` outside.
+Sparse term columns (finite-element models) are stored as ``{"__term_columns__": {"n_rows":
+..., "indptr": ..., "indices": ..., "data": ...}}`` with those three arrays.
 
 Examples
 --------
@@ -36,6 +38,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..models import fem
+from ..models.base import TermColumns
 from ..models.lumped import LumpedStructure
 from ..models.matrix import MatrixModel
 
@@ -76,6 +79,15 @@ def _enc(v: Any) -> Any:
         else:
             raise InputError(f"save_result: cannot store an array of dtype {v.dtype}")
         return {"__ndarray__": {"dtype": v.dtype.str, "shape": list(v.shape), "data": data}}
+    if isinstance(v, TermColumns):
+        return {
+            "__term_columns__": {
+                "n_rows": v.n_rows,
+                "indptr": _enc(v.indptr),
+                "indices": _enc(v.indices),
+                "data": _enc(v.data),
+            }
+        }
     if isinstance(v, (bool, np.bool_)):
         return bool(v)
     if isinstance(v, (int, np.integer)):
@@ -106,6 +118,9 @@ def _dec(v: Any) -> Any:
             else:
                 flat = np.array(a["data"], dtype=dt)
             return flat.reshape(a["shape"])
+        if "__term_columns__" in v:
+            c = v["__term_columns__"]
+            return TermColumns(_dec(c["indptr"]), _dec(c["indices"]), _dec(c["data"]), c["n_rows"])
         if "__float__" in v:
             return float(v["__float__"])
         if "__tuple__" in v:

@@ -23,6 +23,9 @@ __all__ = [
     "KIND_CODES",
     "first_order",
     "closed_loop",
+    "TermColumns",
+    "as_term_columns",
+    "sum_terms",
     "ModalModel",
     "DesignSpace",
     "rayleigh_coefficients",
@@ -98,6 +101,148 @@ def member_variable_names(model: Any, variable: str) -> list[str]:
     return [f"{prefix}{i + 1}" for i in range(np.asarray(model.members).shape[0])]
 
 
+class TermColumns:
+    r"""The vectors :math:`a_t` of elementary terms as compressed sparse columns.
+
+    A member of a truss or frame touches a few DOFs, so its terms have a few non-zeros
+    each; a model of 10,000 states holds some 50,000 of them, 2 GB as a dense array and a
+    few MB here. The redesign passes them to the core in this form.
+
+    Parameters
+    ----------
+    indptr : (n_t + 1,) array of int
+        Column t holds the entries ``indptr[t]:indptr[t + 1]`` of ``indices`` and ``data``.
+    indices : (nnz,) array of int
+        Row (DOF) of each entry, in ``[0, n_rows)``.
+    data : (nnz,) array of float
+        Value of each entry (finite).
+    n_rows : int
+        Number of DOFs n_q.
+    """
+
+    def __init__(self, indptr: Any, indices: Any, data: Any, n_rows: int) -> None:
+        # 1-D arrays of the right type are kept as they are (no copy: a model's own arrays)
+        ptr, idx, val = (
+            np.asarray(x, dtype=dt)
+            for x, dt in ((indptr, np.int64), (indices, np.int64), (data, np.float64))
+        )
+        ptr, idx, val = (x if x.ndim == 1 else x.ravel() for x in (ptr, idx, val))
+        if ptr.size < 1 or ptr[0] != 0 or np.any(np.diff(ptr) < 0) or ptr[-1] != idx.size:
+            raise InputError("terms: indptr must rise from 0 to the number of entries")
+        if idx.size != val.size:
+            raise InputError(
+                f"terms: {idx.size} row indices but {val.size} values in the sparse columns"
+            )
+        if idx.size and (idx.min() < 0 or idx.max() >= n_rows):
+            raise InputError(f"terms: a row index lies outside [0, {n_rows})")
+        if not np.all(np.isfinite(val)):
+            raise InputError("terms: contains non-finite entries")
+        self.indptr, self.indices, self.data = ptr, idx, val
+        self.n_rows = int(n_rows)
+
+    @classmethod
+    def from_dense(cls, a: Any) -> TermColumns:
+        """The sparse columns of a dense ``(n_q, n_t)`` array (exact zeros dropped)."""
+        A = np.asarray(a, dtype=np.float64)
+        if A.ndim != 2:
+            raise InputError(f"terms: expected a 2-D array, found shape {A.shape}")
+        cols, rows = np.nonzero(A.T)  # ordered by column, then row
+        ptr = np.zeros(A.shape[1] + 1, dtype=np.int64)
+        np.cumsum(np.bincount(cols, minlength=A.shape[1]), out=ptr[1:])
+        return cls(ptr, rows, A[rows, cols], A.shape[0])
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """``(n_q, n_t)``, as the dense array would have."""
+        return (self.n_rows, int(self.indptr.size - 1))
+
+    @property
+    def nnz(self) -> int:
+        """Number of stored entries."""
+        return int(self.data.size)
+
+    def column(self, t: int) -> tuple[np.ndarray, np.ndarray]:
+        """(rows, values) of the non-zeros of column ``t``."""
+        a, b = self.indptr[t], self.indptr[t + 1]
+        return self.indices[a:b], self.data[a:b]
+
+    def toarray(self) -> np.ndarray:
+        """The dense ``(n_q, n_t)`` array (n_q · n_t doubles: small models only)."""
+        out = np.zeros(self.shape)
+        cols = np.repeat(np.arange(self.shape[1]), np.diff(self.indptr))
+        out[self.indices, cols] = self.data
+        return out
+
+    def __array__(self, dtype: Any = None, copy: Any = None) -> np.ndarray:
+        a = self.toarray()
+        return a if dtype is None else a.astype(dtype)
+
+    def weighted_sum(self, weights: Any, select: Any = None) -> np.ndarray:
+        r""":math:`\sum_t w_t a_t a_t^T` over the selected columns, as a dense n_q × n_q array
+        (cost: the sum of the squared non-zeros per column, not n_q² per term)."""
+        n, nt = self.shape
+        w = np.asarray(weights, dtype=np.float64).ravel()
+        if w.size != nt:
+            raise InputError(f"weights: expected {nt} entries, found {w.size}")
+        sel = np.ones(nt, dtype=bool) if select is None else np.asarray(select, dtype=bool)
+        counts = np.diff(self.indptr)
+        out = np.zeros(n * n)
+        for k in np.unique(counts[sel & (counts > 0)]):
+            ts = np.flatnonzero(sel & (counts == k))
+            pos = self.indptr[ts][:, None] + np.arange(k)  # (m, k) entry positions
+            r, v = self.indices[pos], self.data[pos] * np.sqrt(np.abs(w[ts]))[:, None]
+            sgn = np.sign(w[ts])[:, None, None]
+            flat = (r[:, :, None] * n + r[:, None, :]).ravel()
+            out += np.bincount(flat, (sgn * v[:, :, None] * v[:, None, :]).ravel(), n * n)
+        return out.reshape(n, n)
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, TermColumns):
+            return NotImplemented
+        return (
+            self.n_rows == other.n_rows
+            and np.array_equal(self.indptr, other.indptr)
+            and np.array_equal(self.indices, other.indices)
+            and np.array_equal(self.data, other.data)
+        )
+
+    __hash__ = None  # type: ignore[assignment]
+
+    def __repr__(self) -> str:
+        return f"TermColumns({self.shape[0]} DOFs × {self.shape[1]} terms, {self.nnz} non-zeros)"
+
+
+def as_term_columns(terms: Any, n_rows: int) -> TermColumns | np.ndarray:
+    """``terms`` as given to a redesign: a :class:`TermColumns`, a scipy.sparse matrix (taken
+    as its CSC form, without densifying) or a dense ``(n_rows, n_t)`` array (returned as a
+    float array). Raises :class:`~pamix.InputError` naming ``terms`` on a wrong shape."""
+    if isinstance(terms, TermColumns):
+        tc = terms
+    elif hasattr(terms, "tocsc") and hasattr(terms, "shape"):
+        c = terms.tocsc()
+        c.sum_duplicates()
+        tc = TermColumns(c.indptr, c.indices, c.data, int(c.shape[0]))
+    else:
+        A = np.asarray(terms, dtype=np.float64)
+        if A.ndim != 2 or A.shape[0] != n_rows:
+            raise InputError(f"terms: expected shape ({n_rows}, n_t), found {A.shape}")
+        if not np.all(np.isfinite(A)):
+            raise InputError("terms: contains non-finite entries")
+        return A
+    if tc.shape[0] != n_rows:
+        raise InputError(f"terms: expected {n_rows} rows (DOFs), found shape {tc.shape}")
+    return tc
+
+
+def sum_terms(terms: TermColumns | np.ndarray, weights: Any, select: Any) -> np.ndarray:
+    r""":math:`\sum_{t \in \text{select}} w_t a_t a_t^T` for dense or sparse term columns."""
+    if isinstance(terms, TermColumns):
+        return terms.weighted_sum(weights, select)
+    sel = np.asarray(select, dtype=bool)
+    A = terms[:, sel]
+    return (A * np.asarray(weights, dtype=float)[sel]) @ A.T
+
+
 @dataclass
 class DesignSpace:
     r"""What a model offers a redesign (:meth:`design_space` of every model).
@@ -111,7 +256,8 @@ class DesignSpace:
     M: np.ndarray
     D: np.ndarray
     K: np.ndarray
-    terms: np.ndarray
+    #: the vectors a_t: a dense (n_q, n_t) array or :class:`TermColumns`
+    terms: np.ndarray | TermColumns
     kinds: np.ndarray
     T: Any
     #: current values of the design variables and their names

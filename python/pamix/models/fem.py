@@ -31,7 +31,14 @@ import numpy as np
 from .. import _core
 from .._validate import as_matrix, as_vector
 from ..errors import InputError
-from .base import MASS, STIFFNESS, DesignSpace, ModalModel, rayleigh_coefficients
+from .base import (
+    MASS,
+    STIFFNESS,
+    DesignSpace,
+    ModalModel,
+    TermColumns,
+    rayleigh_coefficients,
+)
 from .opensees import read_opensees, with_tags
 
 __all__ = ["Truss", "Frame2D", "ElementaryTerms", "rayleigh_coefficients", "from_opensees"]
@@ -201,8 +208,9 @@ class ElementaryTerms:
 
     Attributes
     ----------
-    vectors : (n_q, n_t) ndarray
-        Column t is :math:`a_t` over the free DOFs.
+    columns : TermColumns
+        The vectors :math:`a_t` over the free DOFs, as sparse columns (a member touches a
+        few DOFs); what the redesign passes to the core.
     weights : (n_t,) ndarray
         Current coefficient :math:`w_t > 0`.
     kind : (n_t,) ndarray of str
@@ -213,11 +221,17 @@ class ElementaryTerms:
         ``"A"`` (weight ∝ area: axial stiffness, mass) or ``"I"`` (∝ second moment: bending).
     """
 
-    vectors: np.ndarray
+    columns: TermColumns
     weights: np.ndarray
     kind: np.ndarray
     member: np.ndarray
     prop: np.ndarray
+
+    @property
+    def vectors(self) -> np.ndarray:
+        """The vectors :math:`a_t` as a dense ``(n_q, n_t)`` array (column t is :math:`a_t`):
+        built on each access, n_q · n_t doubles — use :attr:`columns` on large models."""
+        return self.columns.toarray()
 
     @property
     def n_terms(self) -> int:
@@ -225,15 +239,13 @@ class ElementaryTerms:
 
     def matrix(self, kind: str) -> np.ndarray:
         """Rebuild ``K`` (kind="stiffness") or ``M`` (kind="mass") from the terms."""
-        sel = self.kind == kind
-        a = self.vectors[:, sel]
-        return (a * self.weights[sel]) @ a.T
+        return self.columns.weighted_sum(self.weights, self.kind == kind)
 
     def __repr__(self) -> str:
         ns = int(np.sum(self.kind == "stiffness"))
         return (
             f"ElementaryTerms({self.n_terms} terms: {ns} stiffness, "
-            f"{self.n_terms - ns} mass, over {self.vectors.shape[0]} DOFs)"
+            f"{self.n_terms - ns} mass, over {self.columns.shape[0]} DOFs)"
         )
 
 
@@ -388,7 +400,7 @@ class FEModel(ModalModel):
         """The rank-one split of K and M (see :class:`ElementaryTerms`)."""
         r = self._raw
         return ElementaryTerms(
-            vectors=r["term_vectors"],
+            columns=TermColumns(r["term_ptr"], r["term_idx"], r["term_val"], len(r["dofs"])),
             weights=r["term_weight"],
             kind=np.where(r["term_is_mass"] == 1, "mass", "stiffness"),
             member=r["term_member"],
@@ -494,7 +506,7 @@ class FEModel(ModalModel):
             M=self.M,
             D=Dm,
             K=self.K,
-            terms=tr.vectors,
+            terms=tr.columns,
             kinds=np.where(tr.kind == "mass", MASS, STIFFNESS).astype(np.int64),
             T=self._linking_columns(var, idx),
             s=x0_all[idx],

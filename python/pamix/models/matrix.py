@@ -30,7 +30,7 @@ import numpy as np
 
 from .._validate import as_matrix, as_vector
 from ..errors import InputError
-from .base import MASS, STIFFNESS, DesignSpace, ModalModel
+from .base import MASS, STIFFNESS, DesignSpace, ModalModel, TermColumns
 from .fem import ElementaryTerms
 
 __all__ = ["MatrixModel", "to_dense"]
@@ -178,7 +178,7 @@ class MatrixModel(ModalModel):
         if not self._vectors:
             raise InputError("elements: the model declares no element that may change")
         return ElementaryTerms(
-            vectors=np.column_stack(self._vectors),
+            columns=TermColumns.from_dense(np.column_stack(self._vectors)),
             weights=np.array(self._weights),
             kind=np.array(self._kind),
             member=np.array(self._member, dtype=np.int64),
@@ -244,7 +244,7 @@ class MatrixModel(ModalModel):
             M=self.M,
             D=to_dense("D", Dm, n),
             K=self.K,
-            terms=tr.vectors,
+            terms=tr.columns,
             kinds=kinds,
             T=self.linking()[:, idx],
             s=self.design_values()[idx],
