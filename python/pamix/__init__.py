@@ -35,7 +35,7 @@ from .models import fem, generators
 from .models.lumped import LumpedStructure
 from .models.matrix import MatrixModel
 from .redesign import redesign, redesign_defaults, redesign_terms
-from .result import CheckReport, Plant, RedesignResult, load_result, save_result
+from .result import CheckReport, Plant, RedesignResult, Status, load_result, save_result
 from .studies import scaling, sweeps
 from .studies.sweeps import SweepTaskError, sweep
 
@@ -63,6 +63,7 @@ __all__ = [
     "schur",
     "LumpedStructure",
     "RedesignResult",
+    "Status",
     "CheckReport",
     "Plant",
     "redesign",

@@ -38,6 +38,7 @@ from typing import Any
 import numpy as np
 
 from .analysis import control
+from .models.base import closed_loop
 from .models.fem import Frame2D
 from .redesign import redesign
 
@@ -132,7 +133,7 @@ def closed_loop_mismatch(ex: Example4, dw: np.ndarray) -> tuple[float, np.ndarra
     f = ex.model
     tr = f.terms()
     nq = f.n_dofs
-    acc = np.linalg.solve(f.M, ex.B @ ex.G @ ex.H - np.hstack([f.K, ex.D]))
+    acc = closed_loop(f.M, ex.D, f.K, ex.B, ex.G, ex.H)[nq:]
     a = tr.vectors
     Lr = np.where(
         (tr.kind == "mass")[:, None], a.T @ acc, np.hstack([a.T, np.zeros((a.shape[1], nq))])

@@ -65,24 +65,11 @@ __all__ = [
     "OPTIONS",
 ]
 
-#: The solver methods.
-METHODS = ("exact", "algorithm1", "algorithm2")
-#: The solver options (keywords of :func:`redesign` and :func:`redesign_terms`); their
-#: defaults are the core's (:func:`redesign_defaults`).
-OPTIONS = (
-    "rank_tol",
-    "max_iter",
-    "alpha",
-    "eps",
-    "printed",
-    "rho0",
-    "rho_max",
-    "check_stability",
-    "subspace",
-    "products",
-    "check_tol",
-    "accept_failed",
-)
+#: The solver methods (the core's list).
+METHODS: tuple[str, ...] = tuple(_core.REDESIGN_METHODS)
+#: The solver options (keywords of :func:`redesign` and :func:`redesign_terms`; the core's
+#: list); their defaults are the core's (:func:`redesign_defaults`).
+OPTIONS: tuple[str, ...] = tuple(_core.REDESIGN_OPTIONS)
 
 
 def redesign_defaults() -> dict[str, Any]:
@@ -180,7 +167,7 @@ def _terms_csc(A: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return ptr, rows.astype(np.int64), np.ascontiguousarray(A[rows, cols], dtype=np.float64)
 
 
-def _loop_key(*arrays: np.ndarray | None) -> str:
+def _loop_key(*arrays: np.ndarray | str | None) -> str:
     """Fingerprint of the arrays that define the ideal closed loop (shapes and bits)."""
     h = hashlib.blake2b(digest_size=16)
     for a in arrays:
@@ -194,6 +181,11 @@ def _loop_key(*arrays: np.ndarray | None) -> str:
         h.update(repr(c.shape).encode())
         h.update(c.tobytes())
     return h.hexdigest()
+
+
+def _law_arrays(law: dict[str, np.ndarray] | None) -> dict[str, Any]:
+    """The exact section law's arrays as keywords of the core (none for the linear law)."""
+    return dict(law) if law else {}
 
 
 def redesign_terms(
@@ -384,13 +376,12 @@ def redesign_terms(
         x0=X0m,
         names=nm,
         method=method,
-        **(_law or {}),
+        **_law_arrays(_law),
         x_ideal=x_ideal,
         **options,
     )
-    raw["loop_key"] = key
     inputs = Inputs(Mm, Dm, Km, Bm_, Hm, Gm, A, kv, Tdense, sv, lo, hi, nm)
-    res = RedesignResult(raw, inputs, _structure)
+    res = RedesignResult(raw, inputs, _structure, loop_key=key)
     _warn_quality(res, _labels)
     if res.degenerate and res.converged and not allow_degenerate:
         err = DegenerateSolutionError(

@@ -6,6 +6,8 @@ r"""The result of a redesign: :class:`RedesignResult` (numbers, the independent
 from __future__ import annotations
 
 import dataclasses
+import enum
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, NamedTuple
@@ -17,9 +19,9 @@ from .errors import DegenerateSolutionError, InputError, NumericalError
 from .io import results as files
 from .models.base import DAMPING, MASS, STIFFNESS, closed_loop
 from .models.fem import LinkingTriplets
-from .models.lumped import LumpedStructure
 
 __all__ = [
+    "Status",
     "RedesignResult",
     "CheckReport",
     "Plant",
@@ -30,6 +32,49 @@ __all__ = [
     "save_result",
     "load_result",
 ]
+
+
+class Status(str, enum.Enum):
+    """How a redesign ended (the core's status; a ``str`` too: ``res.status == "optimal"``).
+
+    ``OPTIMAL``: the method met its optimality test and the answer passed the core's
+    self-check. ``NOT_CONVERGED``: the method stopped before its stopping rule (iteration
+    limit, an undefined update of the printed rules, no stable active set). ``FAILED_CHECK``:
+    converged, but the self-check failed (returned only with ``accept_failed=True``).
+    ``DEGENERATE``: the answer makes M' singular (the structure is deleted).
+    """
+
+    OPTIMAL = "optimal"
+    NOT_CONVERGED = "not converged"
+    FAILED_CHECK = "failed check"
+    DEGENERATE = "degenerate"
+
+    def __str__(self) -> str:
+        return str(self.value)
+
+    def __format__(self, spec: str) -> str:
+        return format(str(self.value), spec)
+
+    @classmethod
+    def of(cls, value: Any) -> Status:
+        """The status of the core's ``Status`` or of its name."""
+        return cls(getattr(value, "value", value))
+
+
+def _record(out: Any) -> dict[str, Any]:
+    """The core's output (``pamix._core.RedesignOutput``) as the plain record a result file
+    keeps: one entry per getter, the status by its name."""
+    rec = {name: getattr(out, name) for name in type(out).FIELDS}
+    rec["status"] = Status.of(rec["status"]).value
+    return rec
+
+
+def _legacy_status(raw: Mapping[str, Any]) -> Status:
+    """The status of a record written before results carried one (failed checks, which
+    those files did not mark, read as not converged)."""
+    if raw.get("degenerate"):
+        return Status.DEGENERATE
+    return Status.OPTIMAL if raw.get("converged") else Status.NOT_CONVERGED
 
 
 @dataclass
@@ -143,10 +188,18 @@ class RedesignResult:
         direction g = −s takes M, D and K to zero together).
     """
 
-    def __init__(self, raw: dict[str, Any], inputs: Inputs, structure: Any = None) -> None:
+    def __init__(
+        self, raw: Any, inputs: Inputs, structure: Any = None, loop_key: str | None = None
+    ) -> None:
+        # the core's RedesignOutput (getters), or the record of a result file
+        raw = dict(raw) if isinstance(raw, Mapping) else _record(raw)
+        if loop_key is not None:
+            raw["loop_key"] = loop_key
         self._raw = raw
         self._in = inputs
         self.method: str = raw["method"]
+        #: how the redesign ended (:class:`pamix.Status`)
+        self.status: Status = Status.of(raw["status"]) if "status" in raw else _legacy_status(raw)
         self.U0: float = float(raw["U0"])
         self.U: float = float(raw["U"])
         self.U_qp: float = float(raw["U_qp"])
@@ -190,14 +243,12 @@ class RedesignResult:
         self.lower: np.ndarray = inputs.lower
         self.upper: np.ndarray = inputs.upper
         self._original = structure
-        self.structure: LumpedStructure | None = None
-        if (
-            isinstance(structure, LumpedStructure)
-            and not self.degenerate
-            and np.all(structure.values + self.delta >= -1e-12 * np.abs(structure.values).max())
-        ):
-            # (a non-converged iterate of Algorithm 1 or 2 may leave the bounds: no structure)
-            self.structure = structure.with_changes(self.delta)
+        #: the redesigned structure, when the model builds one (lumped structures); None for
+        #: a degenerate answer or an iterate outside the physical range
+        self.structure: Any = None
+        redesigned = getattr(structure, "redesigned", None)
+        if callable(redesigned) and not self.degenerate:
+            self.structure = redesigned(self.delta)
 
     @property
     def inputs(self) -> Inputs:
@@ -215,56 +266,45 @@ class RedesignResult:
         """Design-variable values after redesign, s + delta."""
         return self.s + self.delta
 
-    def _part(self, i: int) -> np.ndarray:
-        if not isinstance(self._original, LumpedStructure):
+    def _parts(self) -> dict[str, np.ndarray] | None:
+        """The change split as the model splits it (``change_parts``), or None."""
+        split = getattr(self._original, "change_parts", None)
+        return split(self.delta) if callable(split) else None
+
+    def _part(self, key: str) -> np.ndarray:
+        parts = self._parts()
+        if parts is None or key not in parts:
             raise AttributeError("dk/dd/dm exist for LumpedStructure redesigns only")
-        nk, nd, nm = self._original.sizes
-        cuts = [0, nk, nk + nd, nk + nd + nm]
-        return self.delta[cuts[i] : cuts[i + 1]]
+        return parts[key]
 
     @property
     def dk(self) -> np.ndarray:
         """Spring changes Δk (columns of Bk)."""
-        return self._part(0)
+        return self._part("dk")
 
     @property
     def dd(self) -> np.ndarray:
         """Damper changes Δd (columns of Bd)."""
-        return self._part(1)
+        return self._part("dd")
 
     @property
     def dm(self) -> np.ndarray:
         """Mass changes Δm (columns of Bm)."""
-        return self._part(2)
+        return self._part("dm")
 
     @property
     def null_dim(self) -> int:
         """Dimension of the feasible subspace (same as :attr:`feasible_dim`)."""
         return self.feasible_dim
 
-    @property
-    def status(self) -> str:
-        if self.degenerate:
-            return "degenerate"
-        if self.converged:
-            return "optimal"  # the core only says so when the self-check passed
-        if self.message.startswith("FAILED self-check"):
-            return "failed check"
-        return "not converged"
-
     def _redesigned_matrices(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """M', D', K' rebuilt from the redesigned element values (lumped) or terms."""
+        """M', D', K' rebuilt by the model from the redesigned values (``matrices_after``,
+        lumped structures), else from the terms."""
         inp = self._in
-        if isinstance(self._original, LumpedStructure):
-            o = self._original
-            nk, nd, _ = o.sizes
-            v = self.values
-            Bk, Bd, Bm = o.Bk, o.Bd, o.Bm
-            return (
-                (Bm * v[nk + nd :]) @ Bm.T,
-                (Bd * v[nk : nk + nd]) @ Bd.T,
-                (Bk * v[:nk]) @ Bk.T,
-            )
+        after = getattr(self._original, "matrices_after", None)
+        if callable(after):
+            M2, D2, K2 = after(self.values)
+            return M2, D2, K2
         w = self.w
         A = inp.terms
         out = []
@@ -343,21 +383,13 @@ class RedesignResult:
             )
         else:
             rep.items.append(("closed loop unchanged", False, "M' is singular: undefined"))
-        v = self.values
         btol = 1e-7
-        fl, fu = np.isfinite(inp.lower), np.isfinite(inp.upper)
-        lo = np.full(v.size, -np.inf)
-        hi = np.full(v.size, -np.inf)
-        # each violation relative to a scale in the variable's own units, as the core's
-        # self-check: max(|bound|, |s_j|), or the variable's scale σ_j when both are 0
-        sigma = np.asarray(self.scales["var"], dtype=float)
-        sv = np.abs(inp.s)
-        lo[fl] = (inp.lower[fl] - v[fl]) / _bound_scale(inp.lower[fl], sv[fl], sigma[fl])
-        hi[fu] = (v[fu] - inp.upper[fu]) / _bound_scale(inp.upper[fu], sv[fu], sigma[fu])
-        worst = float(max(lo.max(initial=-np.inf), hi.max(initial=-np.inf), 0.0))
+        slack_lo, slack_hi = self.bound_slacks()
+        vlo, vhi = -slack_lo, -slack_hi
+        worst = float(max(vlo.max(initial=-np.inf), vhi.max(initial=-np.inf), 0.0))
         which = ""
         if worst > btol:
-            j = int(np.argmax(np.maximum(lo, hi)))
+            j = int(np.argmax(np.maximum(vlo, vhi)))
             which = f" at {inp.names[j]}"
         rep.items.append(
             (
@@ -376,6 +408,22 @@ class RedesignResult:
                 )
             raise NumericalError("check: the redesign failed its checks:\n" + str(rep))
         return rep
+
+    def bound_slacks(self) -> tuple[np.ndarray, np.ndarray]:
+        """Slacks of the lower and upper bounds, (s + Δ − lower, upper − s − Δ), each relative
+        to a scale in the variable's own units, as in the core's self-check: max(|bound|,
+        |s_j|), or the variable's scale σ_j when both are 0 (so the numbers do not depend
+        on the units). +inf where there is no bound; negative where a bound is violated."""
+        inp = self._in
+        v = self.values
+        sigma = np.asarray(self.scales["var"], dtype=float)
+        sv = np.abs(inp.s)
+        fl, fu = np.isfinite(inp.lower), np.isfinite(inp.upper)
+        sl = np.full(v.size, np.inf)
+        su = np.full(v.size, np.inf)
+        sl[fl] = (v[fl] - inp.lower[fl]) / _bound_scale(inp.lower[fl], sv[fl], sigma[fl])
+        su[fu] = (inp.upper[fu] - v[fu]) / _bound_scale(inp.upper[fu], sv[fu], sigma[fu])
+        return sl, su
 
     def summary(self) -> str:
         """A few lines: method, status, powers, the feasible subspace, checks, the changes."""
@@ -396,11 +444,11 @@ class RedesignResult:
             f"min multiplier {k['min_multiplier']:.2e}",
             "  time: " + ", ".join(f"{p} {t:.3f} s" for p, t in self.timings.items()),
         ]
-        if isinstance(self._original, LumpedStructure):
+        parts = self._parts()
+        if parts is not None:
             lines += [
-                f"  dk = {np.array2string(self.dk, precision=4, suppress_small=True)}",
-                f"  dd = {np.array2string(self.dd, precision=4, suppress_small=True)}",
-                f"  dm = {np.array2string(self.dm, precision=4, suppress_small=True)}",
+                f"  {k} = {np.array2string(v, precision=4, suppress_small=True)}"
+                for k, v in parts.items()
             ]
         else:
             moved = [f"{n} {d:+.4g}" for n, d in zip(self.names, self.delta) if n in self.movable]
@@ -501,7 +549,7 @@ def summary_dict(res: Any, check: bool = True) -> dict[str, Any]:
     names = list(res.names)
     out: dict[str, Any] = {
         "method": res.method,
-        "status": res.status,
+        "status": str(res.status),
         "converged": bool(res.converged),
         "iterations": int(res.iterations),
         "message": str(res.message),

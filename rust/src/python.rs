@@ -97,6 +97,149 @@ fn to_numpy<'py>(py: Python<'py>, m: MatRef<'_, f64>) -> Bound<'py, PyArray2<f64
     arr.to_pyarray(py)
 }
 
+/// The quality and timings of a Lyapunov solve, read through getters or as a read-only
+/// mapping (`info["digits"]`, `keys()`, `items()`, `dict(info)`).
+#[pyclass(name = "LyapInfo", module = "pamix._core", frozen, mapping)]
+struct PyLyapInfo {
+    info: crate::lyapunov::LyapInfo,
+}
+
+impl PyLyapInfo {
+    /// The keys, in the order of `keys()`.
+    const KEYS: [&'static str; 15] = [
+        "residual",
+        "condition_lower_bound",
+        "condition",
+        "digits",
+        "separation",
+        "spectral_radius",
+        "balanced_norm",
+        "refined",
+        "correction",
+        "max_re_eig",
+        "t_schur",
+        "t_transform",
+        "t_solve",
+        "t_back",
+        "t_residual",
+    ];
+
+    fn item(&self, py: Python<'_>, key: &str) -> PyResult<Option<PyObject>> {
+        let i = &self.info;
+        let v = match key {
+            "residual" => i.residual,
+            "condition_lower_bound" => i.cond_lower,
+            "condition" => i.condition,
+            "digits" => i.digits(),
+            "separation" => i.separation,
+            "spectral_radius" => i.spectral_radius,
+            "balanced_norm" => i.balanced_norm,
+            "refined" => {
+                return Ok(Some(
+                    pyo3::types::PyBool::new(py, i.refined)
+                        .to_owned()
+                        .into_any()
+                        .unbind(),
+                ));
+            }
+            "correction" => i.correction,
+            "max_re_eig" => i.max_re_eig,
+            "t_schur" => i.t_schur,
+            "t_transform" => i.t_transform,
+            "t_solve" => i.t_solve,
+            "t_back" => i.t_back,
+            "t_residual" => i.t_residual,
+            _ => return Ok(None),
+        };
+        Ok(Some(v.into_pyobject(py)?.into_any().unbind()))
+    }
+}
+
+#[pymethods]
+impl PyLyapInfo {
+    /// ‖ÂX̂ + X̂Âᵀ + Q̂‖_F / (2‖Â‖_F‖X̂‖_F + ‖Q̂‖_F) of X (balanced frame).
+    #[getter]
+    fn residual(&self) -> f64 {
+        self.info.residual
+    }
+    /// Significant digits of X that rounding leaves.
+    #[getter]
+    fn digits(&self) -> f64 {
+        self.info.digits()
+    }
+    /// The spectral condition estimate 2ρ / sep_λ.
+    #[getter]
+    fn condition(&self) -> f64 {
+        self.info.condition
+    }
+    /// min |λi + λj| over the eigenvalues of A.
+    #[getter]
+    fn separation(&self) -> f64 {
+        self.info.separation
+    }
+    /// Whether a refinement step was taken.
+    #[getter]
+    fn refined(&self) -> bool {
+        self.info.refined
+    }
+    /// Largest real part of the eigenvalues of A.
+    #[getter]
+    fn max_re_eig(&self) -> f64 {
+        self.info.max_re_eig
+    }
+    fn __getitem__(&self, py: Python<'_>, key: &str) -> PyResult<PyObject> {
+        self.item(py, key)?
+            .ok_or_else(|| pyo3::exceptions::PyKeyError::new_err(key.to_owned()))
+    }
+    fn __len__(&self) -> usize {
+        Self::KEYS.len()
+    }
+    fn __contains__(&self, key: &str) -> bool {
+        Self::KEYS.contains(&key)
+    }
+    fn __iter__(&self, py: Python<'_>) -> PyResult<PyObject> {
+        Ok(Self::KEYS
+            .to_vec()
+            .into_pyobject(py)?
+            .call_method0("__iter__")?
+            .unbind())
+    }
+    /// The keys.
+    fn keys(&self) -> Vec<&'static str> {
+        Self::KEYS.to_vec()
+    }
+    /// (key, value) pairs.
+    fn items(&self, py: Python<'_>) -> PyResult<Vec<(&'static str, PyObject)>> {
+        Self::KEYS
+            .iter()
+            .map(|k| Ok((*k, self.__getitem__(py, k)?)))
+            .collect()
+    }
+    /// The values.
+    fn values(&self, py: Python<'_>) -> PyResult<Vec<PyObject>> {
+        Self::KEYS.iter().map(|k| self.__getitem__(py, k)).collect()
+    }
+    /// `info[key]`, or `default` when there is no such key.
+    #[pyo3(signature = (key, default=None))]
+    fn get(&self, py: Python<'_>, key: &str, default: Option<PyObject>) -> PyResult<PyObject> {
+        Ok(self
+            .item(py, key)?
+            .unwrap_or_else(|| default.unwrap_or_else(|| py.None())))
+    }
+    fn __repr__(&self, py: Python<'_>) -> PyResult<String> {
+        let parts: PyResult<Vec<String>> = Self::KEYS
+            .iter()
+            .map(|k| {
+                Ok(format!(
+                    "'{k}': {}",
+                    self.__getitem__(py, k)?.bind(py).repr()?
+                ))
+            })
+            .collect();
+        Ok(format!("LyapInfo({{{}}})", parts?.join(", ")))
+    }
+}
+
 /// X, or (X, info) with the solve's quality and timings.
 fn lyap_output(
     py: Python<'_>,
@@ -108,22 +251,7 @@ fn lyap_output(
     if !full_output {
         return Ok(xa.into_any().unbind());
     }
-    let d = PyDict::new(py);
-    d.set_item("residual", info.residual)?;
-    d.set_item("condition_lower_bound", info.cond_lower)?;
-    d.set_item("condition", info.condition)?;
-    d.set_item("digits", info.digits())?;
-    d.set_item("separation", info.separation)?;
-    d.set_item("spectral_radius", info.spectral_radius)?;
-    d.set_item("balanced_norm", info.balanced_norm)?;
-    d.set_item("refined", info.refined)?;
-    d.set_item("correction", info.correction)?;
-    d.set_item("max_re_eig", info.max_re_eig)?;
-    d.set_item("t_schur", info.t_schur)?;
-    d.set_item("t_transform", info.t_transform)?;
-    d.set_item("t_solve", info.t_solve)?;
-    d.set_item("t_back", info.t_back)?;
-    d.set_item("t_residual", info.t_residual)?;
+    let d = PyLyapInfo { info: *info };
     Ok((xa, d).into_pyobject(py)?.into_any().unbind())
 }
 
@@ -263,6 +391,24 @@ fn vec_to_numpy<'py>(py: Python<'py>, v: &[f64]) -> Bound<'py, numpy::PyArray1<f
     numpy::PyArray1::from_slice(py, v)
 }
 
+/// The names the redesign accepts, stated once in the core: `REDESIGN_METHODS`,
+/// `REDESIGN_OPTIONS`, `SUBSPACE_STRATEGIES`, `PRODUCTS_STRATEGIES`, `STATUSES`.
+fn redesign_names(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    use crate::redesign::{Method, Options, Products, Status, Strategy};
+    m.add("REDESIGN_METHODS", Method::ALL.map(Method::name).to_vec())?;
+    m.add("REDESIGN_OPTIONS", Options::NAMES.to_vec())?;
+    m.add(
+        "SUBSPACE_STRATEGIES",
+        Strategy::ALL.map(Strategy::name).to_vec(),
+    )?;
+    m.add(
+        "PRODUCTS_STRATEGIES",
+        Products::ALL.map(Products::name).to_vec(),
+    )?;
+    m.add("STATUSES", Status::ALL.map(Status::name).to_vec())?;
+    Ok(())
+}
+
 /// The defaults of the redesign options (defined once, in Rust).
 #[pyfunction]
 fn redesign_defaults(py: Python<'_>) -> PyResult<Bound<'_, pyo3::types::PyDict>> {
@@ -277,15 +423,322 @@ fn redesign_defaults(py: Python<'_>) -> PyResult<Bound<'_, pyo3::types::PyDict>>
     d.set_item("rho0", o.rho0)?;
     d.set_item("rho_max", o.rho_max)?;
     d.set_item("check_stability", o.check_stability)?;
-    d.set_item("subspace", "auto")?;
-    d.set_item("products", "auto")?;
+    d.set_item("subspace", o.subspace.name())?;
+    d.set_item("products", o.products.name())?;
     d.set_item("check_tol", o.check_tol)?;
     d.set_item("accept_failed", o.accept_failed)?;
     d.set_item("dispatch_terms", crate::redesign::DISPATCH_TERMS)?;
     Ok(d)
 }
 
-/// redesign_terms(...) -> dict. See python/pamix/redesign.py for the documented API.
+/// How a redesign ended (the core's `Status`); `value` is its name. `pamix.Status` is the
+/// Python enum of the same names.
+#[pyclass(name = "Status", module = "pamix._core", eq, eq_int, frozen)]
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum PyStatus {
+    Optimal,
+    NotConverged,
+    FailedCheck,
+    Degenerate,
+}
+
+impl PyStatus {
+    fn of(s: crate::redesign::Status) -> Self {
+        use crate::redesign::Status as S;
+        match s {
+            S::Optimal => PyStatus::Optimal,
+            S::NotConverged => PyStatus::NotConverged,
+            S::FailedCheck => PyStatus::FailedCheck,
+            S::Degenerate => PyStatus::Degenerate,
+        }
+    }
+    fn core(self) -> crate::redesign::Status {
+        use crate::redesign::Status as S;
+        match self {
+            PyStatus::Optimal => S::Optimal,
+            PyStatus::NotConverged => S::NotConverged,
+            PyStatus::FailedCheck => S::FailedCheck,
+            PyStatus::Degenerate => S::Degenerate,
+        }
+    }
+}
+
+#[pymethods]
+impl PyStatus {
+    /// The status's name ("optimal", "not converged", "failed check", "degenerate").
+    #[getter]
+    fn value(&self) -> &'static str {
+        self.core().name()
+    }
+    fn __str__(&self) -> &'static str {
+        self.core().name()
+    }
+}
+
+/// The outcome of the redesign pipeline, read through getters (the arrays are numpy arrays
+/// made once; `FIELDS` names every getter). `pamix.RedesignResult` wraps it.
+#[pyclass(name = "RedesignOutput", module = "pamix._core", frozen)]
+struct PyRedesignOutput {
+    out: crate::redesign::Outcome,
+    law_iterations: usize,
+    ga: Py<PyArray2<f64>>,
+    x: Py<PyArray2<f64>>,
+    basis: Py<PyArray2<f64>>,
+    p: Option<Py<PyArray2<f64>>>,
+    ete: Option<Py<PyArray2<f64>>>,
+}
+
+impl PyRedesignOutput {
+    /// Keep the small parts of `out`; the matrices move into numpy arrays (one copy each,
+    /// the core's freed).
+    fn new(py: Python<'_>, mut out: crate::redesign::Outcome, law_iterations: usize) -> Self {
+        let take = |m: &mut Mat<f64>| -> Py<PyArray2<f64>> {
+            let a = to_numpy(py, m.as_ref()).unbind();
+            *m = Mat::new();
+            a
+        };
+        let ga = take(&mut out.ga);
+        let x = take(&mut out.x);
+        let basis = take(&mut out.basis);
+        let p = out.p.take().map(|mut m| take(&mut m));
+        let ete = out.ete.take().map(|mut m| take(&mut m));
+        PyRedesignOutput {
+            out,
+            law_iterations,
+            ga,
+            x,
+            basis,
+            p,
+            ete,
+        }
+    }
+}
+
+#[pymethods]
+impl PyRedesignOutput {
+    /// The names of the getters (the keys of a result file's record).
+    #[classattr]
+    #[pyo3(name = "FIELDS")]
+    fn fields() -> Vec<&'static str> {
+        vec![
+            "law_iterations",
+            "method",
+            "status",
+            "g",
+            "w",
+            "U0",
+            "U",
+            "U_qp",
+            "Ga",
+            "iterations",
+            "converged",
+            "message",
+            "history",
+            "null_dim",
+            "largest_null",
+            "smallest_kept",
+            "rank_tol",
+            "rank_gap",
+            "subspace",
+            "subspace_iterations",
+            "products",
+            "basis",
+            "movable",
+            "kkt",
+            "checks",
+            "closed_loop_residual",
+            "mass_min_eig",
+            "degenerate",
+            "degenerate_reason",
+            "X",
+            "P",
+            "q",
+            "EtE",
+            "scales",
+            "timings",
+        ]
+    }
+    /// QP solves of the exact section law (0: the linear law, one solve).
+    #[getter]
+    fn law_iterations(&self) -> usize {
+        self.law_iterations
+    }
+    #[getter]
+    fn method(&self) -> &'static str {
+        self.out.method.name()
+    }
+    /// How the redesign ended.
+    #[getter]
+    fn status(&self) -> PyStatus {
+        PyStatus::of(self.out.status)
+    }
+    /// The change of the design variables.
+    #[getter]
+    fn g<'py>(&self, py: Python<'py>) -> Bound<'py, numpy::PyArray1<f64>> {
+        vec_to_numpy(py, &self.out.g)
+    }
+    /// The change of the terms, w = T g.
+    #[getter]
+    fn w<'py>(&self, py: Python<'py>) -> Bound<'py, numpy::PyArray1<f64>> {
+        vec_to_numpy(py, &self.out.w)
+    }
+    #[getter(U0)]
+    fn u0(&self) -> f64 {
+        self.out.u0
+    }
+    #[getter(U)]
+    fn u(&self) -> f64 {
+        self.out.u
+    }
+    #[getter(U_qp)]
+    fn u_qp(&self) -> f64 {
+        self.out.u_qp
+    }
+    #[getter(Ga)]
+    fn ga<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        self.ga.bind(py).clone()
+    }
+    #[getter]
+    fn iterations(&self) -> usize {
+        self.out.iterations
+    }
+    #[getter]
+    fn converged(&self) -> bool {
+        self.out.converged
+    }
+    #[getter]
+    fn message(&self) -> &str {
+        &self.out.message
+    }
+    #[getter]
+    fn history<'py>(&self, py: Python<'py>) -> Bound<'py, numpy::PyArray1<f64>> {
+        vec_to_numpy(py, &self.out.history)
+    }
+    #[getter]
+    fn null_dim(&self) -> usize {
+        self.out.subspace.dim
+    }
+    #[getter]
+    fn largest_null(&self) -> f64 {
+        self.out.subspace.largest_null
+    }
+    #[getter]
+    fn smallest_kept(&self) -> f64 {
+        self.out.subspace.smallest_kept
+    }
+    #[getter]
+    fn rank_tol(&self) -> f64 {
+        self.out.subspace.rank_tol
+    }
+    #[getter]
+    fn rank_gap(&self) -> f64 {
+        self.out.subspace.gap()
+    }
+    #[getter]
+    fn subspace(&self) -> &'static str {
+        self.out.subspace.strategy
+    }
+    #[getter]
+    fn subspace_iterations(&self) -> usize {
+        self.out.subspace.iterations
+    }
+    #[getter]
+    fn products(&self) -> &'static str {
+        self.out.products
+    }
+    #[getter]
+    fn basis<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        self.basis.bind(py).clone()
+    }
+    #[getter]
+    fn movable(&self) -> Vec<bool> {
+        self.out.movable.clone()
+    }
+    /// The KKT certificate (residuals and the multipliers of the bounds).
+    #[getter]
+    fn kkt<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let k = &self.out.kkt;
+        let d = PyDict::new(py);
+        d.set_item("stationarity", k.stationarity)?;
+        d.set_item("bound_violation", k.bound_violation)?;
+        d.set_item("equality", k.equality)?;
+        d.set_item("complementarity", k.complementarity)?;
+        d.set_item("min_multiplier", k.min_multiplier)?;
+        d.set_item("lambda_lower", vec_to_numpy(py, &k.lambda_lower))?;
+        d.set_item("lambda_upper", vec_to_numpy(py, &k.lambda_upper))?;
+        Ok(d)
+    }
+    /// The self-check the core ran.
+    #[getter]
+    fn checks<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let c = &self.out.checks;
+        let d = PyDict::new(py);
+        d.set_item("closed_loop_residual", c.closed_loop_residual)?;
+        d.set_item("power_mismatch", c.power_mismatch)?;
+        d.set_item("bound_violation", c.bound_violation)?;
+        d.set_item("mass_min_pivot", c.mass_min_pivot)?;
+        d.set_item("tol", c.tol)?;
+        d.set_item("passed", c.passed)?;
+        d.set_item("failures", c.failures.clone())?;
+        Ok(d)
+    }
+    #[getter]
+    fn closed_loop_residual(&self) -> f64 {
+        self.out.checks.closed_loop_residual
+    }
+    #[getter]
+    fn mass_min_eig(&self) -> f64 {
+        self.out.checks.mass_min_pivot
+    }
+    #[getter]
+    fn degenerate(&self) -> bool {
+        self.out.degenerate
+    }
+    #[getter]
+    fn degenerate_reason(&self) -> &str {
+        &self.out.degenerate_reason
+    }
+    /// The ideal loop's state correlation X.
+    #[getter(X)]
+    fn x<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        self.x.bind(py).clone()
+    }
+    /// P over the design variables (explicit products only).
+    #[getter(P)]
+    fn p<'py>(&self, py: Python<'py>) -> Option<Bound<'py, PyArray2<f64>>> {
+        self.p.as_ref().map(|a| a.bind(py).clone())
+    }
+    #[getter]
+    fn q<'py>(&self, py: Python<'py>) -> Option<Bound<'py, numpy::PyArray1<f64>>> {
+        self.out.q.as_ref().map(|v| vec_to_numpy(py, v))
+    }
+    /// EᵀE over the design variables (dense subspace only).
+    #[getter(EtE)]
+    fn ete<'py>(&self, py: Python<'py>) -> Option<Bound<'py, PyArray2<f64>>> {
+        self.ete.as_ref().map(|a| a.bind(py).clone())
+    }
+    /// The nondimensional frame: coordinate scales, ω, variable scales.
+    #[getter]
+    fn scales<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let sc = &self.out.scales;
+        let d = PyDict::new(py);
+        d.set_item("coord", vec_to_numpy(py, &sc.coord))?;
+        d.set_item("omega", sc.omega)?;
+        d.set_item("var", vec_to_numpy(py, &sc.var))?;
+        Ok(d)
+    }
+    /// Seconds per phase, in execution order.
+    #[getter]
+    fn timings<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let d = PyDict::new(py);
+        for (name, secs) in &self.out.timings {
+            d.set_item(*name, *secs)?;
+        }
+        Ok(d)
+    }
+}
+
+/// redesign_terms(...) -> RedesignOutput. See python/pamix/redesign.py for the documented API.
 #[pyfunction]
 #[pyo3(signature = (m, d, k, b, h, g, n_q, terms_ptr, terms_idx, terms_val, kinds, t_rows, t_cols, t_vals, n_vars, identity,
     s, lower, upper, r=None, x0=None, names=None, method="exact", rank_tol=None, max_iter=None,
@@ -337,7 +790,7 @@ fn redesign_terms<'py>(
     law_vars: Option<numpy::PyReadonlyArray1<'py, i64>>,
     law_max_iter: usize,
     x_ideal: Option<PyReadonlyArray2<'py, f64>>,
-) -> PyResult<Bound<'py, pyo3::types::PyDict>> {
+) -> PyResult<PyRedesignOutput> {
     use crate::assembly::Linking;
     use crate::redesign::{Method, Options, Problem, Products, Strategy};
     use crate::structure::Kind;
@@ -479,75 +932,7 @@ fn redesign_terms<'py>(
             None => crate::redesign::redesign_with(&p, &opts, known).map(|o| (o, 0)),
         }
     })?;
-    let dct = pyo3::types::PyDict::new(py);
-    dct.set_item("law_iterations", law_iterations)?;
-    dct.set_item("method", out.method.name())?;
-    dct.set_item("g", vec_to_numpy(py, &out.g))?;
-    dct.set_item("w", vec_to_numpy(py, &out.w))?;
-    dct.set_item("U0", out.u0)?;
-    dct.set_item("U", out.u)?;
-    dct.set_item("U_qp", out.u_qp)?;
-    dct.set_item("Ga", to_numpy(py, out.ga.as_ref()))?;
-    dct.set_item("iterations", out.iterations)?;
-    dct.set_item("converged", out.converged)?;
-    dct.set_item("message", out.message)?;
-    dct.set_item("history", vec_to_numpy(py, &out.history))?;
-    dct.set_item("null_dim", out.subspace.dim)?;
-    dct.set_item("largest_null", out.subspace.largest_null)?;
-    dct.set_item("smallest_kept", out.subspace.smallest_kept)?;
-    dct.set_item("rank_tol", out.subspace.rank_tol)?;
-    dct.set_item("rank_gap", out.subspace.gap())?;
-    dct.set_item("subspace", out.subspace.strategy)?;
-    dct.set_item("subspace_iterations", out.subspace.iterations)?;
-    dct.set_item("products", out.products)?;
-    dct.set_item("basis", to_numpy(py, out.basis.as_ref()))?;
-    dct.set_item("movable", out.movable.clone())?;
-    let kkt = pyo3::types::PyDict::new(py);
-    kkt.set_item("stationarity", out.kkt.stationarity)?;
-    kkt.set_item("bound_violation", out.kkt.bound_violation)?;
-    kkt.set_item("equality", out.kkt.equality)?;
-    kkt.set_item("complementarity", out.kkt.complementarity)?;
-    kkt.set_item("min_multiplier", out.kkt.min_multiplier)?;
-    kkt.set_item("lambda_lower", vec_to_numpy(py, &out.kkt.lambda_lower))?;
-    kkt.set_item("lambda_upper", vec_to_numpy(py, &out.kkt.lambda_upper))?;
-    dct.set_item("kkt", kkt)?;
-    let ch = pyo3::types::PyDict::new(py);
-    ch.set_item("closed_loop_residual", out.checks.closed_loop_residual)?;
-    ch.set_item("power_mismatch", out.checks.power_mismatch)?;
-    ch.set_item("bound_violation", out.checks.bound_violation)?;
-    ch.set_item("mass_min_pivot", out.checks.mass_min_pivot)?;
-    ch.set_item("tol", out.checks.tol)?;
-    ch.set_item("passed", out.checks.passed)?;
-    ch.set_item("failures", out.checks.failures.clone())?;
-    dct.set_item("checks", ch)?;
-    dct.set_item("closed_loop_residual", out.checks.closed_loop_residual)?;
-    dct.set_item("mass_min_eig", out.checks.mass_min_pivot)?;
-    dct.set_item("degenerate", out.degenerate)?;
-    dct.set_item("degenerate_reason", out.degenerate_reason)?;
-    dct.set_item("X", to_numpy(py, out.x.as_ref()))?;
-    match &out.p {
-        Some(pm) => dct.set_item("P", to_numpy(py, pm.as_ref()))?,
-        None => dct.set_item("P", py.None())?,
-    }
-    match &out.q {
-        Some(qv) => dct.set_item("q", vec_to_numpy(py, qv))?,
-        None => dct.set_item("q", py.None())?,
-    }
-    match &out.ete {
-        Some(e) => dct.set_item("EtE", to_numpy(py, e.as_ref()))?,
-        None => dct.set_item("EtE", py.None())?,
-    }
-    let sc = pyo3::types::PyDict::new(py);
-    sc.set_item("coord", vec_to_numpy(py, &out.scales.coord))?;
-    sc.set_item("omega", out.scales.omega)?;
-    sc.set_item("var", vec_to_numpy(py, &out.scales.var))?;
-    dct.set_item("scales", sc)?;
-    let t = pyo3::types::PyDict::new(py);
-    for (name, secs) in &out.timings {
-        t.set_item(*name, *secs)?;
-    }
-    dct.set_item("timings", t)?;
-    Ok(dct)
+    Ok(PyRedesignOutput::new(py, out, law_iterations))
 }
 
 /// assemble_power_qp(Ahat, Lam, Y, R, G) -> (P, q, U0): the Hadamard assembly kernel
@@ -987,11 +1372,15 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add_function(wrap_pyfunction!(py_lyap, m)?)?;
     m.add_class::<PyLyapSolver>()?;
+    m.add_class::<PyLyapInfo>()?;
     m.add_function(wrap_pyfunction!(py_lyap_residual, m)?)?;
     m.add_function(wrap_pyfunction!(py_schur, m)?)?;
     // redesign
     m.add_function(wrap_pyfunction!(redesign_terms, m)?)?;
     m.add_function(wrap_pyfunction!(redesign_defaults, m)?)?;
+    m.add_class::<PyRedesignOutput>()?;
+    m.add_class::<PyStatus>()?;
+    redesign_names(m)?;
     m.add_function(wrap_pyfunction!(assemble_power_qp, m)?)?;
     // finite elements
     m.add_function(wrap_pyfunction!(py_fem_truss, m)?)?;

@@ -73,7 +73,8 @@ def impulse_covariance_input(M: Any) -> np.ndarray:
     r""":math:`X_0 = [0; M^{-1}][0; M^{-1}]^T` — a unit impulse at each coordinate, the disturbance convention of the redesign."""
     Mm = as_matrix("M", M)
     n = Mm.shape[0]
-    Bw = np.vstack([np.zeros((n, n)), np.linalg.inv(Mm)])
+    z = np.zeros((n, n))
+    Bw = first_order(Mm, z, z)[1]
     X0 = Bw @ Bw.T
     return 0.5 * (X0 + X0.T)
 

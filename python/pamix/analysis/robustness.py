@@ -765,8 +765,8 @@ def robustness(
             A, W = _state_matrices(p.M, p.D, p.K, p.B, p.G, p.H)
             loops.append((A, W))
             Acl = A + W
-            MB = np.linalg.solve(p.M, p.B)
-            Bs = np.vstack([np.zeros_like(MB), MB])
+            Bs = first_order(p.M, p.D, p.K, p.B)[1]
+            MB = Bs[p.M.shape[0] :]
             interval = stability_interval(A, W, gain_method, B=Bs, C=p.G @ p.H)
             fl = _unstable_counts(el, w, xi, errs, p.B, p.G @ p.H, distribution)
             flags.append(fl)

@@ -348,12 +348,15 @@ def cmd_show(args: argparse.Namespace) -> int:
 
 def _changes_table(res: Any) -> str:
     lines = [f"  {'variable':<10s}{'value':>12s}{'change':>13s}{'new value':>12s}{'bounds':>22s}"]
-    for name, s, d, lo, hi in zip(res.names, res.s, res.delta, res.lower, res.upper):
+    # slacks relative to a scale in each variable's own units (unit-free)
+    slack_lo, slack_hi = res.bound_slacks()
+    rows = zip(res.names, res.s, res.delta, res.lower, res.upper, slack_lo, slack_hi)
+    for name, s, d, lo, hi, sl, su in rows:
         v = s + d
         at = ""
-        if np.isfinite(lo) and abs(v - lo) <= 1e-7 * max(1.0, abs(lo)):
+        if abs(sl) <= 1e-7:
             at = "  at lower bound"
-        elif np.isfinite(hi) and abs(v - hi) <= 1e-7 * max(1.0, abs(hi)):
+        elif abs(su) <= 1e-7:
             at = "  at upper bound"
         b = f"[{lo:.4g}, {hi:.4g}]"
         lines.append(f"  {name:<10s}{s:>12.5g}{d:>+13.5g}{v:>12.5g}{b:>22s}{at}")
@@ -469,6 +472,7 @@ def cmd_scaling(args: argparse.Namespace) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     from .._core import __version__
+    from ..redesign import METHODS
 
     p = argparse.ArgumentParser(
         prog="pamix",
@@ -489,7 +493,7 @@ def build_parser() -> argparse.ArgumentParser:
     ex.add_argument(
         "--method",
         default="all",
-        choices=["all", "exact", "algorithm1", "algorithm2"],
+        choices=["all", *METHODS],
         help="which solver (default: all three)",
     )
     ex.add_argument(
@@ -521,7 +525,7 @@ def build_parser() -> argparse.ArgumentParser:
     rd.add_argument("model", metavar="MODEL.toml", help="the model file")
     rd.add_argument(
         "--method",
-        choices=["exact", "algorithm1", "algorithm2"],
+        choices=list(METHODS),
         help="solver (default: the file's [redesign] method, else exact)",
     )
     rd.add_argument("--out", metavar="RESULT.json", help="save the result (pamix.load_result)")

@@ -403,9 +403,10 @@ class FEModel(ModalModel):
         tr = self.terms()
         if variable == "area":
             return self.A.copy(), np.ones(tr.n_terms)
-        if variable == "depth":
+        inertia = getattr(self, "I", None)
+        if variable == "depth" and inertia is not None:
             # rectangular section of fixed width w: A = w b, I = w b³/12
-            b0 = np.sqrt(12.0 * self.I / self.A)
+            b0 = np.sqrt(12.0 * np.asarray(inertia, dtype=float) / self.A)
             return b0, np.where(tr.prop == "I", 3.0, 1.0)
         raise InputError(f"variable: expected 'area' or 'depth', got {variable!r}")
 

@@ -204,6 +204,33 @@ class LumpedStructure:
         nk, nd, _ = self.sizes
         return LumpedStructure(self._Bk, v[:nk], self._Bd, v[nk : nk + nd], self._Bm, v[nk + nd :])
 
+    # -- what a redesign result asks its model (see models/base.py, "the model protocol") --
+    def redesigned(self, delta: object) -> LumpedStructure | None:
+        """The structure after the change ``delta`` (k, d, m order), or None when the values
+        leave the physical range by more than rounding (a non-converged iterate)."""
+        dv = as_vector("delta", delta, sum(self.sizes))
+        v = self.values + dv
+        if not np.all(v >= -1e-12 * np.abs(self.values).max()):
+            return None
+        return self.with_changes(dv)
+
+    def change_parts(self, delta: object) -> dict[str, np.ndarray]:
+        """The change split by element type: ``{"dk": Δk, "dd": Δd, "dm": Δm}``."""
+        nk, nd, nm = self.sizes
+        dv = as_vector("delta", delta, nk + nd + nm)
+        return {"dk": dv[:nk], "dd": dv[nk : nk + nd], "dm": dv[nk + nd :]}
+
+    def matrices_after(self, values: object) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(M', D', K') assembled from element values (k, d, m order) through Bm, Bd, Bk —
+        not through the redesign's terms, so that a check of the result is independent."""
+        nk, nd, nm = self.sizes
+        v = as_vector("values", values, nk + nd + nm)
+        return (
+            (self._Bm * v[nk + nd :]) @ self._Bm.T,
+            (self._Bd * v[nk : nk + nd]) @ self._Bd.T,
+            (self._Bk * v[:nk]) @ self._Bk.T,
+        )
+
     def _repr_html_(self) -> str:
         """What a notebook shows (:mod:`pamix.html`)."""
         from ..html import model_html

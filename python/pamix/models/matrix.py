@@ -270,12 +270,25 @@ class MatrixModel(ModalModel):
     @classmethod
     def from_record(cls, d: dict[str, Any]) -> MatrixModel:
         """The model of :meth:`record` (also reads the older keys ``_vectors`` ...)."""
+        older = {
+            "vectors": "_vectors",
+            "weights": "_weights",
+            "kinds": "_kind",
+            "members": "_member",
+        }
+
+        def entry(key: str) -> Any:
+            v = d.get(key, d.get(older[key]))
+            if v is None:
+                raise InputError(f"record: the matrix model lacks {key!r}")
+            return v
+
         st = cls(d["M"], d["K"])
         st.element_names = list(d["elements"])
-        st._vectors = [np.asarray(v) for v in d.get("vectors", d.get("_vectors"))]
-        st._weights = [float(w) for w in d.get("weights", d.get("_weights"))]
-        st._kind = [str(k) for k in d.get("kinds", d.get("_kind"))]
-        st._member = [int(m) for m in d.get("members", d.get("_member"))]
+        st._vectors = [np.asarray(v) for v in entry("vectors")]
+        st._weights = [float(w) for w in entry("weights")]
+        st._kind = [str(k) for k in entry("kinds")]
+        st._member = [int(m) for m in entry("members")]
         if d.get("D") is not None:
             st.D = d["D"]
         return st

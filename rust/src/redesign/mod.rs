@@ -57,10 +57,47 @@ pub use rows::{Rows, rows};
 pub use subspace::{DEFAULT_RANK_TOL, Strategy, feasible_subspace};
 pub use units::Scales;
 
+/// How a redesign ended: every outcome the pipeline returns has exactly one
+/// (infeasible bounds, bad input and unconverged exact solves raise instead).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Status {
+    /// The method met its optimality test and the answer passed the self-check.
+    Optimal,
+    /// The method stopped before meeting its stopping rule (iteration limit, an undefined
+    /// update of the printed rules, no stable active set up to ρ_max).
+    NotConverged,
+    /// The method converged but the answer failed its self-check (returned only with
+    /// [`Options::accept_failed`]).
+    FailedCheck,
+    /// The answer makes M' singular or indefinite (the structure is deleted).
+    Degenerate,
+}
+
+impl Status {
+    /// Every status, in declaration order.
+    pub const ALL: [Status; 4] = [
+        Status::Optimal,
+        Status::NotConverged,
+        Status::FailedCheck,
+        Status::Degenerate,
+    ];
+    /// The name shown to users ("optimal", "not converged", "failed check", "degenerate").
+    pub fn name(self) -> &'static str {
+        match self {
+            Status::Optimal => "optimal",
+            Status::NotConverged => "not converged",
+            Status::FailedCheck => "failed check",
+            Status::Degenerate => "degenerate",
+        }
+    }
+}
+
 /// The redesign outcome (user units unless stated).
 #[derive(Debug, Clone)]
 pub struct Outcome {
     pub method: Method,
+    /// How the redesign ended.
+    pub status: Status,
     /// Change of the design variables (n_v).
     pub g: Vec<f64>,
     /// Change of the terms, w = T g (n_t).
@@ -206,6 +243,13 @@ pub fn redesign_with(
     };
     let mut converged = sol.converged;
     let mut message = sol.message.clone();
+    let mut status = if degenerate {
+        Status::Degenerate
+    } else if sol.converged {
+        Status::Optimal
+    } else {
+        Status::NotConverged
+    };
     if sol.converged && !degenerate && !checks.passed {
         let what = checks.failures.join("; ");
         if !o.accept_failed {
@@ -217,6 +261,7 @@ pub fn redesign_with(
             )));
         }
         converged = false;
+        status = Status::FailedCheck;
         message = format!("FAILED self-check: {what} (solver: {message})");
     }
     let basis = Mat::from_fn(nv, z.ncols(), |i, k| sg[i] * z[(i, k)]);
@@ -231,6 +276,7 @@ pub fn redesign_with(
     };
     Ok(Outcome {
         method: o.method,
+        status,
         g,
         w,
         u0: ideal.u0,

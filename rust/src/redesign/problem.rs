@@ -23,15 +23,17 @@ pub enum Method {
 }
 
 impl Method {
+    /// Every method, in the order users see them.
+    pub const ALL: [Method; 3] = [Method::Exact, Method::Algorithm1, Method::Algorithm2];
+
     pub fn parse(s: &str) -> Result<Method> {
-        match s {
-            "exact" => Ok(Method::Exact),
-            "algorithm1" => Ok(Method::Algorithm1),
-            "algorithm2" => Ok(Method::Algorithm2),
-            _ => Err(Error::input(format!(
-                "method: must be one of \"exact\", \"algorithm1\", \"algorithm2\", got {s:?}"
-            ))),
-        }
+        Method::ALL
+            .into_iter()
+            .find(|m| m.name() == s)
+            .ok_or_else(|| {
+                let names = Method::ALL.map(Method::name);
+                Error::input(format!("method: {}, got {s:?}", one_of(&names)))
+            })
     }
     pub fn name(self) -> &'static str {
         match self {
@@ -54,15 +56,35 @@ pub enum Products {
 }
 
 impl Products {
-    pub fn parse(s: &str) -> Result<Products> {
-        match s {
-            "auto" => Ok(Products::Auto),
-            "explicit" => Ok(Products::Explicit),
-            "matrix_free" => Ok(Products::MatrixFree),
-            _ => Err(Error::input(format!(
-                "products: must be 'auto', 'explicit' or 'matrix_free', got {s:?}"
-            ))),
+    /// Every strategy, by name.
+    pub const ALL: [Products; 3] = [Products::Auto, Products::Explicit, Products::MatrixFree];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Products::Auto => "auto",
+            Products::Explicit => "explicit",
+            Products::MatrixFree => "matrix_free",
         }
+    }
+
+    pub fn parse(s: &str) -> Result<Products> {
+        let names = Products::ALL.map(Products::name);
+        Products::ALL
+            .into_iter()
+            .find(|m| m.name() == s)
+            .ok_or_else(|| Error::input(format!("products: {}, got {s:?}", one_of(&names))))
+    }
+}
+
+/// "must be one of 'a', 'b' or 'c'" for an error message.
+pub(crate) fn one_of(names: &[&str]) -> String {
+    let q: Vec<String> = names.iter().map(|n| format!("'{n}'")).collect();
+    match q.split_last() {
+        Some((last, rest)) if !rest.is_empty() => {
+            format!("must be one of {} or {last}", rest.join(", "))
+        }
+        Some((last, _)) => format!("must be {last}"),
+        None => "no value is allowed".into(),
     }
 }
 
@@ -94,6 +116,93 @@ pub struct Options {
     /// Return an answer that fails its self-check (marked not converged) instead of raising.
     pub accept_failed: bool,
 }
+
+impl Options {
+    /// The names of the options, as the Python API spells its keywords (stated once: the
+    /// binding's signature and `pamix.OPTIONS` follow this list; tested).
+    pub const NAMES: [&'static str; 12] = [
+        "rank_tol",
+        "max_iter",
+        "alpha",
+        "eps",
+        "printed",
+        "rho0",
+        "rho_max",
+        "check_stability",
+        "subspace",
+        "products",
+        "check_tol",
+        "accept_failed",
+    ];
+
+    /// Check every option; the error names the option and what it must be.
+    pub fn validate(&self) -> Result<()> {
+        let open_unit = |name: &str, v: f64| -> Result<()> {
+            if v > 0.0 && v < 1.0 {
+                Ok(())
+            } else {
+                Err(Error::input(format!("{name}: must lie in (0, 1), got {v}")))
+            }
+        };
+        let positive = |name: &str, v: f64, what: &str| -> Result<()> {
+            if v > 0.0 && v.is_finite() {
+                Ok(())
+            } else {
+                Err(Error::input(format!(
+                    "{name}: must be a positive finite number ({what}), got {v}"
+                )))
+            }
+        };
+        open_unit("rank_tol", self.rank_tol)?;
+        open_unit("check_tol", self.check_tol)?;
+        open_unit("eps", self.eps)?;
+        positive(
+            "alpha",
+            self.alpha,
+            "the exponent of Algorithm 1's multiplier update",
+        )?;
+        positive(
+            "rho0",
+            self.rho0,
+            "Algorithm 2's first dimensionless penalty",
+        )?;
+        positive(
+            "rho_max",
+            self.rho_max,
+            "Algorithm 2's largest dimensionless penalty",
+        )?;
+        if self.rho_max < self.rho0 {
+            return Err(Error::input(format!(
+                "rho_max: must be at least rho0 ({}), got {}",
+                self.rho0, self.rho_max
+            )));
+        }
+        if self.max_iter > MAX_ITER_LIMIT {
+            return Err(Error::input(format!(
+                "max_iter: must be at most {MAX_ITER_LIMIT} (0 = the method's default), got {}",
+                self.max_iter
+            )));
+        }
+        if self.method != Method::Exact {
+            if self.products == Products::MatrixFree {
+                return Err(Error::input(format!(
+                    "products: {} needs the explicit P (products='explicit' or 'auto')",
+                    self.method.name()
+                )));
+            }
+            if self.subspace == Strategy::Structured {
+                return Err(Error::input(format!(
+                    "subspace: {} needs the dense EᵀE (subspace='dense' or 'auto')",
+                    self.method.name()
+                )));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Largest accepted `max_iter` (a larger limit is a mistake, not a wish).
+pub const MAX_ITER_LIMIT: usize = 100_000_000;
 
 impl Default for Options {
     fn default() -> Self {
@@ -229,11 +338,6 @@ pub(super) fn validate(p: &Problem<'_>, o: &Options) -> Result<(Plant, Vec<Strin
         check::finite("X0", x0)?;
         check::symmetric("X0", x0)?;
     }
-    if !(o.check_tol > 0.0 && o.check_tol < 1.0) {
-        return Err(Error::input(format!(
-            "check_tol: must lie in (0, 1), got {}",
-            o.check_tol
-        )));
-    }
+    o.validate()?;
     Ok((plant, names))
 }

@@ -47,12 +47,6 @@ pub fn reduce(
         }
         x => x,
     };
-    if products == Products::MatrixFree && o.method != Method::Exact {
-        return Err(Error::input(format!(
-            "products: {} needs the explicit P (products='explicit' or 'auto')",
-            o.method.name()
-        )));
-    }
     let u_ref = if ideal.u0.is_finite() && ideal.u0 > 0.0 {
         ideal.u0
     } else {

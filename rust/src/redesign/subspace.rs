@@ -53,15 +53,28 @@ pub enum Strategy {
 }
 
 impl Strategy {
-    pub fn parse(s: &str) -> Result<Strategy> {
-        match s {
-            "auto" => Ok(Strategy::Auto),
-            "dense" => Ok(Strategy::Dense),
-            "structured" => Ok(Strategy::Structured),
-            _ => Err(Error::input(format!(
-                "subspace: must be 'auto', 'dense' or 'structured', got {s:?}"
-            ))),
+    /// Every strategy, by name.
+    pub const ALL: [Strategy; 3] = [Strategy::Auto, Strategy::Dense, Strategy::Structured];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Strategy::Auto => "auto",
+            Strategy::Dense => "dense",
+            Strategy::Structured => "structured",
         }
+    }
+
+    pub fn parse(s: &str) -> Result<Strategy> {
+        let names = Strategy::ALL.map(Strategy::name);
+        Strategy::ALL
+            .into_iter()
+            .find(|m| m.name() == s)
+            .ok_or_else(|| {
+                Error::input(format!(
+                    "subspace: {}, got {s:?}",
+                    super::problem::one_of(&names)
+                ))
+            })
     }
 }
 
@@ -538,12 +551,6 @@ pub fn feasible_subspace(
         }
         s => s,
     };
-    if strategy == Strategy::Structured && o.method != Method::Exact {
-        return Err(Error::input(format!(
-            "subspace: {} needs the dense EᵀE (subspace='dense' or 'auto')",
-            o.method.name()
-        )));
-    }
     let op = rows.op(p, ideal);
     let inp = Input {
         terms: p.terms,
