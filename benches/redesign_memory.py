@@ -4,10 +4,10 @@ per size.
     python benches/redesign_memory.py 19 37 74            # cells of space_truss(cells, bays=2)
     python benches/redesign_memory.py 185 --gemm --out /tmp/mem10k.json
 
-The model: ``generators.space_truss(cells, bays=2)``, aluminium in SI units (E = 70e9,
-rho = 2700, A = 1e-4, lumped mass), Rayleigh damping 2 % on the first and last modes,
-collocated PD actuators in x, y, z at the 3 nodes nearest the tip, areas as design variables
-bounded to [0.5, 2] × their values. ``cells`` = 19, 37, 74, 111, 185 give about 1,000, 2,000,
+The model: ``pamix.studies.scaling.space_truss_problem(cells)`` — ``generators.space_truss
+(cells, bays=2)``, aluminium in SI units (E = 70e9, rho = 2700, A = 1e-4, lumped mass),
+Rayleigh damping 2 % on the first and last modes, collocated PD actuators in x, y, z at the 3
+nodes nearest the tip, areas as design variables bounded to [0.5, 2] × their values. ``cells`` = 19, 37, 74, 111, 185 give about 1,000, 2,000,
 4,000, 6,000 and 10,000 states.
 
 Reported per size: the states n, the peak RSS of the redesign above the process's peak before
@@ -28,33 +28,29 @@ import subprocess
 import sys
 
 CHILD = r"""
-import json, resource, sys, time
+import json, os, resource, sys, time
 import numpy as np, pamix
-from pamix.generators import space_truss, point_actuators
+from pamix.studies.scaling import gemm_seconds, space_truss_problem
 
 cells, sensors, gemm = int(sys.argv[1]), sys.argv[2], sys.argv[3] == "1"
-geo = space_truss(cells, bays=2)
-truss = pamix.fem.Truss(geo.nodes, geo.members, E=70e9, rho=2700.0, A=1e-4, fixed=geo.fixed,
-                        mass="lumped")
+prob = space_truss_problem(cells)
+truss = prob["model"]
 n = 2 * truss.n_dofs
-D = truss.damping(0.02, modes=(0, -1))
-tip = len(geo.nodes) - 1
-B = point_actuators(truss, [(nd, d) for nd in (tip, tip - 1, tip - 2) for d in (0, 1, 2)])
-E, A, L = 70e9, 1e-4, 1.0
-kp = 0.02 * E * A / L
-kd = 2 * 0.3 * np.sqrt(kp * 2700 * A * L * 2.5)
-G = -np.hstack([kp * B.T, kd * B.T])
-x0 = truss.design_values("area")
+if sensors != "full-state":
+    prob["H"] = np.eye(n)
+load0 = os.getloadavg()[0]
 base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 t = time.perf_counter()
-H = "full state" if sensors == "full-state" else np.eye(n)
-res = pamix.redesign(truss, B=B, H=H, G=G, D=D, variables="area", lower=0.5 * x0, upper=2 * x0)
+res = pamix.redesign(**prob)
 el = time.perf_counter() - t
 peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-del H
+prob.pop("H")
+t = time.perf_counter()
+ok = bool(res.check().ok)
+t_check = time.perf_counter() - t
 out = {
     "states": n,
-    "members": len(geo.members),
+    "members": int(len(truss.members)),
     "terms": int(truss.terms().n_terms),
     "sensors": sensors,
     "time_s": round(el, 2),
@@ -64,18 +60,15 @@ out = {
     "n2_doubles": round((peak - base) * 2**20 / 8 / n**2, 2),
     "timings": {k: round(v, 2) for k, v in res.timings.items()},
     "reduction_pct": round(100 * (1 - res.U / res.U0), 4),
-    "check": bool(res.check().ok),
+    "check": ok,
+    "python_check_s": round(t_check, 2),
+    "load_before": round(load0, 2),
 }
 del res
 if gemm:
-    rng = np.random.default_rng(0)
-    a = rng.standard_normal((n, n))
-    b = rng.standard_normal((n, n))
-    t = time.perf_counter()
-    c = a @ b
-    out["gemm_s"] = round(time.perf_counter() - t, 2)
+    out["gemm_s"] = round(gemm_seconds(n), 2)
     out["time_per_gemm"] = round(el / out["gemm_s"], 2)
-    del a, b, c
+out["load_after"] = round(os.getloadavg()[0], 2)
 print(json.dumps(out))
 """
 

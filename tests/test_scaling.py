@@ -253,13 +253,15 @@ def test_memory_sampler_windows():
     from pamix.studies.scaling import MemorySampler
 
     with MemorySampler(0.005) as mem:
-        big = np.ones((2000, 2000))  # 30 MiB, touched
+        # 69 MiB, touched: above glibc's largest mmap threshold (32 MiB), so it is fresh
+        # memory whatever the process freed before
+        big = np.ones((3000, 3000))
         import time
 
         time.sleep(0.05)
         del big
         time.sleep(0.05)
-    assert mem.peak() >= mem.samples[0][1] + 20
+    assert mem.peak() >= mem.samples[0][1] + 50
     peaks = mem.peaks([("a", 0.05), ("b", 0.05)])
     assert set(peaks) == {"a", "b"} and peaks["a"] >= peaks["b"] - 1
     with pytest.raises(InputError, match="interval"):

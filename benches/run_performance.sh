@@ -2,7 +2,7 @@
 # The measurements behind the README's performance section and docs/performance.md, in one
 # run on an otherwise idle machine. About 25 minutes on 2 cores.
 #
-#     bash benches/run_issue11.sh [OUTDIR]      # default bench-results/ (untracked)
+#     bash benches/run_performance.sh [OUTDIR]      # default bench-results/ (untracked)
 #
 # Writes the CSVs and the PNG into OUTDIR; benches/results/ and docs/img/ keep the
 # measurements the docs quote (copy the new files there to update them).
