@@ -368,12 +368,15 @@ def cmd_show(args: argparse.Namespace) -> int:
 
 def _changes_table(res: Any) -> str:
     lines = [f"  {'variable':<10s}{'value':>12s}{'change':>13s}{'new value':>12s}{'bounds':>22s}"]
-    for name, s, d, lo, hi in zip(res.names, res.s, res.delta, res.lower, res.upper):
+    # slacks relative to a scale in each variable's own units (unit-free)
+    slack_lo, slack_hi = res.bound_slacks()
+    rows = zip(res.names, res.s, res.delta, res.lower, res.upper, slack_lo, slack_hi)
+    for name, s, d, lo, hi, sl, su in rows:
         v = s + d
         at = ""
-        if np.isfinite(lo) and abs(v - lo) <= 1e-7 * max(1.0, abs(lo)):
+        if abs(sl) <= 1e-7:
             at = "  at lower bound"
-        elif np.isfinite(hi) and abs(v - hi) <= 1e-7 * max(1.0, abs(hi)):
+        elif abs(su) <= 1e-7:
             at = "  at upper bound"
         b = f"[{lo:.4g}, {hi:.4g}]"
         lines.append(f"  {name:<10s}{s:>12.5g}{d:>+13.5g}{v:>12.5g}{b:>22s}{at}")
@@ -441,39 +444,77 @@ def add_scaling_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore
     sc = sub.add_parser(
         "scaling",
         help="size sweep of the large-scale exact redesign: CSV, JSON and a log-log PNG",
-        description="Size sweep of the large-scale exact redesign on generated planar truss "
-        "towers: prints a table of seconds per phase and writes STEM.csv, STEM.json, STEM.png.",
+        description="Size sweep of the exact redesign on generated structures: prints a "
+        "table of seconds and resident memory per phase and writes STEM.csv, STEM.json and "
+        "STEM.png (log-log, with fitted exponents). --model space-truss: 3-D aluminium space "
+        "trusses in SI units as FE models (sizes = cells; 185 cells = 10,000 states); "
+        "--model planar: planar truss towers as lumped models (sizes = BAYSxSTORIES).",
         epilog=_EPILOG,
     )
     sc.add_argument(
+        "--model",
+        choices=("planar", "space-truss"),
+        default="planar",
+        help="the family of generated problems (default planar)",
+    )
+    sc.add_argument(
         "--sizes",
-        default="2x2,3x4,4x8,6x12,8x20,10x30,10x45",
-        help="comma-separated bays x stories of planar truss towers (default up to 1,980 states)",
+        default=None,
+        help="comma-separated sizes: BAYSxSTORIES for planar (default "
+        f"{_SCALING_DEFAULTS['planar']}, up to 1,980 states), cells for space-truss (default "
+        f"{_SCALING_DEFAULTS['space-truss']}: about 500 to 10,000 states)",
     )
     sc.add_argument("--out", default="scaling", help="output stem (writes STEM.csv/.json/.png)")
     sc.add_argument("--no-plot", action="store_true", help="skip the PNG (no matplotlib needed)")
+    sc.add_argument(
+        "--gemm",
+        action="store_true",
+        help="also time one numpy n x n matrix product per size and report the redesign's "
+        "time as a multiple of it",
+    )
     sc.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     sc.set_defaults(func=cmd_scaling)
+
+
+_SCALING_DEFAULTS = {
+    "planar": "2x2,3x4,4x8,6x12,8x20,10x30,10x45",
+    "space-truss": "10,19,37,74,111,148,185",
+}
 
 
 def cmd_scaling(args: argparse.Namespace) -> int:
     """Run the sweep, print a table, write the files."""
     from ..studies.scaling import PHASES, sweep, write_outputs
 
+    text = args.sizes or _SCALING_DEFAULTS[args.model]
+    sizes: list[object]
     try:
-        sizes = [tuple(int(v) for v in s.lower().split("x")) for s in args.sizes.split(",")]
-        if any(len(t) != 2 for t in sizes):
-            raise ValueError
+        if args.model == "planar":
+            sizes = [tuple(int(v) for v in s.lower().split("x")) for s in text.split(",")]
+            if any(len(t) != 2 or min(t) < 1 for t in sizes):  # type: ignore[arg-type]
+                raise ValueError
+        else:
+            sizes = [int(s) for s in text.split(",")]
+            if any(c < 1 for c in sizes):  # type: ignore[operator]
+                raise ValueError
     except ValueError:
-        raise InputError(f"--sizes: expected e.g. 2x2,4x8, got {args.sizes!r}") from None
-    rows = sweep(sizes, progress=not args.quiet)  # type: ignore[arg-type]
-    head = ["states", "terms", "d"] + [p[:8] for p in PHASES] + ["total", "RSS MiB"]
+        want = "e.g. 2x2,4x8" if args.model == "planar" else "cell counts, e.g. 19,37,74"
+        raise InputError(f"--sizes: expected {want}, got {text!r}") from None
+    rows = sweep(sizes, progress=not args.quiet, model=args.model, gemm=args.gemm)
+    head = ["states", "terms", "d"] + [p[:8] for p in PHASES] + ["total", "peak MiB", "model MiB"]
+    head += ["x GEMM"] if args.gemm else []
     print(" ".join(f"{h:>9}" for h in head))
     for r in rows:
         vals = [r["n_states"], r["n_terms"], r["null_dim"]] + [r[p] for p in PHASES]
-        vals += [r["total"], r["peak_rss_mb"]]
+        vals += [r["total"], max(r[f"{p}_mib"] for p in PHASES), r["before_mib"]]
+        vals += [r["total_per_gemm"]] if args.gemm else []
         print(" ".join(f"{v:>9}" if isinstance(v, int) else f"{v:>9.3f}" for v in vals))
-    files = write_outputs(rows, args.out, plot=not args.no_plot)
+    title = (
+        "pamix exact redesign at scale (planar truss towers, 3 point actuators)"
+        if args.model == "planar"
+        else "pamix exact redesign at scale (3-D SI space trusses, 9 collocated actuators)"
+    )
+    files = write_outputs(rows, args.out, plot=not args.no_plot, title=title)
     print("wrote " + ", ".join(files.values()))
     bad = [r for r in rows if not r["closed_loop_residual"] <= 1e-9]
     if bad:
@@ -489,6 +530,7 @@ def cmd_scaling(args: argparse.Namespace) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     from .._core import __version__
+    from ..redesign import METHODS
 
     p = argparse.ArgumentParser(
         prog="pamix",
@@ -509,7 +551,7 @@ def build_parser() -> argparse.ArgumentParser:
     ex.add_argument(
         "--method",
         default="all",
-        choices=["all", "exact", "algorithm1", "algorithm2"],
+        choices=["all", *METHODS],
         help="which solver (default: all three)",
     )
     ex.add_argument(
@@ -541,7 +583,7 @@ def build_parser() -> argparse.ArgumentParser:
     rd.add_argument("model", metavar="MODEL.toml", help="the model file")
     rd.add_argument(
         "--method",
-        choices=["exact", "algorithm1", "algorithm2"],
+        choices=list(METHODS),
         help="solver (default: the file's [redesign] method, else exact)",
     )
     rd.add_argument("--out", metavar="RESULT.json", help="save the result (pamix.load_result)")
