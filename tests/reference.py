@@ -285,6 +285,7 @@ def reference_redesign_controller(
     import scipy.linalg as sla
 
     Ac, Bc, Cc, Dc = (np.asarray(x, dtype=float) for x in controller)
+    terms = np.asarray(terms, dtype=float)  # dense columns (a model's TermColumns too)
     nq = M.shape[0]
     nx = 2 * nq
     nc = Ac.shape[0]
