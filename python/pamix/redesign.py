@@ -45,6 +45,7 @@ from .errors import (
     InputError,
     NoFeasibleChangeWarning,
 )
+from .lyapunov import MIN_DIGITS
 from .models.base import DAMPING, KIND_CODES, MASS, STIFFNESS, TermColumns, as_term_columns
 from .models.lumped import LumpedStructure
 from .models.matrix import MatrixModel
@@ -491,6 +492,15 @@ def _explain_no_change(inp: Inputs, labels: list[str] | None) -> str:
 
 
 def _warn_quality(res: RedesignResult, labels: list[str] | None) -> None:
+    digits = res.lyap_digits
+    if digits is not None and digits < MIN_DIGITS:
+        warnings.warn(
+            f"redesign: about {digits:.1f} significant digits left in the ideal loop's X "
+            f"(Lyapunov condition estimate {res.lyap_condition:.2e}); U0, the QP and the "
+            "changes inherit that accuracy",
+            AccuracyWarning,
+            stacklevel=3,
+        )
     lo, hi = res.rank_gap
     if res.feasible_dim > 0 and np.isfinite(hi):
         gap = float(np.sqrt(hi / max(lo, np.finfo(float).eps ** 2)))

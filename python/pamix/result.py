@@ -306,6 +306,22 @@ class RedesignResult:
         "reused" (``reuse=``, checked against the equation)."""
         return str(self._raw.get("lyapunov", "general"))
 
+    @property
+    def lyap_condition(self) -> float | None:
+        """The ideal loop's Lyapunov condition estimate 2ρ / min |λi + λj| in the balanced
+        frame (as :func:`pamix.lyap`'s ``full_output``); None when X was not found by the
+        general solve (observer form, ``reuse=``, or an older result file)."""
+        c = self._raw.get("lyap_condition")
+        return None if c is None else float(c)
+
+    @property
+    def lyap_digits(self) -> float | None:
+        """The significant digits :attr:`lyap_condition` leaves in X, −log₁₀(ε · condition)
+        (redesign warns :class:`pamix.AccuracyWarning` below 6); None as for
+        :attr:`lyap_condition`."""
+        d = self._raw.get("lyap_digits")
+        return None if d is None else float(d)
+
     def effort(self) -> dict[str, float]:
         """The active power split by where u comes from, ideal and redesigned:
         ``U0``/``U`` (total), ``*_measurements`` = trace(R Dc Y_yy Dcᵀ) (the direct feedback
@@ -536,6 +552,13 @@ class RedesignResult:
         lines = [
             f"redesign ({self.method}): {self.status}, {self.iterations} iterations — {self.message}",
             f"  U0 = {self.U0:.6g}   U = {self.U:.6g}   reduction = {100 * self.reduction:.2f} %",
+            f"  ideal loop: X by the {self.lyapunov} solve"
+            + (
+                ""
+                if self.lyap_digits is None
+                else f", condition estimate {self.lyap_condition:.2e} "
+                f"(about {self.lyap_digits:.1f} digits)"
+            ),
             f"  feasible subspace: dimension {self.feasible_dim} ({self.subspace}); "
             f"rank decision: largest zero {lo:.1e}, smallest kept {hi:.1e} "
             f"(tolerance {self.rank_tol:.0e}); movable: {_names(self.movable)}",

@@ -125,11 +125,16 @@ pub struct LyapInfo {
 impl LyapInfo {
     /// Significant digits of X that rounding leaves, −log₁₀(ε · condition), in [0, 16].
     pub fn digits(&self) -> f64 {
-        if self.condition <= 0.0 {
-            return 16.0;
-        }
-        (-(f64::EPSILON * self.condition).log10()).clamp(0.0, 16.0)
+        digits_of(self.condition)
     }
+}
+
+/// The significant digits a condition estimate leaves in X: −log₁₀(ε · condition), in [0, 16].
+pub fn digits_of(condition: f64) -> f64 {
+    if condition <= 0.0 {
+        return 16.0;
+    }
+    (-(f64::EPSILON * condition).log10()).clamp(0.0, 16.0)
 }
 
 /// Diagonal balancing (powers of 2, no permutation): LAPACK's xGEBAL with job 'S' (the
@@ -638,17 +643,18 @@ pub fn lyap_stable(
     unstable: impl Fn(f64) -> String,
 ) -> Result<Mat<f64>> {
     check::square("A", a)?;
-    stable_impl(a.to_owned(), |_| Rhs::Borrowed(q), what, unstable)
+    stable_impl(a.to_owned(), |_| Rhs::Borrowed(q), what, unstable).map(|(x, _)| x)
 }
 
 /// [`lyap_stable`] taking A over (balanced in place) and Q from `q` — called only once A is
-/// known to be stable, its result handed over too: no copy of either is made.
+/// known to be stable, its result handed over too: no copy of either is made. Returns the
+/// solve's [`LyapInfo`] beside X (its condition estimate and digits).
 pub fn lyap_stable_owned(
     a: Mat<f64>,
     q: impl FnOnce() -> Mat<f64>,
     what: &str,
     unstable: impl Fn(f64) -> String,
-) -> Result<Mat<f64>> {
+) -> Result<(Mat<f64>, LyapInfo)> {
     stable_impl(a, |_| Rhs::Owned(q()), what, unstable)
 }
 
@@ -657,7 +663,7 @@ fn stable_impl<'q>(
     q: impl FnOnce(()) -> Rhs<'q>,
     what: &str,
     unstable: impl Fn(f64) -> String,
-) -> Result<Mat<f64>> {
+) -> Result<(Mat<f64>, LyapInfo)> {
     let opts = LyapOptions::default();
     let named = |e: Error| Error::new(e.kind, format!("{what}: {}", e.msg));
     let solver = LyapSolver::from_owned(a, &opts).map_err(named)?;
@@ -666,7 +672,7 @@ fn stable_impl<'q>(
         return Err(Error::input(unstable(s)));
     }
     match solver.solve_last(q(()), &opts) {
-        Ok((x, _)) => Ok(x),
+        Ok(solved) => Ok(solved),
         Err(e) if e.kind == ErrorKind::Singular => Err(Error::input(format!(
             "{} — numerically marginal: {}",
             unstable(s),

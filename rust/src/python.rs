@@ -565,6 +565,8 @@ impl PyRedesignOutput {
             "Cc",
             "ctrl_scale",
             "lyapunov",
+            "lyap_condition",
+            "lyap_digits",
             "iterations",
             "converged",
             "message",
@@ -647,6 +649,16 @@ impl PyRedesignOutput {
     #[getter]
     fn lyapunov(&self) -> &'static str {
         self.out.lyapunov
+    }
+    /// The ideal loop's Lyapunov condition estimate (None unless the general solve ran).
+    #[getter]
+    fn lyap_condition(&self) -> Option<f64> {
+        self.out.lyap_condition
+    }
+    /// The significant digits that estimate leaves in X (None unless the general solve ran).
+    #[getter]
+    fn lyap_digits(&self) -> Option<f64> {
+        self.out.lyap_condition.map(crate::lyapunov::digits_of)
     }
     #[getter]
     fn iterations(&self) -> usize {

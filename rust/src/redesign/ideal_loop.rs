@@ -47,6 +47,9 @@ pub struct Ideal {
     /// How X was found: "general", "observer form" (a dynamic controller in observer form,
     /// from two Schur forms of order n_x) or "reused" (checked against the equation).
     pub lyapunov: &'static str,
+    /// The general solve's condition estimate of X ↦ A X + X Aᵀ in the balanced frame
+    /// ([`lyapunov::LyapInfo::condition`]); None when X came another way.
+    pub lyap_condition: Option<f64>,
 }
 
 impl Ideal {
@@ -156,6 +159,7 @@ pub fn ideal_loop_with(
         Some((x, t)) => (Some(x), Some(t)),
         None => (None, None),
     };
+    let mut lyap_info: Option<lyapunov::LyapInfo> = None;
     let mut xt = if let Some(xo) = observer_x {
         xo
     } else if let Some(xk) = known {
@@ -174,7 +178,7 @@ pub fn ideal_loop_with(
         xt
     } else {
         let opts = lyapunov::LyapOptions::default();
-        if o.check_stability {
+        let (x, info) = if o.check_stability {
             lyapunov::lyap_stable_owned(
                 acl_t(),
                 x0_t,
@@ -186,10 +190,10 @@ pub fn ideal_loop_with(
                 unstable_msg,
             )?
         } else {
-            lyapunov::LyapSolver::from_owned(acl_t(), &opts)?
-                .solve_owned(x0_t(), &opts)?
-                .0
-        }
+            lyapunov::LyapSolver::from_owned(acl_t(), &opts)?.solve_owned(x0_t(), &opts)?
+        };
+        lyap_info = Some(info);
+        x
     };
     let lyap_strategy = match (&observer_t, known) {
         (Some(_), _) => "observer form",
@@ -254,6 +258,7 @@ pub fn ideal_loop_with(
         omega,
         ctrl_scale,
         lyapunov: lyap_strategy,
+        lyap_condition: lyap_info.map(|i| i.condition),
     };
     let gain = ideal.gain(p).to_owned();
     let rg = mm(ideal.r.as_ref(), gain.as_ref());
@@ -314,13 +319,8 @@ fn observer_form(
     let nq = plant.nq;
     let x0 = |i: usize, j: usize| -> f64 {
         match p.x0 {
-            Some(x0) => {
-                if i < x0.nrows() && j < x0.ncols() {
-                    t[i] * x0[(i, j)] * t[j]
-                } else {
-                    0.0
-                }
-            }
+            Some(x0) if i < x0.nrows() && j < x0.ncols() => t[i] * x0[(i, j)] * t[j],
+            Some(_) => 0.0,
             None if (nq..n).contains(&i) && (nq..n).contains(&j) => {
                 t[i] * 0.5 * (minv2[(i - nq, j - nq)] + minv2[(j - nq, i - nq)]) * t[j]
             }

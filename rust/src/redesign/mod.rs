@@ -125,6 +125,8 @@ pub struct Outcome {
     pub products: &'static str,
     /// How the ideal loop's X was found ([`Ideal::lyapunov`]).
     pub lyapunov: &'static str,
+    /// The ideal loop's Lyapunov condition estimate ([`Ideal::lyap_condition`]).
+    pub lyap_condition: Option<f64>,
     pub kkt: Kkt,
     pub checks: Checks,
     /// M' not positive definite (the structure is deleted or a mass vanishes).
@@ -309,6 +311,7 @@ pub fn redesign_with(
         subspace: sub.info.clone(),
         products: prod.name,
         lyapunov: ideal.lyapunov,
+        lyap_condition: ideal.lyap_condition,
         kkt,
         checks,
         degenerate,
