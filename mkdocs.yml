@@ -16,6 +16,7 @@ nav:
   - Reproduction of the paper: reproduction.md
   - Validation: validation.md
   - Units: units.md
+  - Design constraints: constraints.md
   - Lyapunov solves on wide spectra: lyapunov.md
   - Design sweeps: sweeps.md
   - Robustness: robustness.md

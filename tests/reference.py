@@ -85,12 +85,17 @@ def reference_redesign(
     R: np.ndarray | None = None,
     X0: np.ndarray | None = None,
     rank_tol: float = 1e-10,
+    A_lin: np.ndarray | None = None,
+    lin_lower: np.ndarray | None = None,
+    lin_upper: np.ndarray | None = None,
 ) -> ReferenceResult:
     """Minimum active power redesign, the numpy/scipy/Clarabel way (see module docstring).
 
     ``s``, ``lower``, ``upper`` are over the design variables (``T`` maps them to terms;
     identity when None). The feasible subspace is spanned by the eigenvectors of the
-    nondimensional, variable-scaled ÊᵀÊ with eigenvalue ≤ ``rank_tol``.
+    nondimensional, variable-scaled ÊᵀÊ with eigenvalue ≤ ``rank_tol``. ``A_lin`` with
+    ``lin_lower``/``lin_upper`` adds design constraints lin_lower ≤ A_lin g ≤ lin_upper on
+    the change g (rows with equal bounds are equalities: Clarabel's zero cone).
     """
     import time
 
@@ -173,8 +178,29 @@ def reference_redesign(
             fu = np.isfinite(upper) & moves
             rows.append(N[fu] / sig[fu, None])
             rhs.append((upper - s)[fu] / sig[fu])
-        Acon = np.vstack(rows)
-        bcon = np.concatenate(rhs)
+        cones = []
+        eq_rows: list[np.ndarray] = []
+        eq_rhs: list[np.ndarray] = []
+        if A_lin is not None:
+            AN = np.atleast_2d(A_lin) @ N  # the rows over y (g = N y, user units)
+            lo_l = np.full(AN.shape[0], -np.inf) if lin_lower is None else np.asarray(lin_lower)
+            hi_l = np.full(AN.shape[0], np.inf) if lin_upper is None else np.asarray(lin_upper)
+            nrm = np.linalg.norm(AN, axis=1)
+            nrm = np.where(nrm > 0, nrm, 1.0)
+            eq = lo_l == hi_l
+            eq_rows.append(AN[eq] / nrm[eq, None])
+            eq_rhs.append(lo_l[eq] / nrm[eq])
+            fl_l, fu_l = np.isfinite(lo_l) & ~eq, np.isfinite(hi_l) & ~eq
+            rows.append(-AN[fl_l] / nrm[fl_l, None])
+            rhs.append(-lo_l[fl_l] / nrm[fl_l])
+            rows.append(AN[fu_l] / nrm[fu_l, None])
+            rhs.append(hi_l[fu_l] / nrm[fu_l])
+        n_eq = int(sum(r.shape[0] for r in eq_rows))
+        Acon = np.vstack(eq_rows + rows)
+        bcon = np.concatenate(eq_rhs + rhs)
+        if n_eq:
+            cones.append(clarabel.ZeroConeT(n_eq))
+        cones.append(clarabel.NonnegativeConeT(Acon.shape[0] - n_eq))
         settings = clarabel.DefaultSettings()
         settings.verbose = False
         settings.tol_gap_abs = settings.tol_gap_rel = 1e-12
@@ -184,7 +210,7 @@ def reference_redesign(
             2.0 * qr,
             sp.csc_matrix(Acon),
             bcon,
-            [clarabel.NonnegativeConeT(Acon.shape[0])],
+            cones,
             settings,
         )
         sol = solver.solve()

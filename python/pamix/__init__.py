@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import sys as _sys
 
-from . import _core, examples, interop, plots, results_io, studies
+from . import _core, constraints, examples, interop, plots, results_io, studies
 from .analysis import control, robustness
 from .cli import sweep as cli_sweep  # noqa: F401
 from .errors import (
@@ -94,4 +94,5 @@ __all__ = [
     "plots",
     "robustness",
     "studies",
+    "constraints",
 ]

@@ -227,6 +227,10 @@ def redesign_terms(
     law_vars: _I | None = None,
     law_max_iter: int = 30,
     x_ideal: _F | None = None,
+    con_a: _F | None = None,
+    con_lower: _F | None = None,
+    con_upper: _F | None = None,
+    con_names: list[str] | None = None,
 ) -> RedesignOutput:
     """The redesign pipeline over elementary terms (with ``law_*``: the exact section law by
     re-linearisation); the output behind pamix.RedesignResult."""

@@ -38,6 +38,7 @@ import numpy as np
 
 from . import _core
 from ._validate import as_matrix, as_vector
+from .constraints import assemble as assemble_constraints
 from .errors import (
     AccuracyWarning,
     DegenerateSolutionError,
@@ -188,6 +189,16 @@ def _law_arrays(law: dict[str, np.ndarray] | None) -> dict[str, Any]:
     return dict(law) if law else {}
 
 
+def _constraint_arrays(rows: Any) -> dict[str, Any]:
+    """The constraint rows as keywords of the core."""
+    return {
+        "con_a": np.ascontiguousarray(rows.A, dtype=np.float64),
+        "con_lower": np.ascontiguousarray(rows.lower, dtype=np.float64),
+        "con_upper": np.ascontiguousarray(rows.upper, dtype=np.float64),
+        "con_names": list(rows.names),
+    }
+
+
 def redesign_terms(
     M: object,
     D: object,
@@ -210,7 +221,10 @@ def redesign_terms(
     _structure: Any = None,
     _labels: list[str] | None = None,
     _law: dict[str, np.ndarray] | None = None,
+    _mass: np.ndarray | None = None,
     reuse: RedesignResult | None = None,
+    constraints: Any = None,
+    groups: Any = None,
     **options: Any,
 ) -> RedesignResult:
     r"""Minimum-active-power redesign over elementary rank-one terms (the generic entry).
@@ -263,6 +277,13 @@ def redesign_terms(
         X is reused instead of solving the Lyapunov equation again, after checking that it
         solves this loop's equation (relative residual ≤ 1e-10). At 2,000 states this
         skips ~4/5 of the time. :class:`InputError` if the loop differs.
+    constraints : list, optional
+        Design constraints on the changes g: :func:`pamix.constraints.linear` rows
+        (``lower <= A g <= upper``) and :func:`pamix.constraints.mass` (needs a model:
+        :func:`redesign`). Method "exact" only (Algorithms 1 and 2 raise
+        :class:`InputError`). docs/constraints.md.
+    groups : list of lists of str, optional
+        Variables (by ``names``) whose changes must be equal, e.g. ``[["A3", "A7"]]``.
     **options
         ``rank_tol`` (feasible-subspace rank tolerance on the eigenvalues of the
         nondimensional, variable-scaled constraint Gram ÊᵀÊ, default 1e-10: README
@@ -340,6 +361,8 @@ def redesign_terms(
     Rm = None if R is None else as_matrix("R", R, (Bm_.shape[1], Bm_.shape[1]))
     X0m = None if X0 is None else as_matrix("X0", X0, (2 * nq, 2 * nq))
     key = _loop_key(Mm, Dm, Km, Bm_, FULL_STATE if full_state else Hm, Gm, X0m)
+    rows_c = assemble_constraints(constraints, groups, nm, _mass)
+    con = {} if rows_c is None else _constraint_arrays(rows_c)
     t_ptr, t_idx, t_val = _terms_csc(A)
     x_ideal = None
     if reuse is not None:
@@ -378,9 +401,12 @@ def redesign_terms(
         method=method,
         **_law_arrays(_law),
         x_ideal=x_ideal,
+        **con,
         **options,
     )
     inputs = Inputs(Mm, Dm, Km, Bm_, Hm, Gm, A, kv, Tdense, sv, lo, hi, nm)
+    if rows_c is not None:
+        inputs.constraints = rows_c.record()
     res = RedesignResult(raw, inputs, _structure, loop_key=key)
     _warn_quality(res, _labels)
     if res.degenerate and res.converged and not allow_degenerate:
@@ -468,6 +494,8 @@ def redesign(
     law: str = "linear",
     *,
     allow_degenerate: bool = False,
+    constraints: Any = None,
+    groups: Any = None,
     **options: Any,
 ) -> RedesignResult:
     r"""Redesign a structure for minimum active control power (paper Secs. II–IV).
@@ -507,6 +535,14 @@ def redesign(
         until the exact law (A = w b, I = w b³/12 for depths) keeps the closed loop.
     allow_degenerate : bool
         Return instead of raising when the optimum deletes the structure (M' singular).
+    constraints : list, optional
+        Design constraints on the changes Δ of the design variables:
+        :func:`pamix.constraints.linear` (``lower <= A Δ <= upper``) and
+        :func:`pamix.constraints.mass` (the change of the total mass, asked of the model).
+        Method "exact" only. See docs/constraints.md.
+    groups : list of lists of str, optional
+        Design variables that must change equally, named as the model names them (e.g.
+        ``[["A3", "A7"]]``).
     **options
         Solver options, see :func:`redesign_terms` (e.g. ``subspace``, ``products``,
         ``rank_tol``, ``check_tol``, ``accept_failed``), and ``reuse=earlier_result``: a
@@ -562,6 +598,9 @@ def redesign(
         _structure=model,
         _labels=sp.labels,
         _law=sp.law,
+        _mass=sp.mass,
+        constraints=constraints,
+        groups=groups,
         **options,
     )
     res.law = sp.law_name

@@ -129,6 +129,9 @@ class Inputs:
     lower: np.ndarray
     upper: np.ndarray
     names: list[str]
+    #: the design constraints lower <= A @ delta <= upper ({"A", "lower", "upper",
+    #: "names"}; None: none)
+    constraints: dict[str, Any] | None = None
 
     def sensors(self) -> np.ndarray:
         """H; the identity when the sensors measure the full state (``H`` None)."""
@@ -386,7 +389,7 @@ class RedesignResult:
         btol = 1e-7
         slack_lo, slack_hi = self.bound_slacks()
         vlo, vhi = -slack_lo, -slack_hi
-        worst = float(max(vlo.max(initial=-np.inf), vhi.max(initial=-np.inf), 0.0))
+        worst = float(max(vlo.max(initial=-np.inf), vhi.max(initial=-np.inf), 0.0)) + 0.0
         which = ""
         if worst > btol:
             j = int(np.argmax(np.maximum(vlo, vhi)))
@@ -398,6 +401,18 @@ class RedesignResult:
                 f"largest relative violation {worst:.2e}{which} (tolerance {btol:.0e})",
             )
         )
+        con = inp.constraints
+        if con is not None:
+            cviol, cname = _constraint_violation(con, self.delta, self.scales["var"])
+            rep.items.append(
+                (
+                    "constraints hold",
+                    cviol <= btol,
+                    f"largest relative violation {cviol:.2e}"
+                    + (f" at {cname}" if cviol > btol else "")
+                    + f" (tolerance {btol:.0e}; relative to max(|bound|, ‖a_i∘σ‖))",
+                )
+            )
         rep.items.append(("converged", self.converged, self.message))
         if raise_on_failure and not rep.ok:
             if not pd:
@@ -453,6 +468,22 @@ class RedesignResult:
         else:
             moved = [f"{n} {d:+.4g}" for n, d in zip(self.names, self.delta) if n in self.movable]
             lines.append("  changes: " + (", ".join(moved[:12]) or "none"))
+        con = self._in.constraints
+        if con is not None:
+            lam = np.asarray(k.get("lambda_constraint_lower", [])) - np.asarray(
+                k.get("lambda_constraint_upper", [])
+            )
+            vals = np.asarray(con["A"], dtype=float).reshape(-1, self.delta.size) @ self.delta
+            shown = [
+                f"{n} {v:.4g} in [{lo:.4g}, {hi:.4g}] (multiplier {m:.3g})"
+                for n, v, lo, hi, m in zip(con["names"], vals, con["lower"], con["upper"], lam)
+            ]
+            lines.append(
+                f"  constraints ({len(shown)}; violation "
+                f"{float(k.get('constraint_violation', 0.0)):.1e}): "
+                + "; ".join(shown[:6])
+                + (f"; ... ({len(shown)} in all)" if len(shown) > 6 else "")
+            )
         if self.degenerate:
             lines.append("  DEGENERATE: " + self.degenerate_reason)
         return "\n".join(lines)
@@ -519,6 +550,25 @@ class RedesignResult:
         from .analysis.robustness import robustness
 
         return robustness(self, seed=seed, samples=samples, errors=errors, **options)
+
+
+def _constraint_violation(con: dict[str, Any], delta: np.ndarray, sigma: Any) -> tuple[float, str]:
+    """Largest violation of lower <= A delta <= upper, each row relative to
+    max(|bound|, ‖a_i ∘ σ‖): a scale in the row's own units (σ the variables' scales)."""
+    A = np.asarray(con["A"], dtype=float).reshape(-1, delta.size)
+    v = A @ delta
+    rho = np.linalg.norm(A * np.asarray(sigma, dtype=float)[None, :], axis=1)
+    worst, name = 0.0, ""
+    for i in range(A.shape[0]):
+        lo, hi = float(con["lower"][i]), float(con["upper"][i])
+        e = 0.0
+        if np.isfinite(lo):
+            e = max(e, (lo - v[i]) / max(abs(lo), rho[i], np.finfo(float).tiny))
+        if np.isfinite(hi):
+            e = max(e, (v[i] - hi) / max(abs(hi), rho[i], np.finfo(float).tiny))
+        if e > worst:
+            worst, name = e, str(con["names"][i])
+    return worst, name
 
 
 def _bound_scale(bound: np.ndarray, s: np.ndarray, sigma: np.ndarray) -> np.ndarray:
@@ -613,12 +663,15 @@ def result_from_dict(d: dict[str, Any], name: str = "<dict>") -> Any:
         raw = files.decode(d["raw"])
         inp = files.decode(d["inputs"])
         known = {f.name for f in dataclasses.fields(Inputs)}
-        missing = sorted(known - set(inp))
+        optional = {
+            f.name for f in dataclasses.fields(Inputs) if f.default is not dataclasses.MISSING
+        }
+        missing = sorted(known - optional - set(inp))
         if missing:
             raise InputError(f"{name}: inputs lack {', '.join(missing)}")
         if isinstance(inp["T"], dict):
             inp["T"] = LinkingTriplets(**inp["T"])
-        inputs = Inputs(**{k: inp[k] for k in known})
+        inputs = Inputs(**{k: inp[k] for k in known if k in inp})
         structure = files.structure_from_record(d.get("structure"))
         res = RedesignResult(raw, inputs, structure)
         for k, v in files.decode(d.get("extra", {})).items():

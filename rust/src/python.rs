@@ -666,6 +666,15 @@ impl PyRedesignOutput {
         d.set_item("min_multiplier", k.min_multiplier)?;
         d.set_item("lambda_lower", vec_to_numpy(py, &k.lambda_lower))?;
         d.set_item("lambda_upper", vec_to_numpy(py, &k.lambda_upper))?;
+        d.set_item(
+            "lambda_constraint_lower",
+            vec_to_numpy(py, &k.lambda_constraint_lower),
+        )?;
+        d.set_item(
+            "lambda_constraint_upper",
+            vec_to_numpy(py, &k.lambda_constraint_upper),
+        )?;
+        d.set_item("constraint_violation", k.constraint_violation)?;
         Ok(d)
     }
     /// The self-check the core ran.
@@ -738,13 +747,40 @@ impl PyRedesignOutput {
     }
 }
 
+/// The design constraints lower ≤ A g ≤ upper from the binding's arrays (all or none).
+fn redesign_constraints(
+    a: Option<PyReadonlyArray2<'_, f64>>,
+    lower: Option<numpy::PyReadonlyArray1<'_, f64>>,
+    upper: Option<numpy::PyReadonlyArray1<'_, f64>>,
+    names: Option<Vec<String>>,
+    n_vars: usize,
+) -> PyResult<crate::redesign::Linear> {
+    match (a, lower, upper, names) {
+        (None, None, None, None) => Ok(crate::redesign::Linear::none(n_vars)),
+        (Some(a), Some(lo), Some(hi), Some(names)) => {
+            let av = a.as_array();
+            let (r, c) = av.dim();
+            Ok(crate::redesign::Linear {
+                a: Mat::from_fn(r, c, |i, j| av[[i, j]]),
+                lower: lo.as_array().to_vec(),
+                upper: hi.as_array().to_vec(),
+                names,
+            })
+        }
+        _ => Err(PyValueError::new_err(
+            "constraints: give all of con_a, con_lower, con_upper, con_names or none",
+        )),
+    }
+}
+
 /// redesign_terms(...) -> RedesignOutput. See python/pamix/redesign.py for the documented API.
 #[pyfunction]
 #[pyo3(signature = (m, d, k, b, h, g, n_q, terms_ptr, terms_idx, terms_val, kinds, t_rows, t_cols, t_vals, n_vars, identity,
     s, lower, upper, r=None, x0=None, names=None, method="exact", rank_tol=None, max_iter=None,
     alpha=None, eps=None, printed=None, rho0=None, rho_max=None, check_stability=None,
     subspace=None, products=None, check_tol=None, accept_failed=None,
-    law_member=None, law_power=None, law_w0=None, law_x0=None, law_vars=None, law_max_iter=30, x_ideal=None))]
+    law_member=None, law_power=None, law_w0=None, law_x0=None, law_vars=None, law_max_iter=30, x_ideal=None,
+    con_a=None, con_lower=None, con_upper=None, con_names=None))]
 #[allow(clippy::too_many_arguments)]
 fn redesign_terms<'py>(
     py: Python<'py>,
@@ -790,6 +826,10 @@ fn redesign_terms<'py>(
     law_vars: Option<numpy::PyReadonlyArray1<'py, i64>>,
     law_max_iter: usize,
     x_ideal: Option<PyReadonlyArray2<'py, f64>>,
+    con_a: Option<PyReadonlyArray2<'py, f64>>,
+    con_lower: Option<numpy::PyReadonlyArray1<'py, f64>>,
+    con_upper: Option<numpy::PyReadonlyArray1<'py, f64>>,
+    con_names: Option<Vec<String>>,
 ) -> PyResult<PyRedesignOutput> {
     use crate::assembly::Linking;
     use crate::redesign::{Method, Options, Problem, Products, Strategy};
@@ -908,6 +948,7 @@ fn redesign_terms<'py>(
         }
     };
     let known_x = x_ideal.map(|x| to_mat("reuse X", &x)).transpose()?;
+    let cons = redesign_constraints(con_a, con_lower, con_upper, con_names, n_vars)?;
     let (out, law_iterations) = interruptible(py, move || {
         let known = known_x.as_ref().map(|x| x.as_ref());
         let p = Problem {
@@ -928,8 +969,10 @@ fn redesign_terms<'py>(
             names,
         };
         match &law {
-            Some(l) => crate::redesign::law::redesign_exact_law(&p, l, &opts, law_max_iter, known),
-            None => crate::redesign::redesign_with(&p, &opts, known).map(|o| (o, 0)),
+            Some(l) => {
+                crate::redesign::law::redesign_exact_law(&p, l, &opts, law_max_iter, known, &cons)
+            }
+            None => crate::redesign::redesign_constrained(&p, &opts, known, &cons).map(|o| (o, 0)),
         }
     })?;
     Ok(PyRedesignOutput::new(py, out, law_iterations))

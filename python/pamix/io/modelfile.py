@@ -16,7 +16,8 @@ package (:func:`example_path`, ``pamix examples --export DIR``). In short::
     [sensors]     H = "full state" | matrix | at = [[node, "x", "displacement"], ...]
     [controller]  type = "gain" (G = ...) | "lqr" (Q, R) | "ovc" (outputs, sigma2, R)
     [bounds]      lower, upper = scalar | list | {name = value}
-    [redesign]    method, R, X0, variables, members, law, [redesign.options]
+    [redesign]    method, R, X0, variables, members, law, groups, [redesign.options]
+    [[constraints]] type = "mass" | "linear" (A or coefficients = {name = value}), lower, upper
 
 Indices (coordinates, nodes, members) are 0-based, as in the Python API; names of design
 variables are 1-based (``k1``, ``m3``, ``b1``), as in the paper.
@@ -36,6 +37,7 @@ from typing import Any
 
 import numpy as np
 
+from .. import constraints as _constraints
 from ..errors import InputError, PamixError
 from ..models.base import member_variable_names
 from ..redesign import METHODS, OPTIONS, redesign
@@ -60,7 +62,7 @@ __all__ = [
 FORMAT = "pamix-model/1"
 
 _TOP = {"format", "title", "description", "structure", "damping", "actuators", "sensors"}
-_TOP |= {"controller", "bounds", "redesign"}
+_TOP |= {"controller", "bounds", "redesign", "constraints"}
 _DIRS = {"x": 0, "y": 1, "z": 2, "rz": 2, "theta": 2}
 _QUANT = {"displacement": 0, "q": 0, "position": 0, "velocity": 1, "v": 1}
 
@@ -414,7 +416,12 @@ def _build(data: dict[str, Any], src: _Source, base: Path) -> ModelFile:
     B = _actuators(_table(src, data, "actuators"), src, model, kind)
     H = _sensors(_table(src, data, "sensors", required=False), src, model, kind, nq)
     rd = _table(src, data, "redesign", required=False)
-    _unknown(src, "redesign", rd, {"method", "R", "X0", "variables", "members", "law", "options"})
+    _unknown(
+        src,
+        "redesign",
+        rd,
+        {"method", "R", "X0", "variables", "members", "law", "options", "groups"},
+    )
     R = None
     if "R" in rd:
         with _Ctx(src, "redesign", "R"):
@@ -502,6 +509,7 @@ def _build(data: dict[str, Any], src: _Source, base: Path) -> ModelFile:
                         )
                     )
                 )
+    _design_constraints(data, rd, src, kw, known_names)
     if "options" in rd:
         with _Ctx(src, "redesign", "options"):
             if not isinstance(rd["options"], dict):
@@ -518,6 +526,110 @@ def _build(data: dict[str, Any], src: _Source, base: Path) -> ModelFile:
         controller=ctrl,
         data=data,
     )
+
+
+def _design_constraints(
+    data: dict[str, Any],
+    rd: dict[str, Any],
+    src: _Source,
+    kw: dict[str, Any],
+    names: list[str] | None,
+) -> None:
+    """``[[constraints]]`` and ``[redesign] groups`` → ``constraints=``, ``groups=``."""
+    known = names or []
+
+    def check_names(table: str, key: str, used: list[str]) -> None:
+        bad = [n for n in used if n not in known]
+        if bad:
+            raise _FileError(
+                str(
+                    src.error(
+                        table,
+                        key,
+                        f"unknown design variable {bad[0]!r} (known: {', '.join(known[:12])}"
+                        f"{', ...' if len(known) > 12 else ''})",
+                    )
+                )
+            )
+
+    if "groups" in rd:
+        with _Ctx(src, "redesign", "groups"):
+            g = rd["groups"]
+            if not isinstance(g, list) or not all(
+                isinstance(x, list) and len(x) >= 2 and all(isinstance(n, str) for n in x)
+                for x in g
+            ):
+                raise ValueError('expected a list of lists of variable names, e.g. [["A3", "A7"]]')
+        check_names("redesign", "groups", [n for x in g for n in x])
+        kw["groups"] = [list(x) for x in g]
+    if "constraints" not in data:
+        return
+    items = data["constraints"]
+    if not isinstance(items, list):
+        raise _FileError(str(src.error("constraints", None, "write it as [[constraints]] tables")))
+    out: list[Any] = []
+    for i, c in enumerate(items):
+        where = f"constraints #{i + 1}"
+        if not isinstance(c, dict):
+            raise _FileError(str(src.error("constraints", None, f"{where}: expected a table")))
+        kind = c.get("type")
+        allowed = {"mass": {"type", "lower", "upper"}}
+        allowed["linear"] = {"type", "lower", "upper", "A", "coefficients", "name"}
+        if kind not in allowed:
+            raise _FileError(
+                str(
+                    src.error(
+                        "constraints", "type", f"{where}: expected 'mass' or 'linear', got {kind!r}"
+                    )
+                )
+            )
+        extra = sorted(set(c) - allowed[kind])
+        if extra:
+            raise _FileError(
+                str(src.error("constraints", extra[0], f"{where}: unknown key for type {kind!r}"))
+            )
+        lo, hi = c.get("lower"), c.get("upper")
+        if lo is None and hi is None:
+            raise _FileError(
+                str(src.error("constraints", None, f"{where}: give lower, upper or both"))
+            )
+        if kind == "mass":
+            with _Ctx(src, "constraints", "lower" if "lower" in c else "upper"):
+                out.append(
+                    _constraints.mass(
+                        None if lo is None else float(lo), None if hi is None else float(hi)
+                    )
+                )
+            continue
+        if ("A" in c) == ("coefficients" in c):
+            raise _FileError(
+                str(
+                    src.error("constraints", None, f"{where}: give A or coefficients (one of them)")
+                )
+            )
+        name = str(c.get("name", f"linear #{i + 1}"))
+        if "coefficients" in c:
+            coef = c["coefficients"]
+            if not isinstance(coef, dict):
+                raise _FileError(
+                    str(
+                        src.error(
+                            "constraints", "coefficients", f"{where}: expected {{name = value}}"
+                        )
+                    )
+                )
+            check_names("constraints", "coefficients", list(coef))
+            A: Any = {k: float(v) for k, v in coef.items()}
+        else:
+            with _Ctx(src, "constraints", "A"):
+                A = _matrix(c["A"]) if isinstance(c["A"][0], list) else _vector(c["A"])
+                if names is not None and np.shape(A)[-1] != len(names):
+                    raise ValueError(
+                        f"{where}: expected {len(names)} columns (one per design variable: "
+                        f"{', '.join(names[:12])}), found {np.shape(A)[-1]}"
+                    )
+        out.append(_constraints.linear(A, lower=lo, upper=hi, name=name))
+    kw["constraints"] = out
 
 
 def _n_members(model: Any) -> int:

@@ -125,6 +125,9 @@ class DesignSpace:
     law: dict[str, np.ndarray] | None = None
     #: "linear" or "exact": what the result reports
     law_name: str = "linear"
+    #: the change of the total mass per unit change of each design variable (None: the
+    #: model does not know its mass); the row of :func:`pamix.constraints.mass`
+    mass: np.ndarray | None = None
 
 
 class ModalModel:

@@ -503,7 +503,24 @@ class FEModel(ModalModel):
             labels=[f"{d} at node {self.node_label(n)}" for n, d in self.dof_labels],
             law=arrays,
             law_name=law,
+            mass=self.mass_coefficients(var)[idx],
         )
+
+    def mass_coefficients(self, variable: str | None = None) -> np.ndarray:
+        r"""The change of the total member mass per unit change of each member's variable:
+                :math:`
+        ho_m L_m` for areas (:math:`\Delta m = \sum
+        ho L \Delta A`), and
+                :math:`
+        ho_m L_m A_m / b_m` for depths of a rectangular section of fixed width
+                (:math:`A = w b`: the mass is linear in b, so the exact law's linearisation is exact).
+        """
+        var = self._variable(variable, "variables")
+        per = np.broadcast_to(np.asarray(self.rho, dtype=float), self.A.shape) * self.lengths
+        if var == "area":
+            return np.asarray(per, dtype=float)
+        b0 = self.design_values("depth")
+        return np.asarray(per * self.A / b0, dtype=float)
 
     # -- drawing --------------------------------------------------------------------------
     def plot(

@@ -186,8 +186,17 @@ class LumpedStructure:
                 )
         if law != "linear":
             raise InputError("law: 'exact' is for finite-element section laws")
+        nk, nd, nm = self.sizes
         return DesignSpace(
-            self.M, self.D, self.K, self.terms, self.kinds, None, self.values, self.names
+            self.M,
+            self.D,
+            self.K,
+            self.terms,
+            self.kinds,
+            None,
+            self.values,
+            self.names,
+            mass=np.concatenate([np.zeros(nk + nd), np.ones(nm)]),  # Σ Δm
         )
 
     def with_changes(self, delta: object) -> LumpedStructure:

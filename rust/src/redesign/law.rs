@@ -11,7 +11,7 @@
 //! exact law's to first order in that step, and the last solve's self-check certifies the
 //! closed loop of exactly those weights.
 
-use super::{Options, Outcome, Problem, redesign_with};
+use super::{Linear, Options, Outcome, Problem, redesign_constrained};
 use crate::assembly::Linking;
 use crate::error::{Error, Result};
 use faer::Mat;
@@ -75,10 +75,14 @@ pub fn redesign_exact_law(
     o: &Options,
     max_iter: usize,
     known_x: Option<faer::MatRef<'_, f64>>,
+    cons: &Linear,
 ) -> Result<(Outcome, usize)> {
     let nt = p.terms.ncols();
     let nv = p.s.len();
     law.validate(nt, nv)?;
+    cons.validate(nv)?;
+    // the design constraints act on the member variables, not on the law's constant
+    let step_cons = cons.extended(1);
     let nm = law.x0.len();
     let mut var_of: Vec<Option<usize>> = vec![None; nm];
     for (j, &m) in law.vars.iter().enumerate() {
@@ -138,7 +142,12 @@ pub fn redesign_exact_law(
             x0: p.x0,
             names: Some(ext_names(&names)),
         };
-        let out = redesign_with(&step_problem, o, x_ideal.as_ref().map(|x| x.as_ref()))?;
+        let out = redesign_constrained(
+            &step_problem,
+            o,
+            x_ideal.as_ref().map(|x| x.as_ref()),
+            &step_cons,
+        )?;
         if x_ideal.is_none() {
             x_ideal = Some(out.x.clone());
         }

@@ -51,7 +51,7 @@ use std::time::Instant;
 pub use check::{Checks, DEFAULT_CHECK_TOL, self_check};
 pub use ideal_loop::{Ideal, ideal_loop, ideal_loop_with};
 pub use problem::{DISPATCH_TERMS, Method, Options, Problem, Products};
-pub use qp::{Kkt, Solve, algorithm1, algorithm2, certificate, exact};
+pub use qp::{Kkt, Linear, Solve, algorithm1, algorithm2, certificate, exact};
 pub use reduce::{Bound, Full, Products4, Reduced, ZERO_ROW_TOL, reduce};
 pub use rows::{Rows, rows};
 pub use subspace::{DEFAULT_RANK_TOL, Strategy, feasible_subspace};
@@ -176,6 +176,19 @@ pub fn redesign_with(
     o: &Options,
     known_x: Option<MatRef<'_, f64>>,
 ) -> Result<Outcome> {
+    redesign_constrained(p, o, known_x, &qp::Linear::none(p.link.n_vars))
+}
+
+/// [`redesign_with`] under design constraints lower ≤ A g ≤ upper on the change
+/// ([`qp::Linear`]; method "exact" only), their multipliers in the KKT certificate.
+pub fn redesign_constrained(
+    p: &Problem<'_>,
+    o: &Options,
+    known_x: Option<MatRef<'_, f64>>,
+    cons: &qp::Linear,
+) -> Result<Outcome> {
+    cons.validate(p.link.n_vars)?;
+    qp::refuse_constraints(o.method, cons.len())?;
     let mut timings: Vec<(&'static str, f64)> = Vec::new();
     let mut clock = Instant::now();
     let mut lap = |name: &'static str, timings: &mut Vec<(&'static str, f64)>| {
@@ -207,8 +220,9 @@ pub fn redesign_with(
         sigma: &sg,
         u0: ideal.u0 / prod.u_ref,
     };
-    let sol = qp::solve(&red, o)?;
-    let mut kkt = certificate(&red, &sol);
+    let scaled_cons = cons.scaled(&sg);
+    let sol = qp::solve(&red, o, &scaled_cons)?;
+    let mut kkt = certificate(&red, &sol, &scaled_cons);
     let u_qp = prod.u_ref * red.u_of(&sol.g);
     lap("qp", &mut timings)?;
     // back to user units: g = σ ĝ, λ = λ̂ U_ref / σ
@@ -222,12 +236,25 @@ pub fn redesign_with(
         kkt.lambda_lower[j] *= prod.u_ref / sg[j];
         kkt.lambda_upper[j] *= prod.u_ref / sg[j];
     }
+    for (i, &rho) in scaled_cons.rho.iter().enumerate() {
+        let f = if rho > 0.0 { prod.u_ref / rho } else { 0.0 };
+        kkt.lambda_constraint_lower[i] *= f;
+        kkt.lambda_constraint_upper[i] *= f;
+    }
     let w = p.link.apply(&g);
     // Ga = G + Â diag(w) Λ   (paper Eq. 24)
     let ga = p.g.to_owned() + &w_of_all(p, &rows, &ideal, std::slice::from_ref(&g))[0];
     let rga = mm(ideal.r.as_ref(), ga.as_ref());
     let u = fro_dot(mm(rga.as_ref(), ideal.y()).as_ref(), ga.as_ref());
-    let checks = self_check(p, &ideal, &rows, &g, &w, ga.as_ref(), u, u_qp, o.check_tol);
+    let mut checks = self_check(p, &ideal, &rows, &g, &w, ga.as_ref(), u, u_qp, o.check_tol);
+    // the design constraints, in user units (the same relative scale as the certificate's)
+    let (cviol, cname) = cons.violation(&g, &sg);
+    if cviol > 1e-7 {
+        checks.failures.push(format!(
+            "constraints: {cname} violated by {cviol:.3e} relative (> 1e-7)"
+        ));
+        checks.passed = false;
+    }
     if kkt.equality.is_nan() {
         kkt.equality = checks.closed_loop_residual;
     }

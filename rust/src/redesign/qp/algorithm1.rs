@@ -186,6 +186,8 @@ pub fn solve(red: &Reduced<'_>, o: &Options) -> Result<Solve> {
         g,
         lambda_lower: ll,
         lambda_upper: lu,
+        lambda_c_lower: Vec::new(),
+        lambda_c_upper: Vec::new(),
         iterations,
         converged,
         message,

@@ -5,12 +5,14 @@
 
 pub mod algorithm1;
 pub mod algorithm2;
+pub mod constraints;
 pub mod exact;
 
 use super::problem::Method;
 pub(crate) use super::problem::Options;
-pub(crate) use super::reduce::Reduced;
-use crate::error::Result;
+pub(crate) use super::reduce::{Bound, Reduced};
+use crate::error::{Error, Result};
+pub use constraints::{Linear, Scaled};
 
 /// KKT certificate of the returned change (residuals relative, in the scaled variables).
 #[derive(Debug, Clone, Default)]
@@ -29,6 +31,13 @@ pub struct Kkt {
     /// multipliers of the lower and upper bounds (units: ½U per unit of the variable).
     pub lambda_lower: Vec<f64>,
     pub lambda_upper: Vec<f64>,
+    /// multipliers of the lower and upper sides of the design constraints (units: ½U per
+    /// unit of the constraint's value; an equality's multiplier is lower − upper).
+    pub lambda_constraint_lower: Vec<f64>,
+    pub lambda_constraint_upper: Vec<f64>,
+    /// max violation of the design constraints, each relative to max(|bound|, ρ_i) with
+    /// ρ_i = ‖a_i ∘ σ‖ (a scale in the constraint's own units; 0 without constraints).
+    pub constraint_violation: f64,
 }
 
 /// What a solver returns (in the scaled variables ĝ of the reduced problem).
@@ -37,6 +46,9 @@ pub struct Solve {
     pub g: Vec<f64>,
     pub lambda_lower: Vec<f64>,
     pub lambda_upper: Vec<f64>,
+    /// Multipliers of the constraint sides (scaled rows; empty without constraints).
+    pub lambda_c_lower: Vec<f64>,
+    pub lambda_c_upper: Vec<f64>,
     pub iterations: usize,
     pub converged: bool,
     pub message: String,
@@ -44,17 +56,34 @@ pub struct Solve {
     pub history: Vec<f64>,
 }
 
-/// The chosen method on the reduced problem.
-pub fn solve(red: &Reduced<'_>, o: &Options) -> Result<Solve> {
-    match o.method {
-        Method::Exact => exact::solve(red, o),
-        Method::Algorithm1 => algorithm1::solve(red, o),
-        Method::Algorithm2 => algorithm2::solve(red, o),
-    }
+/// The chosen method on the reduced problem, with the design constraints `cons` (scaled).
+pub fn solve(red: &Reduced<'_>, o: &Options, cons: &Scaled) -> Result<Solve> {
+    refuse_constraints(o.method, cons.len())?;
+    let mut sol = match o.method {
+        Method::Exact => exact::solve(red, o, cons)?,
+        Method::Algorithm1 => algorithm1::solve(red, o)?,
+        Method::Algorithm2 => algorithm2::solve(red, o)?,
+    };
+    sol.lambda_c_lower.resize(cons.len(), 0.0);
+    sol.lambda_c_upper.resize(cons.len(), 0.0);
+    Ok(sol)
 }
 
-/// KKT residuals of a solver's answer, in the scaled variables ([`Kkt`]).
-pub fn certificate(red: &Reduced<'_>, sol: &Solve) -> Kkt {
+/// Algorithms 1 and 2 handle bounds on single variables only: refuse design constraints
+/// (before any work is done).
+pub fn refuse_constraints(method: Method, n_constraints: usize) -> Result<()> {
+    if n_constraints > 0 && method != Method::Exact {
+        return Err(Error::input(format!(
+            "constraints: {} honours only bounds on single variables (lower/upper); the {n_constraints} design constraint row(s) (constraints=, groups=) need method='exact'",
+            method.name()
+        )));
+    }
+    Ok(())
+}
+
+/// KKT residuals of a solver's answer, in the scaled variables ([`Kkt`]), with the rows of
+/// the design constraints `cons`.
+pub fn certificate(red: &Reduced<'_>, sol: &Solve, cons: &Scaled) -> Kkt {
     let nv = red.s.len();
     let z = red.z;
     let nf = z.ncols();
@@ -81,9 +110,19 @@ pub fn certificate(red: &Reduced<'_>, sol: &Solve) -> Kkt {
         }
     };
     let zq = &red.c;
-    let lamv: Vec<f64> = (0..nv)
+    let mut lamv: Vec<f64> = (0..nv)
         .map(|i| sol.lambda_lower[i] - sol.lambda_upper[i])
         .collect();
+    // the constraint rows' share of the gradient: Σ_i (μ_l,i − μ_u,i) â_i
+    for i in 0..cons.len() {
+        let mu = sol.lambda_c_lower.get(i).copied().unwrap_or(0.0)
+            - sol.lambda_c_upper.get(i).copied().unwrap_or(0.0);
+        if mu != 0.0 {
+            for (j, l) in lamv.iter_mut().enumerate() {
+                *l += mu * cons.a[(i, j)];
+            }
+        }
+    }
     let zl = proj(&lamv);
     let res: f64 = (0..nf)
         .map(|k| (zpg[k] + zq[k] - zl[k]).powi(2))
@@ -114,6 +153,33 @@ pub fn certificate(red: &Reduced<'_>, sol: &Solve) -> Kkt {
             minl = minl.min(sol.lambda_upper[j]);
         }
     }
+    // the design constraints: violation relative to max(|bound|, 1) in the scaled rows
+    // (= max(|bound|, ρ_i) in the constraint's units), complementarity, multipliers ≥ 0
+    let cv = cons.values(g);
+    let mut cviol = 0.0f64;
+    for i in 0..cons.len() {
+        let (lo, hi) = (cons.lower[i], cons.upper[i]);
+        let (ml, mu) = (
+            sol.lambda_c_lower.get(i).copied().unwrap_or(0.0),
+            sol.lambda_c_upper.get(i).copied().unwrap_or(0.0),
+        );
+        if lo.is_finite() {
+            let slack = cv[i] - lo;
+            cviol = cviol.max(-slack / lo.abs().max(1.0));
+            if !cons.is_equality(i) {
+                comp = comp.max((ml * slack).abs());
+            }
+            minl = minl.min(ml);
+        }
+        if hi.is_finite() {
+            let slack = hi - cv[i];
+            cviol = cviol.max(-slack / hi.abs().max(1.0));
+            if !cons.is_equality(i) {
+                comp = comp.max((mu * slack).abs());
+            }
+            minl = minl.min(mu);
+        }
+    }
     let equality = match red.full.and_then(|f| f.ete.as_ref()) {
         Some(ete) => {
             let eg: f64 = (0..nv)
@@ -136,5 +202,8 @@ pub fn certificate(red: &Reduced<'_>, sol: &Solve) -> Kkt {
         min_multiplier: if minl.is_finite() { minl } else { 0.0 },
         lambda_lower: sol.lambda_lower.clone(),
         lambda_upper: sol.lambda_upper.clone(),
+        lambda_constraint_lower: sol.lambda_c_lower.clone(),
+        lambda_constraint_upper: sol.lambda_c_upper.clone(),
+        constraint_violation: cviol.max(0.0),
     }
 }
