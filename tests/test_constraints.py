@@ -336,6 +336,24 @@ def test_bad_constraints_are_named() -> None:
         pamix.redesign(ex.structure, **kw, constraints=[pamix.constraints.mass()])
     with pytest.raises(pamix.InputError, match="expected pamix.constraints.linear"):
         pamix.redesign(ex.structure, **kw, constraints=[(1, 2)])
+    with pytest.raises(pamix.InputError, match="constraints: expected a list"):
+        pamix.redesign(ex.structure, **kw, constraints=3)
+    # non-finite input: each error names the constraint and the argument
+    rows = np.zeros((2, 15))
+    rows[0, 0] = rows[1, 1] = 1.0
+    bad_rows = rows.copy()
+    bad_rows[1, 1] = np.inf
+    for con, msg in (
+        (pamix.constraints.linear(bad_rows, lower=0.0, name="r"), "r: A contains non-finite"),
+        (pamix.constraints.linear(rows, lower=[0.0, np.nan], name="r"), "r: lower: contains NaN"),
+        (pamix.constraints.linear(rows, lower=[0.0, np.inf]), r"linear: lower: \+inf excludes"),
+        (pamix.constraints.linear(rows, upper=-np.inf), "linear: upper: -inf excludes"),
+        (pamix.constraints.linear(rows, lower=[0.0, 1.0, 2.0]), "lower: expected 2 values"),
+        (pamix.constraints.mass(upper=np.nan), "mass: upper: contains NaN"),
+        (pamix.constraints.mass(lower="a"), "mass: lower: cannot be converted"),
+    ):
+        with pytest.raises(pamix.InputError, match=msg):
+            pamix.redesign(ex.structure, **kw, constraints=[con])
     # the masses may not grow beyond 0.1 but m1 must grow by 0.2: they conflict
     with pytest.raises(pamix.InfeasibleError, match="mass <= 0.1"):
         pamix.redesign(
@@ -387,6 +405,33 @@ def test_constrained_result_roundtrips_through_a_file(tmp_path: object) -> None:
         warnings.simplefilter("ignore")
         rep = bad.check(raise_on_failure=False)
     assert not dict((n, ok) for n, ok, _ in rep.items)["constraints hold"]
+    # ... and a multiplier on a side that is not active (the budget binds, the group is an
+    # equality: put a multiplier on the slack lower side of a loose linear row instead)
+    loose = pamix.redesign(
+        ex.structure,
+        B=ex.B,
+        H=ex.H,
+        G=ex.G,
+        lower=ex.lower,
+        constraints=[
+            pamix.constraints.mass(upper=0.05),
+            pamix.constraints.linear({"k1": 1.0}, lower=-10.0, upper=10.0),
+        ],
+    )
+    items = {n: ok for n, ok, _ in loose.check().items}
+    assert items["constraint multipliers complementary"] and items["constraints hold"]
+    assert loose.kkt["lambda_constraint_lower"][1] == 0.0  # the loose row carries none
+    loose.kkt["lambda_constraint_lower"][1] = 1e-3 * loose.U0 / 10.0  # λ·slack ≈ 1e-3 U0
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        rep = loose.check(raise_on_failure=False)
+    assert not dict((n, ok) for n, ok, _ in rep.items)["constraint multipliers complementary"]
+    loose.kkt["lambda_constraint_lower"][1] = 0.0
+    loose.kkt["lambda_constraint_upper"][0] *= -1.0  # a negative multiplier of the budget
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        rep = loose.check(raise_on_failure=False)
+    assert not dict((n, ok) for n, ok, _ in rep.items)["constraint multipliers complementary"]
 
 
 def test_model_file_constraints_and_groups() -> None:

@@ -59,6 +59,11 @@ def _side(name: str, v: Any, n: int, default: float) -> np.ndarray:
         raise InputError(f"constraints: {name}: expected {n} values, found shape {arr.shape}")
     if np.any(np.isnan(arr)):
         raise InputError(f"constraints: {name}: contains NaN")
+    if np.any(arr == -default):
+        raise InputError(
+            f"constraints: {name}: {-default:+} excludes every value (leave it out, or None, "
+            "for no bound)"
+        )
     return arr
 
 
@@ -215,6 +220,11 @@ def assemble(
     if constraints is not None:
         if isinstance(constraints, (Linear, Mass)):
             constraints = [constraints]
+        if isinstance(constraints, (str, bytes)) or not isinstance(constraints, Sequence):
+            raise InputError(
+                "constraints: expected a list of pamix.constraints.linear(...) and "
+                f"pamix.constraints.mass(...), got {type(constraints).__name__}"
+            )
         for c in constraints:
             if not isinstance(c, (Linear, Mass)):
                 raise InputError(

@@ -160,7 +160,9 @@ class RedesignResult:
     kkt : dict
         KKT certificate: ``stationarity``, ``bound_violation``, ``equality``,
         ``complementarity`` (relative), ``min_multiplier`` and the multipliers
-        ``lambda_lower``/``lambda_upper``.
+        ``lambda_lower``/``lambda_upper``; with design constraints also
+        ``lambda_constraint_lower``/``lambda_constraint_upper`` (one per row, ½U per unit of
+        the row's value) and ``constraint_violation`` (docs/constraints.md).
     variables : list of str
         Names of the design variables (the order of ``delta``); ``names`` is the same list.
     movable : list of str
@@ -341,7 +343,9 @@ class RedesignResult:
            ‖ΔA_blk‖_F / ‖A_blk‖_F ≤ ``tol`` — so a change of the loop's damping cannot hide
            behind its much larger stiffness block in SI units;
         2. the bounds hold (to ``1e-7`` relative: Algorithm 1 meets bounds only to its
-           stopping tolerance);
+           stopping tolerance), and so do the design constraints (each row relative to
+           max(|bound|, ‖a_i ∘ σ‖), a scale in the row's own units), their multipliers
+           complementary to the slacks and non-negative (|λ·slack| / U0 ≤ ``1e-7``);
         3. M' is positive definite (else :class:`DegenerateSolutionError`).
 
         Returns a :class:`CheckReport` (truthy when all pass). Raises
@@ -407,10 +411,24 @@ class RedesignResult:
             rep.items.append(
                 (
                     "constraints hold",
-                    cviol <= btol,
+                    bool(cviol <= btol),
                     f"largest relative violation {cviol:.2e}"
                     + (f" at {cname}" if cviol > btol else "")
                     + f" (tolerance {btol:.0e}; relative to max(|bound|, ‖a_i∘σ‖))",
+                )
+            )
+            ctol = 1e-7
+            comp, sign, cname = _constraint_complementarity(
+                con, self.delta, self.scales["var"], self.kkt, self.U0
+            )
+            rep.items.append(
+                (
+                    "constraint multipliers complementary",
+                    bool(comp <= ctol and sign <= ctol),
+                    f"largest |λ·slack|/U0 {comp:.2e}, largest max(−λ, 0)·max(|bound|, ‖a_i∘σ‖)/U0 "
+                    f"{sign:.2e}"
+                    + (f" at {cname}" if max(comp, sign) > ctol else "")
+                    + f" (tolerance {ctol:.0e})",
                 )
             )
         rep.items.append(("converged", self.converged, self.message))
@@ -569,6 +587,39 @@ def _constraint_violation(con: dict[str, Any], delta: np.ndarray, sigma: Any) ->
         if e > worst:
             worst, name = e, str(con["names"][i])
     return worst, name
+
+
+def _constraint_complementarity(
+    con: dict[str, Any], delta: np.ndarray, sigma: Any, kkt: dict[str, Any], u0: float
+) -> tuple[float, float, str]:
+    """Complementary slackness of the constraint rows' multipliers: the largest
+    |λ_i · slack_i| / U0 over the inequality sides (λ in ½U per unit of the row, the slack in
+    the row's units: unit-free), the largest negative multiplier times the row's scale
+    max(|bound|, ‖a_i ∘ σ‖) over U0 — both 0 for an exact optimum — and the worst row's name.
+    Equalities (lower = upper) have free multipliers and no slack."""
+    A = np.asarray(con["A"], dtype=float).reshape(-1, delta.size)
+    v = A @ delta
+    rho = np.linalg.norm(A * np.asarray(sigma, dtype=float)[None, :], axis=1)
+    nc = A.shape[0]
+    lam_lo = np.asarray(kkt.get("lambda_constraint_lower", np.zeros(nc)), dtype=float)
+    lam_hi = np.asarray(kkt.get("lambda_constraint_upper", np.zeros(nc)), dtype=float)
+    if lam_lo.shape != (nc,) or lam_hi.shape != (nc,):
+        return np.inf, np.inf, "(the multipliers do not match the rows)"
+    scale = u0 if np.isfinite(u0) and u0 > 0 else 1.0
+    comp, neg, name = 0.0, 0.0, ""
+    for i in range(nc):
+        lo, hi = float(con["lower"][i]), float(con["upper"][i])
+        if lo == hi:
+            continue
+        for bound, lam, slack in ((lo, lam_lo[i], v[i] - lo), (hi, lam_hi[i], hi - v[i])):
+            if not np.isfinite(bound):
+                continue
+            c = abs(lam * slack) / scale
+            n = max(-lam, 0.0) * max(abs(bound), rho[i]) / scale
+            if max(c, n) > max(comp, neg):
+                name = str(con["names"][i])
+            comp, neg = max(comp, c), max(neg, n)
+    return comp, neg, name
 
 
 def _bound_scale(bound: np.ndarray, s: np.ndarray, sigma: np.ndarray) -> np.ndarray:

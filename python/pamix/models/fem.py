@@ -507,13 +507,21 @@ class FEModel(ModalModel):
         )
 
     def mass_coefficients(self, variable: str | None = None) -> np.ndarray:
-        r"""The change of the total member mass per unit change of each member's variable:
-                :math:`
-        ho_m L_m` for areas (:math:`\Delta m = \sum
-        ho L \Delta A`), and
-                :math:`
-        ho_m L_m A_m / b_m` for depths of a rectangular section of fixed width
-                (:math:`A = w b`: the mass is linear in b, so the exact law's linearisation is exact).
+        r"""The change of the total member mass per unit change of each member's variable.
+
+        :math:`\rho_m L_m` for areas (:math:`\Delta m = \sum \rho L \Delta A`), and
+        :math:`\rho_m L_m A_m / b_m` for depths of a rectangular section of fixed width
+        (:math:`A = w b`: the mass is linear in b, so the exact law's linearisation is exact).
+
+        Parameters
+        ----------
+        variable : {"area", "depth"}, optional
+            The design variable of the members (default: the first of :attr:`variables`).
+
+        Returns
+        -------
+        numpy.ndarray
+            One coefficient per member, in mass per unit of the variable.
         """
         var = self._variable(variable, "variables")
         per = np.broadcast_to(np.asarray(self.rho, dtype=float), self.A.shape) * self.lengths
