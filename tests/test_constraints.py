@@ -9,7 +9,7 @@ import warnings
 
 import numpy as np
 import pytest
-from reference import reference_redesign
+from reference import reference_redesign, reference_redesign_controller
 from test_units import UNITS, tower
 
 import pamix
@@ -240,6 +240,40 @@ def test_example4_mass_budget_exact_law(frame4: e4.Example4) -> None:
     row = _member_masses_per_depth(f)  # the mass is linear in b: the row is exact
     assert float(row @ res.delta) == pytest.approx(-0.002, rel=1e-9)
     assert res.law == "exact" and res.law_iterations > 1 and res.check()
+
+
+def test_constraints_with_a_dynamic_controller_against_reference() -> None:
+    """The paper's Example 1 under an LQG controller (the augmented loop kept by new Cc',
+    Dc') with a mass budget that binds and a group, against the reference built from the
+    augmented closed-loop identity."""
+    from test_controllers import example1_lqg, frame_loop_error
+
+    ex, st, H, C = example1_lqg("full state")
+    kw = {"B": ex.B, "H": H, "controller": C, "lower": ex.lower}
+    free = pamix.redesign(st, **kw)
+    lost = float(free.dm.sum())
+    assert lost < 0  # without a budget the structure gets lighter
+    budget = 0.5 * lost  # lose at most half of that
+    res = pamix.redesign(
+        st, **kw, constraints=[pamix.constraints.mass(lower=budget)], groups=[["k1", "k2"]]
+    )
+    A = np.zeros((2, 15))
+    A[0, 12:] = 1.0  # Σ Δm
+    A[1, 0], A[1, 1] = 1.0, -1.0  # Δk1 = Δk2
+    lo, hi = np.array([budget, 0.0]), np.array([np.inf, 0.0])
+    ref = reference_redesign_controller(
+        st.M, st.D, st.K, ex.B, H, tuple(C), st.terms, st.kinds, st.values, ex.lower,
+        A_lin=A, lin_lower=lo, lin_upper=hi,
+    )  # fmt: skip
+    _agree(res, ref)
+    _honoured(res, A, lo, hi)
+    assert float(res.dm.sum()) == pytest.approx(budget, rel=1e-12)  # it binds
+    assert res.kkt["lambda_constraint_lower"][0] > 0 and res.reduction < free.reduction
+    gs = np.abs(np.hstack([C.C, C.D])).max()
+    assert np.abs(res.controller.C - ref.Cc).max() <= 1e-8 * gs
+    assert np.abs(res.controller.D - ref.Dc).max() <= 1e-8 * gs
+    assert frame_loop_error(res) <= 1e-9
+    _certified(res)
 
 
 # ---------------------------------------------------------------------------------------

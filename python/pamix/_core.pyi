@@ -109,6 +109,12 @@ class RedesignOutput:
     @property
     def Ga(self) -> _F: ...
     @property
+    def Cc(self) -> _F | None: ...
+    @property
+    def ctrl_scale(self) -> _F: ...
+    @property
+    def lyapunov(self) -> str: ...
+    @property
     def iterations(self) -> int: ...
     @property
     def converged(self) -> bool: ...
@@ -227,6 +233,7 @@ def redesign_terms(
     law_vars: _I | None = None,
     law_max_iter: int = 30,
     x_ideal: _F | None = None,
+    controller: tuple[_F, _F, _F] | None = None,
     con_a: _F | None = None,
     con_lower: _F | None = None,
     con_upper: _F | None = None,

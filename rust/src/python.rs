@@ -431,6 +431,35 @@ fn redesign_defaults(py: Python<'_>) -> PyResult<Bound<'_, pyo3::types::PyDict>>
     Ok(d)
 }
 
+/// A dynamic controller's (Ac, Bc, Cc) from Python (Dc is the gain `g`).
+type ControllerArrays<'py> = (
+    PyReadonlyArray2<'py, f64>,
+    PyReadonlyArray2<'py, f64>,
+    PyReadonlyArray2<'py, f64>,
+);
+
+/// The owned (Ac, Bc, Cc) of a dynamic controller.
+type ControllerMats = (Mat<f64>, Mat<f64>, Mat<f64>);
+
+fn controller_mats(c: Option<&ControllerArrays<'_>>) -> PyResult<Option<ControllerMats>> {
+    c.map(|(a, b, cc)| {
+        Ok((
+            to_mat("controller A (Ac)", a)?,
+            to_mat("controller B (Bc)", b)?,
+            to_mat("controller C (Cc)", cc)?,
+        ))
+    })
+    .transpose()
+}
+
+fn controller_ref(c: &ControllerMats) -> crate::structure::Controller<'_> {
+    crate::structure::Controller {
+        a: c.0.as_ref(),
+        b: c.1.as_ref(),
+        c: c.2.as_ref(),
+    }
+}
+
 /// How a redesign ended (the core's `Status`); `value` is its name. `pamix.Status` is the
 /// Python enum of the same names.
 #[pyclass(name = "Status", module = "pamix._core", eq, eq_int, frozen)]
@@ -482,6 +511,7 @@ struct PyRedesignOutput {
     out: crate::redesign::Outcome,
     law_iterations: usize,
     ga: Py<PyArray2<f64>>,
+    cc: Option<Py<PyArray2<f64>>>,
     x: Py<PyArray2<f64>>,
     basis: Py<PyArray2<f64>>,
     p: Option<Py<PyArray2<f64>>>,
@@ -498,6 +528,7 @@ impl PyRedesignOutput {
             a
         };
         let ga = take(&mut out.ga);
+        let cc = out.cc.take().map(|mut m| take(&mut m));
         let x = take(&mut out.x);
         let basis = take(&mut out.basis);
         let p = out.p.take().map(|mut m| take(&mut m));
@@ -506,6 +537,7 @@ impl PyRedesignOutput {
             out,
             law_iterations,
             ga,
+            cc,
             x,
             basis,
             p,
@@ -530,6 +562,9 @@ impl PyRedesignOutput {
             "U",
             "U_qp",
             "Ga",
+            "Cc",
+            "ctrl_scale",
+            "lyapunov",
             "iterations",
             "converged",
             "message",
@@ -597,6 +632,21 @@ impl PyRedesignOutput {
     #[getter(Ga)]
     fn ga<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
         self.ga.bind(py).clone()
+    }
+    /// The redesigned controller's output matrix Cc' (None for a static gain).
+    #[getter(Cc)]
+    fn cc<'py>(&self, py: Python<'py>) -> Option<Bound<'py, PyArray2<f64>>> {
+        self.cc.as_ref().map(|a| a.bind(py).clone())
+    }
+    /// The frame's scales of the controller states (empty for a static gain).
+    #[getter]
+    fn ctrl_scale<'py>(&self, py: Python<'py>) -> Bound<'py, numpy::PyArray1<f64>> {
+        vec_to_numpy(py, &self.out.scales.ctrl)
+    }
+    /// How the ideal loop's X was found ("general", "observer form" or "reused").
+    #[getter]
+    fn lyapunov(&self) -> &'static str {
+        self.out.lyapunov
     }
     #[getter]
     fn iterations(&self) -> usize {
@@ -780,7 +830,7 @@ fn redesign_constraints(
     alpha=None, eps=None, printed=None, rho0=None, rho_max=None, check_stability=None,
     subspace=None, products=None, check_tol=None, accept_failed=None,
     law_member=None, law_power=None, law_w0=None, law_x0=None, law_vars=None, law_max_iter=30, x_ideal=None,
-    con_a=None, con_lower=None, con_upper=None, con_names=None))]
+    controller=None, con_a=None, con_lower=None, con_upper=None, con_names=None))]
 #[allow(clippy::too_many_arguments)]
 fn redesign_terms<'py>(
     py: Python<'py>,
@@ -826,6 +876,7 @@ fn redesign_terms<'py>(
     law_vars: Option<numpy::PyReadonlyArray1<'py, i64>>,
     law_max_iter: usize,
     x_ideal: Option<PyReadonlyArray2<'py, f64>>,
+    controller: Option<ControllerArrays<'py>>,
     con_a: Option<PyReadonlyArray2<'py, f64>>,
     con_lower: Option<numpy::PyReadonlyArray1<'py, f64>>,
     con_upper: Option<numpy::PyReadonlyArray1<'py, f64>>,
@@ -948,6 +999,7 @@ fn redesign_terms<'py>(
         }
     };
     let known_x = x_ideal.map(|x| to_mat("reuse X", &x)).transpose()?;
+    let ctrl = controller_mats(controller.as_ref())?;
     let cons = redesign_constraints(con_a, con_lower, con_upper, con_names, n_vars)?;
     let (out, law_iterations) = interruptible(py, move || {
         let known = known_x.as_ref().map(|x| x.as_ref());
@@ -967,6 +1019,7 @@ fn redesign_terms<'py>(
             r: rr.as_ref().map(|x| x.as_ref()),
             x0: xx0.as_ref().map(|x| x.as_ref()),
             names,
+            controller: ctrl.as_ref().map(controller_ref),
         };
         match &law {
             Some(l) => {
@@ -1064,15 +1117,25 @@ fn fem_to_dict<'py>(py: Python<'py>, m: crate::fem::Model) -> PyResult<Bound<'py
         (if j == 0 { m.dofs[i].0 } else { m.dofs[i].1 }) as i64
     });
     d.set_item("dofs", dofs.to_pyarray(py))?;
-    let nq = m.dofs.len();
-    let nt = m.terms.len();
-    let mut a = numpy::ndarray::Array2::<f64>::zeros((nq, nt));
-    for (t, term) in m.terms.iter().enumerate() {
-        for &(i, v) in &term.entries {
-            a[[i, t]] = v;
+    // the term vectors as compressed sparse columns (a member touches a few DOFs)
+    let mut ptr: Vec<i64> = Vec::with_capacity(m.terms.len() + 1);
+    let mut idx: Vec<i64> = Vec::new();
+    let mut val: Vec<f64> = Vec::new();
+    ptr.push(0);
+    for term in &m.terms {
+        let mut e = term.entries.clone();
+        e.sort_by_key(|&(i, _)| i);
+        for (i, v) in e {
+            if v != 0.0 {
+                idx.push(i as i64);
+                val.push(v);
+            }
         }
+        ptr.push(idx.len() as i64);
     }
-    d.set_item("term_vectors", a.to_pyarray(py))?;
+    d.set_item("term_ptr", ptr.to_pyarray(py))?;
+    d.set_item("term_idx", idx.to_pyarray(py))?;
+    d.set_item("term_val", val.to_pyarray(py))?;
     let member: Vec<i64> = m.terms.iter().map(|t| t.member as i64).collect();
     let kind: Vec<i64> = m
         .terms

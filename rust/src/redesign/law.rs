@@ -141,6 +141,7 @@ pub fn redesign_exact_law(
             r: p.r,
             x0: p.x0,
             names: Some(ext_names(&names)),
+            controller: p.controller,
         };
         let out = redesign_constrained(
             &step_problem,
