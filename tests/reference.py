@@ -85,12 +85,17 @@ def reference_redesign(
     R: np.ndarray | None = None,
     X0: np.ndarray | None = None,
     rank_tol: float = 1e-10,
+    A_lin: np.ndarray | None = None,
+    lin_lower: np.ndarray | None = None,
+    lin_upper: np.ndarray | None = None,
 ) -> ReferenceResult:
     """Minimum active power redesign, the numpy/scipy/Clarabel way (see module docstring).
 
     ``s``, ``lower``, ``upper`` are over the design variables (``T`` maps them to terms;
     identity when None). The feasible subspace is spanned by the eigenvectors of the
-    nondimensional, variable-scaled ÊᵀÊ with eigenvalue ≤ ``rank_tol``.
+    nondimensional, variable-scaled ÊᵀÊ with eigenvalue ≤ ``rank_tol``. ``A_lin`` with
+    ``lin_lower``/``lin_upper`` adds design constraints lin_lower ≤ A_lin g ≤ lin_upper on
+    the change g (rows with equal bounds are equalities: Clarabel's zero cone).
     """
     import time
 
@@ -155,7 +160,8 @@ def reference_redesign(
     t0 = time.perf_counter()
     nv = P.shape[0]
     U0 = float(np.trace(R @ G @ H @ X @ H.T @ G.T))
-    y = _qp_on_subspace(P, q, U0, N, sig, s, lower, upper)
+    lin = None if A_lin is None else (A_lin, lin_lower, lin_upper)
+    y = _qp_on_subspace(P, q, U0, N, sig, s, lower, upper, lin)
     g = N @ y if N.shape[1] else np.zeros(nv)
     t["qp"] = time.perf_counter() - t0
     U = U0 + float(g @ P @ g + 2.0 * q @ g)
@@ -175,8 +181,10 @@ def _qp_on_subspace(
     s: np.ndarray,
     lower: np.ndarray,
     upper: np.ndarray | None,
+    lin: tuple[np.ndarray, np.ndarray | None, np.ndarray | None] | None = None,
 ) -> np.ndarray:
-    """min U0 + 2qᵀg + gᵀPg over g = N y with lower ≤ s + g ≤ upper, by Clarabel (returns y)."""
+    """min U0 + 2qᵀg + gᵀPg over g = N y with lower ≤ s + g ≤ upper, by Clarabel (returns y);
+    ``lin = (A, lo, hi)`` adds the rows lo ≤ A g ≤ hi (lo = hi: an equality)."""
     import clarabel
     import scipy.sparse as sp
 
@@ -195,8 +203,28 @@ def _qp_on_subspace(
         fu = np.isfinite(upper) & moves
         rows.append(N[fu] / sig[fu, None])
         rhs.append((upper - s)[fu] / sig[fu])
-    Acon = np.vstack(rows)
-    bcon = np.concatenate(rhs)
+    eq_rows: list[np.ndarray] = []
+    eq_rhs: list[np.ndarray] = []
+    if lin is not None:
+        AN = np.atleast_2d(lin[0]) @ N  # the rows over y (g = N y, user units)
+        nc = AN.shape[0]
+        lo_l = np.full(nc, -np.inf) if lin[1] is None else np.asarray(lin[1], dtype=float)
+        hi_l = np.full(nc, np.inf) if lin[2] is None else np.asarray(lin[2], dtype=float)
+        nrm = np.linalg.norm(AN, axis=1)
+        nrm = np.where(nrm > 0, nrm, 1.0)
+        eq = lo_l == hi_l
+        eq_rows.append(AN[eq] / nrm[eq, None])
+        eq_rhs.append(lo_l[eq] / nrm[eq])
+        fl_l, fu_l = np.isfinite(lo_l) & ~eq, np.isfinite(hi_l) & ~eq
+        rows.append(-AN[fl_l] / nrm[fl_l, None])
+        rhs.append(-lo_l[fl_l] / nrm[fl_l])
+        rows.append(AN[fu_l] / nrm[fu_l, None])
+        rhs.append(hi_l[fu_l] / nrm[fu_l])
+    n_eq = int(sum(r.shape[0] for r in eq_rows))
+    Acon = np.vstack(eq_rows + rows)
+    bcon = np.concatenate(eq_rhs + rhs)
+    cones = [clarabel.ZeroConeT(n_eq)] if n_eq else []
+    cones.append(clarabel.NonnegativeConeT(Acon.shape[0] - n_eq))
     settings = clarabel.DefaultSettings()
     settings.verbose = False
     settings.tol_gap_abs = settings.tol_gap_rel = 1e-12
@@ -206,7 +234,7 @@ def _qp_on_subspace(
         2.0 * qr,
         sp.csc_matrix(Acon),
         bcon,
-        [clarabel.NonnegativeConeT(Acon.shape[0])],
+        cones,
         settings,
     )
     sol = solver.solve()
@@ -267,6 +295,9 @@ def reference_redesign_controller(
     T: np.ndarray | None = None,
     R: np.ndarray | None = None,
     rank_tol: float = 1e-10,
+    A_lin: np.ndarray | None = None,
+    lin_lower: np.ndarray | None = None,
+    lin_upper: np.ndarray | None = None,
 ) -> ReferenceControllerResult:
     """Minimum-power redesign under a dynamic controller, from the closed-loop identity.
 
@@ -280,7 +311,9 @@ def reference_redesign_controller(
     residuals of the design variables' force maps, scaled to unit force maps, span the
     constraint (eigenvalues of its Gram ≤ ``rank_tol`` are zero). The power is
     trace(R G' Y G'ᵀ) with Y = H_ξ X H_ξᵀ, X the augmented loop's Lyapunov solution with
-    X0 = blkdiag([0; M⁻¹][0; M⁻¹]ᵀ, 0), and G' = G_ξ + Σ w_t ΔG_t; the QP by Clarabel.
+    X0 = blkdiag([0; M⁻¹][0; M⁻¹]ᵀ, 0), and G' = G_ξ + Σ w_t ΔG_t; the QP by Clarabel
+    (``A_lin``, ``lin_lower``, ``lin_upper``: design constraints as in
+    :func:`reference_redesign`).
     """
     import scipy.linalg as sla
 
@@ -349,7 +382,8 @@ def reference_redesign_controller(
     P = 0.5 * (P + P.T)
     q = np.einsum("ik,kl,til->t", R @ Gxi, Y, dG)
     Pv, qv = Tm.T @ P @ Tm, Tm.T @ q
-    y = _qp_on_subspace(Pv, qv, U0, N, sig, s, lower, upper)
+    lin = None if A_lin is None else (A_lin, lin_lower, lin_upper)
+    y = _qp_on_subspace(Pv, qv, U0, N, sig, s, lower, upper, lin)
     g = N @ y if N.shape[1] else np.zeros(Tm.shape[1])
     wt = Tm @ g
     Gn = Gxi + np.einsum("t,tij->ij", wt, dG)

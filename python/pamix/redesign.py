@@ -39,6 +39,7 @@ import numpy as np
 from . import _core
 from ._validate import as_matrix, as_vector
 from .analysis.controller import Controller, as_controller
+from .constraints import assemble as assemble_constraints
 from .errors import (
     AccuracyWarning,
     DegenerateSolutionError,
@@ -216,6 +217,16 @@ def _law_arrays(law: dict[str, np.ndarray] | None) -> dict[str, Any]:
     return dict(law) if law else {}
 
 
+def _constraint_arrays(rows: Any) -> dict[str, Any]:
+    """The constraint rows as keywords of the core."""
+    return {
+        "con_a": np.ascontiguousarray(rows.A, dtype=np.float64),
+        "con_lower": np.ascontiguousarray(rows.lower, dtype=np.float64),
+        "con_upper": np.ascontiguousarray(rows.upper, dtype=np.float64),
+        "con_names": list(rows.names),
+    }
+
+
 def redesign_terms(
     M: object,
     D: object,
@@ -238,8 +249,11 @@ def redesign_terms(
     _structure: Any = None,
     _labels: list[str] | None = None,
     _law: dict[str, np.ndarray] | None = None,
+    _mass: np.ndarray | None = None,
     reuse: RedesignResult | None = None,
     controller: Any = None,
+    constraints: Any = None,
+    groups: Any = None,
     **options: Any,
 ) -> RedesignResult:
     r"""Minimum-active-power redesign over elementary rank-one terms (the generic entry).
@@ -299,6 +313,13 @@ def redesign_terms(
         loop over (q, q', x_c) is kept; the new controller has the same Ac, Bc and new
         Cc', Dc' (``res.controller``; ``res.Ga`` is Dc'). ``X0`` may then be over x (the
         controller starts at rest) or over (x, x_c).
+    constraints : list, optional
+        Design constraints on the changes g: :func:`pamix.constraints.linear` rows
+        (``lower <= A g <= upper``) and :func:`pamix.constraints.mass` (needs a model:
+        :func:`redesign`). Method "exact" only (Algorithms 1 and 2 raise
+        :class:`InputError`). docs/constraints.md.
+    groups : list of lists of str, optional
+        Variables (by ``names``) whose changes must be equal, e.g. ``[["A3", "A7"]]``.
     **options
         ``rank_tol`` (feasible-subspace rank tolerance on the eigenvalues of the
         nondimensional, variable-scaled constraint Gram ÊᵀÊ, default 1e-10: README
@@ -387,6 +408,8 @@ def redesign_terms(
         X0m,
         *(() if nc == 0 else (ctrl.A, ctrl.B, ctrl.C)),  # type: ignore[union-attr]
     )
+    rows_c = assemble_constraints(constraints, groups, nm, _mass)
+    con = {} if rows_c is None else _constraint_arrays(rows_c)
     t_ptr, t_idx, t_val = _terms_csc(A)
     x_ideal = None
     if reuse is not None:
@@ -425,6 +448,7 @@ def redesign_terms(
         method=method,
         **_law_arrays(_law),
         x_ideal=x_ideal,
+        **con,
         **options,
         **({} if nc == 0 else {"controller": (ctrl.A, ctrl.B, ctrl.C)}),  # type: ignore[union-attr]
     )
@@ -432,6 +456,8 @@ def redesign_terms(
     inputs.R = Rm
     if ctrl is not None:
         inputs.controller = ctrl
+    if rows_c is not None:
+        inputs.constraints = rows_c.record()
     res = RedesignResult(raw, inputs, _structure, loop_key=key)
     _warn_quality(res, _labels)
     if res.degenerate and res.converged and not allow_degenerate:
@@ -534,6 +560,8 @@ def redesign(
     *,
     allow_degenerate: bool = False,
     controller: Any = None,
+    constraints: Any = None,
+    groups: Any = None,
     **options: Any,
 ) -> RedesignResult:
     r"""Redesign a structure for minimum active control power (paper Secs. II–IV).
@@ -579,6 +607,14 @@ def redesign(
         augmented closed loop over (q, q', x_c) stays identical; ``res.controller`` is the
         new controller (same Ac, Bc; new Cc', Dc'), ``res.Ga`` its Dc'. ``G`` and
         ``controller`` together: :class:`InputError`. See docs/controllers.md.
+    constraints : list, optional
+        Design constraints on the changes Δ of the design variables:
+        :func:`pamix.constraints.linear` (``lower <= A Δ <= upper``) and
+        :func:`pamix.constraints.mass` (the change of the total mass, asked of the model).
+        Method "exact" only. See docs/constraints.md.
+    groups : list of lists of str, optional
+        Design variables that must change equally, named as the model names them (e.g.
+        ``[["A3", "A7"]]``).
     **options
         Solver options, see :func:`redesign_terms` (e.g. ``subspace``, ``products``,
         ``rank_tol``, ``check_tol``, ``accept_failed``), and ``reuse=earlier_result``: a
@@ -636,6 +672,9 @@ def redesign(
         _labels=sp.labels,
         _law=sp.law,
         controller=controller,
+        _mass=sp.mass,
+        constraints=constraints,
+        groups=groups,
         **options,
     )
     res.law = sp.law_name
