@@ -103,3 +103,16 @@ def test_few_digits_warn() -> None:
     c = 2e-11 * w
     exact = np.diag([1 / (2 * c * w**2), 1 / (2 * c)])  # X of a unit-mass oscillator
     assert np.allclose(X, exact, rtol=1e-4)
+
+
+@pytest.mark.parametrize("units", ["SI", "lbf-in"])
+def test_redesign_reports_the_ideal_loops_digits_as_lyap_does(units: str) -> None:
+    # the redesign's condition estimate is pamix.lyap's on the same loop (spectral: the
+    # frame's similarity and time scale leave it unchanged), in every unit system
+    res = pamix.redesign(**wide_spectrum_tower(50, 1.0, 0.02, units=units))
+    *_, Acl, X0 = tower_loop(50, 1.0, 0.02, units)
+    _, info = pamix.lyap(Acl, X0, full_output=True)
+    assert res.lyapunov == "general"
+    assert res.lyap_condition == pytest.approx(info["condition"], rel=1e-6)
+    assert res.lyap_digits == pytest.approx(info["digits"], rel=1e-6)
+    assert f"about {res.lyap_digits:.1f} digits" in res.summary()

@@ -450,7 +450,7 @@ def redesign_terms(
         x_ideal=x_ideal,
         **con,
         **options,
-        **({} if nc == 0 else {"controller": (ctrl.A, ctrl.B, ctrl.C)}),  # type: ignore[union-attr]
+        controller=None if ctrl is None or nc == 0 else (ctrl.A, ctrl.B, ctrl.C),
     )
     inputs = Inputs(Mm, Dm, Km, Bm_, Hm, Gm, A, kv, Tdense, sv, lo, hi, nm)
     inputs.R = Rm
