@@ -389,3 +389,104 @@ def test_transfer_method_on_example_4(geometry: str) -> None:
             for w in np.linspace(0.999 * wpk, 1.001 * wpk, 401)
         )
         assert grid <= hinf * (1 + 1e-8) and grid >= hinf * (1 - 1e-6)
+
+
+def _space_truss_pd(cells: int, loop: str) -> dict:
+    """A small SI space truss with PD feedback from the actuator nodes (collocated) or from
+    two mid-span nodes (non-collocated), as in benches/robustness_vs_before.py."""
+    from pamix import fem
+    from pamix import generators as gen
+
+    geo = gen.space_truss(cells, bays=2)
+    E, rho, A = 70e9, 2700.0, 1e-4
+    m = fem.Truss(geo.nodes, geo.members, E=E, rho=rho, A=A, fixed=geo.fixed, mass="lumped")
+    nn = geo.nodes.shape[0]
+    tip = [nn - 1, nn - 9]
+    B = gen.point_actuators(m, [(nd, d) for nd in tip for d in (1, 2)])
+    if loop == "collocated":
+        S = B
+    else:
+        mid = (cells // 2) * 9 + 8
+        S = gen.point_actuators(m, [(nd, d) for nd in (mid, mid - 8) for d in (1, 2)])
+    kp = 0.006 * E * A
+    kd = 0.18 * np.sqrt(0.02 * E * A * rho * A * 2.5)
+    k = B.shape[1]
+    G = -np.hstack([kp * np.eye(k), kd * np.eye(k)])
+    Z = np.zeros_like(S.T)
+    H = np.block([[S.T, Z], [Z, S.T]])
+    x0 = m.design_values("area")
+    D = m.damping(0.02, modes=(0, -1))
+    return dict(model=m, B=B, H=H, G=G, D=D, variables="area", lower=0.5 * x0, upper=2 * x0)
+
+
+def test_energy_certificate_flags_match_numpy_spectra() -> None:
+    """A collocated PD loop, whose samples the core decides by the energy certificate
+    (symmetric definite second-order loops), gives the flags of numpy's eigenvalues of the
+    same matrices, for element and gain errors."""
+    import warnings
+
+    from pamix.robustness import _gain_unstable, _unstable_counts
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", pamix.NoFeasibleChangeWarning)
+        res = pamix.redesign(**_space_truss_pd(2, "collocated"))
+    el, w0, _ = _describe(res, "term")
+    p = res.plant("original")
+    rng = np.random.default_rng(5)
+    xi = rng.uniform(-1, 1, (30, el.n_groups))
+    xg = rng.uniform(-1, 1, (30,) + p.G.shape)
+    n = p.M.shape[0]
+    errs = (0.05, 0.9)
+    A, W = _state_matrices(p.M, p.D, p.K, p.B, p.G, p.H)
+    MB = np.linalg.solve(p.M, p.B)
+    got = _unstable_counts(el, w0, xi, errs, p.B, p.G @ p.H, "uniform")
+    gg = _gain_unstable(A, MB, p.G, p.H, xg, errs, (p.M, p.D, p.K, p.B))
+    for e in errs:
+        Ms, Ds, Ks = el.matrices(w0[None, :] * (1.0 + e * xi[:, el.groups]))
+        low = np.linalg.solve(Ms, (p.B @ p.G @ p.H)[None] - np.concatenate([Ks, Ds], axis=2))
+        As = np.zeros((xi.shape[0], 2 * n, 2 * n))
+        As[:, :n, n:] = np.eye(n)
+        As[:, n:, :] = low
+        lam = np.linalg.eigvals(As)
+        ref = lam.real.max(axis=-1) >= -1e-12 * np.abs(lam).max(axis=-1)
+        assert np.array_equal(got[e], ref)
+        Ag = np.repeat(A[None], xg.shape[0], axis=0)
+        Ag[:, n:, :] += MB[None] @ (p.G[None] * (1 + e * xg)) @ p.H[None]
+        lam = np.linalg.eigvals(Ag)
+        ref = lam.real.max(axis=-1) >= -1e-12 * np.abs(lam).max(axis=-1)
+        assert np.array_equal(gg[e], ref)
+
+
+_THREADS_SCRIPT = """
+import warnings, sys
+import numpy as np, pamix
+sys.path.insert(0, {tests!r})
+from test_robustness import _space_truss_pd
+warnings.simplefilter("ignore")
+for loop in ("collocated", "noncollocated"):
+    res = pamix.redesign(**_space_truss_pd(2, loop))
+    rep = res.robustness(seed=3, samples=24, errors=(0.05, 0.6))
+    for x in (rep.before, rep.after):
+        print(loop, repr(x.gain_interval), x.unstable_count, x.gain_unstable_count,
+              repr(x.h2), repr(x.hinf))
+    print(sorted(rep.discordant.items()), sorted(rep.gain_discordant.items()))
+"""
+
+
+def test_robustness_identical_on_one_and_two_threads() -> None:
+    """The same seed gives the same figures, to the last bit, on 1 and 2 core threads."""
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    code = _THREADS_SCRIPT.format(tests=str(Path(__file__).resolve().parent))
+    outs = []
+    for threads in ("1", "2"):
+        env = dict(os.environ, RAYON_NUM_THREADS=threads)
+        r = subprocess.run(
+            [sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True
+        )
+        outs.append(r.stdout)
+    assert outs[0] == outs[1]
+    assert outs[0].count("collocated") == 4 and "inf" in outs[0]

@@ -665,9 +665,11 @@ def _gain_unstable(
     H: np.ndarray,
     xg: np.ndarray,
     errors: Sequence[float],
+    structure: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None,
 ) -> dict[float, np.ndarray]:
     """Per error level, which samples of A + [0; M⁻¹B] (G ∘ (1 + ε Ξ)) H are unstable (in
-    the core, in parallel)."""
+    the core, in parallel). ``structure``: the (M, D, K, B) of A and MB, with which the core
+    decides symmetric definite samples by their energy, without a spectrum."""
     S = xg.shape[0]
     flags = _core.gain_flags(
         A,
@@ -676,6 +678,7 @@ def _gain_unstable(
         np.asarray(H, dtype=float),
         np.ascontiguousarray(xg, dtype=float).reshape(S, -1),
         np.asarray(errors, dtype=float),
+        None if structure is None else tuple(np.asarray(x, dtype=float) for x in structure),
     )
     return {float(e): flags[k] for k, e in enumerate(errors)}
 
@@ -770,10 +773,14 @@ def robustness(
             interval = stability_interval(A, W, gain_method, B=Bs, C=p.G @ p.H)
             fl = _unstable_counts(el, w, xi, errs, p.B, p.G @ p.H, distribution)
             flags.append(fl)
-            fg = _gain_unstable(A, MB, p.G, p.H, xg, errs)
+            fg = _gain_unstable(A, MB, p.G, p.H, xg, errs, (p.M, p.D, p.K, p.B))
             gflags.append(fg)
             Bw_own = first_order(p.M, p.D, p.K)[1]
             hinf, wpk = hinf_norm(Acl, Bw_ideal)
+            h2 = h2_norm(Acl, Bw_ideal)
+            # the same channel (always before; after when the masses are unchanged): the
+            # same numbers, not computed twice
+            same_channel = np.array_equal(Bw_own, Bw_ideal)
             figures.append(
                 LoopRobustness(
                     label=label,
@@ -781,11 +788,11 @@ def robustness(
                     gain_interval=interval,
                     unstable_count={e: int(fl[e].sum()) for e in errs},
                     samples=int(samples),
-                    h2=h2_norm(Acl, Bw_ideal),
+                    h2=h2,
                     hinf=hinf,
                     hinf_frequency=wpk,
-                    h2_own_mass=h2_norm(Acl, Bw_own),
-                    hinf_own_mass=hinf_norm(Acl, Bw_own)[0],
+                    h2_own_mass=h2 if same_channel else h2_norm(Acl, Bw_own),
+                    hinf_own_mass=hinf if same_channel else hinf_norm(Acl, Bw_own)[0],
                     abscissa=float(_core.eigenvalues(Acl).real.max()),
                     open_loop_abscissa=float(_core.eigenvalues(A).real.max()),
                     gain_unstable_count={e: int(fg[e].sum()) for e in errs},

@@ -50,6 +50,8 @@ pub struct GainInterval {
     pub candidates: Vec<f64>,
     /// Stability checks (eigenvalue computations of A(κ)) made.
     pub checks: usize,
+    /// The grid was evaluated modally (else by the Hessenberg solve).
+    pub modal: bool,
 }
 
 /// L(jω) = C (jωI − H)⁻¹ B for upper Hessenberg H (the balanced, reduced A_open).
@@ -64,6 +66,13 @@ impl Transfer {
     /// `work`: n·n complex scratch (row-major jωI − H; entries below the subdiagonal are
     /// never read, so only the Hessenberg part is written).
     fn eig(&self, w: f64, work: &mut Vec<c64>) -> Option<Vec<c64>> {
+        let l = self.matrix(w, work)?;
+        let ev = small_eigenvalues(&l)?;
+        ev.iter().all(|z| z.is_finite()).then_some(ev)
+    }
+
+    /// L(jω) itself (m × m); None when jωI − H is singular.
+    fn matrix(&self, w: f64, work: &mut Vec<c64>) -> Option<Mat<c64>> {
         let n = self.h.nrows();
         let m = self.b.ncols();
         let zero = c64::new(0.0, 0.0);
@@ -129,11 +138,189 @@ impl Transfer {
                 y[i * m + r] = a * inv;
             }
         }
-        let l = Mat::<c64>::from_fn(m, m, |r, s| {
+        Some(Mat::<c64>::from_fn(m, m, |r, s| {
             (0..n).fold(zero, |acc, k| acc + self.c[(r, k)] * y[k * m + s])
+        }))
+    }
+}
+
+/// L(jω) = Ĉ (jωI − Λ)⁻¹ B̂ from the eigen-decomposition of the balanced A_open: O(n m²)
+/// per frequency against O(n² m) for the Hessenberg solve. Built from the real Schur form,
+/// its 2×2 blocks split by unitary rotations into a complex triangular U = Z_cᴴ A Z_c,
+/// and U's eigenvectors X (unit upper triangular, by back substitution):
+/// Ĉ = C Z_c X, B̂ = X⁻¹ Z_cᴴ B. Used for the grid only when it reproduces the
+/// Hessenberg solve at check frequencies ([`Modal::agrees`]); crossings are always refined
+/// with the Hessenberg solve.
+struct Modal {
+    lam: Vec<c64>,
+    /// Ĉ (m × n)
+    c: Mat<c64>,
+    /// B̂ (n × m)
+    b: Mat<c64>,
+}
+
+/// Relative difference between the modal and the Hessenberg L(jω) accepted at the check
+/// frequencies.
+const MODAL_TOL: f64 = 1e-9;
+
+impl Modal {
+    fn new(
+        ab: MatRef<'_, f64>,
+        bb: MatRef<'_, f64>,
+        cb: MatRef<'_, f64>,
+        par: Par,
+    ) -> Result<Self> {
+        let n = ab.nrows();
+        let m = bb.ncols();
+        let rs = crate::schur::real_schur(ab, par)?;
+        let zero = c64::new(0.0, 0.0);
+        let mut u = Mat::<c64>::from_fn(n, n, |i, j| c64::new(rs.t[(i, j)], 0.0));
+        let mut z = Mat::<c64>::from_fn(n, n, |i, j| c64::new(rs.z[(i, j)], 0.0));
+        for &(k, size) in &rs.blocks {
+            if size != 2 {
+                continue;
+            }
+            let (a, bq, cq, d) = (u[(k, k)], u[(k, k + 1)], u[(k + 1, k)], u[(k + 1, k + 1)]);
+            // eigenvector of the block for λ = (a + d)/2 + √((a − d)²/4 + bc)
+            let half = (a + d) * 0.5;
+            let disc = ((a - d) * 0.5 * ((a - d) * 0.5) + bq * cq).sqrt();
+            let lam = half + disc;
+            let v1 = [bq, lam - a];
+            let v2 = [lam - d, cq];
+            let nv = |v: &[c64; 2]| (v[0].norm_sqr() + v[1].norm_sqr()).sqrt();
+            let v = if nv(&v1) >= nv(&v2) { v1 } else { v2 };
+            let nn = nv(&v);
+            if nn == 0.0 {
+                continue;
+            }
+            let (v0, v1) = (v[0] / nn, v[1] / nn);
+            // Q = [v, v⊥], v⊥ = (−conj v1, conj v0)
+            let q = [[v0, -v1.conj()], [v1, v0.conj()]];
+            // columns k, k+1 of U (rows 0..=k+1) and of Z: · Q
+            for (mat, rows) in [(&mut u, k + 2), (&mut z, n)] {
+                for i in 0..rows {
+                    let (x0, x1) = (mat[(i, k)], mat[(i, k + 1)]);
+                    mat[(i, k)] = x0 * q[0][0] + x1 * q[1][0];
+                    mat[(i, k + 1)] = x0 * q[0][1] + x1 * q[1][1];
+                }
+            }
+            // rows k, k+1 of U (columns k..n): Qᴴ ·
+            for j in k..n {
+                let (x0, x1) = (u[(k, j)], u[(k + 1, j)]);
+                u[(k, j)] = q[0][0].conj() * x0 + q[1][0].conj() * x1;
+                u[(k + 1, j)] = q[0][1].conj() * x0 + q[1][1].conj() * x1;
+            }
+            u[(k + 1, k)] = zero;
+        }
+        let lam: Vec<c64> = (0..n).map(|i| u[(i, i)]).collect();
+        let unorm = (0..n)
+            .flat_map(|j| (0..=j).map(move |i| (i, j)))
+            .fold(0.0f64, |acc, (i, j)| acc.max(u[(i, j)].norm()));
+        let smin = (f64::EPSILON * unorm).max(f64::MIN_POSITIVE);
+        // X: unit upper triangular eigenvectors, column k solves (U − λ_k I) x = 0
+        let mut x = Mat::<c64>::zeros(n, n);
+        for k in 0..n {
+            x[(k, k)] = c64::new(1.0, 0.0);
+            for i in (0..k).rev() {
+                let mut acc = zero;
+                for j in i + 1..=k {
+                    acc += u[(i, j)] * x[(j, k)];
+                }
+                let mut den = u[(i, i)] - lam[k];
+                if den.norm() < smin {
+                    den = c64::new(smin, 0.0);
+                }
+                x[(i, k)] = -acc / den;
+            }
+        }
+        // Ĉ = (C Z_c) X
+        let cz = Mat::<c64>::from_fn(m, n, |r, j| {
+            (0..n).fold(zero, |acc, i| acc + z[(i, j)] * cb[(r, i)])
         });
-        let ev = small_eigenvalues(&l)?;
-        ev.iter().all(|z| z.is_finite()).then_some(ev)
+        let c = Mat::<c64>::from_fn(m, n, |r, k| {
+            (0..=k).fold(zero, |acc, i| acc + cz[(r, i)] * x[(i, k)])
+        });
+        // B̂ = X⁻¹ (Z_cᴴ B), back substitution
+        let mut b = Mat::<c64>::from_fn(n, m, |i, r| {
+            (0..n).fold(zero, |acc, l| acc + z[(l, i)].conj() * bb[(l, r)])
+        });
+        for r in 0..m {
+            for i in (0..n).rev() {
+                let mut acc = b[(i, r)];
+                for j in i + 1..n {
+                    acc -= x[(i, j)] * b[(j, r)];
+                }
+                b[(i, r)] = acc;
+            }
+        }
+        Ok(Self { lam, c, b })
+    }
+
+    fn matrix(&self, w: f64) -> Option<Mat<c64>> {
+        let n = self.lam.len();
+        let m = self.b.ncols();
+        let jw = c64::new(0.0, w);
+        let mut d = Vec::with_capacity(n);
+        for &l in &self.lam {
+            let den = jw - l;
+            if den == c64::new(0.0, 0.0) {
+                return None;
+            }
+            d.push(den.inv());
+        }
+        let mut out = Mat::<c64>::zeros(m, m);
+        for (k, &dk) in d.iter().enumerate() {
+            for s in 0..m {
+                let bs = self.b[(k, s)] * dk;
+                for r in 0..m {
+                    out[(r, s)] += self.c[(r, k)] * bs;
+                }
+            }
+        }
+        let finite = (0..m).all(|s| (0..m).all(|r| out[(r, s)].is_finite()));
+        finite.then_some(out)
+    }
+
+    /// Whether the modal L(jω) equals the Hessenberg one at each frequency in `ws` to
+    /// [`MODAL_TOL`] · max(‖L‖_F, `scale`) (true where the latter does not exist). `scale`
+    /// is the smallest eigenvalue modulus of L that can give a candidate (1/κ_max).
+    fn agrees(&self, t: &Transfer, ws: &[f64], scale: f64) -> Vec<bool> {
+        let mut work = Vec::new();
+        ws.iter()
+            .map(|&w| match t.matrix(w, &mut work) {
+                None => true,
+                Some(exact) => match self.matrix(w) {
+                    None => false,
+                    Some(fast) => {
+                        let diff = (&fast - &exact).norm_l2();
+                        diff <= MODAL_TOL * exact.norm_l2().max(scale)
+                    }
+                },
+            })
+            .collect()
+    }
+}
+
+/// The transfer L(jω) as evaluated on the grid: modal where it is accurate, else the
+/// Hessenberg solve (within `bands`, the frequency bands of the poles where the modal form
+/// failed its check, or everywhere without `modal`).
+struct Curves<'a> {
+    exact: &'a Transfer,
+    modal: Option<Modal>,
+    bands: Vec<(f64, f64)>,
+}
+
+impl Curves<'_> {
+    fn eig(&self, w: f64, work: &mut Vec<c64>) -> Option<Vec<c64>> {
+        let banned = self.bands.iter().any(|&(lo, hi)| w >= lo && w <= hi);
+        match &self.modal {
+            Some(md) if !banned => {
+                let l = md.matrix(w)?;
+                let ev = small_eigenvalues(&l)?;
+                ev.iter().all(|z| z.is_finite()).then_some(ev)
+            }
+            _ => self.exact.eig(w, work),
+        }
     }
 }
 
@@ -231,7 +418,7 @@ fn grid(poles: &[(f64, f64)]) -> Vec<f64> {
 /// most [`STEP_MAX`] of its size from one point to the next (curves below `floor` in modulus
 /// are not followed), by bisection of the interval, at most [`DEPTH_MAX`] times.
 fn subdivide(
-    t: &Transfer,
+    t: &Curves<'_>,
     a: &(f64, Vec<c64>),
     b: &(f64, Vec<c64>),
     floor: f64,
@@ -322,6 +509,18 @@ pub fn stability_interval(
     kappa_max: f64,
     par: Par,
 ) -> Result<GainInterval> {
+    interval(a, b, c, kappa_max, par, true)
+}
+
+/// [`stability_interval`]; `allow_modal = false` evaluates the grid by the Hessenberg solve.
+fn interval(
+    a: MatRef<'_, f64>,
+    b: MatRef<'_, f64>,
+    c: MatRef<'_, f64>,
+    kappa_max: f64,
+    par: Par,
+    allow_modal: bool,
+) -> Result<GainInterval> {
     let n = check::square("A_open", a)?;
     check::finite("A_open", a)?;
     check::shape("B", b, Some(n), None)?;
@@ -346,14 +545,65 @@ pub fn stability_interval(
     let ab = Mat::from_fn(n, n, |i, j| a[(i, j)] * d[j] / d[i]);
     let bb = Mat::from_fn(n, m, |i, j| b[(i, j)] / d[i]);
     let cb = Mat::from_fn(m, n, |i, j| c[(i, j)] * d[j]);
-    let poles = crate::schur::eigenvalues(ab.as_ref(), par)?;
     let (h, q) = crate::schur::hessenberg(ab.as_ref(), par);
     let t = Transfer {
         h,
         b: q.transpose() * &bb,
         c: &cb * &q,
     };
+    let modal = Modal::new(ab.as_ref(), bb.as_ref(), cb.as_ref(), par)?;
+    let poles: Vec<(f64, f64)> = modal.lam.iter().map(|z| (z.re, z.im)).collect();
     let omegas = grid(&poles);
+    // Check frequencies: every 16th grid point (all must pass, else no modal grid), and
+    // each lightly damped pole's frequency ± half its width (a failure bans the modal form
+    // from the pole's band μ ± 9|σ|: an ill-conditioned eigenvector there).
+    let mut probes: Vec<(f64, Option<(f64, f64)>)> =
+        omegas.iter().step_by(16).map(|&w| (w, None)).collect();
+    for &(re, im) in &poles {
+        if im > 0.0 {
+            let width = re.abs().max(1e-9 * im);
+            let band = Some((im - 9.0 * width, im + 9.0 * width));
+            probes.extend([
+                (im - 0.5 * width, band),
+                (im, band),
+                (im + 0.5 * width, band),
+            ]);
+        }
+    }
+    probes.retain(|p| p.0.is_finite() && p.0 >= 0.0);
+    let ws: Vec<f64> = probes.iter().map(|p| p.0).collect();
+    let probe_ok: Vec<bool> = if allow_modal {
+        par_map(ws.len().div_ceil(64), |k| {
+            Ok(modal.agrees(
+                &t,
+                &ws[k * 64..((k + 1) * 64).min(ws.len())],
+                1.0 / kappa_max,
+            ))
+        })?
+        .into_iter()
+        .flatten()
+        .collect()
+    } else {
+        vec![false; ws.len()]
+    };
+    let mut bands: Vec<(f64, f64)> = Vec::new();
+    let mut global_ok = allow_modal;
+    for (p, &ok) in probes.iter().zip(&probe_ok) {
+        match (ok, p.1) {
+            (true, _) => {}
+            (false, Some(b)) => bands.push(b),
+            (false, None) => global_ok = false,
+        }
+    }
+    bands.dedup();
+    let curves = Curves {
+        exact: &t,
+        modal: global_ok.then_some(modal),
+        bands,
+    };
+    let used_modal = curves.modal.is_some();
+    let t_ref = &t;
+    let t = &curves;
     let chunk = 64;
     let chunks = omegas.len().div_ceil(chunk);
     let evs: Vec<Option<Vec<c64>>> = par_map(chunks, |k| {
@@ -394,15 +644,7 @@ pub fn stability_interval(
     let inner = par_map(points.len().saturating_sub(1), |k| {
         let mut work = Vec::new();
         let mut out = Vec::new();
-        subdivide(
-            &t,
-            &points[k],
-            &points[k + 1],
-            floor,
-            0,
-            &mut work,
-            &mut out,
-        );
+        subdivide(t, &points[k], &points[k + 1], floor, 0, &mut work, &mut out);
         Ok(out)
     })?;
     let mut curve: Vec<(f64, Vec<c64>)> = Vec::with_capacity(points.len());
@@ -439,7 +681,7 @@ pub fn stability_interval(
     }
     let refined = par_map(brackets.len(), |i| {
         let (wa, ra, wb, rb) = brackets[i];
-        Ok(refine(&t, wa, ra, wb, rb))
+        Ok(refine(t_ref, wa, ra, wb, rb))
     })?;
     for re in refined.into_iter().flatten() {
         push(re);
@@ -476,6 +718,7 @@ pub fn stability_interval(
         frequencies,
         candidates: cands,
         checks,
+        modal: used_modal,
     })
 }
 
@@ -603,6 +846,12 @@ mod tests {
             let g =
                 stability_interval(a.as_ref(), b.as_ref(), c.as_ref(), 1e4, Par::rayon(2)).unwrap();
             let (lo, hi) = (by_bisection(&a, &w, false), by_bisection(&a, &w, true));
+            // the modal grid is used and gives the Hessenberg grid's interval
+            let h = interval(a.as_ref(), b.as_ref(), c.as_ref(), 1e4, Par::Seq, false).unwrap();
+            assert!(g.modal && !h.modal);
+            for (x, y) in [(g.lo, h.lo), (g.hi, h.hi)] {
+                assert!(x == y || (x - y).abs() <= 1e-12 * y.abs(), "{g:?} {h:?}");
+            }
             assert!(
                 hi.is_finite(),
                 "the test loop must have a finite upper bound"

@@ -9,12 +9,103 @@
 //!
 //! The draws ξ come from the caller; samples run in parallel, each on one thread, so the
 //! flags do not depend on the number of threads.
+//!
+//! **Energy certificate.** When a sample's loop is a symmetric definite second-order system
+//! — M q″ + D̃ q′ + K̃ q = 0 with D̃ = D − B G H_v, K̃ = K − B G H_q symmetric (to 1e-13 of
+//! their largest entry) and M ≻ 0 (collocated velocity and position feedback with a
+//! symmetric gain, for example) — no spectrum is needed. For an eigenpair (λ, x) with
+//! xᴴMx = 1, λ² + dλ + k = 0 with d = xᴴD̃x and k = xᴴK̃x real, so Re λ = −d/2 for a complex
+//! pair and Re λ ≤ −k/d for a real one, and |λ| ≤ max(√k_max, d_max): if D̃ ≻ 2t·M and
+//! K̃ ≻ t·d_max·M with t = [`CERT_MARGIN`]·max(√k_max, d_max), every eigenvalue has
+//! Re λ < −t ≤ −CERT_MARGIN·ρ. Three Cholesky factorisations of n × n matrices decide it
+//! (against a Hessenberg reduction and QR iteration of the 2n × 2n state matrix). A sample
+//! the certificate does not decide gets its spectrum, so the flags are those of the
+//! spectrum: the margin 10⁻⁶ρ is far above the 10⁻¹²ρ of the stability test and above the
+//! rounding of the computed eigenvalues.
 
 use super::{finite, par_map, stability_margin};
 use crate::check;
 use crate::error::{Error, Result};
 use faer::linalg::solvers::Solve;
-use faer::{Mat, MatRef, Par};
+use faer::{Mat, MatRef, Par, Side};
+
+/// The energy certificate proves max Re λ < −CERT_MARGIN · ρ (module docs).
+pub const CERT_MARGIN: f64 = 1e-6;
+
+/// Largest |x_ij − x_ji| accepted as rounding, relative to the largest |x_ij|.
+const SYMMETRY_TOL: f64 = 1e-13;
+
+fn nearly_symmetric(x: MatRef<'_, f64>) -> bool {
+    let n = x.nrows();
+    let mut big = 0.0f64;
+    let mut skew = 0.0f64;
+    for j in 0..n {
+        for i in 0..n {
+            big = big.max(x[(i, j)].abs());
+            if i > j {
+                skew = skew.max((x[(i, j)] - x[(j, i)]).abs());
+            }
+        }
+    }
+    skew <= SYMMETRY_TOL * big
+}
+
+/// True when M q″ + D̃ q′ + K̃ q = 0 is certified stable by its energy (module docs); false
+/// when the certificate does not apply or does not decide (the caller then computes the
+/// spectrum). Works on the symmetric parts of D̃, K̃ after the congruence with M = LLᵀ.
+pub fn energy_certified(m: MatRef<'_, f64>, d: MatRef<'_, f64>, k: MatRef<'_, f64>) -> bool {
+    let n = m.nrows();
+    if n == 0 || !(nearly_symmetric(m) && nearly_symmetric(d) && nearly_symmetric(k)) {
+        return false;
+    }
+    let sym = |x: MatRef<'_, f64>| Mat::from_fn(n, n, |i, j| 0.5 * (x[(i, j)] + x[(j, i)]));
+    // S_X = L⁻¹ X L⁻ᵀ (M = LLᵀ); a diagonal M is a scaling
+    let diagonal = (0..n).all(|j| (0..n).all(|i| i == j || m[(i, j)] == 0.0));
+    let congruent: Box<dyn Fn(Mat<f64>) -> Mat<f64>> = if diagonal {
+        if !(0..n).all(|i| m[(i, i)] > 0.0 && m[(i, i)].is_finite()) {
+            return false;
+        }
+        let s: Vec<f64> = (0..n).map(|i| 1.0 / m[(i, i)].sqrt()).collect();
+        Box::new(move |x: Mat<f64>| Mat::from_fn(n, n, |i, j| x[(i, j)] * s[i] * s[j]))
+    } else {
+        let Ok(ch) = sym(m).llt(Side::Lower) else {
+            return false;
+        };
+        let l = ch.L().to_owned();
+        Box::new(move |mut x: Mat<f64>| {
+            faer::linalg::triangular_solve::solve_lower_triangular_in_place(
+                l.as_ref(),
+                x.as_mut(),
+                Par::Seq,
+            );
+            let mut y = x.transpose().to_owned();
+            faer::linalg::triangular_solve::solve_lower_triangular_in_place(
+                l.as_ref(),
+                y.as_mut(),
+                Par::Seq,
+            );
+            Mat::from_fn(n, n, |i, j| 0.5 * (y[(i, j)] + y[(j, i)]))
+        })
+    };
+    let (sd, sk) = (congruent(sym(d)), congruent(sym(k)));
+    // Gershgorin upper bounds of λ_max
+    let gersh = |s: &Mat<f64>| {
+        (0..n)
+            .map(|i| (0..n).map(|j| s[(i, j)].abs()).sum::<f64>())
+            .fold(0.0f64, f64::max)
+    };
+    let (d_b, k_b) = (gersh(&sd), gersh(&sk));
+    if !(d_b.is_finite() && k_b.is_finite() && d_b > 0.0 && k_b > 0.0) {
+        return false;
+    }
+    let t = CERT_MARGIN * k_b.sqrt().max(d_b);
+    let slack = 64.0 * n as f64 * f64::EPSILON;
+    let pd = |s: &Mat<f64>, shift: f64| {
+        let x = Mat::from_fn(n, n, |i, j| s[(i, j)] - if i == j { shift } else { 0.0 });
+        x.llt(Side::Lower).is_ok()
+    };
+    pd(&sd, 2.0 * t + slack * d_b) && pd(&sk, t * d_b + slack * k_b)
+}
 
 /// Stiffness, damping, mass (the `kinds` code 0, 1, 2).
 const KINDS: usize = 3;
@@ -188,6 +279,11 @@ pub fn element_flags(
             })
             .collect();
         let [m, d, k] = el.matrices(&wi);
+        let dt = Mat::from_fn(n, n, |r, c| d[(r, c)] - bgh[(r, c + n)]);
+        let kt = Mat::from_fn(n, n, |r, c| k[(r, c)] - bgh[(r, c)]);
+        if energy_certified(m.as_ref(), dt.as_ref(), kt.as_ref()) {
+            return Ok(false);
+        }
         let a = state_matrix(&m, &d, &k, bgh);
         if !check::fro(a.as_ref()).is_finite() {
             return Err(Error::input(format!(
@@ -199,9 +295,20 @@ pub fn element_flags(
     Ok(flags.chunks(s.max(1)).map(|c| c.to_vec()).collect())
 }
 
+/// The second-order description (M, D, K, B) of the loop of [`gain_flags`] (each n × n, B
+/// n × m): with it a sample can be decided by the energy certificate (module docs).
+#[derive(Clone, Copy)]
+pub struct SecondOrder<'a> {
+    pub m: MatRef<'a, f64>,
+    pub d: MatRef<'a, f64>,
+    pub k: MatRef<'a, f64>,
+    pub b: MatRef<'a, f64>,
+}
+
 /// Unstable flags `[level][sample]` of the gain-error samples A_open + [0; M⁻¹B (G ∘ (1 + ε
 /// Ξ_s)) H]: `a_open` (2n × 2n), `mb` = M⁻¹B (n × m), `g` (m × p), `h` (p × 2n); `xg` holds
-/// the draws Ξ_s row-major, sample after sample (samples · m · p entries).
+/// the draws Ξ_s row-major, sample after sample (samples · m · p entries). `structure`: the
+/// M, D, K, B that A_open and M⁻¹B come from (optional; enables the energy certificate).
 pub fn gain_flags(
     a_open: MatRef<'_, f64>,
     mb: MatRef<'_, f64>,
@@ -209,6 +316,7 @@ pub fn gain_flags(
     h: MatRef<'_, f64>,
     xg: &[f64],
     errors: &[f64],
+    structure: Option<SecondOrder<'_>>,
 ) -> Result<Vec<Vec<bool>>> {
     let n2 = check::square("A_open", a_open)?;
     check::finite("A_open", a_open)?;
@@ -235,11 +343,27 @@ pub fn gain_flags(
             xg.len()
         )));
     }
+    if let Some(so) = &structure {
+        for (name, x) in [("M", so.m), ("D", so.d), ("K", so.k)] {
+            check::shape(name, x, Some(n), Some(n))?;
+            check::finite(name, x)?;
+        }
+        check::shape("B", so.b, Some(n), Some(m))?;
+        check::finite("B", so.b)?;
+    }
     let s = xg.len() / per;
     let flags = par_map(errors.len() * s, |job| {
         let (e, i) = (errors[job / s], job % s);
         let x = &xg[i * per..(i + 1) * per];
         let gs = Mat::from_fn(m, p, |r, c| g[(r, c)] * (1.0 + e * x[r * p + c]));
+        if let Some(so) = &structure {
+            let bgh = so.b * &gs * h;
+            let dt = Mat::from_fn(n, n, |r, c| so.d[(r, c)] - bgh[(r, c + n)]);
+            let kt = Mat::from_fn(n, n, |r, c| so.k[(r, c)] - bgh[(r, c)]);
+            if energy_certified(so.m, dt.as_ref(), kt.as_ref()) {
+                return Ok(false);
+            }
+        }
         let low = mb * &gs * h;
         let a = Mat::from_fn(n2, n2, |r, c| {
             a_open[(r, c)] + if r >= n { low[(r - n, c)] } else { 0.0 }
@@ -335,6 +459,84 @@ mod tests {
     }
 
     #[test]
+    fn energy_certificate_is_sound_and_decides_symmetric_loops() {
+        let mut rng = TestRng::seed_from_u64(11);
+        let spd = |rng: &mut TestRng, n: usize, scale: f64, shift: f64| {
+            let x = Mat::from_fn(n, n, |_, _| rng.uniform::<f64>() - 0.5);
+            Mat::from_fn(n, n, |i, j| {
+                scale * (0..n).map(|k| x[(i, k)] * x[(j, k)]).sum::<f64>()
+                    + if i == j { shift } else { 0.0 }
+            })
+        };
+        let mut certified = 0;
+        for trial in 0..40 {
+            let n = 2 + trial % 9;
+            let m = spd(&mut rng, n, 1.0, 0.1);
+            // every third trial: a damping with a negative eigenvalue (not certifiable)
+            let d = spd(&mut rng, n, 0.05, if trial % 3 == 0 { -0.2 } else { 1e-3 });
+            let k = spd(&mut rng, n, 100.0, 1.0);
+            let cert = energy_certified(m.as_ref(), d.as_ref(), k.as_ref());
+            let z = Mat::<f64>::zeros(n, 2 * n);
+            let a = state_matrix(&m, &d, &k, z.as_ref());
+            let ev = a.eigenvalues().unwrap();
+            let re = ev.iter().map(|z| z.re).fold(f64::NEG_INFINITY, f64::max);
+            let rho = ev.iter().map(|z| z.norm()).fold(0.0, f64::max);
+            if cert {
+                certified += 1;
+                assert!(
+                    re < -CERT_MARGIN * rho,
+                    "trial {trial}: certified, max Re λ {re}"
+                );
+            }
+            if trial % 3 == 0 {
+                assert!(!cert, "trial {trial}: an indefinite damping was certified");
+            }
+        }
+        assert!(certified >= 20, "{certified}");
+        // a non-symmetric stiffness (non-collocated position feedback) is never certified
+        let m = Mat::<f64>::identity(2, 2);
+        let d = Mat::<f64>::identity(2, 2);
+        let k = Mat::from_fn(2, 2, |i, j| [[2.0, 0.5], [0.0, 2.0]][i][j]);
+        assert!(!energy_certified(m.as_ref(), d.as_ref(), k.as_ref()));
+        // a collocated loop of the chain: certified samples, and the same flags as spectra
+        let (vec, kinds, w) = chain();
+        let groups: Vec<i64> = (0..9).collect();
+        let z = Mat::<f64>::zeros(3, 3);
+        let el = Elements::new(
+            vec.as_ref(),
+            &kinds,
+            &groups,
+            z.as_ref(),
+            z.as_ref(),
+            z.as_ref(),
+        )
+        .unwrap();
+        // u = −0.3 q₃ − 0.05 q₃′ at mass 3 (symmetric, collocated)
+        let bgh = Mat::from_fn(3, 6, |i, j| match (i, j) {
+            (2, 2) => -0.3,
+            (2, 5) => -0.05,
+            _ => 0.0,
+        });
+        let xi = Mat::from_fn(32, 9, |_, _| 2.0 * rng.uniform::<f64>() - 1.0);
+        let flags = element_flags(&el, &w, xi.as_ref(), &[0.1, 0.9], bgh.as_ref(), false).unwrap();
+        let mut decided = 0;
+        for (l, &e) in [0.1, 0.9].iter().enumerate() {
+            for s in 0..32 {
+                let wi: Vec<f64> = (0..9).map(|t| w[t] * (1.0 + e * xi[(s, t)])).collect();
+                let [mm, dd, kk] = el.matrices(&wi);
+                let dt = Mat::from_fn(3, 3, |r, c| dd[(r, c)] - bgh[(r, c + 3)]);
+                let kt = Mat::from_fn(3, 3, |r, c| kk[(r, c)] - bgh[(r, c)]);
+                decided += energy_certified(mm.as_ref(), dt.as_ref(), kt.as_ref()) as usize;
+                let a = state_matrix(&mm, &dd, &kk, bgh.as_ref());
+                let ev = a.eigenvalues().unwrap();
+                let re = ev.iter().map(|z| z.re).fold(f64::NEG_INFINITY, f64::max);
+                assert_eq!(flags[l][s], re >= 0.0, "level {e} sample {s}");
+            }
+        }
+        assert!(decided > 32, "{decided}");
+    }
+
+    #[test]
     fn bad_input_is_refused_by_name() {
         let (vec, kinds, w) = chain();
         let groups: Vec<i64> = (0..9).collect();
@@ -371,6 +573,7 @@ mod tests {
             z.as_ref(),
             &[0.0; 5],
             &[0.1],
+            None,
         )
         .unwrap_err();
         assert!(
@@ -396,6 +599,7 @@ mod tests {
             h.as_ref(),
             &xg,
             &[0.2, 0.3],
+            None,
         )
         .unwrap();
         assert_eq!(f, vec![vec![false, false], vec![true, false]]);
