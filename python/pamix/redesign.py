@@ -44,7 +44,7 @@ from .errors import (
     InputError,
     NoFeasibleChangeWarning,
 )
-from .models.base import DAMPING, KIND_CODES, MASS, STIFFNESS
+from .models.base import DAMPING, KIND_CODES, MASS, STIFFNESS, TermColumns, as_term_columns
 from .models.lumped import LumpedStructure
 from .models.matrix import MatrixModel
 from .result import CheckReport, Inputs, Plant, RedesignResult
@@ -65,24 +65,11 @@ __all__ = [
     "OPTIONS",
 ]
 
-#: The solver methods.
-METHODS = ("exact", "algorithm1", "algorithm2")
-#: The solver options (keywords of :func:`redesign` and :func:`redesign_terms`); their
-#: defaults are the core's (:func:`redesign_defaults`).
-OPTIONS = (
-    "rank_tol",
-    "max_iter",
-    "alpha",
-    "eps",
-    "printed",
-    "rho0",
-    "rho_max",
-    "check_stability",
-    "subspace",
-    "products",
-    "check_tol",
-    "accept_failed",
-)
+#: The solver methods (the core's list).
+METHODS: tuple[str, ...] = tuple(_core.REDESIGN_METHODS)
+#: The solver options (keywords of :func:`redesign` and :func:`redesign_terms`; the core's
+#: list); their defaults are the core's (:func:`redesign_defaults`).
+OPTIONS: tuple[str, ...] = tuple(_core.REDESIGN_OPTIONS)
 
 
 def redesign_defaults() -> dict[str, Any]:
@@ -172,15 +159,13 @@ def _sensors(H: object, nq: int) -> tuple[np.ndarray | None, bool]:
     return Hm, full and np.count_nonzero(Hm) == n
 
 
-def _terms_csc(A: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _terms_csc(A: np.ndarray | TermColumns) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(indptr, indices, data) of the columns of ``A`` in compressed sparse columns."""
-    cols, rows = np.nonzero(A.T)  # ordered by column, then row
-    ptr = np.zeros(A.shape[1] + 1, dtype=np.int64)
-    np.cumsum(np.bincount(cols, minlength=A.shape[1]), out=ptr[1:])
-    return ptr, rows.astype(np.int64), np.ascontiguousarray(A[rows, cols], dtype=np.float64)
+    tc = A if isinstance(A, TermColumns) else TermColumns.from_dense(A)
+    return tc.indptr, tc.indices, tc.data
 
 
-def _loop_key(*arrays: np.ndarray | None) -> str:
+def _loop_key(*arrays: np.ndarray | str | None) -> str:
     """Fingerprint of the arrays that define the ideal closed loop (shapes and bits)."""
     h = hashlib.blake2b(digest_size=16)
     for a in arrays:
@@ -194,6 +179,11 @@ def _loop_key(*arrays: np.ndarray | None) -> str:
         h.update(repr(c.shape).encode())
         h.update(c.tobytes())
     return h.hexdigest()
+
+
+def _law_arrays(law: dict[str, np.ndarray] | None) -> dict[str, Any]:
+    """The exact section law's arrays as keywords of the core (none for the linear law)."""
+    return dict(law) if law else {}
 
 
 def redesign_terms(
@@ -324,7 +314,7 @@ def redesign_terms(
     Bm_ = as_matrix("B", B, (nq, None))
     Hm, full_state = _sensors(H, nq)
     Gm = as_matrix("G", G, (Bm_.shape[1], 2 * nq if Hm is None else Hm.shape[0]))
-    A = as_matrix("terms", terms, (nq, None))
+    A = as_term_columns(terms, nq)
     nt = A.shape[1]
     kv = np.asarray(kinds)
     if kv.ndim != 1 or kv.shape[0] != nt:
@@ -384,13 +374,12 @@ def redesign_terms(
         x0=X0m,
         names=nm,
         method=method,
-        **(_law or {}),
+        **_law_arrays(_law),
         x_ideal=x_ideal,
         **options,
     )
-    raw["loop_key"] = key
     inputs = Inputs(Mm, Dm, Km, Bm_, Hm, Gm, A, kv, Tdense, sv, lo, hi, nm)
-    res = RedesignResult(raw, inputs, _structure)
+    res = RedesignResult(raw, inputs, _structure, loop_key=key)
     _warn_quality(res, _labels)
     if res.degenerate and res.converged and not allow_degenerate:
         err = DegenerateSolutionError(
@@ -420,7 +409,12 @@ def _explain_no_change(inp: Inputs, labels: list[str] | None) -> str:
         terms = T_rows[T_cols == j]
         bad: dict[int, set[str]] = {}
         for t in terms:
-            for i in np.flatnonzero(inp.terms[:, t]):
+            rows_t = (
+                inp.terms.column(t)[0]
+                if isinstance(inp.terms, TermColumns)
+                else np.flatnonzero(inp.terms[:, t])
+            )
+            for i in rows_t:
                 if not reached[i]:
                     bad.setdefault(int(i), set()).add(kind_name[int(inp.kinds[t])])
         if bad:
