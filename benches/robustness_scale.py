@@ -43,8 +43,8 @@ def parts(res: pamix.RedesignResult, samples: int, errors: tuple[float, ...]) ->
     xg = rng.uniform(-1.0, 1.0, (samples,) + p.G.shape)
     A, W = rb._state_matrices(p.M, p.D, p.K, p.B, p.G, p.H)
     n = p.M.shape[0]
-    MB = np.linalg.solve(p.M, p.B)
-    Bs = np.vstack([np.zeros_like(MB), MB])
+    Bs = rb.first_order(p.M, p.D, p.K, p.B)[1]
+    MB = Bs[n:]
     out = {}
     t = time.perf_counter()
     rb.stability_interval(A, W, "auto", B=Bs, C=p.G @ p.H)
@@ -53,7 +53,7 @@ def parts(res: pamix.RedesignResult, samples: int, errors: tuple[float, ...]) ->
     rb._unstable_counts(el, w, xi, errors, p.B, p.G @ p.H, "uniform")
     out["element MC s"] = time.perf_counter() - t
     t = time.perf_counter()
-    rb._gain_unstable(A, MB, p.G, p.H, xg, errors, (p.M, p.D, p.K, p.B))
+    rb._gain_unstable(A, MB, p.G, p.H, xg, errors)
     out["gain MC s"] = time.perf_counter() - t
     assert A.shape[0] == 2 * n
     return out

@@ -440,7 +440,7 @@ def test_energy_certificate_flags_match_numpy_spectra() -> None:
     A, W = _state_matrices(p.M, p.D, p.K, p.B, p.G, p.H)
     MB = np.linalg.solve(p.M, p.B)
     got = _unstable_counts(el, w0, xi, errs, p.B, p.G @ p.H, "uniform")
-    gg = _gain_unstable(A, MB, p.G, p.H, xg, errs, (p.M, p.D, p.K, p.B))
+    gg = _gain_unstable(A, MB, p.G, p.H, xg, errs)
     for e in errs:
         Ms, Ds, Ks = el.matrices(w0[None, :] * (1.0 + e * xi[:, el.groups]))
         low = np.linalg.solve(Ms, (p.B @ p.G @ p.H)[None] - np.concatenate([Ks, Ds], axis=2))

@@ -295,14 +295,5 @@ def element_flags(
 ) -> NDArray[np.bool_]:
     """Unstable flags (levels × samples) of element-error samples."""
 
-def gain_flags(
-    a_open: _F,
-    mb: _F,
-    g: _F,
-    h: _F,
-    xg: _F,
-    errors: _F,
-    structure: tuple[_F, _F, _F, _F] | None = None,
-) -> NDArray[np.bool_]:
-    """Unstable flags (levels × samples) of gain-error samples (xg: samples × m·p);
-    structure: optional (M, D, K, B) of the loop (enables the energy certificate)."""
+def gain_flags(a_open: _F, mb: _F, g: _F, h: _F, xg: _F, errors: _F) -> NDArray[np.bool_]:
+    """Unstable flags (levels × samples) of gain-error samples (xg: samples × m·p)."""

@@ -1344,12 +1344,10 @@ fn py_element_flags<'py>(
     Ok(analysis_flags(py, &f))
 }
 
-/// gain_flags(A_open, MB, G, H, xg, errors, structure=None) -> bool array (levels ×
-/// samples): which gain-error samples are unstable; xg is samples × (m·p), each row Ξ_s
-/// row-major; structure: optional (M, D, K, B) of the loop (enables the energy certificate).
+/// gain_flags(A_open, MB, G, H, xg, errors) -> bool array (levels × samples): which
+/// gain-error samples are unstable; xg is samples × (m·p), each row Ξ_s row-major.
 #[pyfunction]
-#[pyo3(name = "gain_flags", signature = (a_open, mb, g, h, xg, errors, structure = None))]
-#[allow(clippy::type_complexity, clippy::too_many_arguments)]
+#[pyo3(name = "gain_flags")]
 fn py_gain_flags<'py>(
     py: Python<'py>,
     a_open: PyReadonlyArray2<'py, f64>,
@@ -1358,35 +1356,12 @@ fn py_gain_flags<'py>(
     h: PyReadonlyArray2<'py, f64>,
     xg: PyReadonlyArray2<'py, f64>,
     errors: PyReadonlyArray1<'py, f64>,
-    structure: Option<(
-        PyReadonlyArray2<'py, f64>,
-        PyReadonlyArray2<'py, f64>,
-        PyReadonlyArray2<'py, f64>,
-        PyReadonlyArray2<'py, f64>,
-    )>,
 ) -> PyResult<Bound<'py, PyArray2<bool>>> {
     let a = to_mat("A_open", &a_open)?;
     let (mb, g, h) = (to_mat("MB", &mb)?, to_mat("G", &g)?, to_mat("H", &h)?);
     let xg = xg.as_array().iter().copied().collect::<Vec<f64>>();
     let errors = analysis_vec(&errors);
-    let mdkb = match &structure {
-        Some((m, d, k, b)) => Some((
-            to_mat("M", m)?,
-            to_mat("D", d)?,
-            to_mat("K", k)?,
-            to_mat("B", b)?,
-        )),
-        None => None,
-    };
     let f = interruptible(py, move || {
-        let so = mdkb
-            .as_ref()
-            .map(|(m, d, k, b)| crate::analysis::montecarlo::SecondOrder {
-                m: m.as_ref(),
-                d: d.as_ref(),
-                k: k.as_ref(),
-                b: b.as_ref(),
-            });
         crate::analysis::montecarlo::gain_flags(
             a.as_ref(),
             mb.as_ref(),
@@ -1394,7 +1369,6 @@ fn py_gain_flags<'py>(
             h.as_ref(),
             &xg,
             &errors,
-            so,
         )
     })?;
     Ok(analysis_flags(py, &f))

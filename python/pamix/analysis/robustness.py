@@ -665,11 +665,9 @@ def _gain_unstable(
     H: np.ndarray,
     xg: np.ndarray,
     errors: Sequence[float],
-    structure: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None,
 ) -> dict[float, np.ndarray]:
     """Per error level, which samples of A + [0; M⁻¹B] (G ∘ (1 + ε Ξ)) H are unstable (in
-    the core, in parallel). ``structure``: the (M, D, K, B) of A and MB, with which the core
-    decides symmetric definite samples by their energy, without a spectrum."""
+    the core, in parallel)."""
     S = xg.shape[0]
     flags = _core.gain_flags(
         A,
@@ -678,7 +676,6 @@ def _gain_unstable(
         np.asarray(H, dtype=float),
         np.ascontiguousarray(xg, dtype=float).reshape(S, -1),
         np.asarray(errors, dtype=float),
-        None if structure is None else tuple(np.asarray(x, dtype=float) for x in structure),
     )
     return {float(e): flags[k] for k, e in enumerate(errors)}
 
@@ -773,7 +770,7 @@ def robustness(
             interval = stability_interval(A, W, gain_method, B=Bs, C=p.G @ p.H)
             fl = _unstable_counts(el, w, xi, errs, p.B, p.G @ p.H, distribution)
             flags.append(fl)
-            fg = _gain_unstable(A, MB, p.G, p.H, xg, errs, (p.M, p.D, p.K, p.B))
+            fg = _gain_unstable(A, MB, p.G, p.H, xg, errs)
             gflags.append(fg)
             Bw_own = first_order(p.M, p.D, p.K)[1]
             hinf, wpk = hinf_norm(Acl, Bw_ideal)

@@ -71,10 +71,11 @@ impl Transfer {
         ev.iter().all(|z| z.is_finite()).then_some(ev)
     }
 
-    /// L(jω) itself (m × m); None when jωI − H is singular.
+    /// C (jωI − H)⁻¹ B itself (p × m); None when jωI − H is singular.
     fn matrix(&self, w: f64, work: &mut Vec<c64>) -> Option<Mat<c64>> {
         let n = self.h.nrows();
         let m = self.b.ncols();
+        let p = self.c.nrows();
         let zero = c64::new(0.0, 0.0);
         if work.len() != n * n {
             work.clear();
@@ -138,7 +139,7 @@ impl Transfer {
                 y[i * m + r] = a * inv;
             }
         }
-        Some(Mat::<c64>::from_fn(m, m, |r, s| {
+        Some(Mat::<c64>::from_fn(p, m, |r, s| {
             (0..n).fold(zero, |acc, k| acc + self.c[(r, k)] * y[k * m + s])
         }))
     }
@@ -172,6 +173,7 @@ impl Modal {
     ) -> Result<Self> {
         let n = ab.nrows();
         let m = bb.ncols();
+        let p = cb.nrows();
         let rs = crate::schur::real_schur(ab, par)?;
         let zero = c64::new(0.0, 0.0);
         let mut u = Mat::<c64>::from_fn(n, n, |i, j| c64::new(rs.t[(i, j)], 0.0));
@@ -234,10 +236,10 @@ impl Modal {
             }
         }
         // Ĉ = (C Z_c) X
-        let cz = Mat::<c64>::from_fn(m, n, |r, j| {
+        let cz = Mat::<c64>::from_fn(p, n, |r, j| {
             (0..n).fold(zero, |acc, i| acc + z[(i, j)] * cb[(r, i)])
         });
-        let c = Mat::<c64>::from_fn(m, n, |r, k| {
+        let c = Mat::<c64>::from_fn(p, n, |r, k| {
             (0..=k).fold(zero, |acc, i| acc + cz[(r, i)] * x[(i, k)])
         });
         // B̂ = X⁻¹ (Z_cᴴ B), back substitution
@@ -257,10 +259,10 @@ impl Modal {
     }
 
     fn matrix(&self, w: f64) -> Option<Mat<c64>> {
-        let n = self.lam.len();
         let m = self.b.ncols();
+        let p = self.c.nrows();
         let jw = c64::new(0.0, w);
-        let mut d = Vec::with_capacity(n);
+        let mut d = Vec::with_capacity(self.lam.len());
         for &l in &self.lam {
             let den = jw - l;
             if den == c64::new(0.0, 0.0) {
@@ -268,16 +270,16 @@ impl Modal {
             }
             d.push(den.inv());
         }
-        let mut out = Mat::<c64>::zeros(m, m);
+        let mut out = Mat::<c64>::zeros(p, m);
         for (k, &dk) in d.iter().enumerate() {
             for s in 0..m {
                 let bs = self.b[(k, s)] * dk;
-                for r in 0..m {
+                for r in 0..p {
                     out[(r, s)] += self.c[(r, k)] * bs;
                 }
             }
         }
-        let finite = (0..m).all(|s| (0..m).all(|r| out[(r, s)].is_finite()));
+        let finite = (0..m).all(|s| (0..p).all(|r| out[(r, s)].is_finite()));
         finite.then_some(out)
     }
 
@@ -301,26 +303,116 @@ impl Modal {
     }
 }
 
-/// The transfer L(jω) as evaluated on the grid: modal where it is accurate, else the
+/// C (jωI − A)⁻¹ B (p × m) of a real A, balanced and reduced once, with the grid of
+/// frequencies that resolves A's poles ([`grid`]). On the grid it is evaluated modally where
+/// the modal form reproduced the Hessenberg solve at the check frequencies, else by the
 /// Hessenberg solve (within `bands`, the frequency bands of the poles where the modal form
-/// failed its check, or everywhere without `modal`).
-struct Curves<'a> {
-    exact: &'a Transfer,
+/// failed its check, or everywhere without a modal form).
+pub(crate) struct Response {
+    exact: Transfer,
     modal: Option<Modal>,
     bands: Vec<(f64, f64)>,
+    /// The eigenvalues (Re, Im) of A.
+    pub(crate) poles: Vec<(f64, f64)>,
+    /// The grid: 0, the geometric background and the points around each pole.
+    pub(crate) omegas: Vec<f64>,
 }
 
-impl Curves<'_> {
-    fn eig(&self, w: f64, work: &mut Vec<c64>) -> Option<Vec<c64>> {
+impl Response {
+    /// `scale`: the smallest modulus of C (jωI − A)⁻¹ B that matters to the caller (the
+    /// floor of the modal check's tolerance); `allow_modal = false`: Hessenberg solves only.
+    /// Inputs are not checked here (the callers check them).
+    pub(crate) fn new(
+        a: MatRef<'_, f64>,
+        b: MatRef<'_, f64>,
+        c: MatRef<'_, f64>,
+        scale: f64,
+        par: Par,
+        allow_modal: bool,
+    ) -> Result<Self> {
+        let n = a.nrows();
+        let (m, p) = (b.ncols(), c.nrows());
+        // balance and reduce once: D⁻¹ A D = Q H Qᵀ, B̂ = Qᵀ D⁻¹ B, Ĉ = C D Q
+        let d = crate::lyapunov::balance(a);
+        let ab = Mat::from_fn(n, n, |i, j| a[(i, j)] * d[j] / d[i]);
+        let bb = Mat::from_fn(n, m, |i, j| b[(i, j)] / d[i]);
+        let cb = Mat::from_fn(p, n, |i, j| c[(i, j)] * d[j]);
+        let (h, q) = crate::schur::hessenberg(ab.as_ref(), par);
+        let t = Transfer {
+            h,
+            b: q.transpose() * &bb,
+            c: &cb * &q,
+        };
+        let modal = Modal::new(ab.as_ref(), bb.as_ref(), cb.as_ref(), par)?;
+        let poles: Vec<(f64, f64)> = modal.lam.iter().map(|z| (z.re, z.im)).collect();
+        let omegas = grid(&poles);
+        // Check frequencies: every 16th grid point (all must pass, else no modal grid), and
+        // each lightly damped pole's frequency ± half its width (a failure bans the modal
+        // form from the pole's band μ ± 9|σ|: an ill-conditioned eigenvector there).
+        let mut probes: Vec<(f64, Option<(f64, f64)>)> =
+            omegas.iter().step_by(16).map(|&w| (w, None)).collect();
+        for &(re, im) in &poles {
+            if im > 0.0 {
+                let width = re.abs().max(1e-9 * im);
+                let band = Some((im - 9.0 * width, im + 9.0 * width));
+                probes.extend([
+                    (im - 0.5 * width, band),
+                    (im, band),
+                    (im + 0.5 * width, band),
+                ]);
+            }
+        }
+        probes.retain(|p| p.0.is_finite() && p.0 >= 0.0);
+        let ws: Vec<f64> = probes.iter().map(|p| p.0).collect();
+        let probe_ok: Vec<bool> = if allow_modal {
+            par_map(ws.len().div_ceil(64), |k| {
+                Ok(modal.agrees(&t, &ws[k * 64..((k + 1) * 64).min(ws.len())], scale))
+            })?
+            .into_iter()
+            .flatten()
+            .collect()
+        } else {
+            vec![false; ws.len()]
+        };
+        let mut bands: Vec<(f64, f64)> = Vec::new();
+        let mut global_ok = allow_modal;
+        for (p, &ok) in probes.iter().zip(&probe_ok) {
+            match (ok, p.1) {
+                (true, _) => {}
+                (false, Some(b)) => bands.push(b),
+                (false, None) => global_ok = false,
+            }
+        }
+        bands.dedup();
+        Ok(Self {
+            exact: t,
+            modal: global_ok.then_some(modal),
+            bands,
+            poles,
+            omegas,
+        })
+    }
+
+    /// Whether the grid is evaluated modally (outside the banned bands).
+    pub(crate) fn is_modal(&self) -> bool {
+        self.modal.is_some()
+    }
+
+    /// C (jωI − A)⁻¹ B: modal where it passed its check, else the Hessenberg solve; None
+    /// where jωI − A is singular. `work`: scratch of the Hessenberg solve.
+    pub(crate) fn at(&self, w: f64, work: &mut Vec<c64>) -> Option<Mat<c64>> {
         let banned = self.bands.iter().any(|&(lo, hi)| w >= lo && w <= hi);
         match &self.modal {
-            Some(md) if !banned => {
-                let l = md.matrix(w)?;
-                let ev = small_eigenvalues(&l)?;
-                ev.iter().all(|z| z.is_finite()).then_some(ev)
-            }
-            _ => self.exact.eig(w, work),
+            Some(md) if !banned => md.matrix(w),
+            _ => self.exact.matrix(w, work),
         }
+    }
+
+    /// The eigenvalues of [`Response::at`] (square transfers).
+    fn eig(&self, w: f64, work: &mut Vec<c64>) -> Option<Vec<c64>> {
+        let l = self.at(w, work)?;
+        let ev = small_eigenvalues(&l)?;
+        ev.iter().all(|z| z.is_finite()).then_some(ev)
     }
 }
 
@@ -418,7 +510,7 @@ fn grid(poles: &[(f64, f64)]) -> Vec<f64> {
 /// most [`STEP_MAX`] of its size from one point to the next (curves below `floor` in modulus
 /// are not followed), by bisection of the interval, at most [`DEPTH_MAX`] times.
 fn subdivide(
-    t: &Curves<'_>,
+    t: &Response,
     a: &(f64, Vec<c64>),
     b: &(f64, Vec<c64>),
     floor: f64,
@@ -540,70 +632,10 @@ fn interval(
             "W: the nominal loop A_open + W is not asymptotically stable",
         ));
     }
-    // balance and reduce once: D⁻¹ A D = Q H Qᵀ, B̂ = Qᵀ D⁻¹ B, Ĉ = C D Q
-    let d = crate::lyapunov::balance(a);
-    let ab = Mat::from_fn(n, n, |i, j| a[(i, j)] * d[j] / d[i]);
-    let bb = Mat::from_fn(n, m, |i, j| b[(i, j)] / d[i]);
-    let cb = Mat::from_fn(m, n, |i, j| c[(i, j)] * d[j]);
-    let (h, q) = crate::schur::hessenberg(ab.as_ref(), par);
-    let t = Transfer {
-        h,
-        b: q.transpose() * &bb,
-        c: &cb * &q,
-    };
-    let modal = Modal::new(ab.as_ref(), bb.as_ref(), cb.as_ref(), par)?;
-    let poles: Vec<(f64, f64)> = modal.lam.iter().map(|z| (z.re, z.im)).collect();
-    let omegas = grid(&poles);
-    // Check frequencies: every 16th grid point (all must pass, else no modal grid), and
-    // each lightly damped pole's frequency ± half its width (a failure bans the modal form
-    // from the pole's band μ ± 9|σ|: an ill-conditioned eigenvector there).
-    let mut probes: Vec<(f64, Option<(f64, f64)>)> =
-        omegas.iter().step_by(16).map(|&w| (w, None)).collect();
-    for &(re, im) in &poles {
-        if im > 0.0 {
-            let width = re.abs().max(1e-9 * im);
-            let band = Some((im - 9.0 * width, im + 9.0 * width));
-            probes.extend([
-                (im - 0.5 * width, band),
-                (im, band),
-                (im + 0.5 * width, band),
-            ]);
-        }
-    }
-    probes.retain(|p| p.0.is_finite() && p.0 >= 0.0);
-    let ws: Vec<f64> = probes.iter().map(|p| p.0).collect();
-    let probe_ok: Vec<bool> = if allow_modal {
-        par_map(ws.len().div_ceil(64), |k| {
-            Ok(modal.agrees(
-                &t,
-                &ws[k * 64..((k + 1) * 64).min(ws.len())],
-                1.0 / kappa_max,
-            ))
-        })?
-        .into_iter()
-        .flatten()
-        .collect()
-    } else {
-        vec![false; ws.len()]
-    };
-    let mut bands: Vec<(f64, f64)> = Vec::new();
-    let mut global_ok = allow_modal;
-    for (p, &ok) in probes.iter().zip(&probe_ok) {
-        match (ok, p.1) {
-            (true, _) => {}
-            (false, Some(b)) => bands.push(b),
-            (false, None) => global_ok = false,
-        }
-    }
-    bands.dedup();
-    let curves = Curves {
-        exact: &t,
-        modal: global_ok.then_some(modal),
-        bands,
-    };
-    let used_modal = curves.modal.is_some();
-    let t_ref = &t;
-    let t = &curves;
+    let resp = Response::new(a, b, c, 1.0 / kappa_max, par, allow_modal)?;
+    let used_modal = resp.is_modal();
+    let omegas = &resp.omegas;
+    let t = &resp;
     let chunk = 64;
     let chunks = omegas.len().div_ceil(chunk);
     let evs: Vec<Option<Vec<c64>>> = par_map(chunks, |k| {
@@ -681,7 +713,7 @@ fn interval(
     }
     let refined = par_map(brackets.len(), |i| {
         let (wa, ra, wb, rb) = brackets[i];
-        Ok(refine(t_ref, wa, ra, wb, rb))
+        Ok(refine(&resp.exact, wa, ra, wb, rb))
     })?;
     for re in refined.into_iter().flatten() {
         push(re);

@@ -22,12 +22,28 @@
 //! the certificate does not decide gets its spectrum, so the flags are those of the
 //! spectrum: the margin 10⁻⁶ρ is far above the 10⁻¹²ρ of the stability test and above the
 //! rounding of the computed eigenvalues.
+//!
+//! **Gain errors by the argument principle.** A gain-error sample is the nominal closed loop
+//! A_cl = A_open + U G H (U = [0; M⁻¹B], n × m) plus the rank-m term U ΔG H, ΔG = ε G ∘ Ξ_s,
+//! and det(sI − A_cl − U ΔG H) = det(sI − A_cl) · f(s), f(s) = det(I_m − ΔG T(s)),
+//! T(s) = H (sI − A_cl)⁻¹ U (p × m). With A_cl stable, the sample's eigenvalues in the right
+//! half-plane are the zeros of f there, and their number is −Δ/π, Δ the change of arg f(jω)
+//! over ω ∈ [0, ∞) (f is real-symmetric and tends to 1). T is evaluated once per loop on the
+//! grid that resolves A_cl's poles ([`super::gain::Response`]: one balancing, Hessenberg
+//! reduction and, where it checks out, the modal form), so a sample costs one m × m
+//! determinant per grid point instead of a 2n × 2n spectrum. Each step between neighbouring
+//! frequencies is halved until arg f moves by at most π/4 and |f| by at most a factor 2.
+//! A sample is left to its spectrum when that needs more than 30 halvings (an eigenvalue
+//! within rounding of the axis), when |f| falls below 10⁻⁸ on the way, or when −Δ/π is not
+//! within 1/4 of an integer; every sample gets its spectrum when A_cl is not stable by
+//! 10⁻⁸ρ (its uncontrollable modes are eigenvalues of every sample).
 
+use super::gain::Response;
 use super::{finite, par_map, stability_margin};
 use crate::check;
 use crate::error::{Error, Result};
 use faer::linalg::solvers::Solve;
-use faer::{Mat, MatRef, Par, Side};
+use faer::{Mat, MatRef, Par, Side, c64};
 
 /// The energy certificate proves max Re λ < −CERT_MARGIN · ρ (module docs).
 pub const CERT_MARGIN: f64 = 1e-6;
@@ -295,20 +311,159 @@ pub fn element_flags(
     Ok(flags.chunks(s.max(1)).map(|c| c.to_vec()).collect())
 }
 
-/// The second-order description (M, D, K, B) of the loop of [`gain_flags`] (each n × n, B
-/// n × m): with it a sample can be decided by the energy certificate (module docs).
-#[derive(Clone, Copy)]
-pub struct SecondOrder<'a> {
-    pub m: MatRef<'a, f64>,
-    pub d: MatRef<'a, f64>,
-    pub k: MatRef<'a, f64>,
-    pub b: MatRef<'a, f64>,
+/// Largest phase step of det(I − ΔG T(jω)) between neighbouring frequencies that the
+/// winding count accepts (else the step is halved).
+const PHASE_STEP: f64 = std::f64::consts::FRAC_PI_4;
+/// Most halvings of one grid interval for one sample.
+const WINDING_DEPTH: usize = 30;
+/// |det(I − ΔG T(jω))| below this (it tends to 1 as ω → ∞): an eigenvalue near the axis,
+/// the sample is left to its spectrum.
+const DET_FLOOR: f64 = 1e-8;
+/// The nominal closed loop must have max Re λ < −NOMINAL_MARGIN · ρ for the winding count
+/// (its uncontrollable modes are eigenvalues of every sample).
+const NOMINAL_MARGIN: f64 = 1e-8;
+
+/// The gain-error samples by the argument principle (module docs): T(jω) = H (jωI −
+/// A_cl)⁻¹ [0; M⁻¹B] (p × m) of the nominal closed loop on the grid that resolves its poles,
+/// shared by every sample and level.
+struct Winding {
+    resp: Response,
+    /// T at `resp.omegas`.
+    grid: Vec<Mat<c64>>,
+}
+
+impl Winding {
+    /// None when the nominal closed loop is not stable with the margin, or T cannot be
+    /// evaluated on the grid (every sample then gets its spectrum).
+    fn new(
+        a_cl: MatRef<'_, f64>,
+        u: MatRef<'_, f64>,
+        h: MatRef<'_, f64>,
+        scale: f64,
+        par: Par,
+    ) -> Result<Option<Self>> {
+        let resp = Response::new(a_cl, u, h, scale, par, true)?;
+        let re = resp
+            .poles
+            .iter()
+            .map(|z| z.0)
+            .fold(f64::NEG_INFINITY, f64::max);
+        let rho = resp
+            .poles
+            .iter()
+            .map(|z| z.0.hypot(z.1))
+            .fold(0.0, f64::max);
+        if re.is_nan() || re >= -NOMINAL_MARGIN * rho {
+            return Ok(None);
+        }
+        let ws = &resp.omegas;
+        let chunk = 64;
+        let parts = par_map(ws.len().div_ceil(chunk), |k| {
+            let mut work = Vec::new();
+            Ok(ws[k * chunk..((k + 1) * chunk).min(ws.len())]
+                .iter()
+                .map(|&w| resp.at(w, &mut work))
+                .collect::<Option<Vec<_>>>())
+        })?;
+        let grid: Option<Vec<Mat<c64>>> =
+            parts
+                .into_iter()
+                .try_fold(Vec::with_capacity(ws.len()), |mut acc, part| {
+                    acc.extend(part?);
+                    Some(acc)
+                });
+        Ok(grid.map(|grid| Self { resp, grid }))
+    }
+
+    /// Whether A_cl + [0; M⁻¹B] ΔG H has an eigenvalue in the closed right half-plane,
+    /// from the winding of det(I − ΔG T(jω)) over ω ≥ 0; None when undecided.
+    fn unstable(&self, dg: &Mat<f64>, work: &mut Vec<c64>) -> Option<bool> {
+        let ws = &self.resp.omegas;
+        let mut prev = (ws[0], det_gap(dg, &self.grid[0])?);
+        let mut phase = 0.0;
+        for (&w, t) in ws.iter().zip(&self.grid).skip(1) {
+            let next = (w, det_gap(dg, t)?);
+            phase += self.step(prev, next, dg, 0, work)?;
+            prev = next;
+        }
+        // beyond the grid's last point (100 times the largest pole) f → 1
+        let last = prev.1;
+        if (last - c64::new(1.0, 0.0)).norm() > 0.5 {
+            return None;
+        }
+        phase -= last.arg();
+        // Z − P = −(winding over the whole axis) = −2 phase / 2π, P = 0
+        let z = -phase / std::f64::consts::PI;
+        let zr = z.round();
+        ((z - zr).abs() <= 0.25).then_some(zr >= 0.5)
+    }
+
+    /// The phase change of f from `a` to `b`, halving the step until it is small.
+    fn step(
+        &self,
+        a: (f64, c64),
+        b: (f64, c64),
+        dg: &Mat<f64>,
+        depth: usize,
+        work: &mut Vec<c64>,
+    ) -> Option<f64> {
+        let r = b.1 / a.1;
+        if r.arg().abs() <= PHASE_STEP && (0.5..=2.0).contains(&r.norm()) {
+            return Some(r.arg());
+        }
+        let wm = 0.5 * (a.0 + b.0);
+        if depth == WINDING_DEPTH || !(wm > a.0 && wm < b.0) {
+            return None;
+        }
+        let mid = (wm, det_gap(dg, &self.resp.at(wm, work)?)?);
+        Some(self.step(a, mid, dg, depth + 1, work)? + self.step(mid, b, dg, depth + 1, work)?)
+    }
+}
+
+/// det(I − ΔG T) (m × m, by Gaussian elimination with partial pivoting); None when its
+/// modulus is below [`DET_FLOOR`] or not finite.
+fn det_gap(dg: &Mat<f64>, t: &Mat<c64>) -> Option<c64> {
+    let (m, p) = (dg.nrows(), dg.ncols());
+    let mut x = vec![c64::new(0.0, 0.0); m * m];
+    for r in 0..m {
+        for s in 0..m {
+            let mut acc = c64::new(if r == s { 1.0 } else { 0.0 }, 0.0);
+            for k in 0..p {
+                acc -= t[(k, s)] * dg[(r, k)];
+            }
+            x[r * m + s] = acc;
+        }
+    }
+    let mut det = c64::new(1.0, 0.0);
+    for k in 0..m {
+        let piv = (k..m).max_by(|&i, &j| x[i * m + k].norm().total_cmp(&x[j * m + k].norm()))?;
+        if piv != k {
+            for j in 0..m {
+                x.swap(k * m + j, piv * m + j);
+            }
+            det = -det;
+        }
+        let d = x[k * m + k];
+        if d == c64::new(0.0, 0.0) {
+            return None;
+        }
+        det *= d;
+        for i in k + 1..m {
+            let l = x[i * m + k] / d;
+            for j in k + 1..m {
+                let v = x[k * m + j];
+                x[i * m + j] -= l * v;
+            }
+        }
+    }
+    (det.is_finite() && det.norm() >= DET_FLOOR).then_some(det)
 }
 
 /// Unstable flags `[level][sample]` of the gain-error samples A_open + [0; M⁻¹B (G ∘ (1 + ε
 /// Ξ_s)) H]: `a_open` (2n × 2n), `mb` = M⁻¹B (n × m), `g` (m × p), `h` (p × 2n); `xg` holds
-/// the draws Ξ_s row-major, sample after sample (samples · m · p entries). `structure`: the
-/// M, D, K, B that A_open and M⁻¹B come from (optional; enables the energy certificate).
+/// the draws Ξ_s row-major, sample after sample (samples · m · p entries). Samples are
+/// decided by the winding count of the nominal loop's transfer where it applies (module
+/// docs), else by their spectrum.
 pub fn gain_flags(
     a_open: MatRef<'_, f64>,
     mb: MatRef<'_, f64>,
@@ -316,7 +471,6 @@ pub fn gain_flags(
     h: MatRef<'_, f64>,
     xg: &[f64],
     errors: &[f64],
-    structure: Option<SecondOrder<'_>>,
 ) -> Result<Vec<Vec<bool>>> {
     let n2 = check::square("A_open", a_open)?;
     check::finite("A_open", a_open)?;
@@ -343,27 +497,36 @@ pub fn gain_flags(
             xg.len()
         )));
     }
-    if let Some(so) = &structure {
-        for (name, x) in [("M", so.m), ("D", so.d), ("K", so.k)] {
-            check::shape(name, x, Some(n), Some(n))?;
-            check::finite(name, x)?;
-        }
-        check::shape("B", so.b, Some(n), Some(m))?;
-        check::finite("B", so.b)?;
-    }
     let s = xg.len() / per;
+    let winding = if s == 0 {
+        None
+    } else {
+        let low = mb * g * h;
+        let a_cl = Mat::from_fn(n2, n2, |r, c| {
+            a_open[(r, c)] + if r >= n { low[(r - n, c)] } else { 0.0 }
+        });
+        let u = Mat::from_fn(n2, m, |r, c| if r >= n { mb[(r - n, c)] } else { 0.0 });
+        // T below this size cannot move det(I − ΔG T) from 1 visibly
+        let emax = errors.iter().fold(0.0f64, |a, &e| a.max(e.abs()));
+        let scale = 1e-3 / (emax * check::fro(g)).max(f64::MIN_POSITIVE);
+        Winding::new(
+            a_cl.as_ref(),
+            u.as_ref(),
+            h,
+            scale,
+            crate::lyapunov::default_parallelism(),
+        )?
+    };
     let flags = par_map(errors.len() * s, |job| {
         let (e, i) = (errors[job / s], job % s);
         let x = &xg[i * per..(i + 1) * per];
-        let gs = Mat::from_fn(m, p, |r, c| g[(r, c)] * (1.0 + e * x[r * p + c]));
-        if let Some(so) = &structure {
-            let bgh = so.b * &gs * h;
-            let dt = Mat::from_fn(n, n, |r, c| so.d[(r, c)] - bgh[(r, c + n)]);
-            let kt = Mat::from_fn(n, n, |r, c| so.k[(r, c)] - bgh[(r, c)]);
-            if energy_certified(so.m, dt.as_ref(), kt.as_ref()) {
-                return Ok(false);
+        if let Some(wd) = &winding {
+            let dg = Mat::from_fn(m, p, |r, c| g[(r, c)] * e * x[r * p + c]);
+            if let Some(unstable) = wd.unstable(&dg, &mut Vec::new()) {
+                return Ok(unstable);
             }
         }
+        let gs = Mat::from_fn(m, p, |r, c| g[(r, c)] * (1.0 + e * x[r * p + c]));
         let low = mb * &gs * h;
         let a = Mat::from_fn(n2, n2, |r, c| {
             a_open[(r, c)] + if r >= n { low[(r - n, c)] } else { 0.0 }
@@ -573,7 +736,6 @@ mod tests {
             z.as_ref(),
             &[0.0; 5],
             &[0.1],
-            None,
         )
         .unwrap_err();
         assert!(
@@ -599,9 +761,105 @@ mod tests {
             h.as_ref(),
             &xg,
             &[0.2, 0.3],
-            None,
         )
         .unwrap();
         assert_eq!(f, vec![vec![false, false], vec![true, false]]);
+    }
+
+    /// A lightly damped chain of `q` masses (ω ~ `scale`) in first-order form, two actuators
+    /// at the first masses, sensors (position, velocity) at the last two: (A_open, M⁻¹B, H).
+    fn noncollocated(q: usize, scale: f64) -> (Mat<f64>, Mat<f64>, Mat<f64>) {
+        let n = 2 * q;
+        let k = scale * scale;
+        let mut a = Mat::<f64>::zeros(n, n);
+        let mass = |i: usize| 1.0 + 0.3 * (i % 3) as f64;
+        for i in 0..q {
+            a[(i, q + i)] = 1.0;
+            for (j, s) in [(i, 2.0), (i.wrapping_sub(1), -1.0), (i + 1, -1.0)] {
+                if j < q {
+                    a[(q + i, j)] -= s * k / mass(i);
+                    a[(q + i, q + j)] -= s * 0.004 * scale / mass(i);
+                }
+            }
+        }
+        let mb = Mat::from_fn(q, 2, |i, j| if i == j { 1.0 / mass(i) } else { 0.0 });
+        let h = Mat::from_fn(4, n, |r, c| {
+            let node = q - 1 - r % 2;
+            if (r < 2 && c == node) || (r >= 2 && c == q + node) {
+                1.0
+            } else {
+                0.0
+            }
+        });
+        (a, mb, h)
+    }
+
+    #[test]
+    fn winding_count_gives_the_spectrum_flags() {
+        let mut rng = TestRng::seed_from_u64(3);
+        for (q, scale) in [(15, 1.0), (24, 3e3)] {
+            let (a, mb, h) = noncollocated(q, scale);
+            let n = q;
+            let mut g = Mat::from_fn(2, 4, |r, c| match (r, c) {
+                (0, 0) | (1, 1) => -0.08 * scale * scale,
+                (0, 2) | (1, 3) => -0.05 * scale,
+                _ => 0.0,
+            });
+            let closed = |g: &Mat<f64>| {
+                let low = &mb * g * &h;
+                Mat::from_fn(2 * n, 2 * n, |r, c| {
+                    a[(r, c)] + if r >= n { low[(r - n, c)] } else { 0.0 }
+                })
+            };
+            while stability_margin(closed(&g).as_ref(), Par::Seq).unwrap() >= 0.0 {
+                g *= 0.5;
+            }
+            let u = Mat::from_fn(2 * n, 2, |r, c| if r >= n { mb[(r - n, c)] } else { 0.0 });
+            let wd = Winding::new(closed(&g).as_ref(), u.as_ref(), h.as_ref(), 1e-3, Par::Seq)
+                .unwrap()
+                .expect("a stable nominal loop");
+            let (mut decided, mut unstable, mut stable) = (0, 0, 0);
+            let samples = 60;
+            for e in [0.05, 0.5, 0.9, 3.0] {
+                for _ in 0..samples {
+                    let x = Mat::from_fn(2, 4, |_, _| 2.0 * rng.uniform::<f64>() - 1.0);
+                    let dg = Mat::from_fn(2, 4, |r, c| g[(r, c)] * e * x[(r, c)]);
+                    let gs = &g + &dg;
+                    let want = stability_margin(closed(&gs).as_ref(), Par::Seq).unwrap() >= 0.0;
+                    if let Some(got) = wd.unstable(&dg, &mut Vec::new()) {
+                        decided += 1;
+                        assert_eq!(got, want, "q {q} scale {scale} ε {e}: {x:?}");
+                        if got {
+                            unstable += 1;
+                        } else {
+                            stable += 1;
+                        }
+                    }
+                }
+            }
+            assert!(decided >= 4 * samples * 9 / 10, "{decided}");
+            assert!(unstable >= 20 && stable >= 20, "{unstable} {stable}");
+            // gain_flags itself: the same flags as the spectra
+            let xg: Vec<f64> = (0..8 * 20)
+                .map(|_| 2.0 * rng.uniform::<f64>() - 1.0)
+                .collect();
+            let f = gain_flags(
+                a.as_ref(),
+                mb.as_ref(),
+                g.as_ref(),
+                h.as_ref(),
+                &xg,
+                &[0.5, 0.9],
+            )
+            .unwrap();
+            for (l, e) in [0.5, 0.9].into_iter().enumerate() {
+                for s in 0..20 {
+                    let gs =
+                        Mat::from_fn(2, 4, |r, c| g[(r, c)] * (1.0 + e * xg[s * 8 + r * 4 + c]));
+                    let want = stability_margin(closed(&gs).as_ref(), Par::Seq).unwrap() >= 0.0;
+                    assert_eq!(f[l][s], want, "level {e} sample {s}");
+                }
+            }
+        }
     }
 }
