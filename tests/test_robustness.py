@@ -351,10 +351,13 @@ def test_fe_monte_carlo_flags_match_numpy_batched_spectra() -> None:
         ref = lam.real.max(axis=-1) >= -1e-12 * np.abs(lam).max(axis=-1)
         assert np.array_equal(got[e], ref)
         Ag = np.repeat(A[None], xg.shape[0], axis=0)
-        Ag[:, n:, :] += MB[None] @ (p.G[None] * (1 + e * xg)) @ p.H[None]
+        Ag[:, n:, :] += MB[None] @ (G[None] * (1 + e * xg)) @ p.H[None]
         lam = np.linalg.eigvals(Ag)
         ref = lam.real.max(axis=-1) >= -1e-12 * np.abs(lam).max(axis=-1)
         assert np.array_equal(gg[e], ref)
+        unstable += int(ref.sum())
+    if loop == "noncollocated":
+        assert 0 < unstable < len(errs) * xg.shape[0], unstable
     assert got[0.6].any() or gg[0.6].any()  # something is unstable: the test can fail
 
 
@@ -419,17 +422,19 @@ def _space_truss_pd(cells: int, loop: str) -> dict:
     return dict(model=m, B=B, H=H, G=G, D=D, variables="area", lower=0.5 * x0, upper=2 * x0)
 
 
-def test_energy_certificate_flags_match_numpy_spectra() -> None:
-    """A collocated PD loop, whose samples the core decides by the energy certificate
-    (symmetric definite second-order loops), gives the flags of numpy's eigenvalues of the
-    same matrices, for element and gain errors."""
+@pytest.mark.parametrize("loop", ["collocated", "noncollocated"])
+def test_sample_flags_match_numpy_spectra(loop: str) -> None:
+    """PD loops on a space truss — collocated (element samples decided by the energy
+    certificate) and non-collocated (gain samples decided by the winding count of the
+    nominal loop's transfer) — give the flags of numpy's eigenvalues of the same matrices,
+    for element and gain errors, with unstable samples among them."""
     import warnings
 
     from pamix.robustness import _gain_unstable, _unstable_counts
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", pamix.NoFeasibleChangeWarning)
-        res = pamix.redesign(**_space_truss_pd(2, "collocated"))
+        res = pamix.redesign(**_space_truss_pd(2, loop))
     el, w0, _ = _describe(res, "term")
     p = res.plant("original")
     rng = np.random.default_rng(5)
@@ -438,9 +443,15 @@ def test_energy_certificate_flags_match_numpy_spectra() -> None:
     n = p.M.shape[0]
     errs = (0.05, 0.9)
     A, W = _state_matrices(p.M, p.D, p.K, p.B, p.G, p.H)
+    G = p.G
+    hi = stability_interval(A, W)[1]
+    if np.isfinite(hi):
+        # near the upper end of the gain interval, so that gain errors destabilise
+        G = 0.97 * hi * p.G
     MB = np.linalg.solve(p.M, p.B)
     got = _unstable_counts(el, w0, xi, errs, p.B, p.G @ p.H, "uniform")
-    gg = _gain_unstable(A, MB, p.G, p.H, xg, errs)
+    gg = _gain_unstable(A, MB, G, p.H, xg, errs)
+    unstable = 0
     for e in errs:
         Ms, Ds, Ks = el.matrices(w0[None, :] * (1.0 + e * xi[:, el.groups]))
         low = np.linalg.solve(Ms, (p.B @ p.G @ p.H)[None] - np.concatenate([Ks, Ds], axis=2))
@@ -451,10 +462,13 @@ def test_energy_certificate_flags_match_numpy_spectra() -> None:
         ref = lam.real.max(axis=-1) >= -1e-12 * np.abs(lam).max(axis=-1)
         assert np.array_equal(got[e], ref)
         Ag = np.repeat(A[None], xg.shape[0], axis=0)
-        Ag[:, n:, :] += MB[None] @ (p.G[None] * (1 + e * xg)) @ p.H[None]
+        Ag[:, n:, :] += MB[None] @ (G[None] * (1 + e * xg)) @ p.H[None]
         lam = np.linalg.eigvals(Ag)
         ref = lam.real.max(axis=-1) >= -1e-12 * np.abs(lam).max(axis=-1)
         assert np.array_equal(gg[e], ref)
+        unstable += int(ref.sum())
+    if loop == "noncollocated":
+        assert 0 < unstable < len(errs) * xg.shape[0], unstable
 
 
 _THREADS_SCRIPT = """
