@@ -86,7 +86,9 @@ def main() -> int:
         row["load"] = round(os.getloadavg()[0], 1)
         rows.append(row)
         print(
-            "  ".join(f"{k} {v:.2f}" if isinstance(v, float) else f"{k} {v}" for k, v in row.items()),
+            "  ".join(
+                f"{k} {v:.2f}" if isinstance(v, float) else f"{k} {v}" for k, v in row.items()
+            ),
             flush=True,
         )
         if args.table:
