@@ -431,6 +431,35 @@ fn redesign_defaults(py: Python<'_>) -> PyResult<Bound<'_, pyo3::types::PyDict>>
     Ok(d)
 }
 
+/// A dynamic controller's (Ac, Bc, Cc) from Python (Dc is the gain `g`).
+type ControllerArrays<'py> = (
+    PyReadonlyArray2<'py, f64>,
+    PyReadonlyArray2<'py, f64>,
+    PyReadonlyArray2<'py, f64>,
+);
+
+/// The owned (Ac, Bc, Cc) of a dynamic controller.
+type ControllerMats = (Mat<f64>, Mat<f64>, Mat<f64>);
+
+fn controller_mats(c: Option<&ControllerArrays<'_>>) -> PyResult<Option<ControllerMats>> {
+    c.map(|(a, b, cc)| {
+        Ok((
+            to_mat("controller A (Ac)", a)?,
+            to_mat("controller B (Bc)", b)?,
+            to_mat("controller C (Cc)", cc)?,
+        ))
+    })
+    .transpose()
+}
+
+fn controller_ref(c: &ControllerMats) -> crate::structure::Controller<'_> {
+    crate::structure::Controller {
+        a: c.0.as_ref(),
+        b: c.1.as_ref(),
+        c: c.2.as_ref(),
+    }
+}
+
 /// How a redesign ended (the core's `Status`); `value` is its name. `pamix.Status` is the
 /// Python enum of the same names.
 #[pyclass(name = "Status", module = "pamix._core", eq, eq_int, frozen)]
@@ -482,6 +511,7 @@ struct PyRedesignOutput {
     out: crate::redesign::Outcome,
     law_iterations: usize,
     ga: Py<PyArray2<f64>>,
+    cc: Option<Py<PyArray2<f64>>>,
     x: Py<PyArray2<f64>>,
     basis: Py<PyArray2<f64>>,
     p: Option<Py<PyArray2<f64>>>,
@@ -498,6 +528,7 @@ impl PyRedesignOutput {
             a
         };
         let ga = take(&mut out.ga);
+        let cc = out.cc.take().map(|mut m| take(&mut m));
         let x = take(&mut out.x);
         let basis = take(&mut out.basis);
         let p = out.p.take().map(|mut m| take(&mut m));
@@ -506,6 +537,7 @@ impl PyRedesignOutput {
             out,
             law_iterations,
             ga,
+            cc,
             x,
             basis,
             p,
@@ -530,6 +562,9 @@ impl PyRedesignOutput {
             "U",
             "U_qp",
             "Ga",
+            "Cc",
+            "ctrl_scale",
+            "lyapunov",
             "iterations",
             "converged",
             "message",
@@ -597,6 +632,21 @@ impl PyRedesignOutput {
     #[getter(Ga)]
     fn ga<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
         self.ga.bind(py).clone()
+    }
+    /// The redesigned controller's output matrix Cc' (None for a static gain).
+    #[getter(Cc)]
+    fn cc<'py>(&self, py: Python<'py>) -> Option<Bound<'py, PyArray2<f64>>> {
+        self.cc.as_ref().map(|a| a.bind(py).clone())
+    }
+    /// The frame's scales of the controller states (empty for a static gain).
+    #[getter]
+    fn ctrl_scale<'py>(&self, py: Python<'py>) -> Bound<'py, numpy::PyArray1<f64>> {
+        vec_to_numpy(py, &self.out.scales.ctrl)
+    }
+    /// How the ideal loop's X was found ("general", "observer form" or "reused").
+    #[getter]
+    fn lyapunov(&self) -> &'static str {
+        self.out.lyapunov
     }
     #[getter]
     fn iterations(&self) -> usize {
@@ -744,7 +794,8 @@ impl PyRedesignOutput {
     s, lower, upper, r=None, x0=None, names=None, method="exact", rank_tol=None, max_iter=None,
     alpha=None, eps=None, printed=None, rho0=None, rho_max=None, check_stability=None,
     subspace=None, products=None, check_tol=None, accept_failed=None,
-    law_member=None, law_power=None, law_w0=None, law_x0=None, law_vars=None, law_max_iter=30, x_ideal=None))]
+    law_member=None, law_power=None, law_w0=None, law_x0=None, law_vars=None, law_max_iter=30, x_ideal=None,
+    controller=None))]
 #[allow(clippy::too_many_arguments)]
 fn redesign_terms<'py>(
     py: Python<'py>,
@@ -790,6 +841,7 @@ fn redesign_terms<'py>(
     law_vars: Option<numpy::PyReadonlyArray1<'py, i64>>,
     law_max_iter: usize,
     x_ideal: Option<PyReadonlyArray2<'py, f64>>,
+    controller: Option<ControllerArrays<'py>>,
 ) -> PyResult<PyRedesignOutput> {
     use crate::assembly::Linking;
     use crate::redesign::{Method, Options, Problem, Products, Strategy};
@@ -908,6 +960,7 @@ fn redesign_terms<'py>(
         }
     };
     let known_x = x_ideal.map(|x| to_mat("reuse X", &x)).transpose()?;
+    let ctrl = controller_mats(controller.as_ref())?;
     let (out, law_iterations) = interruptible(py, move || {
         let known = known_x.as_ref().map(|x| x.as_ref());
         let p = Problem {
@@ -926,6 +979,7 @@ fn redesign_terms<'py>(
             r: rr.as_ref().map(|x| x.as_ref()),
             x0: xx0.as_ref().map(|x| x.as_ref()),
             names,
+            controller: ctrl.as_ref().map(controller_ref),
         };
         match &law {
             Some(l) => crate::redesign::law::redesign_exact_law(&p, l, &opts, law_max_iter, known),
