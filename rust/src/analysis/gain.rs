@@ -5,9 +5,11 @@
 //! A(κ) has the eigenvalue jω iff det(I − κ L(jω)) = 0, i.e. iff 1/κ is a real eigenvalue
 //! of L(jω) (ω = 0: a real eigenvalue of A(κ) through the origin). After one balancing and
 //! Hessenberg reduction A_open = Q H Qᵀ, each frequency costs one complex Hessenberg solve,
-//! O(n² m). The eigenvalue curves of L(jω), ω ≥ 0, are followed on a grid that resolves
-//! every open-loop pole p = σ + jμ (points at μ + c·|σ|, c up to ±8, where the curves turn
-//! fastest) on a geometric background grid, each interval halved until every curve moves by
+//! O(n² m); on the grid the modal form (O(n m²) per frequency, [`Response`]) replaces it
+//! wherever it reproduces the Hessenberg solve at check frequencies. The eigenvalue curves
+//! of L(jω), ω ≥ 0, are followed on a grid that resolves every open-loop pole p = σ + jμ
+//! (points at μ + c·|σ|, c up to ±8, where the curves turn fastest) on a geometric
+//! background grid, each interval halved until every curve moves by
 //! at most a fifth of its modulus from one point to the next (so that the eigenvalues of
 //! neighbouring points are matched to the right curves); where the imaginary part of a curve changes sign
 //! the crossing frequency is found to rounding level (Illinois regula falsi on Im r(ω)) and
