@@ -780,6 +780,10 @@ def robustness(
             gflags.append(fg)
             Bw_own = first_order(p.M, p.D, p.K)[1]
             hinf, wpk = hinf_norm(Acl, Bw_ideal)
+            h2 = h2_norm(Acl, Bw_ideal)
+            # the same channel (always before; after when the masses are unchanged): the
+            # same numbers, not computed twice
+            same_channel = np.array_equal(Bw_own, Bw_ideal)
             figures.append(
                 LoopRobustness(
                     label=label,
@@ -787,11 +791,11 @@ def robustness(
                     gain_interval=interval,
                     unstable_count={e: int(fl[e].sum()) for e in errs},
                     samples=int(samples),
-                    h2=h2_norm(Acl, Bw_ideal),
+                    h2=h2,
                     hinf=hinf,
                     hinf_frequency=wpk,
-                    h2_own_mass=h2_norm(Acl, Bw_own),
-                    hinf_own_mass=hinf_norm(Acl, Bw_own)[0],
+                    h2_own_mass=h2 if same_channel else h2_norm(Acl, Bw_own),
+                    hinf_own_mass=hinf if same_channel else hinf_norm(Acl, Bw_own)[0],
                     abscissa=float(_core.eigenvalues(Acl).real.max()),
                     open_loop_abscissa=float(_core.eigenvalues(A).real.max()),
                     gain_unstable_count={e: int(fg[e].sum()) for e in errs},
