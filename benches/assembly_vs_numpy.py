@@ -2,7 +2,7 @@
 
     P = (ÂᵀRÂ) ∘ (Λ Y Λᵀ),   q_t = (ÂᵀRG · ΛY)_tt,   U0 = trace(R G Y Gᵀ)
 
-(paper Lemma 3, Eqs. 42–43; DESIGN.md §1) for n_t = 3,000 parameters and n_x = 2,000
+(paper Lemma 3, Eqs. 42–43) for n_t = 3,000 parameters and n_x = 2,000
 states (H = I, so n_z = 2,000), n_u = 6 actuators. numpy does it the obvious way: two GEMMs
 (Λ Y, then (ΛY) Λᵀ) and a Hadamard product. Inputs are random but structurally valid; Y is
 a random SPD matrix (no Lyapunov solve at this size). Both run in this process, on the same

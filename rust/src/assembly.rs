@@ -1,4 +1,4 @@
-//! Hadamard assembly of the redesign QP (paper Lemma 3, Eqs. 42–43, 49–50; DESIGN.md §1).
+//! Hadamard assembly of the redesign QP (paper Lemma 3, Eqs. 42–43, 49–50).
 //!
 //!   U(w) = U0 + 2 qᵀ w + wᵀ P w,   P = (ÂᵀRÂ) ∘ (Λ Y Λᵀ),   q_t = (ÂᵀRG Y Λᵀ)_tt,
 //!   ‖E w‖² = wᵀ (EᵀE) w,  EᵀE = (A⊥ᵀA⊥) ∘ (Lr Lrᵀ) + (A_BᵀA_B) ∘ (Lr⊥ Lr⊥ᵀ),
