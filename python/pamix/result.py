@@ -585,7 +585,12 @@ class RedesignResult:
         lines = [
             f"redesign ({self.method}): {self.status}, {self.iterations} iterations — {self.message}",
             f"  U0 = {self.U0:.6g}   U = {self.U:.6g}   reduction = {100 * self.reduction:.2f} %",
-            f"  ideal loop: X by the {self.lyapunov} solve"
+            "  ideal loop: X "
+            + {
+                "general": "by the balanced Bartels–Stewart solve",
+                "observer form": "by the observer form (two Schur forms of order n_x)",
+                "reused": "reused (checked against the equation)",
+            }.get(self.lyapunov, f"by the {self.lyapunov} solve")
             + (
                 ""
                 if self.lyap_digits is None
