@@ -147,8 +147,9 @@ pub struct Outcome {
 /// acceleration map (¾ n_x²), the Lyapunov solve at its peak (the balanced loop, its Schur
 /// form and vectors, X0, X and one n_x × n_x workspace: 6 n_x²), the outcome's X; the rows
 /// of L are an operator over the sparse terms (the Gram of the acceleration rows, ¼ n_x²)
-/// and the handover of X to the caller (one more n_x²): 8 n_x² in all, which the measured
-/// peaks of the FE space truss (7.6–8.2 n_x² from 2,000 to 10,000 states) stay within.
+/// and the handover of X to the caller (one more n_x²): 8 n_x², estimated as 9 n_x² so that
+/// it covers the measured peaks with the allocator's slack (7.6–8.2 n_x² on the FE space
+/// truss from 2,000 to 10,000 states).
 /// The dense subspace or the explicit products add the dense scaled terms and rows
 /// (n_q n_t + 2 n_t n_x) and ≈ 4 n_t² + 3 n_v².
 pub fn working_memory(p: &Problem<'_>, o: &Options) -> f64 {
@@ -168,7 +169,7 @@ pub fn working_memory(p: &Problem<'_>, o: &Options) -> f64 {
         Strategy::Structured => false,
         Strategy::Auto => !big || subspace::coordinate_selection(p.b).is_none(),
     };
-    let mut doubles = 8.0 * nx * nx + p.terms.bytes() / 8.0;
+    let mut doubles = 9.0 * nx * nx + p.terms.bytes() / 8.0;
     if explicit || dense {
         doubles += nq * nt + 2.0 * nt * nx + 4.0 * nt * nt + 3.0 * nv * nv;
     }
