@@ -327,26 +327,7 @@ fn observer_form(
             None => 0.0,
         }
     };
-    let q = Mat::<f64>::from_fn(nxi, nxi, |i, j| {
-        // (T X0 T)_{ij}: row i of T picks x_i (i < n) or x_i − xc_i
-        let rows: &[(usize, f64)] = if i < n {
-            &[(i, 1.0)][..]
-        } else {
-            &[(i - n, 1.0), (i, -1.0)][..]
-        };
-        let cols: &[(usize, f64)] = if j < n {
-            &[(j, 1.0)][..]
-        } else {
-            &[(j - n, 1.0), (j, -1.0)][..]
-        };
-        let mut v = 0.0;
-        for &(r, wr) in rows {
-            for &(c, wc) in cols {
-                v += wr * wc * x0(r, c);
-            }
-        }
-        v
-    });
+    let q = split_congruence(nxi, n, x0);
     let (xp, max_re) = match crate::sylvester::lyap_block_triangular(
         a11.as_ref(),
         a12.as_ref(),
@@ -386,24 +367,29 @@ fn observer_form(
         return Ok(None);
     }
     // back to ξ: X̃ = T X' T
-    let xt = Mat::<f64>::from_fn(nxi, nxi, |i, j| {
-        let rows: &[(usize, f64)] = if i < n {
-            &[(i, 1.0)][..]
+    let xt = split_congruence(nxi, n, |r, c| xp[(r, c)]);
+    Ok(Some((xt, t)))
+}
+
+/// T M T for the split T = [I 0; I −I] of (x, x_c) into (x, x − x_c) (T = T⁻¹; n = n_x):
+/// row i of T picks x_i (i < n) or x_{i−n} − x_i, so each entry sums at most four of M's.
+fn split_congruence(nxi: usize, n: usize, m: impl Fn(usize, usize) -> f64) -> Mat<f64> {
+    let pick = |i: usize| -> ([(usize, f64); 2], usize) {
+        if i < n {
+            ([(i, 1.0), (0, 0.0)], 1)
         } else {
-            &[(i - n, 1.0), (i, -1.0)][..]
-        };
-        let cols: &[(usize, f64)] = if j < n {
-            &[(j, 1.0)][..]
-        } else {
-            &[(j - n, 1.0), (j, -1.0)][..]
-        };
+            ([(i - n, 1.0), (i, -1.0)], 2)
+        }
+    };
+    Mat::<f64>::from_fn(nxi, nxi, |i, j| {
+        let (rows, nr) = pick(i);
+        let (cols, nc) = pick(j);
         let mut v = 0.0;
-        for &(r, wr) in rows {
-            for &(c, wc) in cols {
-                v += wr * wc * xp[(r, c)];
+        for &(r, wr) in &rows[..nr] {
+            for &(c, wc) in &cols[..nc] {
+                v += wr * wc * m(r, c);
             }
         }
         v
-    });
-    Ok(Some((xt, t)))
+    })
 }
