@@ -24,7 +24,7 @@ Gain margin
     :math:`W = B_sGH`), and stability is checked between consecutive candidates; above
     that size, by the loop transfer :math:`L(j\omega) = GH(j\omega I - A_{open})^{-1}B_s`
     (m × m, m actuators): κ is on the stability boundary iff 1/κ is a real eigenvalue of
-    :math:`L(j\omega)` (or of L(0)). One Hessenberg reduction of :math:`A_{open}`, then
+    :math:`L(j\omega)` (or of L(0)). One real Schur form of :math:`A_{open}`, then
     O(n²m) per frequency on a grid that resolves every open-loop pole; each sign change of
     the imaginary part of an eigenvalue curve is refined to rounding level and stability is
     checked between consecutive candidates, in the core (``rust/src/analysis/gain.rs``; an

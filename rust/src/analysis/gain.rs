@@ -4,9 +4,10 @@
 //!
 //! A(κ) has the eigenvalue jω iff det(I − κ L(jω)) = 0, i.e. iff 1/κ is a real eigenvalue
 //! of L(jω) (ω = 0: a real eigenvalue of A(κ) through the origin). After one balancing and
-//! Hessenberg reduction A_open = Q H Qᵀ, each frequency costs one complex Hessenberg solve,
-//! O(n² m); on the grid the modal form (O(n m²) per frequency, [`Response`]) replaces it
-//! wherever it reproduces the Hessenberg solve at check frequencies. The eigenvalue curves
+//! real Schur form A_open = Z T Zᵀ, each frequency costs one quasi-triangular solve with the
+//! complex shift jω, O(n² m), backward stable (the "Schur solve"); on the grid the modal form
+//! (O(n m²) per frequency, [`Response`]) replaces it wherever it reproduces the Schur solve at
+//! check frequencies. The eigenvalue curves
 //! of L(jω), ω ≥ 0, are followed on a grid that resolves every open-loop pole p = σ + jμ
 //! (points at μ + c·|σ|, c up to ±8, where the curves turn fastest) on a geometric
 //! background grid, each interval halved until every curve moves by
@@ -52,108 +53,161 @@ pub struct GainInterval {
     pub candidates: Vec<f64>,
     /// Stability checks (eigenvalue computations of A(κ)) made.
     pub checks: usize,
-    /// The grid was evaluated modally (else by the Hessenberg solve).
+    /// The grid was evaluated modally (else by the Schur solve).
     pub modal: bool,
 }
 
-/// L(jω) = C (jωI − H)⁻¹ B for upper Hessenberg H (the balanced, reduced A_open).
+/// L(jω) = C̃ (jωI − T)⁻¹ B̃ from the real Schur form Â = Z T Zᵀ of the balanced A_open
+/// (B̃ = Zᵀ B̂, C̃ = Ĉ Z): a quasi-triangular solve, backward stable, O(n² m) per frequency
+/// with T read once, column by column.
 struct Transfer {
-    h: Mat<f64>,
+    t: Mat<f64>,
+    /// The diagonal blocks of T, `(start, size)`.
+    blocks: Vec<(usize, usize)>,
     b: Mat<f64>,
     c: Mat<f64>,
 }
 
 impl Transfer {
-    /// The eigenvalues of L(jω); None when jωI − H is singular (ω at an undamped pole).
-    /// `work`: n·n complex scratch (row-major jωI − H; entries below the subdiagonal are
-    /// never read, so only the Hessenberg part is written).
-    fn eig(&self, w: f64, work: &mut Vec<c64>) -> Option<Vec<c64>> {
+    /// The eigenvalues of L(jω); None when jωI − T is singular (ω at an undamped pole).
+    /// `work`: scratch.
+    fn eig(&self, w: f64, work: &mut Vec<f64>) -> Option<Vec<c64>> {
         let l = self.matrix(w, work)?;
         let ev = small_eigenvalues(&l)?;
         ev.iter().all(|z| z.is_finite()).then_some(ev)
     }
 
-    /// C (jωI − H)⁻¹ B itself (p × m); None when jωI − H is singular.
-    fn matrix(&self, w: f64, work: &mut Vec<c64>) -> Option<Mat<c64>> {
-        let n = self.h.nrows();
+    /// C̃ (jωI − T)⁻¹ B̃ itself (p × m); None when jωI − T is singular.
+    fn matrix(&self, w: f64, work: &mut Vec<f64>) -> Option<Mat<c64>> {
+        self.matrices(&[w], work).pop().flatten()
+    }
+
+    /// [`Transfer::matrix`] at each frequency of `ws`, [`BATCH`] frequencies per pass over T
+    /// (its columns are read once for all of their m right-hand sides). `work`: scratch.
+    fn matrices(&self, ws: &[f64], work: &mut Vec<f64>) -> Vec<Option<Mat<c64>>> {
+        let mut out = Vec::with_capacity(ws.len());
+        for chunk in ws.chunks(BATCH) {
+            self.batch(chunk, work, &mut out);
+        }
+        out
+    }
+
+    fn batch(&self, ws: &[f64], work: &mut Vec<f64>, out: &mut Vec<Option<Mat<c64>>>) {
+        let n = self.t.nrows();
         let m = self.b.ncols();
         let p = self.c.nrows();
+        let nf = ws.len();
+        let cols = m * nf;
+        // y = (re, im) of the n × (m·nf) right-hand sides, column (f, s) at f·m + s, each
+        // part column major: re at [0, n·cols), im at [n·cols, 2n·cols)
+        work.clear();
+        work.resize(2 * n * cols, 0.0);
+        let (yre, yim) = work.split_at_mut(n * cols);
+        for f in 0..nf {
+            for s in 0..m {
+                yre[(f * m + s) * n..(f * m + s + 1) * n].copy_from_slice(self.b.col_as_slice(s));
+            }
+        }
+        let mut ok = vec![true; nf];
         let zero = c64::new(0.0, 0.0);
-        if work.len() != n * n {
-            work.clear();
-            work.resize(n * n, zero);
-        }
-        for j in 0..n {
-            let col = self.h.col(j);
-            for i in 0..(j + 2).min(n) {
-                work[i * n + j] = c64::new(-col[i], if i == j { w } else { 0.0 });
-            }
-        }
-        // y: n × m row-major
-        let mut y: Vec<c64> = (0..n * m)
-            .map(|k| c64::new(self.b[(k / m, k % m)], 0.0))
-            .collect();
-        // Gaussian elimination with partial pivoting (rows k, k + 1 only)
-        for k in 0..n.saturating_sub(1) {
-            let (p, s) = (work[k * n + k], work[(k + 1) * n + k]);
-            if s.norm_sqr() > p.norm_sqr() {
-                for j in k..n {
-                    work.swap(k * n + j, (k + 1) * n + j);
-                }
-                for r in 0..m {
-                    y.swap(k * m + r, (k + 1) * m + r);
-                }
-            }
-            let piv = work[k * n + k];
-            if piv == zero {
-                return None;
-            }
-            let l = work[(k + 1) * n + k] / piv;
-            if l != zero {
-                let (top, bot) = work.split_at_mut((k + 1) * n);
-                let (rk, rk1) = (&top[k * n + k + 1..k * n + n], &mut bot[k + 1..n]);
-                for (x, &v) in rk1.iter_mut().zip(rk) {
-                    *x -= l * v;
-                }
-                for r in 0..m {
-                    let v = y[k * m + r];
-                    y[(k + 1) * m + r] -= l * v;
-                }
-            }
-        }
-        // back substitution with the upper triangle, row by row
-        let mut acc = vec![zero; m];
-        for i in (0..n).rev() {
-            let d = work[i * n + i];
-            if d == zero || !d.is_finite() {
-                return None;
-            }
-            acc.copy_from_slice(&y[i * m..(i + 1) * m]);
-            let row = &work[i * n + i + 1..i * n + n];
-            for (off, &u) in row.iter().enumerate() {
-                let yj = &y[(i + 1 + off) * m..(i + 2 + off) * m];
-                for (a, &v) in acc.iter_mut().zip(yj) {
-                    *a -= u * v;
+        for &(k, size) in self.blocks.iter().rev() {
+            for (f, &w) in ws.iter().enumerate() {
+                let jw = c64::new(0.0, w);
+                if size == 1 {
+                    let d = jw - self.t[(k, k)];
+                    if d == zero {
+                        ok[f] = false;
+                        continue;
+                    }
+                    let inv = d.inv();
+                    for s in 0..m {
+                        let i = (f * m + s) * n + k;
+                        let v = c64::new(yre[i], yim[i]) * inv;
+                        (yre[i], yim[i]) = (v.re, v.im);
+                    }
+                } else {
+                    // (jωI − T_bb) [y0; y1] = [r0; r1], Gaussian elimination, row pivoting
+                    let mut a00 = jw - self.t[(k, k)];
+                    let mut a01 = c64::new(-self.t[(k, k + 1)], 0.0);
+                    let mut a10 = c64::new(-self.t[(k + 1, k)], 0.0);
+                    let mut a11 = jw - self.t[(k + 1, k + 1)];
+                    let swap = a10.norm_sqr() > a00.norm_sqr();
+                    if swap {
+                        std::mem::swap(&mut a00, &mut a10);
+                        std::mem::swap(&mut a01, &mut a11);
+                    }
+                    let l = if a00 == zero { zero } else { a10 / a00 };
+                    let u11 = a11 - l * a01;
+                    if a00 == zero || u11 == zero {
+                        ok[f] = false;
+                        continue;
+                    }
+                    for s in 0..m {
+                        let i = (f * m + s) * n + k;
+                        let (mut r0, mut r1) =
+                            (c64::new(yre[i], yim[i]), c64::new(yre[i + 1], yim[i + 1]));
+                        if swap {
+                            std::mem::swap(&mut r0, &mut r1);
+                        }
+                        let y1 = (r1 - l * r0) / u11;
+                        let y0 = (r0 - a01 * y1) / a00;
+                        (yre[i], yim[i]) = (y0.re, y0.im);
+                        (yre[i + 1], yim[i + 1]) = (y1.re, y1.im);
+                    }
                 }
             }
-            let inv = d.inv();
-            for (r, a) in acc.iter().enumerate() {
-                y[i * m + r] = a * inv;
+            // rows above the block: y[0..k] += T[0..k, b] y_b (real axpys)
+            if k > 0 {
+                for off in 0..size {
+                    let tc = &self.t.col_as_slice(k + off)[..k];
+                    for c in 0..cols {
+                        let base = c * n;
+                        let (vr, vi) = (yre[base + k + off], yim[base + k + off]);
+                        axpy(&mut yre[base..base + k], tc, vr);
+                        axpy(&mut yim[base..base + k], tc, vi);
+                    }
+                }
             }
         }
-        Some(Mat::<c64>::from_fn(p, m, |r, s| {
-            (0..n).fold(zero, |acc, k| acc + self.c[(r, k)] * y[k * m + s])
-        }))
+        for (f, &solved) in ok.iter().enumerate() {
+            let finite = solved
+                && (f * m * n..(f + 1) * m * n).all(|i| yre[i].is_finite() && yim[i].is_finite());
+            out.push(finite.then(|| {
+                Mat::<c64>::from_fn(p, m, |r, s| {
+                    let base = (f * m + s) * n;
+                    let cr = self.c.row(r);
+                    let (mut re, mut im) = (0.0, 0.0);
+                    for i in 0..n {
+                        re += cr[i] * yre[base + i];
+                        im += cr[i] * yim[base + i];
+                    }
+                    c64::new(re, im)
+                })
+            }));
+        }
+    }
+}
+
+/// Frequencies per pass over T in [`Transfer::matrices`].
+const BATCH: usize = 8;
+
+/// y ← y + a·x.
+#[inline]
+fn axpy(y: &mut [f64], x: &[f64], a: f64) {
+    if a != 0.0 {
+        for (yi, &xi) in y.iter_mut().zip(x) {
+            *yi += a * xi;
+        }
     }
 }
 
 /// L(jω) = Ĉ (jωI − Λ)⁻¹ B̂ from the eigen-decomposition of the balanced A_open: O(n m²)
-/// per frequency against O(n² m) for the Hessenberg solve. Built from the real Schur form,
+/// per frequency against O(n² m) for the Schur solve. Built from the real Schur form,
 /// its 2×2 blocks split by unitary rotations into a complex triangular U = Z_cᴴ A Z_c,
 /// and U's eigenvectors X (unit upper triangular, by back substitution):
 /// Ĉ = C Z_c X, B̂ = X⁻¹ Z_cᴴ B. Used for the grid only when it reproduces the
-/// Hessenberg solve at check frequencies ([`Modal::agrees`]); crossings are always refined
-/// with the Hessenberg solve.
+/// Schur solve at check frequencies ([`Modal::agrees`]); crossings are always refined
+/// with the Schur solve.
 struct Modal {
     lam: Vec<c64>,
     /// Ĉ (m × n)
@@ -162,21 +216,16 @@ struct Modal {
     b: Mat<c64>,
 }
 
-/// Relative difference between the modal and the Hessenberg L(jω) accepted at the check
+/// Relative difference between the modal and the Schur-solve L(jω) accepted at the check
 /// frequencies.
 const MODAL_TOL: f64 = 1e-9;
 
 impl Modal {
-    fn new(
-        ab: MatRef<'_, f64>,
-        bb: MatRef<'_, f64>,
-        cb: MatRef<'_, f64>,
-        par: Par,
-    ) -> Result<Self> {
-        let n = ab.nrows();
+    /// From the real Schur form `rs` of the balanced A (B̂ = `bb`, Ĉ = `cb`).
+    fn new(rs: &crate::schur::RealSchur, bb: MatRef<'_, f64>, cb: MatRef<'_, f64>) -> Result<Self> {
+        let n = rs.t.nrows();
         let m = bb.ncols();
         let p = cb.nrows();
-        let rs = crate::schur::real_schur(ab, par)?;
         let zero = c64::new(0.0, 0.0);
         let mut u = Mat::<c64>::from_fn(n, n, |i, j| c64::new(rs.t[(i, j)], 0.0));
         let mut z = Mat::<c64>::from_fn(n, n, |i, j| c64::new(rs.z[(i, j)], 0.0));
@@ -221,21 +270,28 @@ impl Modal {
             .flat_map(|j| (0..=j).map(move |i| (i, j)))
             .fold(0.0f64, |acc, (i, j)| acc.max(u[(i, j)].norm()));
         let smin = (f64::EPSILON * unorm).max(f64::MIN_POSITIVE);
-        // X: unit upper triangular eigenvectors, column k solves (U − λ_k I) x = 0
-        let mut x = Mat::<c64>::zeros(n, n);
-        for k in 0..n {
-            x[(k, k)] = c64::new(1.0, 0.0);
-            for i in (0..k).rev() {
-                let mut acc = zero;
-                for j in i + 1..=k {
-                    acc += u[(i, j)] * x[(j, k)];
-                }
-                let mut den = u[(i, i)] - lam[k];
+        // X: unit upper triangular eigenvectors, column k solves (U − λ_k I) x = 0 with
+        // x_k = 1, by columns of U (contiguous), the columns k on the core's threads
+        let cols = par_map(n, |k| {
+            let mut r: Vec<c64> = u.col_as_slice(k)[..k].iter().map(|&v| -v).collect();
+            for j in (0..k).rev() {
+                let mut den = lam[j] - lam[k];
                 if den.norm() < smin {
                     den = c64::new(smin, 0.0);
                 }
-                x[(i, k)] = -acc / den;
+                let xj = r[j] / den;
+                r[j] = xj;
+                for (ri, &uij) in r[..j].iter_mut().zip(&u.col_as_slice(j)[..j]) {
+                    *ri -= uij * xj;
+                }
             }
+            Ok(r)
+        })?;
+        let mut x = Mat::<c64>::zeros(n, n);
+        for (k, col) in cols.into_iter().enumerate() {
+            let xc = x.col_as_slice_mut(k);
+            xc[..k].copy_from_slice(&col);
+            xc[k] = c64::new(1.0, 0.0);
         }
         // Ĉ = (C Z_c) X
         let cz = Mat::<c64>::from_fn(p, n, |r, j| {
@@ -244,17 +300,17 @@ impl Modal {
         let c = Mat::<c64>::from_fn(p, n, |r, k| {
             (0..=k).fold(zero, |acc, i| acc + cz[(r, i)] * x[(i, k)])
         });
-        // B̂ = X⁻¹ (Z_cᴴ B), back substitution
+        // B̂ = X⁻¹ (Z_cᴴ B), back substitution by columns of X
         let mut b = Mat::<c64>::from_fn(n, m, |i, r| {
             (0..n).fold(zero, |acc, l| acc + z[(l, i)].conj() * bb[(l, r)])
         });
         for r in 0..m {
-            for i in (0..n).rev() {
-                let mut acc = b[(i, r)];
-                for j in i + 1..n {
-                    acc -= x[(i, j)] * b[(j, r)];
+            let br = b.col_as_slice_mut(r);
+            for j in (1..n).rev() {
+                let bj = br[j];
+                for (bi, &xij) in br[..j].iter_mut().zip(&x.col_as_slice(j)[..j]) {
+                    *bi -= xij * bj;
                 }
-                b[(i, r)] = acc;
             }
         }
         Ok(Self { lam, c, b })
@@ -285,13 +341,14 @@ impl Modal {
         finite.then_some(out)
     }
 
-    /// Whether the modal L(jω) equals the Hessenberg one at each frequency in `ws` to
+    /// Whether the modal L(jω) equals the Schur solve's at each frequency in `ws` to
     /// [`MODAL_TOL`] · max(‖L‖_F, `scale`) (true where the latter does not exist). `scale`
     /// is the smallest eigenvalue modulus of L that can give a candidate (1/κ_max).
     fn agrees(&self, t: &Transfer, ws: &[f64], scale: f64) -> Vec<bool> {
         let mut work = Vec::new();
         ws.iter()
-            .map(|&w| match t.matrix(w, &mut work) {
+            .zip(t.matrices(ws, &mut work))
+            .map(|(&w, exact)| match exact {
                 None => true,
                 Some(exact) => match self.matrix(w) {
                     None => false,
@@ -307,8 +364,8 @@ impl Modal {
 
 /// C (jωI − A)⁻¹ B (p × m) of a real A, balanced and reduced once, with the grid of
 /// frequencies that resolves A's poles ([`grid`]). On the grid it is evaluated modally where
-/// the modal form reproduced the Hessenberg solve at the check frequencies, else by the
-/// Hessenberg solve (within `bands`, the frequency bands of the poles where the modal form
+/// the modal form reproduced the Schur solve at the check frequencies, else by the
+/// Schur solve (within `bands`, the frequency bands of the poles where the modal form
 /// failed its check, or everywhere without a modal form).
 pub(crate) struct Response {
     exact: Transfer,
@@ -322,7 +379,7 @@ pub(crate) struct Response {
 
 impl Response {
     /// `scale`: the smallest modulus of C (jωI − A)⁻¹ B that matters to the caller (the
-    /// floor of the modal check's tolerance); `allow_modal = false`: Hessenberg solves only.
+    /// floor of the modal check's tolerance); `allow_modal = false`: Schur solves only.
     /// Inputs are not checked here (the callers check them).
     pub(crate) fn new(
         a: MatRef<'_, f64>,
@@ -339,13 +396,15 @@ impl Response {
         let ab = Mat::from_fn(n, n, |i, j| a[(i, j)] * d[j] / d[i]);
         let bb = Mat::from_fn(n, m, |i, j| b[(i, j)] / d[i]);
         let cb = Mat::from_fn(p, n, |i, j| c[(i, j)] * d[j]);
-        let (h, q) = crate::schur::hessenberg(ab.as_ref(), par);
+        let rs = crate::schur::real_schur(ab.as_ref(), par)?;
         let t = Transfer {
-            h,
-            b: q.transpose() * &bb,
-            c: &cb * &q,
+            b: rs.z.transpose() * &bb,
+            c: &cb * &rs.z,
+            blocks: rs.blocks.clone(),
+            t: rs.t.clone(),
         };
-        let modal = Modal::new(ab.as_ref(), bb.as_ref(), cb.as_ref(), par)?;
+        let modal = Modal::new(&rs, bb.as_ref(), cb.as_ref())?;
+        drop(rs);
         let poles: Vec<(f64, f64)> = modal.lam.iter().map(|z| (z.re, z.im)).collect();
         let omegas = grid(&poles);
         // Check frequencies: every 16th grid point (all must pass, else no modal grid), and
@@ -400,18 +459,39 @@ impl Response {
         self.modal.is_some()
     }
 
-    /// C (jωI − A)⁻¹ B: modal where it passed its check, else the Hessenberg solve; None
-    /// where jωI − A is singular. `work`: scratch of the Hessenberg solve.
-    pub(crate) fn at(&self, w: f64, work: &mut Vec<c64>) -> Option<Mat<c64>> {
-        let banned = self.bands.iter().any(|&(lo, hi)| w >= lo && w <= hi);
+    /// C (jωI − A)⁻¹ B: modal where it passed its check, else the Schur solve; None where
+    /// jωI − A is singular. `work`: scratch of the Schur solve.
+    pub(crate) fn at(&self, w: f64, work: &mut Vec<f64>) -> Option<Mat<c64>> {
         match &self.modal {
-            Some(md) if !banned => md.matrix(w),
+            Some(md) if !self.banned(w) => md.matrix(w),
             _ => self.exact.matrix(w, work),
         }
     }
 
+    /// [`Response::at`] at each frequency of `ws` (the Schur solves batched).
+    pub(crate) fn at_many(&self, ws: &[f64], work: &mut Vec<f64>) -> Vec<Option<Mat<c64>>> {
+        let Some(md) = &self.modal else {
+            return self.exact.matrices(ws, work);
+        };
+        let hard: Vec<f64> = ws.iter().copied().filter(|&w| self.banned(w)).collect();
+        let mut exact = self.exact.matrices(&hard, work).into_iter();
+        ws.iter()
+            .map(|&w| {
+                if self.banned(w) {
+                    exact.next().flatten()
+                } else {
+                    md.matrix(w)
+                }
+            })
+            .collect()
+    }
+
+    fn banned(&self, w: f64) -> bool {
+        self.bands.iter().any(|&(lo, hi)| w >= lo && w <= hi)
+    }
+
     /// The eigenvalues of [`Response::at`] (square transfers).
-    fn eig(&self, w: f64, work: &mut Vec<c64>) -> Option<Vec<c64>> {
+    fn eig(&self, w: f64, work: &mut Vec<f64>) -> Option<Vec<c64>> {
         let l = self.at(w, work)?;
         let ev = small_eigenvalues(&l)?;
         ev.iter().all(|z| z.is_finite()).then_some(ev)
@@ -517,7 +597,7 @@ fn subdivide(
     b: &(f64, Vec<c64>),
     floor: f64,
     depth: usize,
-    work: &mut Vec<c64>,
+    work: &mut Vec<f64>,
     out: &mut Vec<(f64, Vec<c64>)>,
 ) {
     let rb = matched(&a.1, &b.1);
@@ -606,7 +686,7 @@ pub fn stability_interval(
     interval(a, b, c, kappa_max, par, true)
 }
 
-/// [`stability_interval`]; `allow_modal = false` evaluates the grid by the Hessenberg solve.
+/// [`stability_interval`]; `allow_modal = false` evaluates the grid by the Schur solve.
 fn interval(
     a: MatRef<'_, f64>,
     b: MatRef<'_, f64>,
@@ -642,9 +722,13 @@ fn interval(
     let chunks = omegas.len().div_ceil(chunk);
     let evs: Vec<Option<Vec<c64>>> = par_map(chunks, |k| {
         let mut work = Vec::new();
-        Ok(omegas[k * chunk..((k + 1) * chunk).min(omegas.len())]
-            .iter()
-            .map(|&w| t.eig(w, &mut work))
+        let ws = &omegas[k * chunk..((k + 1) * chunk).min(omegas.len())];
+        Ok(t.at_many(ws, &mut work)
+            .into_iter()
+            .map(|l| {
+                let ev = small_eigenvalues(&l?)?;
+                ev.iter().all(|z| z.is_finite()).then_some(ev)
+            })
             .collect::<Vec<_>>())
     })?
     .into_iter()
@@ -880,7 +964,7 @@ mod tests {
             let g =
                 stability_interval(a.as_ref(), b.as_ref(), c.as_ref(), 1e4, Par::rayon(2)).unwrap();
             let (lo, hi) = (by_bisection(&a, &w, false), by_bisection(&a, &w, true));
-            // the modal grid is used and gives the Hessenberg grid's interval
+            // the modal grid is used and gives the Schur-solve grid's interval
             let h = interval(a.as_ref(), b.as_ref(), c.as_ref(), 1e4, Par::Seq, false).unwrap();
             assert!(g.modal && !h.modal);
             for (x, y) in [(g.lo, h.lo), (g.hi, h.hi)] {
@@ -899,5 +983,55 @@ mod tests {
                 assert!(ok, "q={q} scale={scale}: {got} vs {want} ({g:?})");
             }
         }
+    }
+
+    /// The Schur solve and the modal form against a dense complex solve of (jωI − A) X = B,
+    /// on a lightly damped chain (2×2 blocks) in two time scales, one batch holding several
+    /// frequencies; ω at an undamped pole gives None.
+    #[test]
+    fn schur_solve_matches_a_dense_solve() {
+        use faer::linalg::solvers::Solve;
+        for scale in [1.0, 3e3] {
+            let (a, b, c) = chain(7, scale);
+            let n = a.nrows();
+            let resp =
+                Response::new(a.as_ref(), b.as_ref(), c.as_ref(), 1e-4, Par::Seq, true).unwrap();
+            let ws: Vec<f64> = [0.0, 0.05, 0.3, 0.9, 1.37, 2.2, 3.9, 7.0, 11.0, 40.0]
+                .iter()
+                .map(|w| w * scale)
+                .collect();
+            let mut work = Vec::new();
+            let batched = resp.exact.matrices(&ws, &mut work);
+            for (&w, l) in ws.iter().zip(&batched) {
+                let shifted = Mat::<c64>::from_fn(n, n, |i, j| {
+                    c64::new(-a[(i, j)], if i == j { w } else { 0.0 })
+                });
+                let bc = Mat::<c64>::from_fn(n, 2, |i, j| c64::new(b[(i, j)], 0.0));
+                let cc = Mat::<c64>::from_fn(2, n, |i, j| c64::new(c[(i, j)], 0.0));
+                let x = shifted.partial_piv_lu().solve(&bc);
+                let reference = &cc * &x;
+                let l = l.as_ref().expect("a damped chain has no pole on the axis");
+                // relative to ‖C‖‖X‖, the scale of a backward-stable solve's error
+                let size = cc.norm_l2() * x.norm_l2();
+                assert!(
+                    (l - &reference).norm_l2() <= 1e-12 * size,
+                    "Schur solve at ω = {w}"
+                );
+                let single = resp.exact.matrix(w, &mut work).unwrap();
+                assert!((&single - l).norm_l2() <= 1e-15 * size);
+                let modal = resp.at(w, &mut work).unwrap();
+                assert!((&modal - &reference).norm_l2() <= 1e-9 * size);
+            }
+        }
+        // undamped: the pole of one mass on a spring at ω = 2 (T has the block [0 1; −4 0])
+        let a = Mat::from_fn(2, 2, |i, j| [[0.0, 1.0], [-4.0, 0.0]][i][j]);
+        let b = Mat::from_fn(2, 1, |i, _| i as f64);
+        let c = Mat::from_fn(1, 2, |_, j| if j == 0 { 1.0 } else { 0.0 });
+        let resp =
+            Response::new(a.as_ref(), b.as_ref(), c.as_ref(), 1e-4, Par::Seq, false).unwrap();
+        let mut work = Vec::new();
+        let l = resp.exact.matrices(&[1.0, 2.0], &mut work);
+        assert!((l[0].as_ref().unwrap()[(0, 0)] - c64::new(1.0 / 3.0, 0.0)).norm() < 1e-14);
+        assert!(l[1].is_none(), "ω = 2 is a pole");
     }
 }

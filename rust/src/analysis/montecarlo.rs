@@ -29,8 +29,8 @@
 //! T(s) = H (sI − A_cl)⁻¹ U (p × m). With A_cl stable, the sample's eigenvalues in the right
 //! half-plane are the zeros of f there, and their number is −Δ/π, Δ the change of arg f(jω)
 //! over ω ∈ [0, ∞) (f is real-symmetric and tends to 1). T is evaluated once per loop on the
-//! grid that resolves A_cl's poles ([`super::gain::Response`]: one balancing, Hessenberg
-//! reduction and, where it checks out, the modal form), so a sample costs one m × m
+//! grid that resolves A_cl's poles ([`super::gain::Response`]: one balancing, real Schur
+//! form and, where it checks out, the modal form), so a sample costs one m × m
 //! determinant per grid point instead of a 2n × 2n spectrum. Each step between neighbouring
 //! frequencies is halved until arg f moves by at most π/4 and |f| by at most a factor 2.
 //! A sample is left to its spectrum when that needs more than 30 halvings (an eigenvalue
@@ -360,9 +360,9 @@ impl Winding {
         let chunk = 64;
         let parts = par_map(ws.len().div_ceil(chunk), |k| {
             let mut work = Vec::new();
-            Ok(ws[k * chunk..((k + 1) * chunk).min(ws.len())]
-                .iter()
-                .map(|&w| resp.at(w, &mut work))
+            Ok(resp
+                .at_many(&ws[k * chunk..((k + 1) * chunk).min(ws.len())], &mut work)
+                .into_iter()
                 .collect::<Option<Vec<_>>>())
         })?;
         let grid: Option<Vec<Mat<c64>>> =
@@ -377,7 +377,7 @@ impl Winding {
 
     /// Whether A_cl + [0; M⁻¹B] ΔG H has an eigenvalue in the closed right half-plane,
     /// from the winding of det(I − ΔG T(jω)) over ω ≥ 0; None when undecided.
-    fn unstable(&self, dg: &Mat<f64>, work: &mut Vec<c64>) -> Option<bool> {
+    fn unstable(&self, dg: &Mat<f64>, work: &mut Vec<f64>) -> Option<bool> {
         let ws = &self.resp.omegas;
         let mut prev = (ws[0], det_gap(dg, &self.grid[0])?);
         let mut phase = 0.0;
@@ -405,7 +405,7 @@ impl Winding {
         b: (f64, c64),
         dg: &Mat<f64>,
         depth: usize,
-        work: &mut Vec<c64>,
+        work: &mut Vec<f64>,
     ) -> Option<f64> {
         let r = b.1 / a.1;
         if r.arg().abs() <= PHASE_STEP && (0.5..=2.0).contains(&r.norm()) {
