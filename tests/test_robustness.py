@@ -96,6 +96,33 @@ def test_hinf_against_scipy_frequency_grid_on_a_random_loop() -> None:
     assert h2_norm(A, Bw) == pytest.approx(math.sqrt(np.trace(X)), rel=1e-9)
 
 
+def test_hinf_of_a_structure_by_the_half_size_form_matches_the_full_one() -> None:
+    """A structure's first-order form takes the half-size dynamic matrix; the same loop with
+    its halves swapped (an orthogonal similarity: the same gains) takes the full solve."""
+    from pamix.analysis.robustness import _second_order, _sigma_max
+    from pamix.models import first_order
+
+    rng = np.random.default_rng(5)
+    nq = 12
+    L = rng.standard_normal((nq, nq))
+    K = 1e9 * (L @ L.T + nq * np.eye(nq))  # SI-sized stiffness
+    M = np.diag(rng.uniform(1.0, 3.0, nq))
+    D = 2e-5 * K + 1e-1 * M
+    A, Bw = first_order(M, D, K)
+    blocks = _second_order(A, Bw)
+    assert blocks is not None
+    P = np.block([[np.zeros((nq, nq)), np.eye(nq)], [np.eye(nq), np.zeros((nq, nq))]])
+    Ap, Bp = P @ A @ P.T, P @ Bw
+    assert _second_order(Ap, Bp) is None
+    w0 = float(np.abs(np.linalg.eigvals(A).imag).max())
+    for w in (0.0, 0.3 * w0, w0):
+        assert _sigma_max(A, Bw, w, blocks) == pytest.approx(_sigma_max(Ap, Bp, w), rel=1e-9)
+    h, wh = hinf_norm(A, Bw)
+    hp, whp = hinf_norm(Ap, Bp)
+    assert h == pytest.approx(hp, rel=1e-8)
+    assert wh == pytest.approx(whp, rel=1e-4)
+
+
 @pytest.fixture(scope="module")
 def reports() -> dict:
     out = {}

@@ -74,7 +74,7 @@ from __future__ import annotations
 import contextlib
 import math
 import time
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -282,29 +282,99 @@ def h2_norm(A: np.ndarray, Bw: np.ndarray) -> float:
     return float(math.sqrt(max(float(np.trace(X)), 0.0)))
 
 
-def _sigma_max(A: np.ndarray, Bw: np.ndarray, w: float) -> float:
+def _second_order(
+    A: np.ndarray, Bw: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """(A₂₁, A₂₂, B₂) when A = [0, I; A₂₁, A₂₂] and B_w = [0; B₂] exactly (a structure's
+    first-order form, :func:`pamix.models.first_order`), else None."""
+    n = A.shape[0]
+    if n % 2 or n == 0:
+        return None
+    q = n // 2
+    if (
+        np.any(A[:q, :q])
+        or not np.array_equal(A[:q, q:], np.eye(q))
+        or np.any(Bw[:q])
+        or Bw.shape[1] > q
+    ):
+        return None
+    return A[q:, :q], A[q:, q:], Bw[q:]
+
+
+def _sigma_max(
+    A: np.ndarray,
+    Bw: np.ndarray,
+    w: float,
+    blocks: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
+) -> float:
+    """Largest singular value of (jωI − A)⁻¹ B_w. With the second-order ``blocks`` of
+    :func:`_second_order`, the half-size form √(1 + ω²) σ_max((−ω²I − jωA₂₂ − A₂₁)⁻¹ B₂)
+    (the state is (q, jω q): [I; jωI] has orthogonal columns of norm √(1 + ω²))."""
+    if blocks is not None:
+        A21, A22, B2 = blocks
+        P = -1j * w * A22 - A21
+        P[np.diag_indices_from(P)] -= w * w
+        Y = np.linalg.solve(P, B2)
+        return float(math.sqrt(1.0 + w * w) * np.linalg.svd(Y, compute_uv=False)[0])
     n = A.shape[0]
     Gm = np.linalg.solve(1j * w * np.eye(n) - A, Bw)
     return float(np.linalg.svd(Gm, compute_uv=False)[0])
 
 
-def hinf_norm(A: np.ndarray, Bw: np.ndarray, rtol: float = 1e-9) -> tuple[float, float]:
+def _peak_near(
+    f: Callable[[float], float], w0: float, width: float, rtol: float
+) -> tuple[float, float]:
+    """(ω, f(ω)) at the local maximum of ``f`` next to ``w0`` (a resonance of half-width
+    ``width``), by bounded Brent steps on [w0 − 4·width, w0 + 4·width] ∩ [0, ∞); ``w0``
+    itself when that is not better."""
+    from scipy.optimize import minimize_scalar
+
+    lo, hi = max(0.0, w0 - 4.0 * width), w0 + 4.0 * width
+    best = minimize_scalar(
+        lambda x: -f(x),
+        bounds=(lo, hi),
+        method="bounded",
+        options={"xatol": max(1e-3 * rtol * width, 4 * np.finfo(float).eps * hi)},
+    )
+    return float(best.x), float(-best.fun)
+
+
+def hinf_norm(
+    A: np.ndarray, Bw: np.ndarray, rtol: float = 1e-9, poles: np.ndarray | None = None
+) -> tuple[float, float]:
     r""":math:`H_\infty` norm of :math:`(sI - A)^{-1} B_w` (C = I, A stable) and the peak
     frequency (rad/s), by the Hamiltonian iteration of Bruinsma & Steinbuch (1990): γ is a
     singular value at frequency ω iff :math:`[A, B_wB_w^T/\gamma^2; -I, -A^T]` has the
-    eigenvalue jω. Relative accuracy ``rtol`` (in γ). The first lower bound is the largest
-    gain at ω = 0 and at the frequencies of the :data:`_HINF_START` least damped and the
-    :data:`_HINF_START` slowest poles (the iteration converges from any lower bound; a good one
-    saves Hamiltonian eigenvalue computations)."""
+    eigenvalue jω. Relative accuracy ``rtol`` (in γ).
+
+    The first lower bound is the largest gain at ω = 0 and at the frequencies of the
+    :data:`_HINF_START` least damped and the :data:`_HINF_START` slowest poles, refined to the
+    local peak next to the best of them (bounded Brent steps), so that the first Hamiltonian
+    eigenvalue computation usually certifies it (the iteration converges from any lower
+    bound). ``poles``: the eigenvalues of A when the caller has them. A structure's
+    first-order form (A = [0, I; A₂₁, A₂₂], B_w = [0; B₂]) evaluates the gains on the
+    half-size dynamic matrix (:func:`_sigma_max`)."""
     n = A.shape[0]
-    lam = _core.eigenvalues(A)
+    lam = _core.eigenvalues(A) if poles is None else np.asarray(poles)
+    blocks = _second_order(A, Bw)
+
+    def sig(w: float) -> float:
+        return _sigma_max(A, Bw, w, blocks)
+
     mag = np.abs(lam)
     zeta = -lam.real / np.maximum(mag, 1e-300)
     pick = np.concatenate([np.argsort(zeta)[:_HINF_START], np.argsort(mag)[:_HINF_START]])
     cand = np.unique(np.concatenate([[0.0], np.abs(lam.imag[pick]), mag[pick]]))
-    vals = [_sigma_max(A, Bw, w) for w in cand]
+    vals = [sig(w) for w in cand]
     j = int(np.argmax(vals))
     lb, wpk = vals[j], float(cand[j])
+    if wpk > 0.0 and lam.size:
+        # the pole nearest the best frequency gives the width of its resonance
+        k = int(np.argmin(np.abs(np.abs(lam.imag) - wpk)))
+        width = max(abs(float(lam.real[k])), 1e-9 * wpk)
+        w1, v1 = _peak_near(sig, wpk, width, rtol)
+        if v1 > lb:
+            lb, wpk = v1, w1
     BB = Bw @ Bw.T
     for _ in range(100):
         g = (1.0 + 2.0 * rtol) * lb
@@ -315,10 +385,14 @@ def hinf_norm(A: np.ndarray, Bw: np.ndarray, rtol: float = 1e-9) -> tuple[float,
         if im.size < 2:
             return g, wpk
         mids = 0.5 * (im[:-1] + im[1:])
-        vals = [_sigma_max(A, Bw, w) for w in mids]
+        vals = [sig(w) for w in mids]
         j = int(np.argmax(vals))
-        if vals[j] <= lb:
-            return g, wpk
+        if vals[j] < g:
+            # no gain reaches g between the axis eigenvalues: they are the rounding of a
+            # tangency at the peak, not crossings (a crossing pair brackets gains above g)
+            if vals[j] > lb:
+                lb, wpk = vals[j], float(mids[j])
+            return (1.0 + 2.0 * rtol) * lb, wpk
         lb, wpk = vals[j], float(mids[j])
     return (1.0 + 2.0 * rtol) * lb, wpk
 
@@ -763,44 +837,46 @@ def robustness(
     figures = []
     flags = []
     gflags = []
-    with _one_blas_thread():
-        for label, p, w, U in (
-            ("before", p0, w_before, res.U0),
-            ("after", p1, w_after, res.U),
-        ):
-            A, W = _state_matrices(p.M, p.D, p.K, p.B, p.G, p.H)
-            loops.append((A, W))
-            Acl = A + W
-            Bs = first_order(p.M, p.D, p.K, p.B)[1]
-            MB = Bs[p.M.shape[0] :]
+    for label, p, w, U in (
+        ("before", p0, w_before, res.U0),
+        ("after", p1, w_after, res.U),
+    ):
+        A, W = _state_matrices(p.M, p.D, p.K, p.B, p.G, p.H)
+        loops.append((A, W))
+        Acl = A + W
+        Bs = first_order(p.M, p.D, p.K, p.B)[1]
+        MB = Bs[p.M.shape[0] :]
+        with _one_blas_thread():
             interval = stability_interval(A, W, gain_method, B=Bs, C=p.G @ p.H)
             fl = _unstable_counts(el, w, xi, errs, p.B, p.G @ p.H, distribution)
             flags.append(fl)
             fg = _gain_unstable(A, MB, p.G, p.H, xg, errs)
             gflags.append(fg)
-            Bw_own = first_order(p.M, p.D, p.K)[1]
-            hinf, wpk = hinf_norm(Acl, Bw_ideal)
-            h2 = h2_norm(Acl, Bw_ideal)
-            # the same channel (always before; after when the masses are unchanged): the
-            # same numbers, not computed twice
-            same_channel = np.array_equal(Bw_own, Bw_ideal)
-            figures.append(
-                LoopRobustness(
-                    label=label,
-                    power=float(U),
-                    gain_interval=interval,
-                    unstable_count={e: int(fl[e].sum()) for e in errs},
-                    samples=int(samples),
-                    h2=h2,
-                    hinf=hinf,
-                    hinf_frequency=wpk,
-                    h2_own_mass=h2 if same_channel else h2_norm(Acl, Bw_own),
-                    hinf_own_mass=hinf if same_channel else hinf_norm(Acl, Bw_own)[0],
-                    abscissa=float(_core.eigenvalues(Acl).real.max()),
-                    open_loop_abscissa=float(_core.eigenvalues(A).real.max()),
-                    gain_unstable_count={e: int(fg[e].sum()) for e in errs},
-                )
+        # the norms' dense solves are large: numpy's own threads
+        Bw_own = first_order(p.M, p.D, p.K)[1]
+        poles = _core.eigenvalues(Acl)
+        hinf, wpk = hinf_norm(Acl, Bw_ideal, poles=poles)
+        h2 = h2_norm(Acl, Bw_ideal)
+        # the same channel (always before; after when the masses are unchanged): the
+        # same numbers, not computed twice
+        same_channel = np.array_equal(Bw_own, Bw_ideal)
+        figures.append(
+            LoopRobustness(
+                label=label,
+                power=float(U),
+                gain_interval=interval,
+                unstable_count={e: int(fl[e].sum()) for e in errs},
+                samples=int(samples),
+                h2=h2,
+                hinf=hinf,
+                hinf_frequency=wpk,
+                h2_own_mass=h2 if same_channel else h2_norm(Acl, Bw_own),
+                hinf_own_mass=hinf if same_channel else hinf_norm(Acl, Bw_own, poles=poles)[0],
+                abscissa=float(poles.real.max()),
+                open_loop_abscissa=float(_core.eigenvalues(A).real.max()),
+                gain_unstable_count={e: int(fg[e].sum()) for e in errs},
             )
+        )
     disc = {
         e: (int(np.sum(flags[0][e] & ~flags[1][e])), int(np.sum(flags[1][e] & ~flags[0][e])))
         for e in errs
