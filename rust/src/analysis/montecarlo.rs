@@ -123,6 +123,179 @@ pub fn energy_certified(m: MatRef<'_, f64>, d: MatRef<'_, f64>, k: MatRef<'_, f6
     pd(&sd, 2.0 * t + slack * d_b) && pd(&sk, t * d_b + slack * k_b)
 }
 
+/// The energy certificate on band storage, for a diagonal M and D̃, K̃ within a half
+/// bandwidth b common to every sample (found once from the fixed parts, the terms and B G H):
+/// O(n b²) per sample instead of O(n³) — a finite-element mesh numbered along its length has
+/// b ≪ n. The same test as [`energy_certified`] (symmetric parts, the congruence with M,
+/// Gershgorin bounds, two shifted Cholesky factorisations).
+struct Banded {
+    n: usize,
+    b: usize,
+    /// Lower bands, column major: entry (i, j), i ≥ j, at j·(b + 1) + i − j, of the symmetric
+    /// parts of D_fix − BGH_v and K_fix − BGH_q.
+    d0: Vec<f64>,
+    k0: Vec<f64>,
+    /// The diagonal of M_fix.
+    m0: Vec<f64>,
+    /// Largest |x_ij − x_ji| of D_fix − BGH_v and K_fix − BGH_q (the terms are symmetric).
+    skew: [f64; 2],
+}
+
+impl Banded {
+    /// None when M is not diagonal or the band is not narrow (b > n/4).
+    fn new(el: &Elements, bgh: MatRef<'_, f64>) -> Option<Self> {
+        let n = el.n;
+        let [mf, df, kf] = &el.fixed;
+        let mut b = 0usize;
+        for j in 0..n {
+            for i in 0..n {
+                if i != j && mf[(i, j)] != 0.0 {
+                    return None;
+                }
+                if df[(i, j)] != 0.0
+                    || kf[(i, j)] != 0.0
+                    || bgh[(i, j)] != 0.0
+                    || bgh[(i, j + n)] != 0.0
+                {
+                    b = b.max(i.abs_diff(j));
+                }
+            }
+        }
+        for term in &el.terms {
+            if term.kind == 0 && term.idx.len() > 1 {
+                return None;
+            }
+            if let (Some(lo), Some(hi)) = (term.idx.iter().min(), term.idx.iter().max()) {
+                b = b.max(hi - lo);
+            }
+        }
+        if n == 0 || 4 * b > n {
+            return None;
+        }
+        let w = b + 1;
+        let mut skew = [0.0f64; 2];
+        let mut band = |x: &Mat<f64>, off: usize, which: usize| {
+            let mut out = vec![0.0; w * n];
+            for j in 0..n {
+                for i in j..(j + w).min(n) {
+                    let (xij, xji) = (x[(i, j)] - bgh[(i, j + off)], x[(j, i)] - bgh[(j, i + off)]);
+                    out[j * w + i - j] = 0.5 * (xij + xji);
+                    skew[which] = skew[which].max((xij - xji).abs());
+                }
+            }
+            out
+        };
+        let d0 = band(df, n, 0);
+        let k0 = band(kf, 0, 1);
+        Some(Self {
+            n,
+            b,
+            d0,
+            k0,
+            m0: (0..n).map(|i| mf[(i, i)]).collect(),
+            skew,
+        })
+    }
+
+    /// Whether the sample with term weights `w` is certified stable.
+    fn certified(&self, el: &Elements, w: &[f64]) -> bool {
+        let (n, wd) = (self.n, self.b + 1);
+        let mut m = self.m0.clone();
+        let mut d = self.d0.clone();
+        let mut k = self.k0.clone();
+        for (term, &wt) in el.terms.iter().zip(w) {
+            match term.kind {
+                0 => {
+                    if let (Some(&i), Some(&v)) = (term.idx.first(), term.val.first()) {
+                        m[i] += wt * v * v;
+                    }
+                }
+                kind => {
+                    let x = if kind == 1 { &mut d } else { &mut k };
+                    for (a, &j) in term.idx.iter().enumerate() {
+                        let s = wt * term.val[a];
+                        for (bi, &i) in term.idx.iter().enumerate() {
+                            if i >= j {
+                                x[j * wd + i - j] += s * term.val[bi];
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        if !m.iter().all(|&v| v > 0.0 && v.is_finite()) {
+            return false;
+        }
+        let big = |x: &[f64]| x.iter().fold(0.0f64, |acc, v| acc.max(v.abs()));
+        if self.skew[0] > SYMMETRY_TOL * big(&d) || self.skew[1] > SYMMETRY_TOL * big(&k) {
+            return false;
+        }
+        // S = M^(−1/2) X M^(−1/2)
+        let s: Vec<f64> = m.iter().map(|v| 1.0 / v.sqrt()).collect();
+        for x in [&mut d, &mut k] {
+            for j in 0..n {
+                for i in j..(j + wd).min(n) {
+                    x[j * wd + i - j] *= s[i] * s[j];
+                }
+            }
+        }
+        // Gershgorin bounds of λ_max: row i holds (i, i − e) and, by symmetry, (i + e, i)
+        let gersh = |x: &[f64]| {
+            let mut rows = vec![0.0f64; n];
+            for j in 0..n {
+                for i in j..(j + wd).min(n) {
+                    let v = x[j * wd + i - j].abs();
+                    rows[i] += v;
+                    if i != j {
+                        rows[j] += v;
+                    }
+                }
+            }
+            rows.into_iter().fold(0.0f64, f64::max)
+        };
+        let (d_b, k_b) = (gersh(&d), gersh(&k));
+        if !(d_b.is_finite() && k_b.is_finite() && d_b > 0.0 && k_b > 0.0) {
+            return false;
+        }
+        let t = CERT_MARGIN * k_b.sqrt().max(d_b);
+        let slack = 64.0 * n as f64 * f64::EPSILON;
+        band_pd(d, n, wd, 2.0 * t + slack * d_b) && band_pd(k, n, wd, t * d_b + slack * k_b)
+    }
+}
+
+/// Whether the symmetric band matrix X − shift·I (lower band `x`, width `wd` = b + 1) is
+/// positive definite: a Cholesky factorisation in place, right looking.
+fn band_pd(mut x: Vec<f64>, n: usize, wd: usize, shift: f64) -> bool {
+    for j in 0..n {
+        x[j * wd] -= shift;
+    }
+    for j in 0..n {
+        let djj = x[j * wd];
+        if !(djj > 0.0 && djj.is_finite()) {
+            return false;
+        }
+        let l = djj.sqrt();
+        let len = (wd - 1).min(n - 1 - j);
+        let (col, rest) = x[j * wd..].split_at_mut(wd);
+        col[0] = l;
+        for v in &mut col[1..=len] {
+            *v /= l;
+        }
+        for kk in 1..=len {
+            let lkj = col[kk];
+            if lkj == 0.0 {
+                continue;
+            }
+            // column j + kk, rows j + kk ..= j + len
+            let ck = &mut rest[(kk - 1) * wd..(kk - 1) * wd + (len - kk + 1)];
+            for (v, &lij) in ck.iter_mut().zip(&col[kk..=len]) {
+                *v -= lij * lkj;
+            }
+        }
+    }
+    true
+}
+
 /// Stiffness, damping, mass (the `kinds` code 0, 1, 2).
 const KINDS: usize = 3;
 
@@ -283,6 +456,7 @@ pub fn element_flags(
     check::finite("BGH", bgh)?;
     check_errors(errors)?;
     let s = xi.nrows();
+    let banded = Banded::new(el, bgh);
     let flags = par_map(errors.len() * s, |job| {
         let (e, i) = (errors[job / s.max(1)], job % s.max(1));
         let wi: Vec<f64> = el
@@ -294,11 +468,18 @@ pub fn element_flags(
                 w[t] * if clip { f.max(0.0) } else { f }
             })
             .collect();
+        if let Some(bd) = &banded {
+            if bd.certified(el, &wi) {
+                return Ok(false);
+            }
+        }
         let [m, d, k] = el.matrices(&wi);
-        let dt = Mat::from_fn(n, n, |r, c| d[(r, c)] - bgh[(r, c + n)]);
-        let kt = Mat::from_fn(n, n, |r, c| k[(r, c)] - bgh[(r, c)]);
-        if energy_certified(m.as_ref(), dt.as_ref(), kt.as_ref()) {
-            return Ok(false);
+        if banded.is_none() {
+            let dt = Mat::from_fn(n, n, |r, c| d[(r, c)] - bgh[(r, c + n)]);
+            let kt = Mat::from_fn(n, n, |r, c| k[(r, c)] - bgh[(r, c)]);
+            if energy_certified(m.as_ref(), dt.as_ref(), kt.as_ref()) {
+                return Ok(false);
+            }
         }
         let a = state_matrix(&m, &d, &k, bgh);
         if !check::fro(a.as_ref()).is_finite() {
@@ -697,6 +878,79 @@ mod tests {
             }
         }
         assert!(decided > 32, "{decided}");
+    }
+
+    /// The band certificate takes the same decisions as the dense one on a 16-mass chain
+    /// (half bandwidth 1) with a collocated loop, with certified and uncertifiable samples
+    /// (every other sample drives a damper negative), in two unit scales.
+    #[test]
+    fn band_certificate_matches_the_dense_one() {
+        let q = 16;
+        let mut rng = TestRng::seed_from_u64(5);
+        for scale in [1.0, 1e9] {
+            let mut cols: Vec<Vec<f64>> = Vec::new();
+            let (mut kinds, mut w) = (Vec::new(), Vec::new());
+            for i in 0..q {
+                let mut v = vec![0.0; q];
+                v[i] = 1.0;
+                if i + 1 < q {
+                    v[i + 1] = -1.0;
+                }
+                cols.push(v.clone());
+                kinds.push(0); // spring i (to the wall for the last)
+                w.push(scale * (1.0 + 0.1 * i as f64));
+                cols.push(v);
+                kinds.push(1); // damper i
+                w.push(0.02 * scale.sqrt());
+                let mut e = vec![0.0; q];
+                e[i] = 1.0;
+                cols.push(e);
+                kinds.push(2); // mass i
+                w.push(1.0 + 0.05 * i as f64);
+            }
+            let nt = cols.len();
+            let vec = Mat::from_fn(q, nt, |i, t| cols[t][i]);
+            let groups: Vec<i64> = (0..nt as i64).collect();
+            let z = Mat::<f64>::zeros(q, q);
+            let el = Elements::new(
+                vec.as_ref(),
+                &kinds,
+                &groups,
+                z.as_ref(),
+                z.as_ref(),
+                z.as_ref(),
+            )
+            .unwrap();
+            let bgh = Mat::from_fn(q, 2 * q, |i, j| match (i, j) {
+                (i, j) if i == q - 1 && j == q - 1 => -0.3 * scale,
+                (i, j) if i == q - 1 && j == 2 * q - 1 => -0.05 * scale.sqrt(),
+                _ => 0.0,
+            });
+            let band = Banded::new(&el, bgh.as_ref()).expect("a chain is banded");
+            assert_eq!(band.b, 1);
+            let (mut yes, mut no) = (0, 0);
+            for s in 0..60 {
+                let e = [0.05, 0.5, 0.95][s % 3];
+                let mut wi: Vec<f64> = w
+                    .iter()
+                    .map(|&x| x * (1.0 + e * (2.0 * rng.uniform::<f64>() - 1.0)))
+                    .collect();
+                if s % 2 == 1 {
+                    wi[3 * 5 + 1] *= -0.2; // damper 5 negative
+                }
+                let [mm, dd, kk] = el.matrices(&wi);
+                let dt = Mat::from_fn(q, q, |r, c| dd[(r, c)] - bgh[(r, c + q)]);
+                let kt = Mat::from_fn(q, q, |r, c| kk[(r, c)] - bgh[(r, c)]);
+                let dense = energy_certified(mm.as_ref(), dt.as_ref(), kt.as_ref());
+                assert_eq!(band.certified(&el, &wi), dense, "scale {scale} sample {s}");
+                if dense {
+                    yes += 1;
+                } else {
+                    no += 1;
+                }
+            }
+            assert!(yes > 0 && no > 0, "{yes} certified, {no} not");
+        }
     }
 
     #[test]
