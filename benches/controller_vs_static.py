@@ -27,13 +27,21 @@ process;
 the best time of each and their ratio are reported with the pipeline's phases, the machine's
 load (``os.getloadavg``) before and after, and each answer's self-check. The LQG controller's
 design (two Riccati equations) is timed separately and not counted in the redesign.
+
+``--memory`` instead runs one static and one LQG redesign, each in a fresh process, and
+prints its peak resident memory (sampled every 10 ms) above the resident memory before it
+(the plant and the controller built), also in doubles per squared loop order (n² for the static loop, (2n)²
+for the augmented one).
 """
 
 from __future__ import annotations
 
 import argparse
+import gc
 import json
 import os
+import subprocess
+import sys
 import time
 import warnings
 
@@ -101,12 +109,60 @@ def solve(p: dict, **ctrl: object) -> tuple[pamix.RedesignResult, float]:
     return res, time.perf_counter() - t0
 
 
+def peak_child(stories: int, kind: str) -> None:
+    """One redesign of ``kind`` in this (fresh) process: its peak resident memory (sampled
+    every 10 ms) above the resident memory before it (plant and controller built), as JSON
+    on stdout."""
+    from pamix.studies.scaling import MemorySampler, current_rss_mb
+
+    p = plant(stories)
+    G, C, _ = controllers(p)
+    kw = {"G": G} if kind == "static" else {"controller": C}
+    gc.collect()
+    base = current_rss_mb()
+    with MemorySampler(0.01) as mem:
+        res, sec = solve(p, **kw)
+    peak = mem.peak()
+    n = 2 * p["model"].n_dofs + (C.n_states if kind == "lqg" else 0)
+    print(
+        json.dumps(
+            {
+                "kind": kind,
+                "loop_states": n,
+                "time_s": round(sec, 2),
+                "above_mib": round(peak - base),
+                "n2_doubles": round((peak - base) * 2**20 / 8 / n**2, 2),
+                "check": bool(res.check(raise_on_failure=False)),
+            }
+        )
+    )
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--stories", type=int, default=100)
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--out", default=None)
+    ap.add_argument(
+        "--memory",
+        action="store_true",
+        help="instead: the peak RSS of one static and one LQG redesign, each in a fresh process",
+    )
+    ap.add_argument("--child", choices=("static", "lqg"), help=argparse.SUPPRESS)
     a = ap.parse_args()
+    if a.child:
+        peak_child(a.stories, a.child)
+        return
+    if a.memory:
+        for kind in ("static", "lqg"):
+            run = subprocess.run(
+                [sys.executable, __file__, "--stories", str(a.stories), "--child", kind],
+                capture_output=True,
+                text=True,
+                check=True,
+            )
+            print(run.stdout.strip().splitlines()[-1], flush=True)
+        return
     p = plant(a.stories)
     G, C, t_lqg = controllers(p)
     load0 = os.getloadavg()

@@ -15,7 +15,9 @@ it (the interpreter, numpy, pamix and the model already built), that figure in n
 (8 n² bytes), the wall time and the pipeline's phases, and the self-check. ``--gemm`` times
 one numpy n × n matrix product in the same process, after the redesign (so that its three
 n × n arrays do not raise the baseline), and reports the redesign's time as a multiple of it.
-``--sensors identity`` passes ``H=np.eye(n)`` (recognised as full-state feedback without a
+``--mass-min X`` adds the design constraint Δm_total ≥ X kg
+(``pamix.constraints.mass(lower=X)``; the unconstrained optimum removes 9.2 g at 1,998 states,
+so ``--mass-min -0.004`` binds there). ``--sensors identity`` passes ``H=np.eye(n)`` (recognised as full-state feedback without a
 copy) instead of ``H="full state"``. Output: one JSON line per size on stdout, and the list
 in ``--out`` when given (keep it outside the repository's tracked files).
 """
@@ -33,7 +35,10 @@ import numpy as np, pamix
 from pamix.studies.scaling import gemm_seconds, space_truss_problem
 
 cells, sensors, gemm = int(sys.argv[1]), sys.argv[2], sys.argv[3] == "1"
+budget = None if sys.argv[4] == "none" else float(sys.argv[4])
 prob = space_truss_problem(cells)
+if budget is not None:
+    prob["constraints"] = [pamix.constraints.mass(lower=budget)]
 truss = prob["model"]
 n = 2 * truss.n_dofs
 if sensors != "full-state":
@@ -53,6 +58,10 @@ out = {
     "members": int(len(truss.members)),
     "terms": int(truss.terms().n_terms),
     "sensors": sensors,
+    "mass_min": budget,
+    "constraint_multiplier": float(
+        np.sum(res.kkt.get("lambda_constraint_lower", [0.0]))
+    ) if budget is not None else None,
     "time_s": round(el, 2),
     "baseline_mib": round(base),
     "peak_mib": round(peak),
@@ -78,12 +87,26 @@ def main() -> int:
     ap.add_argument("cells", type=int, nargs="+", help="space_truss cells (19, 37, 74, ...)")
     ap.add_argument("--sensors", choices=("full-state", "identity"), default="full-state")
     ap.add_argument("--gemm", action="store_true", help="time one n × n numpy product too")
+    ap.add_argument(
+        "--mass-min",
+        type=float,
+        default=None,
+        help="add the design constraint Δm_total >= this (kg): pamix.constraints.mass(lower=...)",
+    )
     ap.add_argument("--out", help="write the rows as JSON to this file")
     args = ap.parse_args()
     rows = []
     for cells in args.cells:
         run = subprocess.run(
-            [sys.executable, "-c", CHILD, str(cells), args.sensors, "1" if args.gemm else "0"],
+            [
+                sys.executable,
+                "-c",
+                CHILD,
+                str(cells),
+                args.sensors,
+                "1" if args.gemm else "0",
+                "none" if args.mass_min is None else repr(args.mass_min),
+            ],
             capture_output=True,
             text=True,
         )

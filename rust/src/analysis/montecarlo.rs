@@ -750,16 +750,7 @@ mod tests {
     fn flags_do_not_depend_on_the_thread_count() {
         let (vec, kinds, w) = chain();
         let groups: Vec<i64> = (0..9).collect();
-        let z = Mat::<f64>::zeros(3, 3);
-        let el = Elements::new(
-            vec.as_ref(),
-            &kinds,
-            &groups,
-            z.as_ref(),
-            z.as_ref(),
-            z.as_ref(),
-        )
-        .unwrap();
+        let el = unfixed(&vec, &kinds, &groups);
         // a non-collocated velocity feedback: force at mass 1 from the velocity of mass 3
         let bgh = Mat::from_fn(3, 6, |i, j| if i == 0 && j == 5 { -0.05 } else { 0.0 });
         let mut rng = TestRng::seed_from_u64(5);
@@ -780,7 +771,8 @@ mod tests {
         for (l, &e) in errs.iter().enumerate() {
             for s in 0..64 {
                 let wi: Vec<f64> = (0..9).map(|t| w[t] * (1.0 + e * xi[(s, t)])).collect();
-                let mut mdk = [z.clone(), z.clone(), z.clone()];
+                let z = Mat::<f64>::zeros(3, 3);
+                let mut mdk = [z.clone(), z.clone(), z];
                 for t in 0..9 {
                     let slot = [2, 1, 0][kinds[t] as usize];
                     let a = vec.col(t);
@@ -845,16 +837,7 @@ mod tests {
         // a collocated loop of the chain: certified samples, and the same flags as spectra
         let (vec, kinds, w) = chain();
         let groups: Vec<i64> = (0..9).collect();
-        let z = Mat::<f64>::zeros(3, 3);
-        let el = Elements::new(
-            vec.as_ref(),
-            &kinds,
-            &groups,
-            z.as_ref(),
-            z.as_ref(),
-            z.as_ref(),
-        )
-        .unwrap();
+        let el = unfixed(&vec, &kinds, &groups);
         // u = −0.3 q₃ − 0.05 q₃′ at mass 3 (symmetric, collocated)
         let bgh = Mat::from_fn(3, 6, |i, j| match (i, j) {
             (2, 2) => -0.3,
@@ -878,6 +861,21 @@ mod tests {
             }
         }
         assert!(decided > 32, "{decided}");
+    }
+
+    /// Elements without fixed parts.
+    fn unfixed(vec: &Mat<f64>, kinds: &[i64], groups: &[i64]) -> Elements {
+        let n = vec.nrows();
+        let z = Mat::<f64>::zeros(n, n);
+        Elements::new(
+            vec.as_ref(),
+            kinds,
+            groups,
+            z.as_ref(),
+            z.as_ref(),
+            z.as_ref(),
+        )
+        .unwrap()
     }
 
     /// The band certificate takes the same decisions as the dense one on a 16-mass chain
@@ -911,16 +909,7 @@ mod tests {
             let nt = cols.len();
             let vec = Mat::from_fn(q, nt, |i, t| cols[t][i]);
             let groups: Vec<i64> = (0..nt as i64).collect();
-            let z = Mat::<f64>::zeros(q, q);
-            let el = Elements::new(
-                vec.as_ref(),
-                &kinds,
-                &groups,
-                z.as_ref(),
-                z.as_ref(),
-                z.as_ref(),
-            )
-            .unwrap();
+            let el = unfixed(&vec, &kinds, &groups);
             let bgh = Mat::from_fn(q, 2 * q, |i, j| match (i, j) {
                 (i, j) if i == q - 1 && j == q - 1 => -0.3 * scale,
                 (i, j) if i == q - 1 && j == 2 * q - 1 => -0.05 * scale.sqrt(),
@@ -957,16 +946,8 @@ mod tests {
     fn bad_input_is_refused_by_name() {
         let (vec, kinds, w) = chain();
         let groups: Vec<i64> = (0..9).collect();
+        let el = unfixed(&vec, &kinds, &groups);
         let z = Mat::<f64>::zeros(3, 3);
-        let el = Elements::new(
-            vec.as_ref(),
-            &kinds,
-            &groups,
-            z.as_ref(),
-            z.as_ref(),
-            z.as_ref(),
-        )
-        .unwrap();
         let xi = Mat::<f64>::zeros(2, 9);
         let bgh = Mat::<f64>::zeros(3, 6);
         let e = element_flags(&el, &w, xi.as_ref(), &[1.5], bgh.as_ref(), false).unwrap_err();
