@@ -65,6 +65,9 @@ pub const SIGN_TOL: f64 = 1e-10;
 /// ~35 for nearly undamped, weakly controlled ones).
 pub const SIGN_MAX_ITER: usize = 60;
 
+/// Tile size of the pass that restores the Hamiltonian structure of a sign iterate.
+const SYM_TILE: usize = 64;
+
 /// Relative Riccati residual regarded as rounding level (64 ε).
 pub const RESIDUAL_FLOOR: f64 = 64.0 * f64::EPSILON;
 
@@ -140,19 +143,24 @@ pub fn care_sign(
         let raw = |i: usize, j: usize| half_mu * z[(i, j)] + half_inv * zi[(i, j)];
         let mut zn = Mat::<f64>::zeros(n2, n2);
         let (mut nz2, mut dz2) = (0.0f64, 0.0f64);
-        for j in 0..n2 {
-            for i in 0..n2 {
-                let (pi, pj, sign) = match (i < n, j < n) {
-                    (true, true) => (j + n, i + n, -1.0),
-                    (false, false) => (j - n, i - n, -1.0),
-                    (true, false) => (j - n, i + n, 1.0),
-                    (false, true) => (j + n, i - n, 1.0),
-                };
-                let v = 0.5 * (raw(i, j) + sign * raw(pi, pj));
-                let d = v - z[(i, j)];
-                nz2 += v * v;
-                dz2 += d * d;
-                zn[(i, j)] = v;
+        // by tiles, so that the partners (a transposed tile) are read from cache
+        for j0 in (0..n2).step_by(SYM_TILE) {
+            for i0 in (0..n2).step_by(SYM_TILE) {
+                for j in j0..(j0 + SYM_TILE).min(n2) {
+                    for i in i0..(i0 + SYM_TILE).min(n2) {
+                        let (pi, pj, sign) = match (i < n, j < n) {
+                            (true, true) => (j + n, i + n, -1.0),
+                            (false, false) => (j - n, i - n, -1.0),
+                            (true, false) => (j - n, i + n, 1.0),
+                            (false, true) => (j + n, i - n, 1.0),
+                        };
+                        let v = 0.5 * (raw(i, j) + sign * raw(pi, pj));
+                        let d = v - z[(i, j)];
+                        nz2 += v * v;
+                        dz2 += d * d;
+                        zn[(i, j)] = v;
+                    }
+                }
             }
         }
         let nz = nz2.sqrt();
