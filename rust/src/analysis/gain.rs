@@ -58,8 +58,8 @@ pub struct GainInterval {
 }
 
 /// L(jω) = C̃ (jωI − T)⁻¹ B̃ from the real Schur form Â = Z T Zᵀ of the balanced A_open
-/// (B̃ = Zᵀ B̂, C̃ = Ĉ Z): a quasi-triangular solve, backward stable, O(n² m) per frequency
-/// with T read once, column by column.
+/// (B̃ = Zᵀ B̂, C̃ = Ĉ Z): a quasi-triangular solve, backward stable, O(n² m) per frequency,
+/// by segments of diagonal rows with T's columns read once per batch of frequencies.
 struct Transfer {
     t: Mat<f64>,
     /// The diagonal blocks of T, `(start, size)`.
@@ -110,64 +110,91 @@ impl Transfer {
         }
         let mut ok = vec![true; nf];
         let zero = c64::new(0.0, 0.0);
-        for &(k, size) in self.blocks.iter().rev() {
-            for (f, &w) in ws.iter().enumerate() {
-                let jw = c64::new(0.0, w);
-                if size == 1 {
-                    let d = jw - self.t[(k, k)];
-                    if d == zero {
-                        ok[f] = false;
-                        continue;
-                    }
-                    let inv = d.inv();
-                    for s in 0..m {
-                        let i = (f * m + s) * n + k;
-                        let v = c64::new(yre[i], yim[i]) * inv;
-                        (yre[i], yim[i]) = (v.re, v.im);
-                    }
-                } else {
-                    // (jωI − T_bb) [y0; y1] = [r0; r1], Gaussian elimination, row pivoting
-                    let mut a00 = jw - self.t[(k, k)];
-                    let mut a01 = c64::new(-self.t[(k, k + 1)], 0.0);
-                    let mut a10 = c64::new(-self.t[(k + 1, k)], 0.0);
-                    let mut a11 = jw - self.t[(k + 1, k + 1)];
-                    let swap = a10.norm_sqr() > a00.norm_sqr();
-                    if swap {
-                        std::mem::swap(&mut a00, &mut a10);
-                        std::mem::swap(&mut a01, &mut a11);
-                    }
-                    let l = if a00 == zero { zero } else { a10 / a00 };
-                    let u11 = a11 - l * a01;
-                    if a00 == zero || u11 == zero {
-                        ok[f] = false;
-                        continue;
-                    }
-                    for s in 0..m {
-                        let i = (f * m + s) * n + k;
-                        let (mut r0, mut r1) =
-                            (c64::new(yre[i], yim[i]), c64::new(yre[i + 1], yim[i + 1]));
-                        if swap {
-                            std::mem::swap(&mut r0, &mut r1);
+        // segments of consecutive diagonal blocks (at most SEGMENT rows, 2×2 blocks whole),
+        // from the bottom: solved block by block inside, then the rows above the segment
+        // updated at once, so that y is read once per segment instead of once per column
+        let blocks = &self.blocks;
+        let mut hi = blocks.len();
+        while hi > 0 {
+            let mut lo = hi - 1;
+            let mut rows = blocks[lo].1;
+            while lo > 0 && rows + blocks[lo - 1].1 <= SEGMENT {
+                lo -= 1;
+                rows += blocks[lo].1;
+            }
+            let r0 = blocks[lo].0;
+            for &(k, size) in blocks[lo..hi].iter().rev() {
+                for (f, &w) in ws.iter().enumerate() {
+                    let jw = c64::new(0.0, w);
+                    if size == 1 {
+                        let d = jw - self.t[(k, k)];
+                        if d == zero {
+                            ok[f] = false;
+                            continue;
                         }
-                        let y1 = (r1 - l * r0) / u11;
-                        let y0 = (r0 - a01 * y1) / a00;
-                        (yre[i], yim[i]) = (y0.re, y0.im);
-                        (yre[i + 1], yim[i + 1]) = (y1.re, y1.im);
+                        let inv = d.inv();
+                        for s in 0..m {
+                            let i = (f * m + s) * n + k;
+                            let v = c64::new(yre[i], yim[i]) * inv;
+                            (yre[i], yim[i]) = (v.re, v.im);
+                        }
+                    } else {
+                        // (jωI − T_bb) [y0; y1] = [r0; r1], Gaussian elimination, row pivoting
+                        let mut a00 = jw - self.t[(k, k)];
+                        let mut a01 = c64::new(-self.t[(k, k + 1)], 0.0);
+                        let mut a10 = c64::new(-self.t[(k + 1, k)], 0.0);
+                        let mut a11 = jw - self.t[(k + 1, k + 1)];
+                        let swap = a10.norm_sqr() > a00.norm_sqr();
+                        if swap {
+                            std::mem::swap(&mut a00, &mut a10);
+                            std::mem::swap(&mut a01, &mut a11);
+                        }
+                        let l = if a00 == zero { zero } else { a10 / a00 };
+                        let u11 = a11 - l * a01;
+                        if a00 == zero || u11 == zero {
+                            ok[f] = false;
+                            continue;
+                        }
+                        for s in 0..m {
+                            let i = (f * m + s) * n + k;
+                            let (mut r0, mut r1) =
+                                (c64::new(yre[i], yim[i]), c64::new(yre[i + 1], yim[i + 1]));
+                            if swap {
+                                std::mem::swap(&mut r0, &mut r1);
+                            }
+                            let y1 = (r1 - l * r0) / u11;
+                            let y0 = (r0 - a01 * y1) / a00;
+                            (yre[i], yim[i]) = (y0.re, y0.im);
+                            (yre[i + 1], yim[i + 1]) = (y1.re, y1.im);
+                        }
+                    }
+                }
+                // the segment's rows above the block: y[r0..k] += T[r0..k, b] y_b
+                if k > r0 {
+                    for off in 0..size {
+                        let tc = &self.t.col_as_slice(k + off)[r0..k];
+                        for c in 0..cols {
+                            let base = c * n;
+                            let (vr, vi) = (yre[base + k + off], yim[base + k + off]);
+                            axpy(&mut yre[base + r0..base + k], tc, vr);
+                            axpy(&mut yim[base + r0..base + k], tc, vi);
+                        }
                     }
                 }
             }
-            // rows above the block: y[0..k] += T[0..k, b] y_b (real axpys)
-            if k > 0 {
-                for off in 0..size {
-                    let tc = &self.t.col_as_slice(k + off)[..k];
-                    for c in 0..cols {
-                        let base = c * n;
-                        let (vr, vi) = (yre[base + k + off], yim[base + k + off]);
-                        axpy(&mut yre[base..base + k], tc, vr);
-                        axpy(&mut yim[base..base + k], tc, vi);
-                    }
+            // the rows above the segment: y[0..r0] += T[0..r0, seg] y_seg
+            if r0 > 0 {
+                let seg: Vec<&[f64]> = (r0..r0 + rows)
+                    .map(|j| &self.t.col_as_slice(j)[..r0])
+                    .collect();
+                for c in 0..cols {
+                    let base = c * n;
+                    let (head_re, tail_re) = yre[base..base + n].split_at_mut(r0);
+                    let (head_im, tail_im) = yim[base..base + n].split_at_mut(r0);
+                    update_rows(head_re, head_im, &seg, &tail_re[..rows], &tail_im[..rows]);
                 }
             }
+            hi = lo;
         }
         for (f, &solved) in ok.iter().enumerate() {
             let finite = solved
@@ -190,6 +217,63 @@ impl Transfer {
 
 /// Frequencies per pass over T in [`Transfer::matrices`].
 const BATCH: usize = 8;
+/// Rows of T's diagonal per segment of the Schur solve.
+const SEGMENT: usize = 8;
+
+/// y_re[i] += Σ_j seg[j][i] v_re[j] and the same for the imaginary parts, i over the rows:
+/// four segment columns per pass, so that y is read and written once per four columns
+/// (with AVX2 and FMA where the processor has them).
+fn update_rows(y_re: &mut [f64], y_im: &mut [f64], seg: &[&[f64]], v_re: &[f64], v_im: &[f64]) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if crate::schur::small::fma_available() {
+            // SAFETY: the processor has AVX2 and FMA (checked at run time)
+            unsafe { update_rows_fma(y_re, y_im, seg, v_re, v_im) };
+            return;
+        }
+    }
+    update_rows_kernel(y_re, y_im, seg, v_re, v_im);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn update_rows_fma(
+    y_re: &mut [f64],
+    y_im: &mut [f64],
+    seg: &[&[f64]],
+    v_re: &[f64],
+    v_im: &[f64],
+) {
+    update_rows_kernel(y_re, y_im, seg, v_re, v_im)
+}
+
+#[inline(always)]
+fn update_rows_kernel(
+    y_re: &mut [f64],
+    y_im: &mut [f64],
+    seg: &[&[f64]],
+    v_re: &[f64],
+    v_im: &[f64],
+) {
+    let mut j = 0;
+    while j + 4 <= seg.len() {
+        let (c0, c1, c2, c3) = (seg[j], seg[j + 1], seg[j + 2], seg[j + 3]);
+        let (r0, r1, r2, r3) = (v_re[j], v_re[j + 1], v_re[j + 2], v_re[j + 3]);
+        let (m0, m1, m2, m3) = (v_im[j], v_im[j + 1], v_im[j + 2], v_im[j + 3]);
+        let cols = c0.iter().zip(c1).zip(c2).zip(c3);
+        for ((yr, yi), (((&a, &b), &c), &d)) in y_re.iter_mut().zip(y_im.iter_mut()).zip(cols) {
+            *yr += a * r0 + b * r1 + c * r2 + d * r3;
+            *yi += a * m0 + b * m1 + c * m2 + d * m3;
+        }
+        j += 4;
+    }
+    for (col, (&r, &m)) in seg[j..].iter().zip(v_re[j..].iter().zip(&v_im[j..])) {
+        for ((yr, yi), &a) in y_re.iter_mut().zip(y_im.iter_mut()).zip(col.iter()) {
+            *yr += a * r;
+            *yi += a * m;
+        }
+    }
+}
 
 /// y ← y + a·x.
 #[inline]
