@@ -6,6 +6,7 @@ multipliers = the sensitivity of U, unconstrained answers unchanged, units."""
 from __future__ import annotations
 
 import warnings
+from typing import Any
 
 import numpy as np
 import pytest
@@ -77,15 +78,24 @@ def _certified(res: pamix.RedesignResult) -> None:
 # ---------------------------------------------------------------------------------------
 
 
+def _lumped(ex: Any, **kw: Any) -> pamix.RedesignResult:
+    """``pamix.redesign`` of a paper example's lumped structure with its B, H, G and bounds."""
+    return pamix.redesign(ex.structure, B=ex.B, H=ex.H, G=ex.G, lower=ex.lower, **kw)
+
+
+def _check_item(res: pamix.RedesignResult, name: str) -> bool:
+    """Whether the item ``name`` of ``res.check()`` passed (its warnings silenced)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        rep = res.check(raise_on_failure=False)
+    return dict((n, ok) for n, ok, _ in rep.items)[name]
+
+
 @pytest.mark.parametrize("budget", [0.1, 0.05, 0.0])
 def test_mass_budget_lumped_against_reference(budget: float) -> None:
     ex = paper_example(2)
-    res = pamix.redesign(
-        ex.structure,
-        B=ex.B,
-        H=ex.H,
-        G=ex.G,
-        lower=ex.lower,
+    res = _lumped(
+        ex,
         constraints=[pamix.constraints.mass(upper=budget)],
     )
     row = np.r_[np.zeros(12), np.ones(3)]  # Σ Δm over the three masses
@@ -105,12 +115,8 @@ def test_linear_rows_and_equalities_lumped_against_reference() -> None:
     A[1, 12], A[1, 13] = 1.0, -2.0  # Δm1 − 2Δm2 = 0.3 (an equality, right side ≠ 0)
     A[2, 2] = 1.0  # −0.5 <= Δk3 <= 0.5
     lo, hi = np.array([-1.0, 0.3, -0.5]), np.array([np.inf, 0.3, 0.5])
-    res = pamix.redesign(
-        ex.structure,
-        B=ex.B,
-        H=ex.H,
-        G=ex.G,
-        lower=ex.lower,
+    res = _lumped(
+        ex,
         constraints=[pamix.constraints.linear(A, lower=lo, upper=hi, name="rows")],
     )
     ref = _lumped_ref(ex, ex.lower, A_lin=A, lin_lower=lo, lin_upper=hi)
@@ -122,12 +128,8 @@ def test_linear_rows_and_equalities_lumped_against_reference() -> None:
 
 def test_groups_lumped_against_reference() -> None:
     ex = paper_example(2)
-    res = pamix.redesign(
-        ex.structure,
-        B=ex.B,
-        H=ex.H,
-        G=ex.G,
-        lower=ex.lower,
+    res = _lumped(
+        ex,
         groups=[["k1", "k2"], ["k2", "k4"], ["d2", "d3"]],
     )
     idx = {n: i for i, n in enumerate(res.names)}
@@ -147,12 +149,8 @@ def test_multiplier_is_the_sensitivity_of_the_power() -> None:
     ex = paper_example(2)
     row = np.r_[np.zeros(12), np.ones(3)][None, :]
     b, h = 0.08, 1e-5
-    res = pamix.redesign(
-        ex.structure,
-        B=ex.B,
-        H=ex.H,
-        G=ex.G,
-        lower=ex.lower,
+    res = _lumped(
+        ex,
         constraints=[pamix.constraints.mass(upper=b)],
     )
     up = _lumped_ref(ex, ex.lower, A_lin=row, lin_upper=np.array([b + h])).U
@@ -170,6 +168,21 @@ def test_multiplier_is_the_sensitivity_of_the_power() -> None:
 @pytest.fixture(scope="module")
 def frame4() -> e4.Example4:
     return e4.build(geometry="braced")
+
+
+def _frame(ex: e4.Example4, **kw: Any) -> pamix.RedesignResult:
+    """``pamix.redesign`` of the Example 4 frame's depths (bounded below by 0)."""
+    return pamix.redesign(
+        ex.model,
+        B=ex.B,
+        H=ex.H,
+        G=ex.G,
+        D=ex.D,
+        X0=ex.X0,
+        variables="depth",
+        lower=0.0,
+        **kw,
+    )
 
 
 def _frame_ref(ex: e4.Example4, **kw: object) -> object:
@@ -200,15 +213,8 @@ def test_example4_mass_budget_against_reference(
     f = ex.model
     row = _member_masses_per_depth(f)
     assert np.allclose(row, f.mass_coefficients("depth"), rtol=1e-12)
-    res = pamix.redesign(
-        f,
-        B=ex.B,
-        H=ex.H,
-        G=ex.G,
-        D=ex.D,
-        X0=ex.X0,
-        variables="depth",
-        lower=0.0,
+    res = _frame(
+        ex,
         constraints=[pamix.constraints.mass(lower=lower, upper=upper)],
     )
     hi = np.inf if upper is None else upper
@@ -216,7 +222,7 @@ def test_example4_mass_budget_against_reference(
     _agree(res, ref, rel=1e-5)
     _honoured(res, row, np.array([lower]), np.array([hi]))
     assert float(row @ res.delta) == pytest.approx(lower, abs=1e-9 * abs(row).max())
-    free = pamix.redesign(f, B=ex.B, H=ex.H, G=ex.G, D=ex.D, X0=ex.X0, variables="depth", lower=0.0)
+    free = _frame(ex)
     assert row @ free.delta < lower  # the budget binds: less reduction than without it
     assert res.reduction < free.reduction
     _certified(res)
@@ -225,15 +231,8 @@ def test_example4_mass_budget_against_reference(
 def test_example4_mass_budget_exact_law(frame4: e4.Example4) -> None:
     ex = frame4
     f = ex.model
-    res = pamix.redesign(
-        f,
-        B=ex.B,
-        H=ex.H,
-        G=ex.G,
-        D=ex.D,
-        X0=ex.X0,
-        variables="depth",
-        lower=0.0,
+    res = _frame(
+        ex,
         law="exact",
         constraints=[pamix.constraints.mass(lower=-0.002)],
     )
@@ -418,12 +417,8 @@ def test_bad_constraints_are_named() -> None:
 
 def test_constrained_result_roundtrips_through_a_file(tmp_path: object) -> None:
     ex = paper_example(2)
-    res = pamix.redesign(
-        ex.structure,
-        B=ex.B,
-        H=ex.H,
-        G=ex.G,
-        lower=ex.lower,
+    res = _lumped(
+        ex,
         constraints=[pamix.constraints.mass(upper=0.05)],
         groups=[["k1", "k2"]],
     )
@@ -435,18 +430,11 @@ def test_constrained_result_roundtrips_through_a_file(tmp_path: object) -> None:
     # the independent check sees a violated constraint
     bad = pamix.load_result(path)
     bad.delta = bad.delta + 0.01 * np.r_[np.zeros(12), np.ones(3)]
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        rep = bad.check(raise_on_failure=False)
-    assert not dict((n, ok) for n, ok, _ in rep.items)["constraints hold"]
+    assert not _check_item(bad, "constraints hold")
     # ... and a multiplier on a side that is not active (the budget binds, the group is an
     # equality: put a multiplier on the slack lower side of a loose linear row instead)
-    loose = pamix.redesign(
-        ex.structure,
-        B=ex.B,
-        H=ex.H,
-        G=ex.G,
-        lower=ex.lower,
+    loose = _lumped(
+        ex,
         constraints=[
             pamix.constraints.mass(upper=0.05),
             pamix.constraints.linear({"k1": 1.0}, lower=-10.0, upper=10.0),
@@ -456,16 +444,10 @@ def test_constrained_result_roundtrips_through_a_file(tmp_path: object) -> None:
     assert items["constraint multipliers complementary"] and items["constraints hold"]
     assert loose.kkt["lambda_constraint_lower"][1] == 0.0  # the loose row carries none
     loose.kkt["lambda_constraint_lower"][1] = 1e-3 * loose.U0 / 10.0  # λ·slack ≈ 1e-3 U0
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        rep = loose.check(raise_on_failure=False)
-    assert not dict((n, ok) for n, ok, _ in rep.items)["constraint multipliers complementary"]
+    assert not _check_item(loose, "constraint multipliers complementary")
     loose.kkt["lambda_constraint_lower"][1] = 0.0
     loose.kkt["lambda_constraint_upper"][0] *= -1.0  # a negative multiplier of the budget
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        rep = loose.check(raise_on_failure=False)
-    assert not dict((n, ok) for n, ok, _ in rep.items)["constraint multipliers complementary"]
+    assert not _check_item(loose, "constraint multipliers complementary")
 
 
 def test_model_file_constraints_and_groups() -> None:
@@ -483,12 +465,8 @@ def test_model_file_constraints_and_groups() -> None:
     assert kw["groups"] == [["k1", "k2"]] and len(kw["constraints"]) == 2
     res = mf.redesign()
     ex = paper_example(2)
-    direct = pamix.redesign(
-        ex.structure,
-        B=ex.B,
-        H=ex.H,
-        G=ex.G,
-        lower=ex.lower,
+    direct = _lumped(
+        ex,
         groups=[["k1", "k2"]],
         constraints=[
             pamix.constraints.mass(upper=0.05),
