@@ -10,7 +10,10 @@
 //! 3. T Y + Y Tᵀ + C = 0 by the recursive kernel of `sylvester.rs` (RECSY-style: the work
 //!    is in matrix products, 1×1/2×2 diagonal blocks are never split);
 //! 4. X̂ = U Y Uᵀ (the second product only its upper triangle, mirrored: exactly symmetric);
-//! 5. the relative residual ‖Â X̂ + X̂ Âᵀ + Q̂‖_F / (2‖Â‖_F‖X̂‖_F + ‖Q̂‖_F), one more product.
+//! 5. the relative residual ‖Â X̂ + X̂ Âᵀ + Q̂‖_F / (2‖Â‖_F‖X̂‖_F + ‖Q̂‖_F), one more product:
+//!    a GEMM, or — when Â has at most one entry in [`SPARSE_BELOW`] non-zero, as structural
+//!    state matrices [0 I; −M⁻¹K −M⁻¹D] with sparse K and D do — a product over Â's
+//!    non-zeros ([`SparseCols`]), O(nnz · n) instead of 2n³; the dense Â is then not kept.
 //!
 //! When is there no unique solution? The equation is decided by its own conditioning, never
 //! by the norm of an unbalanced A. The operator X ↦ ÂX + XÂᵀ has the eigenvalues λi + λj;
@@ -215,7 +218,8 @@ pub fn residual(a: MatRef<'_, f64>, x: MatRef<'_, f64>, q: MatRef<'_, f64>) -> f
     if den == 0.0 { 0.0 } else { r.norm_l2() / den }
 }
 
-/// The same residual for a symmetric X, with one product: A X + X Aᵀ = W + Wᵀ, W = A X.
+/// The same residual for a symmetric X, with one product: A X + X Aᵀ = W + Wᵀ, W = A X
+/// (over A's non-zeros when it is sparse, [`SparseCols`]).
 pub(crate) fn residual_sym(
     a: MatRef<'_, f64>,
     x: MatRef<'_, f64>,
@@ -224,13 +228,159 @@ pub(crate) fn residual_sym(
 ) -> f64 {
     let n = a.nrows();
     let mut w = Mat::<f64>::zeros(n, n);
-    residual_sym_in(a, x, q, None, par, w.as_mut())
+    let sparse = SparseCols::if_sparse(a);
+    let ar = match &sparse {
+        Some(s) => ARef::Sparse(s),
+        None => ARef::Dense(a),
+    };
+    residual_sym_in(ar, x, q, None, par, w.as_mut())
+}
+
+/// Share of non-zero entries below which [`SparseCols`] holds a matrix: at most one in 16.
+/// The product over the non-zeros costs nnz · n multiply–adds with indexed access, a few
+/// times a GEMM's cost per flop: at 1/16 it is still several times cheaper than the GEMM.
+pub const SPARSE_BELOW: usize = 16;
+
+/// A square matrix by its non-zero entries, column by column (compressed sparse columns).
+pub struct SparseCols {
+    n: usize,
+    ptr: Vec<usize>,
+    idx: Vec<u32>,
+    val: Vec<f64>,
+}
+
+impl SparseCols {
+    /// `a` by its non-zeros when at most n²/[`SPARSE_BELOW`] of its entries are non-zero
+    /// (and n fits the 32-bit row indices), else None. O(n²).
+    pub fn if_sparse(a: MatRef<'_, f64>) -> Option<SparseCols> {
+        let n = a.nrows();
+        if n != a.ncols() || n == 0 || n > u32::MAX as usize {
+            return None;
+        }
+        let limit = n * n / SPARSE_BELOW;
+        let mut nnz = 0usize;
+        for j in 0..n {
+            for i in 0..n {
+                if a[(i, j)] != 0.0 {
+                    nnz += 1;
+                }
+            }
+            if nnz > limit {
+                return None;
+            }
+        }
+        let mut ptr = Vec::with_capacity(n + 1);
+        let mut idx = Vec::with_capacity(nnz);
+        let mut val = Vec::with_capacity(nnz);
+        ptr.push(0);
+        for j in 0..n {
+            for i in 0..n {
+                let v = a[(i, j)];
+                if v != 0.0 {
+                    idx.push(i as u32);
+                    val.push(v);
+                }
+            }
+            ptr.push(idx.len());
+        }
+        Some(SparseCols { n, ptr, idx, val })
+    }
+
+    /// Number of stored (non-zero) entries.
+    pub fn nnz(&self) -> usize {
+        self.val.len()
+    }
+
+    /// W = A X (X: n × p), column by column of X; the columns are split over the threads of
+    /// `par`, each computed by the same loop whatever thread runs it (the same bits on every
+    /// thread count).
+    pub fn mul_into(&self, x: MatRef<'_, f64>, w: MatMut<'_, f64>, par: Par) {
+        assert!(x.nrows() == self.n && w.nrows() == self.n && w.ncols() == x.ncols());
+        let p = x.ncols();
+        if par.degree() > 1 && p >= 64 {
+            let h = p / 2;
+            let (w0, w1) = w.split_at_col_mut(h);
+            let (x0, x1) = x.split_at_col(h);
+            let half = Par::rayon(par.degree().div_ceil(2));
+            rayon::join(
+                || self.mul_into(x0, w0, half),
+                || self.mul_into(x1, w1, half),
+            );
+            return;
+        }
+        let mut w = w;
+        for j in 0..p {
+            let mut wc = w.rb_mut().col_mut(j);
+            wc.fill(0.0);
+            let wc = wc
+                .try_as_col_major_mut()
+                .expect("a column of a faer matrix is contiguous");
+            let wc = wc.as_slice_mut();
+            let xc = x.col(j);
+            for k in 0..self.n {
+                let xk = xc[k];
+                if xk == 0.0 {
+                    continue;
+                }
+                let (p0, p1) = (self.ptr[k], self.ptr[k + 1]);
+                for (&i, &v) in self.idx[p0..p1].iter().zip(&self.val[p0..p1]) {
+                    wc[i as usize] += v * xk;
+                }
+            }
+        }
+    }
+}
+
+/// A read-only A for the residual: dense, or by its non-zeros.
+#[derive(Clone, Copy)]
+enum ARef<'a> {
+    Dense(MatRef<'a, f64>),
+    Sparse(&'a SparseCols),
+}
+
+impl ARef<'_> {
+    fn nrows(&self) -> usize {
+        match self {
+            ARef::Dense(a) => a.nrows(),
+            ARef::Sparse(s) => s.n,
+        }
+    }
+
+    fn norm_l2(&self) -> f64 {
+        match self {
+            ARef::Dense(a) => a.norm_l2(),
+            ARef::Sparse(s) => s.val.iter().map(|v| v * v).sum::<f64>().sqrt(),
+        }
+    }
+
+    /// W = A X.
+    fn mul_into(&self, x: MatRef<'_, f64>, w: MatMut<'_, f64>, par: Par) {
+        match self {
+            ARef::Dense(a) => matmul(w, Accum::Replace, *a, x, 1.0, par),
+            ARef::Sparse(s) => s.mul_into(x, w, par),
+        }
+    }
+}
+
+/// The balanced Â a solver keeps for its residual check.
+enum Kept {
+    Dense(Mat<f64>),
+    Sparse(SparseCols),
+}
+
+impl Kept {
+    fn get(&self) -> ARef<'_> {
+        match self {
+            Kept::Dense(a) => ARef::Dense(a.as_ref()),
+            Kept::Sparse(s) => ARef::Sparse(s),
+        }
+    }
 }
 
 /// [`residual_sym`] with `w` (n × n) as its workspace (no allocation), for Q̂ = D⁻¹ Q D⁻¹
 /// when `dq` = Some(d) (Q is read scaled on the fly: no copy of it).
 fn residual_sym_in(
-    a: MatRef<'_, f64>,
+    a: ARef<'_>,
     x: MatRef<'_, f64>,
     q: MatRef<'_, f64>,
     dq: Option<&[f64]>,
@@ -238,7 +388,7 @@ fn residual_sym_in(
     mut w: MatMut<'_, f64>,
 ) -> f64 {
     let n = a.nrows();
-    matmul(w.rb_mut(), Accum::Replace, a, x, 1.0, par);
+    a.mul_into(x, w.rb_mut(), par);
     let qs = |i: usize, j: usize| match dq {
         Some(d) => q[(i, j)] / (d[i] * d[j]),
         None => q[(i, j)],
@@ -279,8 +429,8 @@ pub fn lyap_with(
 /// every right-hand side (`lqr`'s Newton steps with a repeated closed loop, OVC, repeated
 /// redesigns of one loop). [`lyap_with`] is `LyapSolver::new(a)?.solve(q)`.
 pub struct LyapSolver {
-    /// The balanced Â = D⁻¹ A D (for the residual check).
-    ab: Mat<f64>,
+    /// The balanced Â = D⁻¹ A D (for the residual check), by its non-zeros when sparse.
+    ab: Kept,
     /// The diagonal of D (powers of two).
     d: Vec<f64>,
     schur: crate::schur::RealSchur,
@@ -333,8 +483,13 @@ impl LyapSolver {
         let spectral_radius = 0.5 * scale;
         let t_schur = t0.elapsed().as_secs_f64();
         crate::guard::check()?;
+        let balanced_norm = ab.norm_l2();
+        let ab = match SparseCols::if_sparse(ab.as_ref()) {
+            Some(s) => Kept::Sparse(s), // the dense Â is freed here
+            None => Kept::Dense(ab),
+        };
         Ok(LyapSolver {
-            balanced_norm: ab.norm_l2(),
+            balanced_norm,
             ab,
             d,
             schur,
@@ -380,23 +535,26 @@ impl LyapSolver {
 
     /// The last solve with this A: the balanced A is released after the residual.
     fn solve_last(mut self, q: Rhs<'_>, opts: &LyapOptions) -> Result<(Mat<f64>, LyapInfo)> {
-        let mut ab = Some(std::mem::replace(&mut self.ab, Mat::zeros(0, 0)));
+        let mut ab = Some(std::mem::replace(
+            &mut self.ab,
+            Kept::Dense(Mat::zeros(0, 0)),
+        ));
         self.solve_impl(q, &mut ab, opts)
     }
 
     /// The balanced A: the solver's own, or `owned` when [`LyapSolver::solve_owned`] moved it
     /// out.
-    fn balanced<'s>(&'s self, owned: &'s Option<Mat<f64>>) -> MatRef<'s, f64> {
+    fn balanced<'s>(&'s self, owned: &'s Option<Kept>) -> ARef<'s> {
         match owned {
-            Some(a) => a.as_ref(),
-            None => self.ab.as_ref(),
+            Some(a) => a.get(),
+            None => self.ab.get(),
         }
     }
 
     fn solve_impl(
         &self,
         q: Rhs<'_>,
-        owned_ab: &mut Option<Mat<f64>>,
+        owned_ab: &mut Option<Kept>,
         opts: &LyapOptions,
     ) -> Result<(Mat<f64>, LyapInfo)> {
         let n = self.d.len();
@@ -850,6 +1008,48 @@ mod tests {
             }
             check_solution(&a, &q, 1e-14);
         }
+    }
+
+    #[test]
+    fn sparse_product_matches_the_gemm() {
+        // a chain's state matrix [0 I; −K −cK] in two time scales (ω ~ 1 and ω ~ 1e4), and a
+        // dense X: the product over the non-zeros is the GEMM's to rounding, with the same
+        // bits on one thread and two; a dense matrix is not taken as sparse
+        let m = 150;
+        let n = 2 * m;
+        for scale in [1.0, 1e4] {
+            let mut a = Mat::<f64>::zeros(n, n);
+            for i in 0..m {
+                a[(i, m + i)] = 1.0;
+                a[(m + i, i)] = -2.0 * scale * scale;
+                a[(m + i, m + i)] = -0.02 * scale;
+                if i + 1 < m {
+                    a[(m + i, i + 1)] = scale * scale;
+                    a[(m + i + 1, i)] = scale * scale;
+                }
+            }
+            let sp = SparseCols::if_sparse(a.as_ref()).expect("a chain is sparse");
+            assert_eq!(sp.nnz(), m + 2 * m + 2 * (m - 1));
+            let x = random_stable(n, 9);
+            let mut w = Mat::<f64>::zeros(n, n);
+            matmul(
+                w.as_mut(),
+                Accum::Replace,
+                a.as_ref(),
+                x.as_ref(),
+                1.0,
+                Par::Seq,
+            );
+            let mut ws = Mat::<f64>::zeros(n, n);
+            sp.mul_into(x.as_ref(), ws.as_mut(), Par::Seq);
+            let mut wp = Mat::<f64>::zeros(n, n);
+            sp.mul_into(x.as_ref(), wp.as_mut(), Par::rayon(2));
+            assert!((&ws - &wp).norm_l2() == 0.0);
+            let err = (&ws - &w).norm_l2() / w.norm_l2();
+            assert!(err <= 1e-15, "scale {scale}: {err:e}");
+            assert!((ARef::Sparse(&sp).norm_l2() - a.norm_l2()).abs() <= 1e-15 * a.norm_l2());
+        }
+        assert!(SparseCols::if_sparse(random_stable(64, 3).as_ref()).is_none());
     }
 
     #[test]
