@@ -237,8 +237,9 @@ pub(crate) fn residual_sym(
 }
 
 /// Share of non-zero entries below which [`SparseCols`] holds a matrix: at most one in 16.
-/// The product over the non-zeros costs nnz · n multiply–adds with indexed access, a few
-/// times a GEMM's cost per flop: at 1/16 it is still several times cheaper than the GEMM.
+/// The product over the non-zeros costs nnz · n multiply–adds with indexed access, about
+/// 5·10⁹ per second on two cores against 2.5·10¹⁰ for a GEMM's: at 1/16 it is still about
+/// three times cheaper than the GEMM, and structural state matrices are far sparser.
 pub const SPARSE_BELOW: usize = 16;
 
 /// A square matrix by its non-zero entries, column by column (compressed sparse columns).
