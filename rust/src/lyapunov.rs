@@ -292,10 +292,10 @@ impl SparseCols {
         self.val.len()
     }
 
-    /// W = A X (X: n × p), column by column of X; the columns are split over the threads of
-    /// `par`, each computed by the same loop whatever thread runs it (the same bits on every
-    /// thread count).
-    pub fn mul_into(&self, x: MatRef<'_, f64>, w: MatMut<'_, f64>, par: Par) {
+    /// W = A X (X: n × p; W: n × p, column-major as an owned matrix is), column by column of
+    /// X; the columns are split over the threads of `par`, each computed by the same loop
+    /// whatever thread runs it (the same bits on every thread count).
+    pub(crate) fn mul_into(&self, x: MatRef<'_, f64>, w: MatMut<'_, f64>, par: Par) {
         assert!(x.nrows() == self.n && w.nrows() == self.n && w.ncols() == x.ncols());
         let p = x.ncols();
         if par.degree() > 1 && p >= 64 {
