@@ -172,17 +172,7 @@ def frame4() -> e4.Example4:
 
 def _frame(ex: e4.Example4, **kw: Any) -> pamix.RedesignResult:
     """``pamix.redesign`` of the Example 4 frame's depths (bounded below by 0)."""
-    return pamix.redesign(
-        ex.model,
-        B=ex.B,
-        H=ex.H,
-        G=ex.G,
-        D=ex.D,
-        X0=ex.X0,
-        variables="depth",
-        lower=0.0,
-        **kw,
-    )
+    return pamix.redesign(**ex.problem(), **kw)
 
 
 def _frame_ref(ex: e4.Example4, **kw: object) -> object:

@@ -394,9 +394,7 @@ def test_transfer_method_on_example_4(geometry: str) -> None:
     from pamix.sweeps import solve_problem
 
     ex = build(geometry=geometry)
-    res = solve_problem(
-        dict(model=ex.model, variables="depth", D=ex.D, B=ex.B, H=ex.H, G=ex.G, X0=ex.X0, lower=0.0)
-    )
+    res = solve_problem(ex.problem())
     for which in ("original", "redesigned"):
         p = res.plant(which)
         A, W = _state_matrices(p.M, p.D, p.K, p.B, p.G, p.H)

@@ -88,6 +88,20 @@ class Example4:
     G: np.ndarray
     X0: np.ndarray
 
+    def problem(self) -> dict[str, Any]:
+        """The keyword arguments of ``pamix.redesign`` for this example: the frame with its
+        member depths as the design variables, bounded below by 0."""
+        return dict(
+            model=self.model,
+            B=self.B,
+            H=self.H,
+            G=self.G,
+            D=self.D,
+            X0=self.X0,
+            variables="depth",
+            lower=0.0,
+        )
+
 
 def build(bay: float = 100.0, story: float = 100.0, geometry: str = "frame") -> Example4:
     """Model, damping, actuators, outputs and the OVC controller of Example 4.
@@ -183,17 +197,7 @@ def redesign_frame(ex: Example4, law: str = "first-order") -> FrameRedesign:
         raise ValueError(f"law: expected 'first-order' or 'exact', got {law!r}")
     f = ex.model
     b0 = f.design_values("depth")
-    r = redesign(
-        f,
-        B=ex.B,
-        H=ex.H,
-        G=ex.G,
-        D=ex.D,
-        X0=ex.X0,
-        variables="depth",
-        lower=0.0,
-        law="linear" if law == "first-order" else "exact",
-    )
+    r = redesign(**ex.problem(), law="linear" if law == "first-order" else "exact")
     b = b0 + r.delta
     mm, _, U = closed_loop_mismatch(
         ex, f.term_weights(np.maximum(b, 0), "depth") - f.terms().weights

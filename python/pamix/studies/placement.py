@@ -274,17 +274,7 @@ def robustness_cases(bays: int = 2, stories: int = 6) -> list[tuple[str, Any]]:
         cases.append((f"Example {n}", paper_example(n).run()))
     for geometry in ("frame", "braced"):
         ex = build(geometry=geometry)
-        prob = dict(
-            model=ex.model,
-            variables="depth",
-            D=ex.D,
-            B=ex.B,
-            H=ex.H,
-            G=ex.G,
-            X0=ex.X0,
-            lower=0.0,
-        )
-        cases.append((f"Example 4 ({geometry})", solve_problem(prob)))
+        cases.append((f"Example 4 ({geometry})", solve_problem(ex.problem())))
     st = placement_study(bays, stories)
     row = st.rows[0]
     name = f"truss {bays}x{stories}, actuators at nodes {row.nodes[0] + 1},{row.nodes[1] + 1}"
