@@ -5,8 +5,11 @@
 //!    (Roberts 1971; Byers 1987): Z ← ½(μZ + (μZ)⁻¹) with determinant scaling
 //!    μ = |det Z|^(−1/2n), the Hamiltonian structure restored after every step. Its limit W =
 //!    sign(H) has the stable invariant subspace [I; P] as the null space of W + I, so P is the
-//!    least-squares solution of [W₁₂; W₂₂ + I] P = −[W₁₁ + I; W₂₁]. About 15 LU inversions of
-//!    a 2n × 2n matrix: no Schur form, and no stable A needed. H is first balanced by
+//!    least-squares solution of [W₁₂; W₂₂ + I] P = −[W₁₁ + I; W₂₁]. About 15 inversions of
+//!    a 2n × 2n matrix: no Schur form, and no stable A needed. The iterates are kept as their
+//!    n × n blocks, and while Q ≻ 0 each is inverted through the symmetric, quasi-definite
+//!    J·Z (two Cholesky factorisations of n × n blocks: half the flops of LU), by LU
+//!    otherwise; a probe of the backward error decides. H is first balanced by
 //!    P = βP̃ (G → βG, Q → Q/β, β = √(‖Q‖/‖G‖) as a power of 2), so that sign(H) is not
 //!    dominated by ‖P‖. Assumptions (as for every CARE solver): Q ⪰ 0, R ≻ 0, (A, B)
 //!    stabilisable and (Q, A) detectable; together they imply that H has no eigenvalue on the
@@ -25,9 +28,14 @@ use crate::check;
 use crate::error::{Error, Result};
 use crate::lyapunov::{LyapOptions, balance, lyap_with};
 pub use crate::schur::spectral_abscissa;
+use faer::linalg::matmul::matmul;
+use faer::linalg::matmul::triangular::{BlockStructure, matmul as tri_matmul};
 use faer::linalg::solvers::DenseSolveCore;
+use faer::linalg::triangular_solve::{
+    solve_lower_triangular_in_place, solve_upper_triangular_in_place,
+};
 use faer::prelude::*;
-use faer::{Mat, MatRef, Side};
+use faer::{Accum, Mat, MatMut, MatRef, Par, Side};
 
 /// Result of [`care`].
 #[derive(Debug, Clone)]
@@ -65,9 +73,6 @@ pub const SIGN_TOL: f64 = 1e-10;
 /// ~35 for nearly undamped, weakly controlled ones).
 pub const SIGN_MAX_ITER: usize = 60;
 
-/// Tile size of the pass that restores the Hamiltonian structure of a sign iterate.
-const SYM_TILE: usize = 64;
-
 /// Relative Riccati residual regarded as rounding level (64 ε).
 pub const RESIDUAL_FLOOR: f64 = 64.0 * f64::EPSILON;
 
@@ -81,8 +86,176 @@ pub enum Start {
     Newton,
 }
 
+/// A Hamiltonian sign iterate Z = [A −G; −Q −Aᵀ] (G, Q symmetric), kept as its three n × n
+/// blocks: every iterate of the sign function of a Hamiltonian is Hamiltonian.
+struct Hamiltonian {
+    a: Mat<f64>,
+    g: Mat<f64>,
+    q: Mat<f64>,
+}
+
+impl Hamiltonian {
+    fn n(&self) -> usize {
+        self.a.nrows()
+    }
+
+    /// The 2n × 2n matrix.
+    fn full(&self) -> Mat<f64> {
+        let n = self.n();
+        Mat::from_fn(2 * n, 2 * n, |i, j| match (i < n, j < n) {
+            (true, true) => self.a[(i, j)],
+            (true, false) => -self.g[(i, j - n)],
+            (false, true) => -self.q[(i - n, j)],
+            (false, false) => -self.a[(j - n, i - n)],
+        })
+    }
+
+    /// The Hamiltonian part of a 2n × 2n matrix Z: A = ½(Z₁₁ − Z₂₂ᵀ), G = −½(Z₁₂ + Z₁₂ᵀ),
+    /// Q = −½(Z₂₁ + Z₂₁ᵀ) (the nearest Hamiltonian matrix in the Frobenius norm).
+    fn part_of(z: MatRef<'_, f64>) -> Self {
+        let n = z.nrows() / 2;
+        Hamiltonian {
+            a: Mat::from_fn(n, n, |i, j| 0.5 * (z[(i, j)] - z[(j + n, i + n)])),
+            g: Mat::from_fn(n, n, |i, j| -0.5 * (z[(i, j + n)] + z[(j, i + n)])),
+            q: Mat::from_fn(n, n, |i, j| -0.5 * (z[(i + n, j)] + z[(j + n, i)])),
+        }
+    }
+
+    /// ‖Z‖²_F.
+    fn norm_sq(&self) -> f64 {
+        2.0 * self.a.squared_norm_l2() + self.g.squared_norm_l2() + self.q.squared_norm_l2()
+    }
+
+    /// Z x for a 2n-vector x (as a column).
+    fn apply(&self, x: MatRef<'_, f64>) -> Mat<f64> {
+        let n = self.n();
+        let (top, bot) = (x.subrows(0, n), x.subrows(n, n));
+        let yt = &self.a * top - &self.g * bot;
+        let yb = -(&self.q * top) - self.a.transpose() * bot;
+        Mat::from_fn(
+            2 * n,
+            1,
+            |i, _| if i < n { yt[(i, 0)] } else { yb[(i - n, 0)] },
+        )
+    }
+}
+
+/// Z⁻¹ and ln |det Z| of a Hamiltonian iterate with Q ≻ 0, by the block factorisation of the
+/// symmetric S = JZ = [−Q −Aᵀ; −A G] (J = [0 I; −I 0]; Byers 1987). With Q ≻ 0 and the Schur
+/// complement C = G + A Q⁻¹ Aᵀ ≻ 0, S is quasi-definite: two Cholesky factorisations of n × n
+/// blocks, no pivoting, and
+/// Z⁻¹ = [Y C⁻¹  −(Q⁻¹ − Y C⁻¹ Yᵀ); −C⁻¹  −(Y C⁻¹)ᵀ],  Y = Q⁻¹ Aᵀ,  |det Z| = det Q · det C:
+/// about N³ flops for N = 2n, half of an LU inversion of Z. An inverse of the same form with
+/// Q ⪰ 0 (and then C ≻ 0 once Q ≻ 0) keeps every later iterate quasi-definite. `None` when a
+/// Cholesky factorisation fails (Q or C not numerically positive definite); the caller checks
+/// the accuracy (the blocks' conditioning enters it, unlike LU's).
+fn inverse_quasi_definite(z: &Hamiltonian, par: Par) -> Option<(Hamiltonian, f64)> {
+    let lq = z.q.llt(Side::Lower).ok()?;
+    let l = lq.L();
+    // W = L⁻¹ Aᵀ, C = G + WᵀW (lower triangle), then Y = L⁻ᵀ W = Q⁻¹ Aᵀ.
+    let mut w = z.a.transpose().to_owned();
+    solve_lower_triangular_in_place(l, w.as_mut(), par);
+    let mut c = z.g.clone();
+    tri_matmul(
+        c.as_mut(),
+        BlockStructure::TriangularLower,
+        Accum::Add,
+        w.transpose(),
+        BlockStructure::Rectangular,
+        w.as_ref(),
+        BlockStructure::Rectangular,
+        1.0,
+        par,
+    );
+    solve_upper_triangular_in_place(l.transpose(), w.as_mut(), par);
+    let y = w;
+    let lc = c.llt(Side::Lower).ok()?;
+    let mut logdet = 0.0;
+    for d in [l, lc.L()] {
+        for i in 0..d.nrows() {
+            logdet += 2.0 * d[(i, i)].ln();
+        }
+    }
+    if !logdet.is_finite() {
+        return None;
+    }
+    let ci = lc.inverse();
+    let mut ai = Mat::<f64>::zeros(z.n(), z.n());
+    matmul(
+        ai.as_mut(),
+        Accum::Replace,
+        y.as_ref(),
+        ci.as_ref(),
+        1.0,
+        par,
+    );
+    // G' = Q⁻¹ − (Y C⁻¹) Yᵀ, lower triangle, mirrored.
+    let mut gi = lq.inverse();
+    tri_matmul(
+        gi.as_mut(),
+        BlockStructure::TriangularLower,
+        Accum::Add,
+        ai.as_ref(),
+        BlockStructure::Rectangular,
+        y.transpose(),
+        BlockStructure::Rectangular,
+        -1.0,
+        par,
+    );
+    mirror_lower(gi.as_mut());
+    let qi = sym(&ci);
+    Some((
+        Hamiltonian {
+            a: ai,
+            g: gi,
+            q: qi,
+        },
+        logdet,
+    ))
+}
+
+/// Z⁻¹ (its Hamiltonian part) and ln |det Z| by LU with partial pivoting of the 2n × 2n
+/// matrix. Errors: `Singular` when a pivot vanishes.
+fn inverse_lu(z: &Hamiltonian) -> Result<(Hamiltonian, f64)> {
+    let lu = z.full().partial_piv_lu();
+    let u = lu.U();
+    let mut logdet = 0.0;
+    for i in 0..u.nrows() {
+        let d = u[(i, i)].abs();
+        if !(d > 0.0 && d.is_finite()) {
+            return Err(Error::singular(
+                "sign function of the Hamiltonian: singular iterate (an eigenvalue of H on the imaginary axis: \
+                 (A, B) not stabilisable or (Q, A) not detectable)",
+            ));
+        }
+        logdet += d.ln();
+    }
+    Ok((Hamiltonian::part_of(lu.inverse().as_ref()), logdet))
+}
+
+/// Backward error of an inverse, probed with one fixed vector x: ‖Z y − x‖ / (‖Z‖_F ‖y‖ + ‖x‖)
+/// for y = Z⁻¹ x (O(n²)). LU's is at rounding level (≤ 1e-14 in practice).
+fn probe_backward_error(z: &Hamiltonian, zi: &Hamiltonian) -> f64 {
+    let n2 = 2 * z.n();
+    // a fixed, sign-mixed vector (no structure that Z could annihilate)
+    let x = Mat::from_fn(n2, 1, |i, _| ((i as f64) * 0.618_034 + 0.1).sin());
+    let y = zi.apply(x.as_ref());
+    let r = z.apply(y.as_ref()) - &x;
+    let e = r.norm_l2() / (z.norm_sq().sqrt() * y.norm_l2() + x.norm_l2());
+    if e.is_nan() { f64::INFINITY } else { e }
+}
+
+/// Largest probed backward error ([`probe_backward_error`]) accepted from the quasi-definite
+/// inverse; above it (ill-conditioned blocks: Q of low rank, say) the iteration continues by LU.
+const PROBE_TOL: f64 = 1e-12;
+
 /// Stabilising CARE solution from the matrix sign function of the Hamiltonian (module docs).
 /// `g` = B R⁻¹ Bᵀ. Returns P (symmetric) and the number of sign steps.
+///
+/// Each step inverts the iterate by [`inverse_quasi_definite`] (half the flops of LU) while
+/// its Q block is positive definite and the inverse passes the backward-error probe
+/// ([`PROBE_TOL`]); otherwise by LU with partial pivoting, and by LU for the rest of the
+/// iteration once the probe has failed.
 ///
 /// Errors: `Singular` when an LU pivot of an iterate vanishes (an eigenvalue of H on the
 /// imaginary axis), `Convergence` when the change does not fall below [`SIGN_TOL`] in
@@ -93,10 +266,10 @@ pub fn care_sign(
     q: MatRef<'_, f64>,
 ) -> Result<(Mat<f64>, usize)> {
     let n = a.nrows();
-    let n2 = 2 * n;
     if n == 0 {
         return Ok((Mat::zeros(0, 0), 0));
     }
+    let par = crate::lyapunov::default_parallelism();
     // P = β P̃ solves the CARE of (A, βG, Q/β): ‖βG‖ ≈ ‖Q/β‖ (β a power of 2: exact).
     let (ng, nq) = (g.norm_l2(), q.norm_l2());
     let beta = if ng > 0.0 && nq > 0.0 {
@@ -104,12 +277,12 @@ pub fn care_sign(
     } else {
         1.0
     };
-    let mut z = Mat::from_fn(n2, n2, |i, j| match (i < n, j < n) {
-        (true, true) => a[(i, j)],
-        (true, false) => -beta * g[(i, j - n)],
-        (false, true) => -q[(i - n, j)] / beta,
-        (false, false) => -a[(j - n, i - n)],
-    });
+    let mut z = Hamiltonian {
+        a: a.to_owned(),
+        g: Mat::from_fn(n, n, |i, j| beta * g[(i, j)]),
+        q: Mat::from_fn(n, n, |i, j| q[(i, j)] / beta),
+    };
+    let mut quasi_definite = true;
     let mut iterations = 0;
     let mut prev = f64::INFINITY;
     loop {
@@ -121,47 +294,40 @@ pub fn care_sign(
             )));
         }
         iterations += 1;
-        let lu = z.partial_piv_lu();
-        let u = lu.U();
-        let mut logdet = 0.0;
-        for i in 0..n2 {
-            let d = u[(i, i)].abs();
-            if !(d > 0.0 && d.is_finite()) {
-                return Err(Error::singular(
-                    "sign function of the Hamiltonian: singular iterate (an eigenvalue of H on the imaginary axis: \
-                     (A, B) not stabilisable or (Q, A) not detectable)",
-                ));
+        let qd = if quasi_definite {
+            inverse_quasi_definite(&z, par)
+        } else {
+            None
+        };
+        let (zi, logdet) = match qd {
+            Some(inv) if probe_backward_error(&z, &inv.0) <= PROBE_TOL => inv,
+            Some(_) => {
+                quasi_definite = false;
+                inverse_lu(&z)?
             }
-            logdet += d.ln();
-        }
-        let mu = (-logdet / n2 as f64).exp();
-        let zi = lu.inverse();
-        // Z⁺ = ½(μZ + Z⁻¹/μ), and at once its Hamiltonian part [E F; G −Eᵀ] (F, G
-        // symmetric): entry (i, j) pairs with its partner (j ± n, i ± n) of the same block
-        // structure, with the sign −1 on the diagonal blocks. One pass, also giving the norms.
+            None => inverse_lu(&z)?,
+        };
+        // Z⁺ = ½(μZ + Z⁻¹/μ), μ = |det Z|^(−1/2n), block by block.
+        let mu = (-logdet / (2 * n) as f64).exp();
         let (half_mu, half_inv) = (0.5 * mu, 0.5 / mu);
-        let raw = |i: usize, j: usize| half_mu * z[(i, j)] + half_inv * zi[(i, j)];
-        let mut zn = Mat::<f64>::zeros(n2, n2);
-        let (mut nz2, mut dz2) = (0.0f64, 0.0f64);
-        // by tiles, so that the partners (a transposed tile) are read from cache
-        for j0 in (0..n2).step_by(SYM_TILE) {
-            for i0 in (0..n2).step_by(SYM_TILE) {
-                for j in j0..(j0 + SYM_TILE).min(n2) {
-                    for i in i0..(i0 + SYM_TILE).min(n2) {
-                        let (pi, pj, sign) = match (i < n, j < n) {
-                            (true, true) => (j + n, i + n, -1.0),
-                            (false, false) => (j - n, i - n, -1.0),
-                            (true, false) => (j - n, i + n, 1.0),
-                            (false, true) => (j + n, i - n, 1.0),
-                        };
-                        let v = 0.5 * (raw(i, j) + sign * raw(pi, pj));
-                        let d = v - z[(i, j)];
-                        nz2 += v * v;
-                        dz2 += d * d;
-                        zn[(i, j)] = v;
-                    }
+        let (mut dz2, mut nz2) = (0.0f64, 0.0f64);
+        for (cur, inv, weight) in [
+            (&mut z.a, &zi.a, 2.0),
+            (&mut z.g, &zi.g, 1.0),
+            (&mut z.q, &zi.q, 1.0),
+        ] {
+            let (mut d2, mut v2) = (0.0f64, 0.0f64);
+            for j in 0..n {
+                for i in 0..n {
+                    let old = cur[(i, j)];
+                    let v = half_mu * old + half_inv * inv[(i, j)];
+                    d2 += (v - old) * (v - old);
+                    v2 += v * v;
+                    cur[(i, j)] = v;
                 }
             }
+            dz2 += weight * d2;
+            nz2 += weight * v2;
         }
         let nz = nz2.sqrt();
         if !nz.is_finite() {
@@ -170,18 +336,35 @@ pub fn care_sign(
             ));
         }
         let change = dz2.sqrt() / nz;
-        z = zn;
-        // Stop at SIGN_TOL, or at the rounding floor (the change no longer shrinks).
-        if change <= SIGN_TOL || (change <= 1e-6 && change >= prev) {
+        // Stop at SIGN_TOL; or once the convergence is seen to be quadratic (the change at
+        // most 10× the square of the previous one) and the error of this iterate, about the
+        // square of its change, is below SIGN_TOL (the next step would only confirm it); or
+        // at the rounding floor (the change no longer shrinks).
+        let quadratic = change <= 10.0 * prev * prev;
+        if change <= SIGN_TOL
+            || (quadratic && change * change <= SIGN_TOL)
+            || (change <= 1e-6 && change >= prev)
+        {
             break;
         }
         prev = change;
     }
-    // [W₁₂; W₂₂ + I] P = −[W₁₁ + I; W₂₁]  (least squares, 2n × n).
-    let m1 = Mat::from_fn(n2, n, |i, j| {
-        z[(i, j + n)] + if i == j + n { 1.0 } else { 0.0 }
+    // W = sign(H) = [A −G; −Q −Aᵀ]:  [W₁₂; W₂₂ + I] P = −[W₁₁ + I; W₂₁], i.e.
+    // [−G; I − Aᵀ] P = [−A − I; Q]  (least squares, 2n × n).
+    let m1 = Mat::from_fn(2 * n, n, |i, j| {
+        if i < n {
+            -z.g[(i, j)]
+        } else {
+            (if i - n == j { 1.0 } else { 0.0 }) - z.a[(j, i - n)]
+        }
     });
-    let rhs = Mat::from_fn(n2, n, |i, j| -(z[(i, j)] + if i == j { 1.0 } else { 0.0 }));
+    let rhs = Mat::from_fn(2 * n, n, |i, j| {
+        if i < n {
+            -z.a[(i, j)] - if i == j { 1.0 } else { 0.0 }
+        } else {
+            z.q[(i - n, j)]
+        }
+    });
     let p = m1.qr().solve_lstsq(&rhs);
     let p = Mat::from_fn(n, n, |i, j| 0.5 * beta * (p[(i, j)] + p[(j, i)]));
     if !p.norm_l2().is_finite() {
@@ -190,6 +373,17 @@ pub fn care_sign(
         ));
     }
     Ok((p, iterations))
+}
+
+/// Copy the lower triangle onto the upper one.
+fn mirror_lower(mut y: MatMut<'_, f64>) {
+    let n = y.nrows();
+    for j in 0..n {
+        for i in j + 1..n {
+            let v = y[(i, j)];
+            y[(j, i)] = v;
+        }
+    }
 }
 
 fn sym(m: &Mat<f64>) -> Mat<f64> {
@@ -209,7 +403,9 @@ pub fn care_residual(
         .map_err(|_| Error::input("R: must be symmetric positive definite"))?;
     let bt_p = b.transpose() * p;
     let quad = bt_p.transpose() * ch.solve(&bt_p);
-    let res = a.transpose() * p + p * a - &quad + q;
+    // P symmetric: PA = (AᵀP)ᵀ, one product instead of two.
+    let at_p = a.transpose() * p;
+    let res = &at_p + at_p.transpose() - &quad + q;
     let den = 2.0 * a.norm_l2() * p.norm_l2() + quad.norm_l2() + q.norm_l2();
     Ok(if den == 0.0 { 0.0 } else { res.norm_l2() / den })
 }
@@ -587,5 +783,94 @@ mod tests {
         let d = (&s1.p - &s2.p).norm_l2() / s2.p.norm_l2();
         assert!(d < 1e-12, "relative difference {d:.2e}");
         assert!(s1.residual < 1e-14 && s2.residual < 1e-14);
+    }
+
+    /// A random Hamiltonian iterate [A −G; −Q −Aᵀ] with Q ≻ 0 (or of rank `q_rank`) and G of
+    /// rank 2, all of it multiplied by `scale` (a change of the time unit).
+    fn random_hamiltonian(n: usize, q_rank: usize, scale: f64, seed: u64) -> Hamiltonian {
+        let mut rng = crate::testutil::TestRng::seed_from_u64(seed);
+        let mut u = |_: usize, _: usize| rng.uniform::<f64>() - 0.5;
+        let a = Mat::from_fn(n, n, &mut u);
+        let bg = Mat::from_fn(n, 2, &mut u);
+        let cq = Mat::from_fn(n, q_rank, &mut u);
+        let mut q = &cq * cq.transpose();
+        if q_rank >= n {
+            for i in 0..n {
+                q[(i, i)] += 1.0;
+            }
+        }
+        let g = sym(&(&bg * bg.transpose()));
+        Hamiltonian {
+            a: a * scale,
+            g: g * scale,
+            q: sym(&q) * scale,
+        }
+    }
+
+    #[test]
+    fn quasi_definite_inverse_matches_lu() {
+        // The same iterate in two time scales (entries ~1 and ~1e4): the block inverse agrees
+        // with LU's to 1e-11 relative, its log-determinant too, and it passes the probe.
+        for scale in [1.0, 1e4] {
+            let n = 40;
+            let z = random_hamiltonian(n, n, scale, 11);
+            let (qd, ld_qd) = inverse_quasi_definite(&z, Par::Seq).expect("Q ≻ 0: quasi-definite");
+            let (lu, ld_lu) = inverse_lu(&z).unwrap();
+            let zi_norm = lu.norm_sq().sqrt();
+            let diff = (2.0 * (&qd.a - &lu.a).squared_norm_l2()
+                + (&qd.g - &lu.g).squared_norm_l2()
+                + (&qd.q - &lu.q).squared_norm_l2())
+            .sqrt();
+            assert!(
+                diff <= 1e-11 * zi_norm,
+                "scale {scale}: {:.2e}",
+                diff / zi_norm
+            );
+            assert!(
+                (ld_qd - ld_lu).abs() <= 1e-10 * ld_lu.abs().max(1.0),
+                "{ld_qd} vs {ld_lu}"
+            );
+            let e = probe_backward_error(&z, &qd);
+            assert!(e <= PROBE_TOL, "probe {e:.2e}");
+            // the probe sees a wrong inverse
+            let mut bad = qd;
+            bad.q[(0, 0)] *= 1.0 + 1e-6;
+            assert!(probe_backward_error(&z, &bad) > PROBE_TOL);
+        }
+        // Q of rank 3: no Cholesky factor, so no quasi-definite inverse (LU takes the step)
+        let z = random_hamiltonian(30, 3, 1.0, 13);
+        assert!(inverse_quasi_definite(&z, Par::Seq).is_none());
+    }
+
+    #[test]
+    fn sign_start_with_semidefinite_q() {
+        // Q = c cᵀ of rank 1 on a stable, lightly damped 3-mass chain: the first sign steps
+        // cannot use the quasi-definite inverse. The answer is the one of Newton–Kleinman
+        // from K = 0, in two time scales (ω ~ 1 and ω ~ 1e3).
+        for w in [1.0, 1e3] {
+            let k = [[2.0, -1.0, 0.0], [-1.0, 2.0, -1.0], [0.0, -1.0, 1.0]];
+            let a = Mat::from_fn(6, 6, |i, j| match (i < 3, j < 3) {
+                (true, true) => 0.0,
+                (true, false) => {
+                    if i == j - 3 {
+                        1.0
+                    } else {
+                        0.0
+                    }
+                }
+                (false, true) => -w * w * k[i - 3][j],
+                (false, false) => -0.02 * w * k[i - 3][j - 3],
+            });
+            let b = Mat::from_fn(6, 1, |i, _| if i == 5 { 1.0 } else { 0.0 });
+            let c = Mat::from_fn(6, 1, |i, _| if i == 0 { w } else { 0.0 });
+            let q = &c * c.transpose();
+            let r = scalar(1.0);
+            let s1 = solve(&a, &b, &q, &r, None, Start::Sign).unwrap();
+            let s2 = solve(&a, &b, &q, &r, None, Start::Newton).unwrap();
+            assert_eq!(s1.start, "sign");
+            let d = (&s1.p - &s2.p).norm_l2() / s2.p.norm_l2();
+            assert!(d < 1e-10, "ω {w}: relative difference {d:.2e}");
+            assert!(s1.residual < 1e-13, "ω {w}: residual {:.2e}", s1.residual);
+        }
     }
 }

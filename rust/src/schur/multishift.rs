@@ -68,10 +68,24 @@ fn apply_window(
     z: &mut MatMut<'_, f64>,
     u: &Mat<f64>,
     lo: usize,
+    active: (usize, usize),
     par: Par,
 ) {
     let w = u.nrows();
-    apply_window_blocks(h, z, u.as_ref(), &[(0, w, 0, w)], lo, par);
+    apply_window_blocks(h, z, u.as_ref(), &[(0, w, 0, w)], lo, active, par);
+}
+
+/// The part of H that a transformation of the active block [ktop, kbot] must update outside
+/// its window: rows from `rstart` above it and columns up to `cend` beyond it. With Schur
+/// vectors (Z has rows) that is all of H (T is wanted); for eigenvalues only (Z has no rows)
+/// it is the active block itself, as LAPACK's xLAQR0 without T: the couplings to the blocks
+/// above and below do not change the eigenvalues, and nothing reads them afterwards.
+fn far_range(z: &MatMut<'_, f64>, n: usize, active: (usize, usize)) -> (usize, usize) {
+    if z.nrows() == 0 {
+        (active.0, active.1 + 1)
+    } else {
+        (0, n)
+    }
 }
 
 /// Column blocks of U with their nonzero row ranges: (c0, c1, r0, r1).
@@ -170,13 +184,29 @@ fn apply_window_blocks(
     u: MatRef<'_, f64>,
     blocks: &[(usize, usize, usize, usize)],
     lo: usize,
+    active: (usize, usize),
     par: Par,
 ) {
     let n = h.ncols();
     let w = u.nrows();
     let hi = lo + w;
-    gemm_left_t_blocks(u, blocks, h.rb_mut().submatrix_mut(lo, hi, w, n - hi), par);
-    gemm_right_blocks(u, blocks, h.rb_mut().submatrix_mut(0, lo, lo, w), par);
+    let (rstart, cend) = far_range(z, n, active);
+    if cend > hi {
+        gemm_left_t_blocks(
+            u,
+            blocks,
+            h.rb_mut().submatrix_mut(lo, hi, w, cend - hi),
+            par,
+        );
+    }
+    if lo > rstart {
+        gemm_right_blocks(
+            u,
+            blocks,
+            h.rb_mut().submatrix_mut(rstart, lo, lo - rstart, w),
+            par,
+        );
+    }
     let zr = z.nrows();
     gemm_right_blocks(u, blocks, z.rb_mut().submatrix_mut(0, lo, zr, w), par);
 }
@@ -197,7 +227,7 @@ fn small_block(
     h.rb_mut()
         .submatrix_mut(ktop, ktop, w, w)
         .copy_from(t.as_ref());
-    apply_window(h, z, &v, ktop, par);
+    apply_window(h, z, &v, ktop, (ktop, kbot), par);
     Ok(())
 }
 
@@ -585,7 +615,7 @@ fn aed(
         h.rb_mut()
             .submatrix_mut(kwtop, kwtop, nw, nw)
             .copy_from(t.as_ref());
-        apply_window(h, z, &v, kwtop, par);
+        apply_window(h, z, &v, kwtop, (ktop, kbot), par);
     }
     Ok((ns, ld))
 }
@@ -805,11 +835,12 @@ pub fn sweep(
     let mut kr0 = kr_first;
     let wmax = (nstep as usize + 2 * nb + 4).min(kbot - ktop + 2);
     let mut ubufs = [Mat::<f64>::zeros(wmax, wmax), Mat::<f64>::zeros(wmax, wmax)];
-    // pipelining (two threads): the Z update of chunk i runs (partly) on a second thread
-    // while the first chases the bulges of chunk i+1 (disjoint memory: Z vs H)
-    // default on with ≥ 2 threads. The row split is fixed (rows per bulge,
-    // from the flop balance of the chase and the GEMM), not timed, so results are deterministic.
-    let two = par.degree() > 1 && z.nrows() >= 256;
+    // pipelining (two threads): the far updates of chunk i (Z, the rows above the window and
+    // the columns beyond it) run (partly) on a second thread while the first chases the
+    // bulges of chunk i+1 (disjoint memory); on with ≥ 2 threads when those updates are
+    // large (Z has rows, or the active block is wide: eigenvalues only). The split into
+    // panels is fixed, not timed, so results are deterministic.
+    let two = par.degree() > 1 && (z.nrows() >= 256 || kbot - ktop >= 256);
     type Blocks = Vec<(usize, usize, usize, usize)>;
     let mut pending: Option<(usize, usize, Blocks)> = None; // (w0, w, blocks) in ubufs[1 - cur]
     // previous step's reflector of each bulge: its right update of the row below the bulge
@@ -929,6 +960,7 @@ pub fn sweep(
         };
         let n = h.ncols();
         let zr = z.nrows();
+        let (rstart, cend) = far_range(z, n, (ktop, kbot));
         match pending.take() {
             Some((pw0, pw, pblocks)) => {
                 // the previous window's U: first its left update of the columns this window
@@ -938,6 +970,7 @@ pub fn sweep(
                 let up = uprev.as_ref().submatrix(0, 0, pw, pw);
                 let pw1 = pw0 + pw;
                 if w1 > pw1 {
+                    debug_assert!(cend >= w1);
                     gemm_left_t_blocks(
                         up,
                         &pblocks,
@@ -946,8 +979,8 @@ pub fn sweep(
                     );
                 }
                 let (left, right) = h.rb_mut().split_at_col_mut(w1);
-                let vert = left.submatrix_mut(0, pw0, pw0, pw);
-                let far = right.subrows_mut(pw0, pw);
+                let vert = left.submatrix_mut(rstart, pw0, pw0 - rstart, pw);
+                let far = right.submatrix_mut(pw0, 0, pw, cend - w1);
                 let zs = z.rb_mut().submatrix_mut(0, pw0, zr, pw);
                 if two {
                     // dynamic split: the GEMM work in fixed panels (Z rows, rows above, far
@@ -957,8 +990,8 @@ pub fn sweep(
                     let _ = (vert, far, zs);
                     let pbsz = panel();
                     let nz_t = zr.div_ceil(pbsz);
-                    let nv_t = pw0.div_ceil(pbsz);
-                    let nf_t = (n - w1).div_ceil(pbsz);
+                    let nv_t = (pw0 - rstart).div_ceil(pbsz);
+                    let nf_t = (cend - w1).div_ceil(pbsz);
                     let ntask = nz_t + nv_t + nf_t;
                     let next = std::sync::atomic::AtomicUsize::new(0);
                     let pb = &pblocks;
@@ -980,7 +1013,7 @@ pub fn sweep(
                                 );
                                 gemm_right_blocks(up, pb, x, Par::Seq);
                             } else if t < nz_t + nv_t {
-                                let r = (t - nz_t) * pbsz;
+                                let r = rstart + (t - nz_t) * pbsz;
                                 let rb = pbsz.min(pw0 - r);
                                 let x = MatMut::from_raw_parts_mut(
                                     hp.add(r + pw0 * hld),
@@ -992,7 +1025,7 @@ pub fn sweep(
                                 gemm_right_blocks(up, pb, x, Par::Seq);
                             } else {
                                 let c = (t - nz_t - nv_t) * pbsz;
-                                let cb = pbsz.min(n - w1 - c);
+                                let cb = pbsz.min(cend - w1 - c);
                                 let x = MatMut::from_raw_parts_mut(
                                     hp.add(pw0 + (w1 + c) * hld),
                                     pw,
@@ -1037,10 +1070,15 @@ pub fn sweep(
             gemm_left_t_blocks(
                 u.rb(),
                 &blocks,
-                h.rb_mut().submatrix_mut(w0, w1, w, n - w1),
+                h.rb_mut().submatrix_mut(w0, w1, w, cend - w1),
                 par,
             );
-            gemm_right_blocks(u.rb(), &blocks, h.rb_mut().submatrix_mut(0, w0, w0, w), par);
+            gemm_right_blocks(
+                u.rb(),
+                &blocks,
+                h.rb_mut().submatrix_mut(rstart, w0, w0 - rstart, w),
+                par,
+            );
             gemm_right_blocks(u.rb(), &blocks, z.rb_mut().submatrix_mut(0, w0, zr, w), par);
             kr0 = kr1;
             chunk += 1;
@@ -1055,14 +1093,20 @@ pub fn sweep(
         let up = ubufs[1 - cur].as_ref().submatrix(0, 0, pw, pw);
         let n = h.ncols();
         let zr = z.nrows();
+        let (rstart, cend) = far_range(z, n, (ktop, kbot));
         let pw1 = pw0 + pw;
         gemm_left_t_blocks(
             up,
             &pblocks,
-            h.rb_mut().submatrix_mut(pw0, pw1, pw, n - pw1),
+            h.rb_mut().submatrix_mut(pw0, pw1, pw, cend - pw1),
             par,
         );
-        gemm_right_blocks(up, &pblocks, h.rb_mut().submatrix_mut(0, pw0, pw0, pw), par);
+        gemm_right_blocks(
+            up,
+            &pblocks,
+            h.rb_mut().submatrix_mut(rstart, pw0, pw0 - rstart, pw),
+            par,
+        );
         gemm_right_blocks(up, &pblocks, z.rb_mut().submatrix_mut(0, pw0, zr, pw), par);
     }
     let _ = block_size_at;
