@@ -840,13 +840,25 @@ mod tests {
         // Q of rank 3: no Cholesky factor, so no quasi-definite inverse (LU takes the step)
         let z = random_hamiltonian(30, 3, 1.0, 13);
         assert!(inverse_quasi_definite(&z, Par::Seq).is_none());
+        // Q of rank 3 + 1e-9·I: Cholesky succeeds, but the unpivoted blocks lose everything
+        // (Z itself is well conditioned): the probe rejects the inverse
+        let mut z = random_hamiltonian(40, 3, 1.0, 14);
+        for i in 0..40 {
+            z.q[(i, i)] += 1e-9;
+        }
+        let (qd, _) = inverse_quasi_definite(&z, Par::Seq).expect("Cholesky passes");
+        let e = probe_backward_error(&z, &qd);
+        assert!(e > 1e3 * PROBE_TOL, "probe {e:.2e}");
+        let (lu, _) = inverse_lu(&z).unwrap();
+        assert!(probe_backward_error(&z, &lu) <= PROBE_TOL);
     }
 
     #[test]
     fn sign_start_with_semidefinite_q() {
         // Q = c cᵀ of rank 1 on a stable, lightly damped 3-mass chain: the first sign steps
-        // cannot use the quasi-definite inverse. The answer is the one of Newton–Kleinman
-        // from K = 0, in two time scales (ω ~ 1 and ω ~ 1e3).
+        // cannot use the quasi-definite inverse (and with 1e-9·I added, it is not accurate).
+        // The answer is the one of Newton–Kleinman from K = 0, in two time scales (ω ~ 1
+        // and ω ~ 1e3).
         for w in [1.0, 1e3] {
             let k = [[2.0, -1.0, 0.0], [-1.0, 2.0, -1.0], [0.0, -1.0, 1.0]];
             let a = Mat::from_fn(6, 6, |i, j| match (i < 3, j < 3) {
@@ -863,14 +875,20 @@ mod tests {
             });
             let b = Mat::from_fn(6, 1, |i, _| if i == 5 { 1.0 } else { 0.0 });
             let c = Mat::from_fn(6, 1, |i, _| if i == 0 { w } else { 0.0 });
-            let q = &c * c.transpose();
-            let r = scalar(1.0);
-            let s1 = solve(&a, &b, &q, &r, None, Start::Sign).unwrap();
-            let s2 = solve(&a, &b, &q, &r, None, Start::Newton).unwrap();
-            assert_eq!(s1.start, "sign");
-            let d = (&s1.p - &s2.p).norm_l2() / s2.p.norm_l2();
-            assert!(d < 1e-10, "ω {w}: relative difference {d:.2e}");
-            assert!(s1.residual < 1e-13, "ω {w}: residual {:.2e}", s1.residual);
+            // rank 1, and rank 1 plus 1e-9 of its norm (definite, but nearly singular)
+            for shift in [0.0, 1e-9 * w * w] {
+                let mut q = &c * c.transpose();
+                for i in 0..6 {
+                    q[(i, i)] += shift;
+                }
+                let r = scalar(1.0);
+                let s1 = solve(&a, &b, &q, &r, None, Start::Sign).unwrap();
+                let s2 = solve(&a, &b, &q, &r, None, Start::Newton).unwrap();
+                assert_eq!(s1.start, "sign");
+                let d = (&s1.p - &s2.p).norm_l2() / s2.p.norm_l2();
+                assert!(d < 1e-10, "ω {w}: relative difference {d:.2e}");
+                assert!(s1.residual < 1e-13, "ω {w}: residual {:.2e}", s1.residual);
+            }
         }
     }
 }

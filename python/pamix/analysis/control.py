@@ -201,7 +201,12 @@ def lqr(
     if not (residual_tol > 0 and np.isfinite(residual_tol)):
         raise InputError(f"residual_tol: must be a positive number, got {residual_tol}")
     if n and np.allclose(q, q.T, rtol=0, atol=1e-10 * max(1.0, float(np.max(np.abs(q))))):
-        ev_q = np.linalg.eigvalsh(0.5 * (q + q.T))
+        # a diagonal Q (the common weight) has its diagonal as spectrum
+        ev_q = (
+            np.sort(np.diag(q))
+            if np.count_nonzero(q - np.diag(np.diag(q))) == 0
+            else np.linalg.eigvalsh(0.5 * (q + q.T))
+        )
         if ev_q[0] < -1e-12 * max(abs(ev_q[-1]), abs(ev_q[0])):
             raise InputError(
                 f"Q: must be positive semidefinite (smallest eigenvalue {ev_q[0]:.3e}, "
