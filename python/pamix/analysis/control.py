@@ -142,8 +142,9 @@ def lqr(
 
     * ``method="sign"`` (default): the matrix sign function of the Hamiltonian
       :math:`H = [A, -BR^{-1}B^T; -Q, -A^T]` (Newton iteration with determinant scaling,
-      ~15 LU inversions of a 2n × 2n matrix, no Schur form) gives a first P; Newton–Kleinman
-      then polishes it (usually 2 steps). A need not be stable, only (A, B) stabilisable and
+      ~15 inversions of a 2n × 2n matrix, no Schur form; while Q ≻ 0 through the
+      symmetric quasi-definite :math:`JH` at half the cost of LU) gives a first P;
+      Newton–Kleinman then polishes it (usually 1 step). A need not be stable, only (A, B) stabilisable and
       (Q, A) detectable. If the sign-function gain does not stabilise, it falls back to
       ``"newton"``.
     * ``method="newton"``: Newton–Kleinman from ``K0``, or from :math:`K_0 = 0` when A is
