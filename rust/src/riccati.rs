@@ -150,11 +150,10 @@ impl Hamiltonian {
 /// Cholesky factorisation fails (Q or C not numerically positive definite); the caller checks
 /// the accuracy (the blocks' conditioning enters it, unlike LU's).
 fn inverse_quasi_definite(z: &Hamiltonian, par: Par) -> Option<(Hamiltonian, f64)> {
-    let lq = z.q.llt(Side::Lower).ok()?;
-    let l = lq.L();
+    let l = cholesky_lower(&z.q, par)?;
     // W = L⁻¹ Aᵀ, C = G + WᵀW (lower triangle), then Y = L⁻ᵀ W = Q⁻¹ Aᵀ.
     let mut w = z.a.transpose().to_owned();
-    solve_lower_triangular_in_place(l, w.as_mut(), par);
+    solve_lower_triangular_in_place(l.as_ref(), w.as_mut(), par);
     let mut c = z.g.clone();
     tri_matmul(
         c.as_mut(),
@@ -169,9 +168,9 @@ fn inverse_quasi_definite(z: &Hamiltonian, par: Par) -> Option<(Hamiltonian, f64
     );
     solve_upper_triangular_in_place(l.transpose(), w.as_mut(), par);
     let y = w;
-    let lc = c.llt(Side::Lower).ok()?;
+    let lc = cholesky_lower(&c, par)?;
     let mut logdet = 0.0;
-    for d in [l, lc.L()] {
+    for d in [&l, &lc] {
         for i in 0..d.nrows() {
             logdet += 2.0 * d[(i, i)].ln();
         }
@@ -179,7 +178,7 @@ fn inverse_quasi_definite(z: &Hamiltonian, par: Par) -> Option<(Hamiltonian, f64
     if !logdet.is_finite() {
         return None;
     }
-    let ci = lc.inverse();
+    let ci = spd_inverse(lc.as_ref(), par);
     let mut ai = Mat::<f64>::zeros(z.n(), z.n());
     matmul(
         ai.as_mut(),
@@ -190,7 +189,7 @@ fn inverse_quasi_definite(z: &Hamiltonian, par: Par) -> Option<(Hamiltonian, f64
         par,
     );
     // G' = Q⁻¹ − (Y C⁻¹) Yᵀ, lower triangle, mirrored.
-    let mut gi = lq.inverse();
+    let mut gi = spd_inverse(l.as_ref(), par);
     tri_matmul(
         gi.as_mut(),
         BlockStructure::TriangularLower,
@@ -203,15 +202,58 @@ fn inverse_quasi_definite(z: &Hamiltonian, par: Par) -> Option<(Hamiltonian, f64
         par,
     );
     mirror_lower(gi.as_mut());
-    let qi = sym(&ci);
     Some((
         Hamiltonian {
             a: ai,
             g: gi,
-            q: qi,
+            q: ci,
         },
         logdet,
     ))
+}
+
+/// The Cholesky factor L (lower, A = LLᵀ) of a symmetric matrix from its lower triangle, with
+/// the given parallelism; `None` unless A is numerically positive definite.
+fn cholesky_lower(a: &Mat<f64>, par: Par) -> Option<Mat<f64>> {
+    use faer::linalg::cholesky::llt::factor::{cholesky_in_place, cholesky_in_place_scratch};
+    let n = a.nrows();
+    let mut l = a.clone();
+    let mut mem = faer::dyn_stack::MemBuffer::new(cholesky_in_place_scratch::<f64>(
+        n,
+        par,
+        Default::default(),
+    ));
+    let stack = faer::dyn_stack::MemStack::new(&mut mem);
+    cholesky_in_place(
+        l.as_mut(),
+        Default::default(),
+        par,
+        stack,
+        Default::default(),
+    )
+    .ok()?;
+    for j in 1..n {
+        for i in 0..j {
+            l[(i, j)] = 0.0;
+        }
+    }
+    Some(l)
+}
+
+/// (LLᵀ)⁻¹ from the Cholesky factor L, symmetric (lower triangle computed, mirrored).
+fn spd_inverse(l: MatRef<'_, f64>, par: Par) -> Mat<f64> {
+    use faer::linalg::cholesky::llt::inverse::{inverse, inverse_scratch};
+    let n = l.nrows();
+    let mut out = Mat::<f64>::zeros(n, n);
+    let mut mem = faer::dyn_stack::MemBuffer::new(inverse_scratch::<f64>(n, par));
+    inverse(
+        out.as_mut(),
+        l,
+        par,
+        faer::dyn_stack::MemStack::new(&mut mem),
+    );
+    mirror_lower(out.as_mut());
+    out
 }
 
 /// Z⁻¹ (its Hamiltonian part) and ln |det Z| by LU with partial pivoting of the 2n × 2n
