@@ -3,9 +3,10 @@
 //! Two stages, both on dense faer kernels:
 //! 1. **Start: the matrix sign function of the Hamiltonian** H = [A −G; −Q −Aᵀ], G = BR⁻¹Bᵀ
 //!    (Roberts 1971; Byers 1987): Z ← ½(μZ + (μZ)⁻¹) with determinant scaling
-//!    μ = |det Z|^(−1/2n), the Hamiltonian structure restored after every step. Its limit W =
+//!    μ = |det Z|^(−1/2n), every iterate Hamiltonian by construction. Its limit W =
 //!    sign(H) has the stable invariant subspace [I; P] as the null space of W + I, so P is the
-//!    least-squares solution of [W₁₂; W₂₂ + I] P = −[W₁₁ + I; W₂₁]. About 15 inversions of
+//!    solution of [W₁₂; W₂₂ + I] P = −[W₁₁ + I; W₂₁] (its lower half by LU when that leaves
+//!    a negligible residual, else least squares). About 15 inversions of
 //!    a 2n × 2n matrix: no Schur form, and no stable A needed. The iterates are kept as their
 //!    n × n blocks, and while Q ≻ 0 each is inverted through the symmetric, quasi-definite
 //!    J·Z (two Cholesky factorisations of n × n blocks: half the flops of LU), by LU
@@ -17,7 +18,8 @@
 //! 2. **Polish: Newton–Kleinman** (Kleinman 1968) on [`crate::lyapunov::lyap_with`]: given a
 //!    stabilising gain K_k, solve (A − B K_k)ᵀ P_k + P_k (A − B K_k) + Q + K_kᵀ R K_k = 0, then
 //!    K_{k+1} = R⁻¹ Bᵀ P_k. Convergence is quadratic near P, so from the sign-function start
-//!    two steps reach rounding level; every closed loop's stability is read off its Schur form.
+//!    one or two steps reach rounding level; every closed loop's stability is read off its
+//!    Schur form.
 //!
 //! Without the sign start (`Start::Newton`) the iteration begins at a user gain K₀, or at
 //! K₀ = 0 when A is stable. The sign start falls back to that only when its own iteration
@@ -294,9 +296,9 @@ const PROBE_TOL: f64 = 1e-12;
 /// Stabilising CARE solution from the matrix sign function of the Hamiltonian (module docs).
 /// `g` = B R⁻¹ Bᵀ. Returns P (symmetric) and the number of sign steps.
 ///
-/// Each step inverts the iterate by [`inverse_quasi_definite`] (half the flops of LU) while
+/// Each step inverts the iterate through the quasi-definite J·Z (half the flops of LU) while
 /// its Q block is positive definite and the inverse passes the backward-error probe
-/// ([`PROBE_TOL`]); otherwise by LU with partial pivoting, and by LU for the rest of the
+/// (backward error ≤ 1e-12); otherwise by LU with partial pivoting, and by LU for the rest of the
 /// iteration once the probe has failed.
 ///
 /// Errors: `Singular` when an LU pivot of an iterate vanishes (an eigenvalue of H on the
@@ -392,12 +394,57 @@ pub fn care_sign(
         prev = change;
     }
     // W = sign(H) = [A −G; −Q −Aᵀ]:  [W₁₂; W₂₂ + I] P = −[W₁₁ + I; W₂₁], i.e.
-    // [−G; I − Aᵀ] P = [−A − I; Q]  (least squares, 2n × n).
+    // [−G; I − Aᵀ] P = [−A − I; Q]  (2n × n, consistent up to the iterate's error).
+    let p = stable_subspace_solve(&z, par);
+    let p = Mat::from_fn(n, n, |i, j| 0.5 * beta * (p[(i, j)] + p[(j, i)]));
+    if !p.norm_l2().is_finite() {
+        return Err(Error::numerical(
+            "sign function of the Hamiltonian: P is not finite",
+        ));
+    }
+    Ok((p, iterations))
+}
+
+/// P from the converged sign iterate W = [A −G; −Q −Aᵀ]: the solution of
+/// [−G; I − Aᵀ] P = [−A − I; Q]. First its square lower half (I − Aᵀ) P = Q by LU (about a
+/// third of the least-squares flops), kept when the whole system's relative residual
+/// ‖[−G; I − Aᵀ] P − [−A − I; Q]‖_F / (‖[−G; I − Aᵀ]‖_F ‖P‖_F + ‖[−A − I; Q]‖_F) is at most
+/// [`HALF_SOLVE_RESIDUAL`]; otherwise the least-squares solution of the whole (QR), which does
+/// not need I − Aᵀ to be well conditioned. Newton–Kleinman polishes either.
+fn stable_subspace_solve(z: &Hamiltonian, par: Par) -> Mat<f64> {
+    let n = z.n();
+    let lower = Mat::from_fn(n, n, |i, j| (if i == j { 1.0 } else { 0.0 }) - z.a[(j, i)]);
+    let pb = lower.partial_piv_lu().solve(&z.q);
+    // top block residual −G P + A + I; the lower block's is LU's backward error
+    let mut top = Mat::from_fn(n, n, |i, j| z.a[(i, j)] + if i == j { 1.0 } else { 0.0 });
+    matmul(
+        top.as_mut(),
+        Accum::Add,
+        z.g.as_ref(),
+        pb.as_ref(),
+        -1.0,
+        par,
+    );
+    let bottom = &lower * &pb - &z.q;
+    let m1_norm = (z.g.squared_norm_l2() + lower.squared_norm_l2()).sqrt();
+    let rhs_norm = {
+        let mut a_plus_i = z.a.squared_norm_l2();
+        for i in 0..n {
+            let d = z.a[(i, i)];
+            a_plus_i += (d + 1.0) * (d + 1.0) - d * d;
+        }
+        (a_plus_i + z.q.squared_norm_l2()).sqrt()
+    };
+    let res = (top.squared_norm_l2() + bottom.squared_norm_l2()).sqrt()
+        / (m1_norm * pb.norm_l2() + rhs_norm);
+    if res <= HALF_SOLVE_RESIDUAL {
+        return pb;
+    }
     let m1 = Mat::from_fn(2 * n, n, |i, j| {
         if i < n {
             -z.g[(i, j)]
         } else {
-            (if i - n == j { 1.0 } else { 0.0 }) - z.a[(j, i - n)]
+            lower[(i - n, j)]
         }
     });
     let rhs = Mat::from_fn(2 * n, n, |i, j| {
@@ -407,15 +454,12 @@ pub fn care_sign(
             z.q[(i - n, j)]
         }
     });
-    let p = m1.qr().solve_lstsq(&rhs);
-    let p = Mat::from_fn(n, n, |i, j| 0.5 * beta * (p[(i, j)] + p[(j, i)]));
-    if !p.norm_l2().is_finite() {
-        return Err(Error::numerical(
-            "sign function of the Hamiltonian: P is not finite",
-        ));
-    }
-    Ok((p, iterations))
+    m1.qr().solve_lstsq(&rhs)
 }
+
+/// Largest relative residual at which [`stable_subspace_solve`] keeps the LU solution of the
+/// lower half (the least-squares solution's is 1e-16–1e-12 on converged iterates).
+const HALF_SOLVE_RESIDUAL: f64 = 1e-12;
 
 /// Copy the lower triangle onto the upper one.
 fn mirror_lower(mut y: MatMut<'_, f64>) {
@@ -931,6 +975,32 @@ mod tests {
                 assert!(d < 1e-10, "ω {w}: relative difference {d:.2e}");
                 assert!(s1.residual < 1e-13, "ω {w}: residual {:.2e}", s1.residual);
             }
+        }
+    }
+
+    #[test]
+    fn stable_subspace_from_an_exact_sign() {
+        // W = T [−I Z; 0 I] T⁻¹ with T = [I 0; X I] is the sign of a Hamiltonian whose
+        // stabilising solution is X (Z ⪯ 0): A = −I − ZX, G = −Z, Q = 2X + XZX. With
+        // Z = diag(−0.5, −1, −1.5) the lower half I − Aᵀ = XZ + 2I is regular (LU); with X = I
+        // and Z = diag(−2, −1, −0.5) it is singular, and the least-squares solution is taken.
+        let x1 = Mat::from_fn(3, 3, |i, j| {
+            [[2.0, 1.0, 0.0], [1.0, 2.0, 0.5], [0.0, 0.5, 1.0]][i][j]
+        });
+        let regular = (x1, [-0.5, -1.0, -1.5]);
+        let singular = (Mat::<f64>::identity(3, 3), [-2.0, -1.0, -0.5]);
+        for (x, zd) in [regular, singular] {
+            let zm = Mat::from_fn(3, 3, |i, j| if i == j { zd[i] } else { 0.0 });
+            let a = -(Mat::<f64>::identity(3, 3) + &zm * &x);
+            let q = sym(&(&x * 2.0 + &x * &zm * &x));
+            let w = Hamiltonian {
+                a,
+                g: -zm.clone(),
+                q,
+            };
+            let p = stable_subspace_solve(&w, Par::Seq);
+            let d = (&p - &x).norm_l2() / x.norm_l2();
+            assert!(d < 1e-14, "Z = {zd:?}: {d:.2e}");
         }
     }
 }
