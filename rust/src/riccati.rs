@@ -30,6 +30,7 @@ use crate::check;
 use crate::error::{Error, Result};
 use crate::lyapunov::{LyapOptions, balance, lyap_with};
 pub use crate::schur::spectral_abscissa;
+use crate::sylvester::mirror_upper;
 use faer::linalg::matmul::matmul;
 use faer::linalg::matmul::triangular::{BlockStructure, matmul as tri_matmul};
 use faer::linalg::solvers::DenseSolveCore;
@@ -37,7 +38,7 @@ use faer::linalg::triangular_solve::{
     solve_lower_triangular_in_place, solve_upper_triangular_in_place,
 };
 use faer::prelude::*;
-use faer::{Accum, Mat, MatMut, MatRef, Par, Side};
+use faer::{Accum, Mat, MatRef, Par, Side};
 
 /// Result of [`care`].
 #[derive(Debug, Clone)]
@@ -203,7 +204,8 @@ fn inverse_quasi_definite(z: &Hamiltonian, par: Par) -> Option<(Hamiltonian, f64
         -1.0,
         par,
     );
-    mirror_lower(gi.as_mut());
+    // lower triangle onto the upper one
+    mirror_upper(gi.as_mut().transpose_mut());
     Some((
         Hamiltonian {
             a: ai,
@@ -254,7 +256,7 @@ fn spd_inverse(l: MatRef<'_, f64>, par: Par) -> Mat<f64> {
         par,
         faer::dyn_stack::MemStack::new(&mut mem),
     );
-    mirror_lower(out.as_mut());
+    mirror_upper(out.as_mut().transpose_mut());
     out
 }
 
@@ -415,8 +417,9 @@ fn stable_subspace_solve(z: &Hamiltonian, par: Par) -> Mat<f64> {
     let n = z.n();
     let lower = Mat::from_fn(n, n, |i, j| (if i == j { 1.0 } else { 0.0 }) - z.a[(j, i)]);
     let pb = lower.partial_piv_lu().solve(&z.q);
+    let a_plus_i = Mat::from_fn(n, n, |i, j| z.a[(i, j)] + if i == j { 1.0 } else { 0.0 });
     // top block residual −G P + A + I; the lower block's is LU's backward error
-    let mut top = Mat::from_fn(n, n, |i, j| z.a[(i, j)] + if i == j { 1.0 } else { 0.0 });
+    let mut top = a_plus_i.clone();
     matmul(
         top.as_mut(),
         Accum::Add,
@@ -427,14 +430,7 @@ fn stable_subspace_solve(z: &Hamiltonian, par: Par) -> Mat<f64> {
     );
     let bottom = &lower * &pb - &z.q;
     let m1_norm = (z.g.squared_norm_l2() + lower.squared_norm_l2()).sqrt();
-    let rhs_norm = {
-        let mut a_plus_i = z.a.squared_norm_l2();
-        for i in 0..n {
-            let d = z.a[(i, i)];
-            a_plus_i += (d + 1.0) * (d + 1.0) - d * d;
-        }
-        (a_plus_i + z.q.squared_norm_l2()).sqrt()
-    };
+    let rhs_norm = (a_plus_i.squared_norm_l2() + z.q.squared_norm_l2()).sqrt();
     let res = (top.squared_norm_l2() + bottom.squared_norm_l2()).sqrt()
         / (m1_norm * pb.norm_l2() + rhs_norm);
     if res <= HALF_SOLVE_RESIDUAL {
@@ -449,7 +445,7 @@ fn stable_subspace_solve(z: &Hamiltonian, par: Par) -> Mat<f64> {
     });
     let rhs = Mat::from_fn(2 * n, n, |i, j| {
         if i < n {
-            -z.a[(i, j)] - if i == j { 1.0 } else { 0.0 }
+            -a_plus_i[(i, j)]
         } else {
             z.q[(i - n, j)]
         }
@@ -460,17 +456,6 @@ fn stable_subspace_solve(z: &Hamiltonian, par: Par) -> Mat<f64> {
 /// Largest relative residual at which [`stable_subspace_solve`] keeps the LU solution of the
 /// lower half (the least-squares solution's is 1e-16–1e-12 on converged iterates).
 const HALF_SOLVE_RESIDUAL: f64 = 1e-12;
-
-/// Copy the lower triangle onto the upper one.
-fn mirror_lower(mut y: MatMut<'_, f64>) {
-    let n = y.nrows();
-    for j in 0..n {
-        for i in j + 1..n {
-            let v = y[(i, j)];
-            y[(j, i)] = v;
-        }
-    }
-}
 
 fn sym(m: &Mat<f64>) -> Mat<f64> {
     Mat::from_fn(m.nrows(), m.ncols(), |i, j| 0.5 * (m[(i, j)] + m[(j, i)]))
