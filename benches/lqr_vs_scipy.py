@@ -106,7 +106,8 @@ def main() -> None:
     rows = []
     print(
         f"{'states':>6} {'pamix s':>8} {'steps':>7} {'newton s':>8} {'steps':>5} "
-        f"{args.peer + ' s':>8} {'ratio':>6} {'ΔK rel':>8} {'res pamix':>9} {'res peer':>9}"
+        f"{args.peer + ' s':>8} {'ratio':>6} {'ΔK rel':>8} {'res pamix':>9} {'res peer':>9} "
+        "stability"
     )
     for n in args.sizes:
         make = truss_problem if args.model == "truss" else problem
@@ -142,6 +143,7 @@ def main() -> None:
             pamix_s=tp,
             sign_steps=r.sign_iterations,
             newton_steps=r.iterations,
+            stability=r.stability,
             newton_only_s=tn,
             newton_only_steps=nn,
             peer=args.peer,
@@ -155,7 +157,8 @@ def main() -> None:
         steps = f"{r.sign_iterations}+{r.iterations}"
         print(
             f"{n:>6} {tp:>8.2f} {steps:>7} {tn:>8.2f} {nn:>5} {ts:>8.2f} {ts / tp:>6.1f} "
-            f"{dk:>8.1e} {row['residual_pamix']:>9.1e} {row['residual_peer']:>9.1e}",
+            f"{dk:>8.1e} {row['residual_pamix']:>9.1e} {row['residual_peer']:>9.1e} "
+            f"{r.stability}",
             flush=True,
         )
     args.csv.parent.mkdir(parents=True, exist_ok=True)

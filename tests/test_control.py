@@ -116,6 +116,30 @@ def test_lqr_sign_and_newton_agree(n: int) -> None:
     assert rs.residual <= 1e-13
 
 
+@pytest.mark.parametrize("unit", [1.0, 1e-3, 1e3])
+def test_lqr_stability_certificate_and_lazy_eigenvalues(unit: float) -> None:
+    # the same lightly damped chain with time in s, ms and ks (A, B scale by 1/unit): the
+    # Lyapunov certificate proves A − BK stable with margin in every unit, and the spectrum
+    # asked for afterwards is the closed loop's and meets the margin it proved
+    A, Bw = chain_system(30, zeta=0.02, seed=4)
+    A, B = A / unit, Bw[:, [30, 59]] / unit
+    r = pc.lqr(A, B, np.eye(60))
+    assert r.stability == "Lyapunov certificate"
+    assert "stable by Lyapunov certificate" in repr(r)
+    ev = r.eigenvalues
+    assert np.allclose(
+        np.sort_complex(ev), np.sort_complex(np.linalg.eigvals(A - B @ r.K)), rtol=1e-9
+    )
+    assert np.max(ev.real) <= -pc.MARGIN_WARN * np.max(np.abs(ev))
+    assert r.eigenvalues is ev and "max Re λ" in repr(r)
+    # a weight of rank 2 on 60 states: Q + KᵀRK is singular, the certificate does not
+    # decide and the eigenvalues are computed at once
+    Q = np.zeros((60, 60))
+    Q[0, 0] = Q[29, 29] = 1.0
+    r2 = pc.lqr(A, B, Q)
+    assert r2.stability == "eigenvalues" and r2.abscissa < 0
+
+
 def test_lqr_weakly_controlled_undamped_chain_needs_the_hamiltonian_scaling() -> None:
     # ‖P‖ ≈ 1e9: without P = βP̃ scaling the sign iteration stalls (review finding);
     # scipy's QZ fails on this one. The closed loop is nearly marginal: a warning says so.
@@ -128,6 +152,8 @@ def test_lqr_weakly_controlled_undamped_chain_needs_the_hamiltonian_scaling() ->
     with pytest.warns(RuntimeWarning, match="nearly marginally stable"):
         r = pc.lqr(A, B, np.eye(2 * m), 1e12 * np.eye(1))
     assert r.start == "sign" and r.residual <= 1e-12
+    # a margin below 1e-8 ρ: the Lyapunov certificate cannot decide, the spectrum does
+    assert r.stability == "eigenvalues"
     assert -1e-7 < np.max(r.eigenvalues.real) < 0
     with pytest.warns(RuntimeWarning):
         rk = pc.lqr(A, B, np.eye(2 * m), 1e12 * np.eye(1), K0=r.K)  # Newton from its own gain

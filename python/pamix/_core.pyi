@@ -283,8 +283,9 @@ def care(
     tol: float,
     max_iter: int,
     sign: bool = True,
-) -> tuple[_F, _F, int, int, float, float, str]:
-    """(P, K, iterations, sign_iterations, residual, step, start) of the CARE."""
+) -> tuple[_F, _F, int, int, float, float, str, bool]:
+    """(P, K, iterations, sign_iterations, residual, step, start, certified) of the CARE;
+    ``certified``: P proves A − BK stable with Re λ ≤ −1e-8 ρ (a Lyapunov certificate)."""
 
 def eigenvalues(a: _F) -> NDArray[np.complex128]:
     """Eigenvalues of A without eigenvectors (diagonal balancing, the core's Hessenberg form and QR)."""

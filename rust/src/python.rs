@@ -1257,8 +1257,9 @@ fn py_fem_frame2d<'py>(
 // ───────────────────────────── control: Riccati ─────────────────────────────
 
 /// care(A, B, Q, R, K0, tol, max_iter, sign=True) -> (P, K, iterations, sign_iterations,
-/// residual, step, start): sign-function start (unless `sign` is false or K0 given), then
-/// Newton–Kleinman.
+/// residual, step, start, certified): sign-function start (unless `sign` is false or K0
+/// given), then Newton–Kleinman; `certified`: P proves A − B·K stable with the margin
+/// `CERTIFICATE_MARGIN` (else the caller checks the eigenvalues).
 #[pyfunction]
 #[pyo3(name = "care", signature = (a, b, q, r, k0, tol, max_iter, sign=true))]
 #[allow(clippy::too_many_arguments, clippy::type_complexity)]
@@ -1280,6 +1281,7 @@ fn py_care<'py>(
     f64,
     f64,
     String,
+    bool,
 )> {
     let a = to_mat("A", &a)?;
     let b = to_mat("B", &b)?;
@@ -1313,6 +1315,7 @@ fn py_care<'py>(
         s.residual,
         s.step,
         s.start,
+        s.certified,
     ))
 }
 

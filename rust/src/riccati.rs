@@ -20,6 +20,11 @@
 //!    K_{k+1} = R⁻¹ Bᵀ P_k. Convergence is quadratic near P, so from the sign-function start
 //!    one or two steps reach rounding level; every closed loop's stability is read off its
 //!    Schur form.
+//! 3. **The returned gain's closed loop** A − B K (K = R⁻¹BᵀP from the last P) is proved
+//!    stable by P itself when it can be ([`stability_certificate`]: P ≻ 0 and
+//!    −((A − BK)ᵀP + P(A − BK)) ⪰ 2μP, two Cholesky factorisations and the product AᵀP the
+//!    residual needs anyway); otherwise ([`Care::certified`] false) the caller decides from
+//!    the eigenvalues.
 //!
 //! Without the sign start (`Start::Newton`) the iteration begins at a user gain K₀, or at
 //! K₀ = 0 when A is stable. The sign start falls back to that only when its own iteration
@@ -61,7 +66,18 @@ pub struct Care {
     pub residual: f64,
     /// Last relative step ‖P_k − P_{k−1}‖_F / ‖P_k‖_F.
     pub step: f64,
+    /// Whether P proves the returned gain's A − B·K stable with the margin
+    /// [`CERTIFICATE_MARGIN`] ([`stability_certificate`]); when it does not, the caller
+    /// decides from the eigenvalues.
+    pub certified: bool,
+    /// AᵀP of the returned P (the product its residual was computed from), for the final
+    /// checks; taken by [`care_with`].
+    pub(crate) at_p: Option<Mat<f64>>,
 }
+
+/// The decay margin the stability certificate of [`care`] proves: every eigenvalue of the
+/// returned A − B·K has Re λ ≤ −CERTIFICATE_MARGIN · ρ(A − B·K).
+pub const CERTIFICATE_MARGIN: f64 = 1e-8;
 
 /// Below this relative step, a step that no longer shrinks by 4× while the Riccati residual
 /// no longer halves is the rounding floor of the problem: stop (the Python layer then
@@ -397,7 +413,7 @@ pub fn care_sign(
     }
     // W = sign(H) = [A −G; −Q −Aᵀ]:  [W₁₂; W₂₂ + I] P = −[W₁₁ + I; W₂₁], i.e.
     // [−G; I − Aᵀ] P = [−A − I; Q]  (2n × n, consistent up to the iterate's error).
-    let p = stable_subspace_solve(&z, par);
+    let p = stable_subspace_solve(&z);
     let p = Mat::from_fn(n, n, |i, j| 0.5 * beta * (p[(i, j)] + p[(j, i)]));
     if !p.norm_l2().is_finite() {
         return Err(Error::numerical(
@@ -410,29 +426,29 @@ pub fn care_sign(
 /// P from the converged sign iterate W = [A −G; −Q −Aᵀ]: the solution of
 /// [−G; I − Aᵀ] P = [−A − I; Q]. First its square lower half (I − Aᵀ) P = Q by LU (about a
 /// third of the least-squares flops), kept when the whole system's relative residual
-/// ‖[−G; I − Aᵀ] P − [−A − I; Q]‖_F / (‖[−G; I − Aᵀ]‖_F ‖P‖_F + ‖[−A − I; Q]‖_F) is at most
-/// [`HALF_SOLVE_RESIDUAL`]; otherwise the least-squares solution of the whole (QR), which does
-/// not need I − Aᵀ to be well conditioned. Newton–Kleinman polishes either.
-fn stable_subspace_solve(z: &Hamiltonian, par: Par) -> Mat<f64> {
+/// ‖[−G; I − Aᵀ] P − [−A − I; Q]‖_F / (‖[−G; I − Aᵀ]‖_F ‖P‖_F + ‖[−A − I; Q]‖_F), estimated
+/// from its product with two fixed vectors, is at most [`HALF_SOLVE_RESIDUAL`]; otherwise
+/// the least-squares solution of the whole (QR), which does not need I − Aᵀ to be well
+/// conditioned. Newton–Kleinman polishes either, and the answer is checked after it.
+fn stable_subspace_solve(z: &Hamiltonian) -> Mat<f64> {
     let n = z.n();
     let lower = Mat::from_fn(n, n, |i, j| (if i == j { 1.0 } else { 0.0 }) - z.a[(j, i)]);
     let pb = lower.partial_piv_lu().solve(&z.q);
-    let a_plus_i = Mat::from_fn(n, n, |i, j| z.a[(i, j)] + if i == j { 1.0 } else { 0.0 });
-    // top block residual −G P + A + I; the lower block's is LU's backward error
-    let mut top = a_plus_i.clone();
-    matmul(
-        top.as_mut(),
-        Accum::Add,
-        z.g.as_ref(),
-        pb.as_ref(),
-        -1.0,
-        par,
-    );
-    let bottom = &lower * &pb - &z.q;
+    // The residual R of the whole system, probed with two fixed vectors (O(n²) instead of
+    // two n × n products): ‖R‖_F ≈ ‖R X‖_F √n / ‖X‖_F. Top block −G P + A + I; the lower
+    // block's is LU's backward error.
+    let x = Mat::from_fn(n, 2, |i, j| {
+        ((i as f64) * [0.618_034, 0.414_214][j] + 0.1 + j as f64).sin()
+    });
+    let px = &pb * &x;
+    let top = &z.a * &x + &x - &z.g * &px;
+    let bottom = &lower * &px - &z.q * &x;
+    let probe =
+        (top.squared_norm_l2() + bottom.squared_norm_l2()).sqrt() * (n as f64).sqrt() / x.norm_l2();
     let m1_norm = (z.g.squared_norm_l2() + lower.squared_norm_l2()).sqrt();
+    let a_plus_i = Mat::from_fn(n, n, |i, j| z.a[(i, j)] + if i == j { 1.0 } else { 0.0 });
     let rhs_norm = (a_plus_i.squared_norm_l2() + z.q.squared_norm_l2()).sqrt();
-    let res = (top.squared_norm_l2() + bottom.squared_norm_l2()).sqrt()
-        / (m1_norm * pb.norm_l2() + rhs_norm);
+    let res = probe / (m1_norm * pb.norm_l2() + rhs_norm);
     if res <= HALF_SOLVE_RESIDUAL {
         return pb;
     }
@@ -472,13 +488,64 @@ pub fn care_residual(
     let ch = r
         .llt(Side::Lower)
         .map_err(|_| Error::input("R: must be symmetric positive definite"))?;
+    let at_p = a.transpose() * p;
+    let (res, quad) = residual_parts(at_p.as_ref(), b, q, &ch, p);
+    Ok(relative_residual(
+        res.as_ref(),
+        quad.as_ref(),
+        a.norm_l2(),
+        p.norm_l2(),
+        q.norm_l2(),
+    ))
+}
+
+/// The residual matrix AᵀP + PA − PGP + Q of the CARE (G = BR⁻¹Bᵀ) and its quadratic term
+/// PGP, from the one n × n product AᵀP (P symmetric: PA = (AᵀP)ᵀ).
+fn residual_parts(
+    at_p: MatRef<'_, f64>,
+    b: MatRef<'_, f64>,
+    q: MatRef<'_, f64>,
+    ch: &faer::linalg::solvers::Llt<f64>,
+    p: MatRef<'_, f64>,
+) -> (Mat<f64>, Mat<f64>) {
     let bt_p = b.transpose() * p;
     let quad = bt_p.transpose() * ch.solve(&bt_p);
-    // P symmetric: PA = (AᵀP)ᵀ, one product instead of two.
-    let at_p = a.transpose() * p;
-    let res = &at_p + at_p.transpose() - &quad + q;
-    let den = 2.0 * a.norm_l2() * p.norm_l2() + quad.norm_l2() + q.norm_l2();
-    Ok(if den == 0.0 { 0.0 } else { res.norm_l2() / den })
+    let res = at_p + at_p.transpose() - &quad + q;
+    (res, quad)
+}
+
+/// ‖R‖_F / (2‖A‖_F‖P‖_F + ‖PGP‖_F + ‖Q‖_F) (0 for a zero denominator).
+fn relative_residual(
+    res: MatRef<'_, f64>,
+    quad: MatRef<'_, f64>,
+    a_norm: f64,
+    p_norm: f64,
+    q_norm: f64,
+) -> f64 {
+    let den = 2.0 * a_norm * p_norm + quad.norm_l2() + q_norm;
+    if den == 0.0 { 0.0 } else { res.norm_l2() / den }
+}
+
+/// The relative residual of P and the product AᵀP it came from.
+fn residual_with_product(
+    a: MatRef<'_, f64>,
+    b: MatRef<'_, f64>,
+    q: MatRef<'_, f64>,
+    ch: &faer::linalg::solvers::Llt<f64>,
+    p: MatRef<'_, f64>,
+) -> (f64, Mat<f64>) {
+    let mut at_p = Mat::<f64>::zeros(a.ncols(), p.ncols());
+    let par = crate::lyapunov::default_parallelism();
+    matmul(at_p.as_mut(), Accum::Replace, a.transpose(), p, 1.0, par);
+    let (res, quad) = residual_parts(at_p.as_ref(), b, q, ch, p);
+    let rel = relative_residual(
+        res.as_ref(),
+        quad.as_ref(),
+        a.norm_l2(),
+        p.norm_l2(),
+        q.norm_l2(),
+    );
+    (rel, at_p)
 }
 
 /// Solve the CARE on the (balanced) problem that [`care_with`] checked and passes on.
@@ -601,6 +668,8 @@ fn newton(
     let mut step = f64::INFINITY;
     let mut prev_step = f64::INFINITY;
     let mut prev_res = f64::INFINITY;
+    // AᵀP of the last P whose residual was computed (the returned one when it is returned)
+    let mut at_p: Option<Mat<f64>> = None;
     let fail = |it: usize, e: Error| {
         if it == 1 {
             NewtonError::Start(e)
@@ -650,7 +719,8 @@ fn newton(
         let mut done = step <= tol;
         let mut residual = f64::NAN;
         if !done && step <= STAGNATION {
-            residual = care_residual(a, b, q, r, p.as_ref()).map_err(NewtonError::Other)?;
+            let (rel, m) = residual_with_product(a, b, q, ch, p.as_ref());
+            (residual, at_p) = (rel, Some(m));
             done = residual <= RESIDUAL_FLOOR
                 || (step > 0.25 * prev_step && residual > 0.5 * prev_res);
             prev_res = residual;
@@ -660,7 +730,8 @@ fn newton(
         if done {
             let p = p_old.take().unwrap_or_else(|| Mat::zeros(n, n));
             if residual.is_nan() {
-                residual = care_residual(a, b, q, r, p.as_ref()).map_err(NewtonError::Other)?;
+                let (rel, m) = residual_with_product(a, b, q, ch, p.as_ref());
+                (residual, at_p) = (rel, Some(m));
             }
             return Ok(Care {
                 p,
@@ -671,6 +742,8 @@ fn newton(
                 closed_loop_abscissa: info.max_re_eig,
                 residual,
                 step,
+                certified: false,
+                at_p,
             });
         }
     }
@@ -737,7 +810,7 @@ pub fn care_with(
     let bb = Mat::from_fn(n, m, |i, j| b[(i, j)] / d[i]);
     let qb = Mat::from_fn(n, n, |i, j| q[(i, j)] * d[i] * d[j]);
     let k0b = k0.map(|k| Mat::from_fn(m, n, |i, j| k[(i, j)] * d[j]));
-    let s = care_plain(
+    let mut s = care_plain(
         ab.as_ref(),
         bb.as_ref(),
         qb.as_ref(),
@@ -747,15 +820,151 @@ pub fn care_with(
         tol,
         max_iter,
     )?;
+    let par = crate::lyapunov::default_parallelism();
+    let ch = r
+        .llt(Side::Lower)
+        .map_err(|_| Error::input("R: must be symmetric positive definite"))?;
+    // One product ÃᵀP̃ serves the residual and the stability certificate (both in the
+    // balanced frame, where the certificate is better scaled: a similarity, same eigenvalues).
+    let at_p = match s.at_p.take() {
+        Some(m) => m,
+        None => {
+            let mut m = Mat::<f64>::zeros(n, n);
+            matmul(
+                m.as_mut(),
+                Accum::Replace,
+                ab.transpose(),
+                s.p.as_ref(),
+                1.0,
+                par,
+            );
+            m
+        }
+    };
+    let (res_b, quad_b) =
+        residual_parts(at_p.as_ref(), bb.as_ref(), qb.as_ref(), &ch, s.p.as_ref());
+    let certified = certificate_from_product(
+        ab.as_ref(),
+        bb.as_ref(),
+        s.p.as_ref(),
+        s.k.as_ref(),
+        at_p.as_ref(),
+        CERTIFICATE_MARGIN,
+        par,
+    );
+    drop(at_p);
     let p = Mat::from_fn(n, n, |i, j| s.p[(i, j)] / (d[i] * d[j]));
     let k = Mat::from_fn(m, n, |i, j| s.k[(i, j)] / d[j]);
-    let residual = care_residual(a, b, q, r, p.as_ref())?;
+    // The residual of the original equation: its matrix and PGP are the balanced ones scaled
+    // by D⁻¹ · D⁻¹ (powers of two: exactly what the products in the original frame give,
+    // barring overflow), normalised by the original norms.
+    let res = Mat::from_fn(n, n, |i, j| res_b[(i, j)] / (d[i] * d[j]));
+    let quad = Mat::from_fn(n, n, |i, j| quad_b[(i, j)] / (d[i] * d[j]));
+    let residual = relative_residual(
+        res.as_ref(),
+        quad.as_ref(),
+        a.norm_l2(),
+        p.norm_l2(),
+        q.norm_l2(),
+    );
     Ok(Care {
         p,
         k,
         residual,
+        certified,
         ..s
     })
+}
+
+/// min(‖A_K‖₁, ‖A_K‖_∞, ‖A_K‖_F) for A_K = A − B·K (formed entry by entry, not stored): an
+/// upper bound of its spectral radius.
+fn closed_loop_radius_bound(a: MatRef<'_, f64>, b: MatRef<'_, f64>, k: MatRef<'_, f64>) -> f64 {
+    let (n, m) = (a.nrows(), b.ncols());
+    let mut rows = vec![0.0f64; n];
+    let (mut one, mut fro) = (0.0f64, 0.0f64);
+    for j in 0..n {
+        let mut col = 0.0;
+        for (i, r) in rows.iter_mut().enumerate() {
+            let mut v = a[(i, j)];
+            for l in 0..m {
+                v -= b[(i, l)] * k[(l, j)];
+            }
+            let v = v.abs();
+            col += v;
+            *r += v;
+            fro += v * v;
+        }
+        one = one.max(col);
+    }
+    let inf = rows.iter().fold(0.0f64, |acc, &v| acc.max(v));
+    one.min(inf).min(fro.sqrt())
+}
+
+/// Whether the symmetric P proves A_K = A − B·K stable, every eigenvalue with
+/// Re λ ≤ −`margin` · ρ(A_K), by Lyapunov's theorem: with W = −(A_Kᵀ P + P A_K), an eigenpair
+/// A_K v = λ v gives −2 Re λ · v*Pv = v*Wv, so P ≻ 0 and W ⪰ 2μ P give Re λ ≤ −μ (a test on
+/// the pencil (W, P), unchanged by a change of state coordinates). It holds for the CARE's P
+/// and K = R⁻¹BᵀP, where W = Q + KᵀRK minus the Riccati residual (Kleinman's argument),
+/// whenever Q + KᵀRK is definite above that residual.
+///
+/// The test is two Cholesky factorisations: of P − τ_P I and of W − 2μP − τ I with
+/// μ = margin · min(‖A_K‖₁, ‖A_K‖_∞, ‖A_K‖_F) (≥ margin · ρ), where τ and τ_P bound the rounding of A_K, of W and
+/// of the factorisations: τ = 8 (n + m + 1) ε ((‖A‖_F + ‖B‖_F ‖K‖_F) ‖P‖_F + ‖W‖_F),
+/// τ_P = 8 (n + 1) ε ‖P‖_F. Cost: one n × n product and two Cholesky factorisations, a
+/// fraction of the spectrum. `false` says only that this test does not decide (a
+/// semidefinite Q + KᵀRK, a smaller margin): the eigenvalues then do.
+pub fn stability_certificate(
+    a: MatRef<'_, f64>,
+    b: MatRef<'_, f64>,
+    p: MatRef<'_, f64>,
+    k: MatRef<'_, f64>,
+    margin: f64,
+    par: Par,
+) -> bool {
+    let n = a.nrows();
+    let mut at_p = Mat::<f64>::zeros(n, n);
+    matmul(at_p.as_mut(), Accum::Replace, a.transpose(), p, 1.0, par);
+    certificate_from_product(a, b, p, k, at_p.as_ref(), margin, par)
+}
+
+/// [`stability_certificate`] given the product AᵀP: W = −(AᵀP + PA − U K − KᵀUᵀ), U = P B.
+fn certificate_from_product(
+    a: MatRef<'_, f64>,
+    b: MatRef<'_, f64>,
+    p: MatRef<'_, f64>,
+    k: MatRef<'_, f64>,
+    at_p: MatRef<'_, f64>,
+    margin: f64,
+    par: Par,
+) -> bool {
+    let (n, m) = (a.nrows(), b.ncols());
+    if n == 0 {
+        return true;
+    }
+    let uk = (p * b) * k;
+    let mut w = Mat::from_fn(n, n, |i, j| {
+        -(at_p[(i, j)] + at_p[(j, i)] - uk[(i, j)] - uk[(j, i)])
+    });
+    drop(uk);
+    let (na, nb, nk, np) = (a.norm_l2(), b.norm_l2(), k.norm_l2(), p.norm_l2());
+    let eps = f64::EPSILON;
+    let tau = 8.0 * (n + m + 1) as f64 * eps * ((na + nb * nk) * np + w.norm_l2());
+    let two_mu = 2.0 * margin * closed_loop_radius_bound(a, b, k);
+    let tau_p = 8.0 * (n + 1) as f64 * eps * np;
+    if !(tau.is_finite() && two_mu.is_finite() && tau_p.is_finite()) {
+        return false;
+    }
+    for j in 0..n {
+        for i in 0..n {
+            w[(i, j)] -= two_mu * p[(i, j)];
+        }
+    }
+    let mut pp = p.to_owned();
+    for i in 0..n {
+        pp[(i, i)] -= tau_p;
+        w[(i, i)] -= tau;
+    }
+    cholesky_lower(&pp, par).is_some() && cholesky_lower(&w, par).is_some()
 }
 
 #[cfg(test)]
@@ -983,9 +1192,87 @@ mod tests {
                 g: -zm.clone(),
                 q,
             };
-            let p = stable_subspace_solve(&w, Par::Seq);
+            let p = stable_subspace_solve(&w);
             let d = (&p - &x).norm_l2() / x.norm_l2();
             assert!(d < 1e-14, "Z = {zd:?}: {d:.2e}");
         }
+    }
+
+    /// The 2-mass chain of `sign_start_matches_newton_from_zero` with its time unit changed
+    /// (A → A/t, B → B/t: the same structure in seconds and in t-second units).
+    fn chain_in_units(t: f64) -> (Mat<f64>, Mat<f64>) {
+        let a = Mat::from_fn(4, 4, |i, j| {
+            [
+                [0.0, 0.0, 1.0, 0.0],
+                [0.0, 0.0, 0.0, 1.0],
+                [-2.0, 1.0, -0.02, 0.01],
+                [1.0, -1.0, 0.01, -0.01],
+            ][i][j]
+                / t
+        });
+        let b = Mat::from_fn(4, 1, |i, _| if i == 3 { 1.0 / t } else { 0.0 });
+        (a, b)
+    }
+
+    #[test]
+    fn stability_certificate_decides_only_what_it_proves() {
+        let par = Par::Seq;
+        for t in [1.0, 1e-3, 1e3] {
+            let (a, b) = chain_in_units(t);
+            let q = Mat::<f64>::identity(4, 4);
+            let s = solve(&a, &b, &q, &scalar(0.5), None, Start::Sign).unwrap();
+            // the CARE's own P and K: proved, in every time unit
+            assert!(s.certified, "t = {t}");
+            assert!(stability_certificate(
+                a.as_ref(),
+                b.as_ref(),
+                s.p.as_ref(),
+                s.k.as_ref(),
+                CERTIFICATE_MARGIN,
+                par
+            ));
+            // the same P cannot prove the gain 0 stable with a margin of 1e-2 ρ: the
+            // chain's own decay (about 0.005 · ρ) is below it
+            let k0 = Mat::<f64>::zeros(1, 4);
+            assert!(!stability_certificate(
+                a.as_ref(),
+                b.as_ref(),
+                s.p.as_ref(),
+                k0.as_ref(),
+                1e-2,
+                par
+            ));
+            // an indefinite P proves nothing, even where A − BK is stable
+            let mut p_bad = s.p.clone();
+            p_bad[(0, 0)] = -p_bad[(0, 0)];
+            assert!(!stability_certificate(
+                a.as_ref(),
+                b.as_ref(),
+                p_bad.as_ref(),
+                s.k.as_ref(),
+                CERTIFICATE_MARGIN,
+                par
+            ));
+            // a destabilising gain: no P proves it (here the CARE's P)
+            let k_bad = Mat::from_fn(1, 4, |_, j| -100.0 * s.k[(0, j)]);
+            let acl = &a - &b * &k_bad;
+            assert!(spectral_abscissa(acl.as_ref()) > 0.0);
+            assert!(!stability_certificate(
+                a.as_ref(),
+                b.as_ref(),
+                s.p.as_ref(),
+                k_bad.as_ref(),
+                CERTIFICATE_MARGIN,
+                par
+            ));
+        }
+        // a weight of rank 1 on 4 states: Q + KᵀRK has rank 2, so the certificate does not
+        // decide, though the closed loop is stable (the eigenvalues then decide)
+        let (a, b) = chain_in_units(1.0);
+        let q = Mat::from_fn(4, 4, |i, j| if i == 0 && j == 0 { 1.0 } else { 0.0 });
+        let s = solve(&a, &b, &q, &scalar(0.5), None, Start::Sign).unwrap();
+        assert!(!s.certified);
+        let acl = &a - &b * &s.k;
+        assert!(spectral_abscissa(acl.as_ref()) < 0.0);
     }
 }

@@ -89,23 +89,42 @@ class LQRResult:
 
     Attributes
     ----------
-    K : (m, n) gain; P : (n, n) stabilising CARE solution; eigenvalues : closed-loop
-    eigenvalues of A − BK; iterations : Newton–Kleinman steps; sign_iterations : steps of
-    the Hamiltonian sign-function start (0 when Newton–Kleinman started from K0 or 0);
-    start : how Newton–Kleinman started ("sign", "K0", "zero", or "zero (sign start
-    abandoned: …why…)"); residual : relative CARE
+    K : (m, n) gain; P : (n, n) stabilising CARE solution; iterations : Newton–Kleinman
+    steps; sign_iterations : steps of the Hamiltonian sign-function start (0 when
+    Newton–Kleinman started from K0 or 0); start : how Newton–Kleinman started ("sign",
+    "K0", "zero", or "zero (sign start abandoned: …why…)"); residual : relative CARE
     residual ‖AᵀP+PA−PBR⁻¹BᵀP+Q‖_F / (2‖A‖_F‖P‖_F + ‖PBR⁻¹BᵀP‖_F + ‖Q‖_F); step : last
-    relative change of P.
+    relative change of P; stability : how the stability of A − BK was proved —
+    ``"Lyapunov certificate"`` (P ≻ 0 and −((A−BK)ᵀP + P(A−BK)) ≻ σI, see :func:`lqr`) or
+    ``"eigenvalues"``.
+    eigenvalues : closed-loop eigenvalues of A − BK (the core's, without eigenvectors).
+        When the Lyapunov certificate decided stability they are computed on first access
+        (about half a Lyapunov solve of the same size) and kept.
     """
 
     K: np.ndarray
     P: np.ndarray
-    eigenvalues: np.ndarray
     iterations: int
     residual: float
     step: float
     sign_iterations: int = 0
     start: str = ""
+    stability: str = "eigenvalues"
+    _eigenvalues: np.ndarray | None = field(default=None, repr=False, compare=False)
+    _closed_loop: np.ndarray | None = field(default=None, repr=False, compare=False)
+
+    @property
+    def eigenvalues(self) -> np.ndarray:
+        """Closed-loop eigenvalues of A − BK (computed on first access if not yet known)."""
+        if self._eigenvalues is None:
+            if self._closed_loop is None:
+                raise InputError("LQRResult: built without its eigenvalues or its A − BK")
+            acl = self._closed_loop
+            ev = _core.eigenvalues(acl) if acl.shape[0] else np.zeros(0, dtype=complex)
+            object.__setattr__(self, "_eigenvalues", ev)
+            object.__setattr__(self, "_closed_loop", None)
+        assert self._eigenvalues is not None
+        return self._eigenvalues
 
     @property
     def converged(self) -> bool:
@@ -117,10 +136,15 @@ class LQRResult:
         return float(np.max(self.eigenvalues.real)) if self.eigenvalues.size else -np.inf
 
     def __repr__(self) -> str:
+        # the spectrum only when it is known: printing does not start an eigenvalue solve
+        stab = (
+            f"max Re λ={self.abscissa:.4g}"
+            if self._eigenvalues is not None
+            else f"stable by {self.stability}"
+        )
         return (
             f"LQRResult(K: {self.K.shape}, sign_iterations={self.sign_iterations}, "
-            f"iterations={self.iterations}, "
-            f"residual={self.residual:.2e}, max Re λ={self.abscissa:.4g})"
+            f"iterations={self.iterations}, residual={self.residual:.2e}, {stab})"
         )
 
 
@@ -153,12 +177,24 @@ def lqr(
       selects this.
 
     Every Newton step checks that A − BK is stable (from the Schur form of its Lyapunov
-    solve), and so is the returned gain's A − BK (its eigenvalues, computed in the core). Stops when the relative step of P is below ``tol`` (or at the rounding floor)
+    solve). Stops when the relative step of P is below ``tol`` (or at the rounding floor)
     and checks the relative CARE residual (≤ ``residual_tol``, default 1e-9, else
     :class:`ConvergenceError`; very ill-conditioned problems, e.g. ‖Q‖/‖R‖ ≥ 1e10, can need
-    a looser one) and that the returned K stabilises A − BK (else :class:`ConvergenceError`).
-    A closed loop within a relative 1e-8 of marginal stability draws a ``RuntimeWarning``:
-    with an undetectable mode of (Q, A) on the imaginary axis no stabilising solution exists.
+    a looser one).
+
+    The returned gain's A − BK is then proved stable in the core, first by the Lyapunov
+    function P itself (Kleinman's argument: :math:`-((A-BK)^TP + P(A-BK)) = Q + K^TRK`
+    minus the Riccati residual): two Cholesky factorisations show P ≻ 0 and
+    :math:`-((A-BK)^TP + P(A-BK)) \succeq \sigma I` with
+    :math:`\sigma = 2 \cdot 10^{-8} \|A-BK\|_F \|P\|_F` plus a bound on the rounding,
+    which gives every eigenvalue :math:`\mathrm{Re}\,\lambda \le -10^{-8}\rho(A-BK)`
+    (``stability="Lyapunov certificate"``; one n × n product, a fraction of the
+    spectrum, which :attr:`LQRResult.eigenvalues` then computes on first access). When
+    that test does not decide (Q + KᵀRK nearly singular, a smaller margin), the
+    eigenvalues do, at once (``stability="eigenvalues"``): an unstable A − BK raises
+    :class:`ConvergenceError`, and a closed loop within a relative 1e-8 of marginal
+    stability draws a ``RuntimeWarning`` — with an undetectable mode of (Q, A) on the
+    imaginary axis no stabilising solution exists.
 
     Parameters
     ----------
@@ -213,7 +249,7 @@ def lqr(
                 f"Q: must be positive semidefinite (smallest eigenvalue {ev_q[0]:.3e}, "
                 f"largest {ev_q[-1]:.3e})"
             )
-    P, K, it, sit, res, step, start = _core.care(
+    P, K, it, sit, res, step, start, certified = _core.care(
         a, b, q, r, k0, float(tol), int(max_iter), method == "sign"
     )
     if not res <= residual_tol:
@@ -222,7 +258,13 @@ def lqr(
             f"Newton steps (stalled at the rounding floor, step {step:.1e}: an ill-conditioned "
             "problem; a larger residual_tol accepts this P)"
         )
-    # the closed loop's spectrum in the core (eigenvalues without vectors)
+    common = dict(
+        K=K, P=P, iterations=it, residual=res, step=step, sign_iterations=sit, start=start
+    )
+    if certified:
+        # P proves A − BK stable with Re λ ≤ −MARGIN_WARN · ρ: the spectrum waits until asked
+        return LQRResult(**common, stability="Lyapunov certificate", _closed_loop=a - b @ K)
+    # the certificate did not decide: the closed loop's spectrum (in the core, no vectors)
     ev = _core.eigenvalues(a - b @ K) if n else np.zeros(0, dtype=complex)
     abscissa = float(np.max(ev.real)) if n else -np.inf
     if not abscissa < 0:
@@ -239,16 +281,7 @@ def lqr(
             RuntimeWarning,
             stacklevel=2,
         )
-    return LQRResult(
-        K=K,
-        P=P,
-        eigenvalues=ev,
-        iterations=it,
-        residual=res,
-        step=step,
-        sign_iterations=sit,
-        start=start,
-    )
+    return LQRResult(**common, stability="eigenvalues", _eigenvalues=ev)
 
 
 @dataclass
