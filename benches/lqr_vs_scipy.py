@@ -13,12 +13,15 @@ Q = I and R = I, and times
 
 (or, with ``--model truss``, a finite-element truss tower: ‖A‖ ~ 1e8, Q = diag(K, M)),
 and prints the times (steps: sign-function + Newton), the ratio scipy/pamix, the relative gain difference ‖K_pamix − K_scipy‖_F /
-‖K_scipy‖_F and both relative CARE residuals. Results go to a CSV.
+‖K_scipy‖_F and both relative CARE residuals. With ``--repeat k`` pamix and the peer run
+k times each, alternately, and the best of each is kept (on a shared machine the speed
+drifts between the two measurements of one pass). Results go to a CSV.
 
 Usage::
 
     python benches/lqr_vs_scipy.py                     # 200 400 800 states
     python benches/lqr_vs_scipy.py --sizes 200 --inputs 2
+    python benches/lqr_vs_scipy.py --sizes 2000 --peer lyap --repeat 3
 """
 
 from __future__ import annotations
@@ -96,6 +99,12 @@ def main() -> None:
         help="scipy's CARE (default), or one pamix.lyap(A, Q) of the same size",
     )
     ap.add_argument(
+        "--repeat",
+        type=int,
+        default=1,
+        help="time pamix and the peer this many times, alternately, and keep the best of each",
+    )
+    ap.add_argument(
         "--csv",
         type=Path,
         default=HERE.parent / "bench-results" / "lqr_vs_scipy.csv",
@@ -113,28 +122,30 @@ def main() -> None:
         make = truss_problem if args.model == "truss" else problem
         A, B, Q, R = make(n, args.inputs, args.zeta)
         n = A.shape[0]
-        t = time.perf_counter()
-        r = pc.lqr(A, B, Q, R)
-        tp = time.perf_counter() - t
+        tp = ts = float("inf")
         tn, nn = float("nan"), 0
-        if args.newton:
+        for rep in range(max(1, args.repeat)):
             t = time.perf_counter()
-            try:
-                rn = pc.lqr(A, B, Q, R, method="newton")
-                tn, nn = time.perf_counter() - t, rn.iterations
-            except pamix.PamixError as e:  # Newton–Kleinman from 0 can fail (cheap control)
-                print(f"   method='newton' failed: {e}", flush=True)
-        if args.peer == "lyap":
-            t = time.perf_counter()
-            pamix.lyap(A.T, Q)
-            ts = time.perf_counter() - t
-            P, dk = r.P, float("nan")
-        else:
-            t = time.perf_counter()
-            P = sla.solve_continuous_are(A, B, Q, R)
-            ts = time.perf_counter() - t
-            K = np.linalg.solve(R, B.T @ P)
-            dk = float(np.linalg.norm(r.K - K) / np.linalg.norm(K))
+            r = pc.lqr(A, B, Q, R)
+            tp = min(tp, time.perf_counter() - t)
+            if args.newton and rep == 0:
+                t = time.perf_counter()
+                try:
+                    rn = pc.lqr(A, B, Q, R, method="newton")
+                    tn, nn = time.perf_counter() - t, rn.iterations
+                except pamix.PamixError as e:  # Newton–Kleinman from 0 can fail (cheap control)
+                    print(f"   method='newton' failed: {e}", flush=True)
+            if args.peer == "lyap":
+                t = time.perf_counter()
+                pamix.lyap(A.T, Q)
+                ts = min(ts, time.perf_counter() - t)
+                P, dk = r.P, float("nan")
+            else:
+                t = time.perf_counter()
+                P = sla.solve_continuous_are(A, B, Q, R)
+                ts = min(ts, time.perf_counter() - t)
+                K = np.linalg.solve(R, B.T @ P)
+                dk = float(np.linalg.norm(r.K - K) / np.linalg.norm(K))
         row = dict(
             model=args.model,
             states=n,
@@ -148,6 +159,7 @@ def main() -> None:
             newton_only_steps=nn,
             peer=args.peer,
             peer_s=ts,
+            repeat=max(1, args.repeat),
             ratio=ts / tp,
             gain_rel_diff=dk,
             residual_pamix=care_residual(A, B, Q, R, r.P),

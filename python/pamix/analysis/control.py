@@ -95,8 +95,8 @@ class LQRResult:
     "K0", "zero", or "zero (sign start abandoned: …why…)"); residual : relative CARE
     residual ‖AᵀP+PA−PBR⁻¹BᵀP+Q‖_F / (2‖A‖_F‖P‖_F + ‖PBR⁻¹BᵀP‖_F + ‖Q‖_F); step : last
     relative change of P; stability : how the stability of A − BK was proved —
-    ``"Lyapunov certificate"`` (P ≻ 0 and −((A−BK)ᵀP + P(A−BK)) ≻ σI, see :func:`lqr`) or
-    ``"eigenvalues"``.
+    ``"Lyapunov certificate"`` (P ≻ 0 and −((A−BK)ᵀP + P(A−BK)) ⪰ 2μP + τI, see
+    :func:`lqr`) or ``"eigenvalues"``.
     eigenvalues : closed-loop eigenvalues of A − BK (the core's, without eigenvectors).
         When the Lyapunov certificate decided stability they are computed on first access
         (about half a Lyapunov solve of the same size) and kept.
@@ -183,18 +183,22 @@ def lqr(
     a looser one).
 
     The returned gain's A − BK is then proved stable in the core, first by the Lyapunov
-    function P itself (Kleinman's argument: :math:`-((A-BK)^TP + P(A-BK)) = Q + K^TRK`
-    minus the Riccati residual): two Cholesky factorisations show P ≻ 0 and
-    :math:`-((A-BK)^TP + P(A-BK)) \succeq \sigma I` with
-    :math:`\sigma = 2 \cdot 10^{-8} \|A-BK\|_F \|P\|_F` plus a bound on the rounding,
-    which gives every eigenvalue :math:`\mathrm{Re}\,\lambda \le -10^{-8}\rho(A-BK)`
-    (``stability="Lyapunov certificate"``; one n × n product, a fraction of the
-    spectrum, which :attr:`LQRResult.eigenvalues` then computes on first access). When
-    that test does not decide (Q + KᵀRK nearly singular, a smaller margin), the
-    eigenvalues do, at once (``stability="eigenvalues"``): an unstable A − BK raises
-    :class:`ConvergenceError`, and a closed loop within a relative 1e-8 of marginal
-    stability draws a ``RuntimeWarning`` — with an undetectable mode of (Q, A) on the
-    imaginary axis no stabilising solution exists.
+    function P itself. With :math:`W = -((A-BK)^TP + P(A-BK))`, an eigenpair
+    :math:`(\lambda, v)` of A − BK has :math:`-2\,\mathrm{Re}\,\lambda \, v^*Pv = v^*Wv`, so
+    two Cholesky factorisations showing P ≻ 0 and :math:`W \succeq 2\mu P + \tau I`, with
+    :math:`\mu = 10^{-8} \min(\|A-BK\|_1, \|A-BK\|_\infty, \|A-BK\|_F)` and τ a bound on
+    the rounding of W, prove every eigenvalue :math:`\mathrm{Re}\,\lambda \le -10^{-8}\rho`
+    (the margin of the warning below). For the CARE's P, W is :math:`Q + K^TRK` less the
+    Riccati residual (Kleinman's argument), so the test decides whenever
+    :math:`Q + K^TRK` is definite above that residual (``stability="Lyapunov
+    certificate"``; it costs one n × n product and two factorisations, a fraction of the
+    spectrum, which :attr:`LQRResult.eigenvalues` then computes on first access). When it
+    does not decide (Q + KᵀRK singular or nearly so, as with a weight of low rank; a
+    smaller margin), the eigenvalues do, at once
+    (``stability="eigenvalues"``): an unstable A − BK raises :class:`ConvergenceError`, and
+    a closed loop within a relative 1e-8 of marginal stability draws a ``RuntimeWarning`` —
+    with an undetectable mode of (Q, A) on the imaginary axis no stabilising solution
+    exists.
 
     Parameters
     ----------
@@ -258,12 +262,19 @@ def lqr(
             f"Newton steps (stalled at the rounding floor, step {step:.1e}: an ill-conditioned "
             "problem; a larger residual_tol accepts this P)"
         )
-    common = dict(
-        K=K, P=P, iterations=it, residual=res, step=step, sign_iterations=sit, start=start
-    )
     if certified:
         # P proves A − BK stable with Re λ ≤ −MARGIN_WARN · ρ: the spectrum waits until asked
-        return LQRResult(**common, stability="Lyapunov certificate", _closed_loop=a - b @ K)
+        return LQRResult(
+            K=K,
+            P=P,
+            iterations=it,
+            residual=res,
+            step=step,
+            sign_iterations=sit,
+            start=start,
+            stability="Lyapunov certificate",
+            _closed_loop=a - b @ K,
+        )
     # the certificate did not decide: the closed loop's spectrum (in the core, no vectors)
     ev = _core.eigenvalues(a - b @ K) if n else np.zeros(0, dtype=complex)
     abscissa = float(np.max(ev.real)) if n else -np.inf
@@ -281,7 +292,17 @@ def lqr(
             RuntimeWarning,
             stacklevel=2,
         )
-    return LQRResult(**common, stability="eigenvalues", _eigenvalues=ev)
+    return LQRResult(
+        K=K,
+        P=P,
+        iterations=it,
+        residual=res,
+        step=step,
+        sign_iterations=sit,
+        start=start,
+        stability="eigenvalues",
+        _eigenvalues=ev,
+    )
 
 
 @dataclass
