@@ -908,11 +908,12 @@ fn closed_loop_radius_bound(a: MatRef<'_, f64>, b: MatRef<'_, f64>, k: MatRef<'_
 /// whenever Q + KᵀRK is definite above that residual.
 ///
 /// The test is two Cholesky factorisations: of P − τ_P I and of W − 2μP − τ I with
-/// μ = margin · min(‖A_K‖₁, ‖A_K‖_∞, ‖A_K‖_F) (≥ margin · ρ), where τ and τ_P bound the rounding of A_K, of W and
-/// of the factorisations: τ = 8 (n + m + 1) ε ((‖A‖_F + ‖B‖_F ‖K‖_F) ‖P‖_F + ‖W‖_F),
-/// τ_P = 8 (n + 1) ε ‖P‖_F. Cost: one n × n product and two Cholesky factorisations, a
-/// fraction of the spectrum. `false` says only that this test does not decide (a
-/// semidefinite Q + KᵀRK, a smaller margin): the eigenvalues then do.
+/// μ = margin · min(‖A_K‖₁, ‖A_K‖_∞, ‖A_K‖_F) (≥ margin · ρ), where τ and τ_P bound the
+/// rounding of W and the backward error of a successful factorisation:
+/// τ = 8 (n + m + 1) ε ((‖A‖_F + ‖B‖_F ‖K‖_F) ‖P‖_F + ‖W‖_F) + 2 (n + 1) ε |tr W|,
+/// τ_P = 8 (n + 1) ε ‖P‖_F + 2 (n + 1) ε |tr P|. Cost: one n × n product and two Cholesky
+/// factorisations, a fraction of the spectrum. `false` says only that this test does not
+/// decide (a semidefinite Q + KᵀRK, a smaller margin): the eigenvalues then do.
 pub fn stability_certificate(
     a: MatRef<'_, f64>,
     b: MatRef<'_, f64>,
@@ -948,9 +949,13 @@ fn certificate_from_product(
     drop(uk);
     let (na, nb, nk, np) = (a.norm_l2(), b.norm_l2(), k.norm_l2(), p.norm_l2());
     let eps = f64::EPSILON;
-    let tau = 8.0 * (n + m + 1) as f64 * eps * ((na + nb * nk) * np + w.norm_l2());
+    let trace = |x: MatRef<'_, f64>| (0..n).map(|i| x[(i, i)]).sum::<f64>().abs();
+    // rounding of W, then the backward error of a Cholesky factorisation that succeeds
+    // ((n + 1) ε trace, Demmel), doubled
+    let tau = 8.0 * (n + m + 1) as f64 * eps * ((na + nb * nk) * np + w.norm_l2())
+        + 2.0 * (n + 1) as f64 * eps * trace(w.as_ref());
     let two_mu = 2.0 * margin * closed_loop_radius_bound(a, b, k);
-    let tau_p = 8.0 * (n + 1) as f64 * eps * np;
+    let tau_p = 8.0 * (n + 1) as f64 * eps * np + 2.0 * (n + 1) as f64 * eps * trace(p);
     if !(tau.is_finite() && two_mu.is_finite() && tau_p.is_finite()) {
         return false;
     }
