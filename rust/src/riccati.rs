@@ -668,7 +668,7 @@ fn newton(
     let mut step = f64::INFINITY;
     let mut prev_step = f64::INFINITY;
     let mut prev_res = f64::INFINITY;
-    // AᵀP of the last P whose residual was computed (the returned one when it is returned)
+    // AᵀP of the returned P (from its residual)
     let mut at_p: Option<Mat<f64>> = None;
     let fail = |it: usize, e: Error| {
         if it == 1 {
@@ -720,10 +720,14 @@ fn newton(
         let mut residual = f64::NAN;
         if !done && step <= STAGNATION {
             let (rel, m) = residual_with_product(a, b, q, ch, p.as_ref());
-            (residual, at_p) = (rel, Some(m));
+            residual = rel;
             done = residual <= RESIDUAL_FLOOR
                 || (step > 0.25 * prev_step && residual > 0.5 * prev_res);
             prev_res = residual;
+            // kept only for the P that is returned (not through another Lyapunov solve)
+            if done {
+                at_p = Some(m);
+            }
         }
         prev_step = step;
         p_old = Some(p);

@@ -76,7 +76,16 @@ pub fn self_check(
         Some(h) if !crate::structure::is_identity(h) => mm(p.b, mm(ga, h).as_ref()),
         _ => mm(p.b, ga),
     };
-    let macc = mm(m2.as_ref(), plant.acc.as_ref());
+    // M' acc over M''s non-zeros when it is sparse (a lumped or banded mass matrix): the
+    // dense product is nq² · nx multiply–adds, the largest of this phase.
+    let macc = match crate::lyapunov::SparseCols::if_sparse(m2.as_ref()) {
+        Some(sp) => {
+            let mut out = Mat::<f64>::zeros(nq, plant.acc.ncols());
+            sp.mul_into(plant.acc.as_ref(), out.as_mut(), crate::assembly::par());
+            out
+        }
+        None => mm(m2.as_ref(), plant.acc.as_ref()),
+    };
     let mut num = [0.0f64; 3];
     let mut den = [0.0f64; 3];
     for j in 0..nx {
