@@ -534,9 +534,7 @@ fn residual_with_product(
     ch: &faer::linalg::solvers::Llt<f64>,
     p: MatRef<'_, f64>,
 ) -> (f64, Mat<f64>) {
-    let mut at_p = Mat::<f64>::zeros(a.ncols(), p.ncols());
-    let par = crate::lyapunov::default_parallelism();
-    matmul(at_p.as_mut(), Accum::Replace, a.transpose(), p, 1.0, par);
+    let at_p = transpose_times(a, p, crate::lyapunov::default_parallelism());
     let (res, quad) = residual_parts(at_p.as_ref(), b, q, ch, p);
     let rel = relative_residual(
         res.as_ref(),
@@ -832,27 +830,16 @@ pub fn care_with(
     // balanced frame, where the certificate is better scaled: a similarity, same eigenvalues).
     let at_p = match s.at_p.take() {
         Some(m) => m,
-        None => {
-            let mut m = Mat::<f64>::zeros(n, n);
-            matmul(
-                m.as_mut(),
-                Accum::Replace,
-                ab.transpose(),
-                s.p.as_ref(),
-                1.0,
-                par,
-            );
-            m
-        }
+        None => transpose_times(ab.as_ref(), s.p.as_ref(), par),
     };
     let (res_b, quad_b) =
         residual_parts(at_p.as_ref(), bb.as_ref(), qb.as_ref(), &ch, s.p.as_ref());
-    let certified = certificate_from_product(
+    let certified = stability_certificate(
         ab.as_ref(),
         bb.as_ref(),
         s.p.as_ref(),
         s.k.as_ref(),
-        at_p.as_ref(),
+        Some(at_p.as_ref()),
         CERTIFICATE_MARGIN,
         par,
     );
@@ -904,12 +891,21 @@ fn closed_loop_radius_bound(a: MatRef<'_, f64>, b: MatRef<'_, f64>, k: MatRef<'_
     one.min(inf).min(fro.sqrt())
 }
 
+/// AᵀP, with the given parallelism.
+fn transpose_times(a: MatRef<'_, f64>, p: MatRef<'_, f64>, par: Par) -> Mat<f64> {
+    let mut out = Mat::<f64>::zeros(a.ncols(), p.ncols());
+    matmul(out.as_mut(), Accum::Replace, a.transpose(), p, 1.0, par);
+    out
+}
+
 /// Whether the symmetric P proves A_K = A − B·K stable, every eigenvalue with
 /// Re λ ≤ −`margin` · ρ(A_K), by Lyapunov's theorem: with W = −(A_Kᵀ P + P A_K), an eigenpair
 /// A_K v = λ v gives −2 Re λ · v*Pv = v*Wv, so P ≻ 0 and W ⪰ 2μ P give Re λ ≤ −μ (a test on
 /// the pencil (W, P), unchanged by a change of state coordinates). It holds for the CARE's P
 /// and K = R⁻¹BᵀP, where W = Q + KᵀRK minus the Riccati residual (Kleinman's argument),
 /// whenever Q + KᵀRK is definite above that residual.
+///
+/// `at_p`: the product AᵀP when the caller has it (else it is computed here).
 ///
 /// The test is two Cholesky factorisations: of P − τ_P I and of W − 2μP − τ I with
 /// μ = margin · min(‖A_K‖₁, ‖A_K‖_∞, ‖A_K‖_F) (≥ margin · ρ), where τ and τ_P bound the
@@ -923,25 +919,19 @@ pub fn stability_certificate(
     b: MatRef<'_, f64>,
     p: MatRef<'_, f64>,
     k: MatRef<'_, f64>,
+    at_p: Option<MatRef<'_, f64>>,
     margin: f64,
     par: Par,
 ) -> bool {
-    let n = a.nrows();
-    let mut at_p = Mat::<f64>::zeros(n, n);
-    matmul(at_p.as_mut(), Accum::Replace, a.transpose(), p, 1.0, par);
-    certificate_from_product(a, b, p, k, at_p.as_ref(), margin, par)
-}
-
-/// [`stability_certificate`] given the product AᵀP: W = −(AᵀP + PA − U K − KᵀUᵀ), U = P B.
-fn certificate_from_product(
-    a: MatRef<'_, f64>,
-    b: MatRef<'_, f64>,
-    p: MatRef<'_, f64>,
-    k: MatRef<'_, f64>,
-    at_p: MatRef<'_, f64>,
-    margin: f64,
-    par: Par,
-) -> bool {
+    // W = −(AᵀP + PA − U K − KᵀUᵀ), U = P B, from AᵀP (given, or computed here)
+    let owned;
+    let at_p = match at_p {
+        Some(m) => m,
+        None => {
+            owned = transpose_times(a, p, par);
+            owned.as_ref()
+        }
+    };
     let (n, m) = (a.nrows(), b.ncols());
     if n == 0 {
         return true;
@@ -1237,6 +1227,7 @@ mod tests {
                 b.as_ref(),
                 s.p.as_ref(),
                 s.k.as_ref(),
+                None,
                 CERTIFICATE_MARGIN,
                 par
             ));
@@ -1248,6 +1239,7 @@ mod tests {
                 b.as_ref(),
                 s.p.as_ref(),
                 k0.as_ref(),
+                None,
                 1e-2,
                 par
             ));
@@ -1259,6 +1251,7 @@ mod tests {
                 b.as_ref(),
                 p_bad.as_ref(),
                 s.k.as_ref(),
+                None,
                 CERTIFICATE_MARGIN,
                 par
             ));
@@ -1271,6 +1264,7 @@ mod tests {
                 b.as_ref(),
                 s.p.as_ref(),
                 k_bad.as_ref(),
+                None,
                 CERTIFICATE_MARGIN,
                 par
             ));

@@ -262,36 +262,30 @@ def lqr(
             f"Newton steps (stalled at the rounding floor, step {step:.1e}: an ill-conditioned "
             "problem; a larger residual_tol accepts this P)"
         )
+    ev: np.ndarray | None = None
+    acl = a - b @ K
     if certified:
         # P proves A − BK stable with Re λ ≤ −MARGIN_WARN · ρ: the spectrum waits until asked
-        return LQRResult(
-            K=K,
-            P=P,
-            iterations=it,
-            residual=res,
-            step=step,
-            sign_iterations=sit,
-            start=start,
-            stability="Lyapunov certificate",
-            _closed_loop=a - b @ K,
-        )
-    # the certificate did not decide: the closed loop's spectrum (in the core, no vectors)
-    ev = _core.eigenvalues(a - b @ K) if n else np.zeros(0, dtype=complex)
-    abscissa = float(np.max(ev.real)) if n else -np.inf
-    if not abscissa < 0:
-        raise ConvergenceError(
-            f"lqr: the computed gain does not stabilise A − B·K (max Re λ = {abscissa:.3e}): "
-            "no stabilising solution? check that (A, B) is stabilisable and (Q, A) detectable"
-        )
-    scale = float(np.max(np.abs(ev))) if n else 0.0
-    if abscissa > -MARGIN_WARN * scale:
-        warnings.warn(
-            f"lqr: the closed loop is nearly marginally stable (max Re λ = {abscissa:.3e}, "
-            f"max |λ| = {scale:.3e}); if (Q, A) has an undetectable mode on or near the imaginary "
-            "axis, no stabilising solution exists and this P is not meaningful",
-            RuntimeWarning,
-            stacklevel=2,
-        )
+        stability = "Lyapunov certificate"
+    else:
+        # the certificate did not decide: the closed loop's spectrum (in the core, no vectors)
+        stability = "eigenvalues"
+        ev = _core.eigenvalues(acl) if n else np.zeros(0, dtype=complex)
+        abscissa = float(np.max(ev.real)) if n else -np.inf
+        if not abscissa < 0:
+            raise ConvergenceError(
+                f"lqr: the computed gain does not stabilise A − B·K (max Re λ = {abscissa:.3e}): "
+                "no stabilising solution? check that (A, B) is stabilisable and (Q, A) detectable"
+            )
+        scale = float(np.max(np.abs(ev))) if n else 0.0
+        if abscissa > -MARGIN_WARN * scale:
+            warnings.warn(
+                f"lqr: the closed loop is nearly marginally stable (max Re λ = {abscissa:.3e}, "
+                f"max |λ| = {scale:.3e}); if (Q, A) has an undetectable mode on or near the "
+                "imaginary axis, no stabilising solution exists and this P is not meaningful",
+                RuntimeWarning,
+                stacklevel=2,
+            )
     return LQRResult(
         K=K,
         P=P,
@@ -300,8 +294,9 @@ def lqr(
         step=step,
         sign_iterations=sit,
         start=start,
-        stability="eigenvalues",
+        stability=stability,
         _eigenvalues=ev,
+        _closed_loop=acl if ev is None else None,
     )
 
 
