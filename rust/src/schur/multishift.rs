@@ -1067,19 +1067,7 @@ pub fn sweep(
         let blocks = u_blocks(&ulo, &uhi, ublk());
         if !two {
             // one thread: apply this window's U at once
-            gemm_left_t_blocks(
-                u.rb(),
-                &blocks,
-                h.rb_mut().submatrix_mut(w0, w1, w, cend - w1),
-                par,
-            );
-            gemm_right_blocks(
-                u.rb(),
-                &blocks,
-                h.rb_mut().submatrix_mut(rstart, w0, w0 - rstart, w),
-                par,
-            );
-            gemm_right_blocks(u.rb(), &blocks, z.rb_mut().submatrix_mut(0, w0, zr, w), par);
+            apply_window_blocks(h, z, u.rb(), &blocks, w0, (ktop, kbot), par);
             kr0 = kr1;
             chunk += 1;
             continue;
@@ -1091,23 +1079,7 @@ pub fn sweep(
     if let Some((pw0, pw, pblocks)) = pending.take() {
         let cur = chunk % 2;
         let up = ubufs[1 - cur].as_ref().submatrix(0, 0, pw, pw);
-        let n = h.ncols();
-        let zr = z.nrows();
-        let (rstart, cend) = far_range(z, n, (ktop, kbot));
-        let pw1 = pw0 + pw;
-        gemm_left_t_blocks(
-            up,
-            &pblocks,
-            h.rb_mut().submatrix_mut(pw0, pw1, pw, cend - pw1),
-            par,
-        );
-        gemm_right_blocks(
-            up,
-            &pblocks,
-            h.rb_mut().submatrix_mut(rstart, pw0, pw0 - rstart, pw),
-            par,
-        );
-        gemm_right_blocks(up, &pblocks, z.rb_mut().submatrix_mut(0, pw0, zr, pw), par);
+        apply_window_blocks(h, z, up, &pblocks, pw0, (ktop, kbot), par);
     }
     let _ = block_size_at;
 }
