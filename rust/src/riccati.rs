@@ -488,15 +488,7 @@ pub fn care_residual(
     let ch = r
         .llt(Side::Lower)
         .map_err(|_| Error::input("R: must be symmetric positive definite"))?;
-    let at_p = a.transpose() * p;
-    let (res, quad) = residual_parts(at_p.as_ref(), b, q, &ch, p);
-    Ok(relative_residual(
-        res.as_ref(),
-        quad.as_ref(),
-        a.norm_l2(),
-        p.norm_l2(),
-        q.norm_l2(),
-    ))
+    Ok(residual_with_product(a, b, q, &ch, p).0)
 }
 
 /// The residual matrix AᵀP + PA − PGP + Q of the CARE (G = BR⁻¹Bᵀ) and its quadratic term
@@ -514,16 +506,22 @@ fn residual_parts(
     (res, quad)
 }
 
-/// ‖R‖_F / (2‖A‖_F‖P‖_F + ‖PGP‖_F + ‖Q‖_F) (0 for a zero denominator).
-fn relative_residual(
-    res: MatRef<'_, f64>,
-    quad: MatRef<'_, f64>,
-    a_norm: f64,
-    p_norm: f64,
-    q_norm: f64,
-) -> f64 {
-    let den = 2.0 * a_norm * p_norm + quad.norm_l2() + q_norm;
-    if den == 0.0 { 0.0 } else { res.norm_l2() / den }
+/// ‖R‖_F / (2‖A‖_F‖P‖_F + ‖PGP‖_F + ‖Q‖_F) from those norms (0 for a zero denominator).
+fn relative_residual(res: f64, quad: f64, a: f64, p: f64, q: f64) -> f64 {
+    let den = 2.0 * a * p + quad + q;
+    if den == 0.0 { 0.0 } else { res / den }
+}
+
+/// ‖D⁻¹ M D⁻¹‖_F, without forming it.
+fn unbalanced_norm(m: &Mat<f64>, d: &[f64]) -> f64 {
+    let mut s = 0.0f64;
+    for j in 0..m.ncols() {
+        for i in 0..m.nrows() {
+            let v = m[(i, j)] / (d[i] * d[j]);
+            s += v * v;
+        }
+    }
+    s.sqrt()
 }
 
 /// The relative residual of P and the product AᵀP it came from.
@@ -537,8 +535,8 @@ fn residual_with_product(
     let at_p = transpose_times(a, p, crate::lyapunov::default_parallelism());
     let (res, quad) = residual_parts(at_p.as_ref(), b, q, ch, p);
     let rel = relative_residual(
-        res.as_ref(),
-        quad.as_ref(),
+        res.norm_l2(),
+        quad.norm_l2(),
         a.norm_l2(),
         p.norm_l2(),
         q.norm_l2(),
@@ -849,11 +847,9 @@ pub fn care_with(
     // The residual of the original equation: its matrix and PGP are the balanced ones scaled
     // by D⁻¹ · D⁻¹ (powers of two: exactly what the products in the original frame give,
     // barring overflow), normalised by the original norms.
-    let res = Mat::from_fn(n, n, |i, j| res_b[(i, j)] / (d[i] * d[j]));
-    let quad = Mat::from_fn(n, n, |i, j| quad_b[(i, j)] / (d[i] * d[j]));
     let residual = relative_residual(
-        res.as_ref(),
-        quad.as_ref(),
+        unbalanced_norm(&res_b, &d),
+        unbalanced_norm(&quad_b, &d),
         a.norm_l2(),
         p.norm_l2(),
         q.norm_l2(),
