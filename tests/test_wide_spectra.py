@@ -116,3 +116,22 @@ def test_redesign_reports_the_ideal_loops_digits_as_lyap_does(units: str) -> Non
     assert res.lyap_condition == pytest.approx(info["condition"], rel=1e-6)
     assert res.lyap_digits == pytest.approx(info["digits"], rel=1e-6)
     assert f"about {res.lyap_digits:.1f} digits" in res.summary()
+
+
+@pytest.mark.parametrize("units", ["SI", "lbf-in"])
+def test_refine_option_forces_and_skips_the_step(units: str) -> None:
+    # refine=None decides by the digit estimate; True and False override it. The refined X
+    # is the balanced reference's to 1e-8 as the unrefined one is.
+    *_, Acl, X0 = tower_loop(50, 1.0, 0.02, units)
+    Xr = balanced_reference(Acl, X0)
+    X0_, i0 = pamix.lyap(Acl, X0, full_output=True)
+    X1, i1 = pamix.lyap(Acl, X0, full_output=True, refine=True)
+    assert not i0["refined"] and i0["correction"] == 0
+    assert i1["refined"] and 0 < i1["correction"] < 1e-8
+    for X in (X0_, X1):
+        assert np.linalg.norm(X - Xr) <= 1e-8 * np.linalg.norm(Xr)
+    *_, Aw, Qw = tower_loop(30, 0.05, 1.0, units)
+    _, iw = pamix.lyap(Aw, Qw, full_output=True, refine=False)
+    assert iw["digits"] < 10 and not iw["refined"]
+    with pytest.raises(ValueError, match="refine"):
+        pamix.lyap(Acl, X0, refine="yes")  # type: ignore[arg-type]

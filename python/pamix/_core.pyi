@@ -171,7 +171,7 @@ class RedesignOutput:
     @property
     def timings(self) -> dict[str, float]: ...
 
-def lyap(a: _F, q: _F, full_output: bool = False) -> Any:
+def lyap(a: _F, q: _F, full_output: bool = False, refine: bool | None = None) -> Any:
     """X solving A X + X Aᵀ + Q = 0 (Bartels–Stewart on faer); (X, info) with full_output."""
 
 @final

@@ -12,7 +12,7 @@ from ._validate import as_matrix
 __all__ = ["lyap", "lyap_residual", "LyapunovSolver", "schur"]
 
 
-def lyap(A: object, Q: object, full_output: bool = False) -> Any:
+def lyap(A: object, Q: object, full_output: bool = False, refine: bool | None = None) -> Any:
     r"""Solve the continuous Lyapunov equation :math:`A X + X A^T + Q = 0`.
 
     This is python-control's ``lyap(A, Q)`` convention and the paper's Eq. (30)
@@ -36,7 +36,18 @@ def lyap(A: object, Q: object, full_output: bool = False) -> Any:
         ``residual`` (the relative residual of the balanced equation, checked ≤ 1e-10),
         ``max_re_eig`` (the spectral abscissa of ``A``, from its Schur form) and the
         seconds per stage (``t_schur`` — balancing and Schur form —, ``t_transform``,
-        ``t_solve``, ``t_back``, ``t_residual``).
+        ``t_solve``, ``t_back``, ``t_residual``), and ``refined`` / ``correction`` (whether a
+        refinement step was taken, and ‖δ‖_F/‖X̂‖_F of it: a measured estimate of the
+        unrefined solve's relative error).
+    refine : bool or None
+        One step of iterative refinement, X̂ ← X̂ + δ with Âδ + δÂᵀ + R = 0 for the residual
+        R of the balanced equation, solved with the same Schur form. ``None`` (default)
+        refines when the spectral estimate leaves fewer than 10 digits (lightly damped
+        structures with wide spectra lose more in the unrefined solve than their spectrum
+        predicts); ``True`` / ``False`` always / never. The residual and the solve with the
+        triangular factor are in double precision; from 500 states on, the step's two
+        orthogonal transforms are in single precision (twice the speed; they add about
+        √n·6e-8 relative to δ, itself the error being removed).
 
     Returns
     -------
@@ -83,13 +94,19 @@ def lyap(A: object, Q: object, full_output: bool = False) -> Any:
     >>> bool(np.allclose(A @ X + X @ A.T + np.eye(2), 0))
     True
     """
+    if refine is not None and not isinstance(refine, (bool, np.bool_)):
+        raise ValueError(f"refine: expected True, False or None, got {refine!r}")
     if isinstance(A, LyapunovSolver):
+        if refine is not None:
+            raise ValueError("refine: not an option of a LyapunovSolver's solve; pass the matrix A")
         return A.solve(Q, full_output)
     a = as_matrix("A", A)
     if a.shape[0] != a.shape[1]:
         raise_square("A", a)
     q = as_matrix("Q", Q, (a.shape[0], a.shape[0]))
-    return _with_accuracy(_core.lyap(a, q, True), full_output)
+    return _with_accuracy(
+        _core.lyap(a, q, True, None if refine is None else bool(refine)), full_output
+    )
 
 
 # Fewer significant digits than this in X raise an AccuracyWarning.

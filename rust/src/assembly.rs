@@ -26,10 +26,45 @@ pub fn mm(lhs: MatRef<'_, f64>, rhs: MatRef<'_, f64>) -> Mat<f64> {
     out
 }
 
-/// a · aᵀ computed on its lower triangle and mirrored (symmetric by construction).
+/// a · aᵀ, symmetric by construction: over a's non-zeros when they are few (each column j
+/// adds its c_j² products; chosen when Σ c_j² is below 1/[`SPARSE_GRAM_GAIN`] of the dense
+/// product's m²·n/2, as for the acceleration rows of a structure with a local controller),
+/// else on the lower triangle by GEMM and mirrored.
 pub fn gram_rows(a: MatRef<'_, f64>) -> Mat<f64> {
-    sym_product(a, a)
+    let (m, n) = (a.nrows(), a.ncols());
+    let mut cols: Vec<Vec<(usize, f64)>> = Vec::with_capacity(n);
+    let mut work = 0.0f64;
+    let dense_work = 0.5 * (m as f64) * (m as f64) * (n as f64);
+    for j in 0..n {
+        let c: Vec<(usize, f64)> = (0..m)
+            .filter(|&i| a[(i, j)] != 0.0)
+            .map(|i| (i, a[(i, j)]))
+            .collect();
+        work += (c.len() * c.len()) as f64;
+        if work * SPARSE_GRAM_GAIN > dense_work {
+            return sym_product(a, a);
+        }
+        cols.push(c);
+    }
+    let mut out = Mat::<f64>::zeros(m, m);
+    for c in &cols {
+        for &(k, vk) in c {
+            for &(i, vi) in c.iter().filter(|&&(i, _)| i >= k) {
+                out[(i, k)] += vi * vk;
+            }
+        }
+    }
+    for k in 0..m {
+        for i in k + 1..m {
+            out[(k, i)] = out[(i, k)];
+        }
+    }
+    out
 }
+
+/// How many times fewer multiply–adds the sparse path of [`gram_rows`] must need than the
+/// dense one to be taken (it runs on one thread, without SIMD).
+pub const SPARSE_GRAM_GAIN: f64 = 64.0;
 
 /// lhs · rhsᵀ where the result is known to be symmetric (lower triangle computed, mirrored).
 pub fn sym_product(lhs: MatRef<'_, f64>, rhs: MatRef<'_, f64>) -> Mat<f64> {
@@ -414,6 +449,26 @@ mod tests {
         });
         let want = td.transpose() * &s * &td;
         assert!((t.congruence(s.as_ref()) - want).norm_l2() < 1e-12);
+    }
+
+    #[test]
+    fn gram_rows_sparse_and_dense_agree() {
+        // a banded 80 × 400 (3 non-zeros per column: the sparse path) and a dense one (the
+        // GEMM path), each against a · aᵀ
+        let dense = det_mat(80, 400, 5);
+        let banded = Mat::<f64>::from_fn(80, 400, |i, j| {
+            if (j / 5).abs_diff(i) <= 1 {
+                dense[(i, j)]
+            } else {
+                0.0
+            }
+        });
+        for a in [&banded, &dense] {
+            let g = gram_rows(a.as_ref());
+            let want = a * a.transpose();
+            assert!((&g - &want).norm_l2() <= 1e-14 * want.norm_l2());
+            assert_eq!(g, g.transpose(), "exactly symmetric");
+        }
     }
 }
 

@@ -66,6 +66,10 @@ pub struct LyapOptions {
     /// same Schur form, X̂ ← X̂ + δ): `None` decides by itself — refine when the spectral
     /// condition leaves fewer than [`REFINE_BELOW_DIGITS`] digits —, `Some(b)` always / never.
     pub refine: Option<bool>,
+    /// The refinement's two transforms (C = Uᵀ R U and δ = U Y Uᵀ) in single precision when
+    /// n ≥ [`SINGLE_CORRECTION_MIN_N`], its quasi-triangular solve and the residual in double
+    /// (`LyapSolver::correction_single`); `false`: all in double.
+    pub mixed_precision: bool,
 }
 
 /// With `refine: None`, a solve whose spectral digit estimate is below this is refined once.
@@ -80,9 +84,15 @@ impl Default for LyapOptions {
             parallelism: default_parallelism(),
             residual_tol: RESIDUAL_TOL,
             refine: None,
+            mixed_precision: true,
         }
     }
 }
+
+/// Smallest order whose refinement step runs its two transforms in single precision (with
+/// [`LyapOptions::mixed_precision`]): below it they take milliseconds, and double precision
+/// throughout costs nothing.
+pub const SINGLE_CORRECTION_MIN_N: usize = 500;
 
 /// What [`lyap_with`] measured: the conditioning, the relative residual and the seconds
 /// spent in each phase. Norms and residual are those of the balanced equation (module docs).
@@ -576,9 +586,13 @@ impl LyapSolver {
         let par = opts.parallelism;
         let d = self.d.as_slice();
         info.t_schur = self.t_schur;
+        info.condition = self.spectral_condition();
+        let refine = opts.refine.unwrap_or(info.digits() < REFINE_BELOW_DIGITS);
         // X̂ from the balanced right-hand side D⁻¹ Q D⁻¹ (read scaled, never copied).
-        let (mut x, w) = self.solve_balanced(Rhs::Borrowed(q.get()), d, &mut info, par)?;
-        let mut w = w;
+        let (y, w) = self.schur_frame_solve(Rhs::Borrowed(q.get()), d, &mut info, par)?;
+        let t0 = Instant::now();
+        let (mut x, mut w) = back_transform(self.schur.z.as_ref(), y, w, par);
+        info.t_back += t0.elapsed().as_secs_f64();
 
         let t0 = Instant::now();
         let nx = x.norm_l2();
@@ -603,9 +617,14 @@ impl LyapSolver {
         } else {
             0.0
         };
-        info.condition = self.spectral_condition();
-        let ab = self.balanced(owned_ab);
-        info.residual = residual_sym_in(ab, x.as_ref(), qr, Some(d), par, w.as_mut());
+        info.residual = residual_sym_in(
+            self.balanced(owned_ab),
+            x.as_ref(),
+            qr,
+            Some(d),
+            par,
+            w.as_mut(),
+        );
         *owned_ab = None; // the balanced A is not read again
         info.t_residual = t0.elapsed().as_secs_f64();
         if info.residual.is_nan() || info.residual > opts.residual_tol {
@@ -614,7 +633,7 @@ impl LyapSolver {
                 info.residual, opts.residual_tol, info.condition
             )));
         }
-        if opts.refine.unwrap_or(info.digits() < REFINE_BELOW_DIGITS) && nx > 0.0 {
+        if refine && nx > 0.0 {
             // R = Q̂ + Â X̂ + X̂ Âᵀ in place of W = Â X̂ (left there by the residual).
             for j in 0..n {
                 for i in 0..=j {
@@ -624,14 +643,31 @@ impl LyapSolver {
                 }
             }
             drop(q); // an owned Q is freed here
-            let (delta, _) = self.solve_balanced(Rhs::Owned(w), &[], &mut info, par)?;
-            info.correction = delta.norm_l2() / nx;
+            let nd = if opts.mixed_precision && n >= SINGLE_CORRECTION_MIN_N {
+                let (delta, s) = self.correction_single(w, &mut info, par)?;
+                let mut nd = 0.0;
+                for j in 0..n {
+                    for i in 0..n {
+                        let v = s * f64::from(delta[(i, j)]);
+                        nd += v * v;
+                        x[(i, j)] += v;
+                    }
+                }
+                nd.sqrt()
+            } else {
+                let (y, w) = self.schur_frame_solve(Rhs::Owned(w), &[], &mut info, par)?;
+                let t0 = Instant::now();
+                let (delta, _) = back_transform(self.schur.z.as_ref(), y, w, par);
+                info.t_back += t0.elapsed().as_secs_f64();
+                x += &delta;
+                delta.norm_l2()
+            };
+            info.correction = nd / nx;
             if !info.correction.is_finite() {
                 return Err(Error::numerical(
                     "A: the refinement step of the Lyapunov solve is not finite",
                 ));
             }
-            x += &delta;
             info.refined = true;
         }
         // X = D X̂ D (exact: powers of two).
@@ -643,9 +679,68 @@ impl LyapSolver {
         Ok((x, info))
     }
 
-    /// X̂ solving Â X̂ + X̂ Âᵀ + D⁻¹ Q D⁻¹ = 0 (`d` empty: D = I), and an n × n workspace
-    /// (an owned Q's storage, reused once C is formed); adds the phases' seconds to `info`.
-    fn solve_balanced(
+    /// The refinement's correction δ of Â δ + δ Âᵀ + R = 0 (R symmetric, balanced frame)
+    /// with its two transforms in single precision: C = Uᵀ (−R/s) U and δ/s = U Y Uᵀ in f32
+    /// (U rounded to f32), the quasi-triangular solve for Y in f64. Returns δ/s and
+    /// s, a power of two at least max |R| (so R/s rounds to f32 without underflow whatever
+    /// the units).
+    ///
+    /// Why single precision is enough: δ is the error of X̂, of relative size 10⁻⁶ or less
+    /// where a refinement is taken; the transforms by the orthogonal U are well conditioned
+    /// and add a relative error of about √n·2⁻²⁴ to δ, a few units in 10¹² of X̂. The solve
+    /// with T, where the conditioning of the equation acts, stays in f64. The two transforms
+    /// are 6n³ of the step's 7n³ flops, and run at twice the rate.
+    fn correction_single(
+        &self,
+        r: Mat<f64>,
+        info: &mut LyapInfo,
+        par: Par,
+    ) -> Result<(Mat<f32>, f64)> {
+        let n = self.n();
+        let t0 = Instant::now();
+        let mut amax = 0.0f64;
+        for j in 0..n {
+            for i in 0..n {
+                amax = amax.max(r[(i, j)].abs());
+            }
+        }
+        if !amax.is_finite() {
+            return Err(Error::numerical(
+                "A: the residual of the Lyapunov solution is not finite",
+            ));
+        }
+        if amax == 0.0 {
+            return Ok((Mat::zeros(n, n), 0.0));
+        }
+        let s = 2f64.powi(amax.log2().ceil() as i32);
+        let u = self.schur.z.as_ref();
+        let u32 = Mat::<f32>::from_fn(n, n, |i, j| u[(i, j)] as f32);
+        let r32 = Mat::<f32>::from_fn(n, n, |i, j| (-r[(i, j)] / s) as f32);
+        drop(r);
+        // C = Uᵀ (−R/s) U is the back-transformation with Uᵀ in place of U
+        let (c32, w32) = back_transform(u32.transpose(), r32, Mat::zeros(0, 0), par);
+        let mut y = Mat::<f64>::from_fn(n, n, |i, j| f64::from(c32[(i, j)]));
+        drop(c32);
+        info.t_transform += t0.elapsed().as_secs_f64();
+        crate::guard::check()?;
+
+        let t0 = Instant::now();
+        trlyap(self.schur.t.as_ref(), y.as_mut(), &Ctx { par, what: "A" })?;
+        info.t_solve += t0.elapsed().as_secs_f64();
+        crate::guard::check()?;
+
+        let t0 = Instant::now();
+        let y32 = Mat::<f32>::from_fn(n, n, |i, j| y[(i, j)] as f32);
+        drop(y);
+        let (delta, _) = back_transform(u32.as_ref(), y32, w32, par);
+        info.t_back += t0.elapsed().as_secs_f64();
+        Ok((delta, s))
+    }
+
+    /// Y solving T Y + Y Tᵀ + Uᵀ Q̂ U = 0 with Q̂ = D⁻¹ Q D⁻¹ (`d` empty: D = I), and an
+    /// n × n workspace (an owned Q's storage, reused once C is formed; else empty); adds
+    /// the phases' seconds to `info`.
+    fn schur_frame_solve(
         &self,
         q: Rhs<'_>,
         d: &[f64],
@@ -653,12 +748,11 @@ impl LyapSolver {
         par: Par,
     ) -> Result<(Mat<f64>, Mat<f64>)> {
         let n = self.n();
-        let (t, u) = (self.schur.t.as_ref(), self.schur.z.as_ref());
         // C = −Uᵀ Q̂ U, upper triangle (the kernel reads only that).
         let t0 = Instant::now();
         let mut y = Mat::<f64>::zeros(n, n);
-        congruence_upper(q.get(), d, u, y.as_mut(), par);
-        let mut w = match q {
+        congruence_upper(q.get(), d, self.schur.z.as_ref(), y.as_mut(), par);
+        let w = match q {
             Rhs::Owned(m) => m,
             Rhs::Borrowed(_) => Mat::<f64>::zeros(0, 0),
         };
@@ -666,33 +760,61 @@ impl LyapSolver {
         crate::guard::check()?;
 
         let t0 = Instant::now();
-        let ctx = Ctx { par, what: "A" };
-        trlyap(t, y.as_mut(), &ctx)?;
+        trlyap(self.schur.t.as_ref(), y.as_mut(), &Ctx { par, what: "A" })?;
         info.t_solve += t0.elapsed().as_secs_f64();
         crate::guard::check()?;
-
-        // X̂ = U Y Uᵀ, upper triangle, mirrored.
-        let t0 = Instant::now();
-        if w.nrows() != n || w.ncols() != n {
-            w = Mat::<f64>::zeros(n, n);
-        }
-        matmul(w.as_mut(), Accum::Replace, u, y.as_ref(), 1.0, par);
-        let mut x = y; // reuse the storage
-        triangular::matmul(
-            x.as_mut(),
-            BlockStructure::TriangularUpper,
-            Accum::Replace,
-            w.as_ref(),
-            BlockStructure::Rectangular,
-            u.transpose(),
-            BlockStructure::Rectangular,
-            1.0,
-            par,
-        );
-        crate::sylvester::mirror_upper(x.as_mut());
-        info.t_back += t0.elapsed().as_secs_f64();
-        Ok((x, w))
+        Ok((y, w))
     }
+}
+
+/// The two precisions of the transforms: double, and single for the refinement's correction.
+pub(crate) trait Real:
+    faer::traits::ComplexField + Copy + PartialEq + std::ops::Mul<Output = Self> + std::ops::MulAssign
+{
+    /// `x` rounded to this precision.
+    fn of(x: f64) -> Self;
+}
+
+impl Real for f64 {
+    fn of(x: f64) -> f64 {
+        x
+    }
+}
+
+impl Real for f32 {
+    fn of(x: f64) -> f32 {
+        x as f32
+    }
+}
+
+/// X = U Y Uᵀ for symmetric Y: W = U Y, then the upper triangle of W Uᵀ, mirrored (exactly
+/// symmetric). `w` is an n × n workspace when it has that shape (allocated otherwise); the
+/// result takes Y's storage and W is handed back.
+fn back_transform<T: Real>(
+    u: MatRef<'_, T>,
+    y: Mat<T>,
+    mut w: Mat<T>,
+    par: Par,
+) -> (Mat<T>, Mat<T>) {
+    let n = u.nrows();
+    if w.nrows() != n || w.ncols() != n {
+        w = Mat::<T>::zeros(n, n);
+    }
+    matmul(w.as_mut(), Accum::Replace, u, y.as_ref(), T::of(1.0), par);
+    let mut x = y; // reuse the storage
+    triangular::matmul(
+        x.as_mut(),
+        BlockStructure::TriangularUpper,
+        Accum::Replace,
+        w.as_ref(),
+        BlockStructure::Rectangular,
+        u.transpose(),
+        BlockStructure::Rectangular,
+        T::of(1.0),
+        par,
+    );
+    crate::sylvester::mirror_upper(x.as_mut());
+    (x, w)
 }
 
 /// `dst` ← −Uᵀ Q̂ U on and above the diagonal (below it: unspecified), Q̂ = D⁻¹ Q D⁻¹
@@ -707,40 +829,41 @@ impl LyapSolver {
 /// −U_S[:, 0..c₁]ᵀ (Q̂_SS U_S[:, J]), so no r × n intermediate is held; U_S is a view of U when
 /// S is a range of indices (a copy otherwise), Q̂_SS is read from Q (scaled on the fly) when
 /// S is everything.
-fn congruence_upper(
-    q: MatRef<'_, f64>,
+fn congruence_upper<T: Real>(
+    q: MatRef<'_, T>,
     d: &[f64],
-    u: MatRef<'_, f64>,
-    mut dst: MatMut<'_, f64>,
+    u: MatRef<'_, T>,
+    mut dst: MatMut<'_, T>,
     par: Par,
 ) {
+    let zero = T::of(0.0);
     let n = q.nrows();
     let support: Vec<usize> = (0..n)
-        .filter(|&i| (0..n).any(|j| q[(i, j)] != 0.0))
+        .filter(|&i| (0..n).any(|j| q[(i, j)] != zero))
         .collect();
     let r = support.len();
     if r == 0 {
-        dst.fill(0.0);
+        dst.fill(zero);
         return;
     }
     let diagonal = support
         .iter()
-        .all(|&i| support.iter().all(|&j| i == j || q[(i, j)] == 0.0));
-    let dinv = |i: usize| if d.is_empty() { 1.0 } else { 1.0 / d[i] };
+        .all(|&i| support.iter().all(|&j| i == j || q[(i, j)] == zero));
+    let dinv = |i: usize| T::of(if d.is_empty() { 1.0 } else { 1.0 / d[i] });
     let qs = |i: usize, j: usize| q[(i, j)] * dinv(i) * dinv(j);
     let range = support.windows(2).all(|w| w[1] == w[0] + 1);
     let us_copy;
-    let us: MatRef<'_, f64> = if range {
+    let us: MatRef<'_, T> = if range {
         u.subrows(support[0], r)
     } else {
-        us_copy = Mat::<f64>::from_fn(r, n, |k, j| u[(support[k], j)]);
+        us_copy = Mat::<T>::from_fn(r, n, |k, j| u[(support[k], j)]);
         us_copy.as_ref()
     };
     // Q̂_SS as a matrix when it is neither diagonal nor all of Q (then r < n)
     let qss =
-        (!diagonal && r < n).then(|| Mat::<f64>::from_fn(r, r, |k, l| qs(support[k], support[l])));
-    let mut wj = Mat::<f64>::zeros(r, CONGRUENCE_BLOCK.min(n));
-    let mut tmp = Mat::<f64>::zeros(0, 0);
+        (!diagonal && r < n).then(|| Mat::<T>::from_fn(r, r, |k, l| qs(support[k], support[l])));
+    let mut wj = Mat::<T>::zeros(r, CONGRUENCE_BLOCK.min(n));
+    let mut tmp = Mat::<T>::zeros(0, 0);
     for c0 in (0..n).step_by(CONGRUENCE_BLOCK) {
         let c1 = (c0 + CONGRUENCE_BLOCK).min(n);
         let nb = c1 - c0;
@@ -754,11 +877,18 @@ fn congruence_upper(
                 }
             }
         } else if let Some(qss) = qss.as_ref() {
-            matmul(w.rb_mut(), Accum::Replace, qss.as_ref(), ub, 1.0, par);
+            matmul(
+                w.rb_mut(),
+                Accum::Replace,
+                qss.as_ref(),
+                ub,
+                T::of(1.0),
+                par,
+            );
         } else {
             // r = n: Q̂ U_J = D⁻¹ Q (D⁻¹ U_J)
             if tmp.nrows() != n || tmp.ncols() < nb {
-                tmp = Mat::<f64>::zeros(n, nb);
+                tmp = Mat::<T>::zeros(n, nb);
             }
             let mut t = tmp.as_mut().subcols_mut(0, nb);
             for j in 0..nb {
@@ -766,7 +896,7 @@ fn congruence_upper(
                     t[(i, j)] = ub[(i, j)] * dinv(i);
                 }
             }
-            matmul(w.rb_mut(), Accum::Replace, q, t.rb(), 1.0, par);
+            matmul(w.rb_mut(), Accum::Replace, q, t.rb(), T::of(1.0), par);
             for j in 0..nb {
                 for i in 0..n {
                     w[(i, j)] *= dinv(i);
@@ -778,7 +908,7 @@ fn congruence_upper(
             Accum::Replace,
             us.subcols(0, c1).transpose(),
             w.rb(),
-            -1.0,
+            T::of(-1.0),
             par,
         );
     }
@@ -1008,6 +1138,52 @@ mod tests {
                 q[(i, i)] = 1.0;
             }
             check_solution(&a, &q, 1e-14);
+        }
+    }
+
+    #[test]
+    fn single_precision_correction_refines_as_double_does() {
+        // a lightly damped chain (ζ = 0.2 % at the first mode, frequency ratio ~ 500) in three
+        // time scales and three scales of Q: the refinement with its transforms in f32 gives
+        // the X of the all-f64 refinement to far below the error it corrects.
+        let m = SINGLE_CORRECTION_MIN_N.div_ceil(2);
+        let n = 2 * m;
+        let w1 = std::f64::consts::PI / (2.0 * m as f64 + 1.0);
+        let c = 2.0 * 0.002 / w1;
+        for (time, units) in [(1.0, 1.0), (1e-3, 1e6), (1e3, 1e-6)] {
+            let mut a = Mat::<f64>::zeros(n, n);
+            for i in 0..m {
+                a[(i, m + i)] = 1.0;
+                let diag = if i + 1 < m { 2.0 } else { 1.0 };
+                a[(m + i, i)] = -diag * time * time;
+                a[(m + i, m + i)] = -c * diag * time;
+                if i + 1 < m {
+                    for (r, col) in [(m + i, i + 1), (m + i + 1, i)] {
+                        a[(r, col)] = time * time;
+                        a[(r, m + col)] = c * time;
+                    }
+                }
+            }
+            let q = Mat::<f64>::from_fn(n, n, |i, j| if i == j && i >= m { units } else { 0.0 });
+            let solve = |mixed: bool| {
+                let opts = LyapOptions {
+                    refine: Some(true),
+                    mixed_precision: mixed,
+                    ..Default::default()
+                };
+                lyap_with(a.as_ref(), q.as_ref(), &opts).expect("solve")
+            };
+            let (xs, is) = solve(true);
+            let (xd, id) = solve(false);
+            assert!(is.refined && id.refined);
+            assert!(is.correction > 0.0, "the step corrected nothing");
+            let gap = (&xs - &xd).norm_l2() / xd.norm_l2();
+            assert!(
+                gap <= 1e-3 * id.correction.max(1e-13),
+                "time {time}, units {units}: f32 and f64 corrections differ by {gap:.2e} (correction {:.2e})",
+                id.correction
+            );
+            assert!(residual(a.as_ref(), xs.as_ref(), q.as_ref()) < 1e-14);
         }
     }
 

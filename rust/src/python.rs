@@ -255,23 +255,24 @@ fn lyap_output(
     Ok((xa, d).into_pyobject(py)?.into_any().unbind())
 }
 
-/// lyap(A, Q, full_output=False) -> X, or (X, info).
+/// lyap(A, Q, full_output=False, refine=None) -> X, or (X, info).
 #[pyfunction]
-#[pyo3(name = "lyap", signature = (a, q, full_output=false))]
+#[pyo3(name = "lyap", signature = (a, q, full_output=false, refine=None))]
 fn py_lyap<'py>(
     py: Python<'py>,
     a: PyReadonlyArray2<'py, f64>,
     q: PyReadonlyArray2<'py, f64>,
     full_output: bool,
+    refine: Option<bool>,
 ) -> PyResult<PyObject> {
     let a = to_mat("A", &a)?;
     let q = to_mat("Q", &q)?;
+    let opts = crate::lyapunov::LyapOptions {
+        refine,
+        ..Default::default()
+    };
     let (x, info) = interruptible(py, move || {
-        crate::lyapunov::lyap_with(
-            a.as_ref(),
-            q.as_ref(),
-            &crate::lyapunov::LyapOptions::default(),
-        )
+        crate::lyapunov::lyap_with(a.as_ref(), q.as_ref(), &opts)
     })?;
     lyap_output(py, &x, &info, full_output)
 }

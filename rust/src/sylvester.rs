@@ -30,6 +30,21 @@ pub(crate) struct Ctx<'a> {
     pub what: &'a str,
 }
 
+impl Ctx<'_> {
+    /// The parallelism of a product of m·n·k multiply–adds: one thread below
+    /// [`PAR_MIN_WORK`], where splitting costs more than it saves.
+    fn par_for(&self, work: usize) -> Par {
+        if work < PAR_MIN_WORK {
+            Par::Seq
+        } else {
+            self.par
+        }
+    }
+}
+
+/// Multiply–adds of a product below which [`Ctx::par_for`] keeps it on one thread.
+const PAR_MIN_WORK: usize = 1 << 21;
+
 /// Split point near the middle of a quasi-triangular `t` (n ≥ 2) that does not cut a 2×2 block.
 fn split_point(t: MatRef<'_, f64>) -> usize {
     let n = t.nrows();
@@ -216,7 +231,14 @@ pub(crate) fn trsyl(
         let (s11, s12, _, s22) = s.split_at(k, k);
         let (mut y1, mut y2) = y.rb_mut().split_at_row_mut(k);
         trsyl(s22, t, y2.rb_mut(), ctx)?;
-        matmul(y1.rb_mut(), Accum::Add, s12, y2.rb(), -1.0, ctx.par);
+        matmul(
+            y1.rb_mut(),
+            Accum::Add,
+            s12,
+            y2.rb(),
+            -1.0,
+            ctx.par_for(m * p * k),
+        );
         trsyl(s11, t, y1, ctx)
     } else {
         let k = split_point(t);
@@ -229,7 +251,7 @@ pub(crate) fn trsyl(
             y2.rb(),
             t12.transpose(),
             -1.0,
-            ctx.par,
+            ctx.par_for(m * p * k),
         );
         trsyl(s, t11, y1, ctx)
     }
@@ -265,7 +287,14 @@ pub(crate) fn trlyap(t: MatRef<'_, f64>, mut y: MatMut<'_, f64>, ctx: &Ctx<'_>) 
     // (2,2): T22 Y22 + Y22 T22ᵀ = R22
     trlyap(t22, y22.rb_mut(), ctx)?;
     // (1,2): T11 Y12 + Y12 T22ᵀ = R12 − T12 Y22
-    matmul(y12.rb_mut(), Accum::Add, t12, y22.rb(), -1.0, ctx.par);
+    matmul(
+        y12.rb_mut(),
+        Accum::Add,
+        t12,
+        y22.rb(),
+        -1.0,
+        ctx.par_for(n * n * n / 4),
+    );
     trsyl(t11, t22, y12.rb_mut(), ctx)?;
     // (1,1): T11 Y11 + Y11 T11ᵀ = R11 − T12 Y12ᵀ − Y12 T12ᵀ (upper triangle only)
     triangular::matmul(
@@ -277,7 +306,7 @@ pub(crate) fn trlyap(t: MatRef<'_, f64>, mut y: MatMut<'_, f64>, ctx: &Ctx<'_>) 
         y12.rb().transpose(),
         BlockStructure::Rectangular,
         -1.0,
-        ctx.par,
+        ctx.par_for(n * n * n / 8),
     );
     triangular::matmul(
         y11.rb_mut(),
@@ -288,7 +317,7 @@ pub(crate) fn trlyap(t: MatRef<'_, f64>, mut y: MatMut<'_, f64>, ctx: &Ctx<'_>) 
         t12.transpose(),
         BlockStructure::Rectangular,
         -1.0,
-        ctx.par,
+        ctx.par_for(n * n * n / 8),
     );
     trlyap(t11, y11, ctx)?;
     y21.copy_from(y12.rb().transpose());
@@ -403,7 +432,7 @@ pub fn lyap_block_triangular(
 }
 
 /// Copy the strict upper triangle of a square matrix onto its lower triangle.
-pub(crate) fn mirror_upper(mut y: MatMut<'_, f64>) {
+pub(crate) fn mirror_upper<T: Copy>(mut y: MatMut<'_, T>) {
     let n = y.nrows();
     for j in 0..n {
         for i in j + 1..n {

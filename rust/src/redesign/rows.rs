@@ -187,17 +187,7 @@ pub fn rows(p: &Problem<'_>, ideal: &Ideal) -> Rows {
         .collect();
     let gacc = if p.kinds.contains(&Kind::Mass) {
         let acc_s = Mat::<f64>::from_fn(nq, nx, |i, j| plant.acc[(i, j)] * c[j]);
-        let mut g = Mat::<f64>::zeros(nq, nq);
-        matmul(
-            g.as_mut(),
-            Accum::Replace,
-            acc_s.as_ref(),
-            acc_s.transpose(),
-            1.0,
-            crate::assembly::par(),
-        );
-        crate::structure::symmetrize(&mut g);
-        g
+        crate::assembly::gram_rows(acc_s.as_ref())
     } else {
         Mat::zeros(0, 0)
     };
