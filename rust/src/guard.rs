@@ -88,7 +88,9 @@ pub fn require(what: &str, bytes: f64) -> Result<()> {
 
 /// Working memory of a Lyapunov solve of size n beyond its A and Q: the balanced A, the
 /// Schur form T and vectors U, the solution and one n × n workspace (the refinement step
-/// frees the balanced A first and works in the residual's buffer).
+/// frees the balanced A first and works in the residual's buffer; from 500 states on, its
+/// single-precision copies of U and of the step's matrices, n²/2 doubles each, take that
+/// buffer's place, never more than two of them beside Y).
 pub fn lyap_bytes(n: usize) -> f64 {
     5.0 * 8.0 * (n as f64) * (n as f64)
 }

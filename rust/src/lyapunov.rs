@@ -718,7 +718,8 @@ impl LyapSolver {
         let r32 = Mat::<f32>::from_fn(n, n, |i, j| (-r[(i, j)] / s) as f32);
         drop(r);
         // C = Uᵀ (−R/s) U is the back-transformation with Uᵀ in place of U
-        let (c32, w32) = back_transform(u32.transpose(), r32, Mat::zeros(0, 0), par);
+        // (its workspace is dropped at once: the peak stays at x, U, T, U₃₂, C₃₂ and Y)
+        let (c32, _) = back_transform(u32.transpose(), r32, Mat::zeros(0, 0), par);
         let mut y = Mat::<f64>::from_fn(n, n, |i, j| f64::from(c32[(i, j)]));
         drop(c32);
         info.t_transform += t0.elapsed().as_secs_f64();
@@ -732,7 +733,7 @@ impl LyapSolver {
         let t0 = Instant::now();
         let y32 = Mat::<f32>::from_fn(n, n, |i, j| y[(i, j)] as f32);
         drop(y);
-        let (delta, _) = back_transform(u32.as_ref(), y32, w32, par);
+        let (delta, _) = back_transform(u32.as_ref(), y32, Mat::zeros(0, 0), par);
         info.t_back += t0.elapsed().as_secs_f64();
         Ok((delta, s))
     }
