@@ -487,14 +487,70 @@ fn reduce_impl(mut a: MatMut<'_, f64>, par: Par, team: Option<TeamRef<'_>>) -> V
 
 /// Q = Q_0 Q_1 ⋯ (n×n) from the block reflectors, accumulated in reverse order; block p
 /// only touches Q[j0+1.., j0+1..].
+///
+/// The panels are applied [`Q_GROUP`] at a time as one block reflector of their combined
+/// width (LAPACK's xLARFT merge: Q_a Q_b = I − [V_a V_b] [T_a, −T_a V_aᵀ V_b T_b; 0, T_b]
+/// [V_a V_b]ᵀ): the products then have that many more columns, and each pass over Q
+/// does that much more work per byte it moves.
 pub fn form_q(n: usize, panels: &[Panel], par: Par) -> Mat<f64> {
     let mut q = Mat::<f64>::identity(n, n);
-    for p in panels.iter().rev() {
-        let m = n - p.j0 - 1;
-        let qs = q.as_mut().submatrix_mut(p.j0 + 1, p.j0 + 1, m, m);
-        block_reflector_left(p.v.as_ref(), p.t.as_ref(), qs, par);
+    for group in panels.chunks(Q_GROUP).rev() {
+        let (j0, v, t) = merge_panels(n, group, par);
+        let m = n - j0 - 1;
+        let qs = q.as_mut().submatrix_mut(j0 + 1, j0 + 1, m, m);
+        block_reflector_left(v.as_ref(), t.as_ref(), qs, par);
     }
     q
+}
+
+/// Panels per block reflector in [`form_q`].
+const Q_GROUP: usize = 4;
+
+/// One block reflector (j0, V, T) for consecutive panels, Q = Q_first ⋯ Q_last: V stacks
+/// the panels' V (each moved down by its own j0, zeros above), T is upper triangular.
+fn merge_panels(n: usize, group: &[Panel], par: Par) -> (usize, Mat<f64>, Mat<f64>) {
+    let j0 = group[0].j0;
+    let m = n - j0 - 1;
+    let k: usize = group.iter().map(|p| p.v.ncols()).sum();
+    let mut v = Mat::<f64>::zeros(m, k);
+    let mut t = Mat::<f64>::zeros(k, k);
+    let mut c = 0;
+    for p in group {
+        let (off, nb) = (p.j0 - j0, p.v.ncols());
+        v.as_mut()
+            .submatrix_mut(off, c, p.v.nrows(), nb)
+            .copy_from(p.v.as_ref());
+        t.as_mut()
+            .submatrix_mut(c, c, nb, nb)
+            .copy_from(p.t.as_ref());
+        if c > 0 {
+            // T[0..c, c..c+nb] = −T_a (V_aᵀ V_b) T_b over the rows where V_b is non-zero
+            let va = v.as_ref().submatrix(off, 0, m - off, c);
+            let vb = v.as_ref().submatrix(off, c, m - off, nb);
+            let mut g = Mat::<f64>::zeros(c, nb);
+            matmul(g.as_mut(), Accum::Replace, va.transpose(), vb, 1.0, par);
+            let mut h = Mat::<f64>::zeros(c, nb);
+            matmul(
+                h.as_mut(),
+                Accum::Replace,
+                g.as_ref(),
+                p.t.as_ref(),
+                1.0,
+                par,
+            );
+            let ta = t.as_ref().submatrix(0, 0, c, c).to_owned();
+            matmul(
+                t.as_mut().submatrix_mut(0, c, c, nb),
+                Accum::Replace,
+                ta.as_ref(),
+                h.as_ref(),
+                -1.0,
+                par,
+            );
+        }
+        c += nb;
+    }
+    (j0, v, t)
 }
 
 /// B ← (I − V T Vᵀ) B, the column halves of B on two threads (each half by three
