@@ -724,11 +724,7 @@ impl LyapSolver {
         drop(c32);
         info.t_transform += t0.elapsed().as_secs_f64();
         crate::guard::check()?;
-
-        let t0 = Instant::now();
-        trlyap(self.schur.t.as_ref(), y.as_mut(), &Ctx { par, what: "A" })?;
-        info.t_solve += t0.elapsed().as_secs_f64();
-        crate::guard::check()?;
+        self.triangular_solve(y.as_mut(), info, par)?;
 
         let t0 = Instant::now();
         let y32 = Mat::<f32>::from_fn(n, n, |i, j| y[(i, j)] as f32);
@@ -759,12 +755,16 @@ impl LyapSolver {
         };
         info.t_transform += t0.elapsed().as_secs_f64();
         crate::guard::check()?;
-
-        let t0 = Instant::now();
-        trlyap(self.schur.t.as_ref(), y.as_mut(), &Ctx { par, what: "A" })?;
-        info.t_solve += t0.elapsed().as_secs_f64();
-        crate::guard::check()?;
+        self.triangular_solve(y.as_mut(), info, par)?;
         Ok((y, w))
+    }
+
+    /// T Y + Y Tᵀ = C in place of C (upper triangle read, full Y written), timed.
+    fn triangular_solve(&self, y: MatMut<'_, f64>, info: &mut LyapInfo, par: Par) -> Result<()> {
+        let t0 = Instant::now();
+        trlyap(self.schur.t.as_ref(), y, &Ctx { par, what: "A" })?;
+        info.t_solve += t0.elapsed().as_secs_f64();
+        crate::guard::check()
     }
 }
 
