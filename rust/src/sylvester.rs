@@ -31,8 +31,9 @@ pub(crate) struct Ctx<'a> {
 }
 
 impl Ctx<'_> {
-    /// The parallelism of a product of m·n·k multiply–adds: one thread below
-    /// [`PAR_MIN_WORK`], where splitting costs more than it saves.
+    /// The parallelism of a product of about `work` multiply–adds (an upper estimate from the
+    /// block sizes): one thread below [`PAR_MIN_WORK`], where splitting costs more than it
+    /// saves.
     fn par_for(&self, work: usize) -> Par {
         if work < PAR_MIN_WORK {
             Par::Seq
