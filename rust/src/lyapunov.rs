@@ -769,9 +769,7 @@ impl LyapSolver {
 }
 
 /// The two precisions of the transforms: double, and single for the refinement's correction.
-pub(crate) trait Real:
-    faer::traits::ComplexField + Copy + PartialEq + std::ops::Mul<Output = Self> + std::ops::MulAssign
-{
+pub(crate) trait Real: faer::traits::ComplexField + Copy {
     /// `x` rounded to this precision.
     fn of(x: f64) -> Self;
 }
@@ -830,41 +828,40 @@ fn back_transform<T: Real>(
 /// −U_S[:, 0..c₁]ᵀ (Q̂_SS U_S[:, J]), so no r × n intermediate is held; U_S is a view of U when
 /// S is a range of indices (a copy otherwise), Q̂_SS is read from Q (scaled on the fly) when
 /// S is everything.
-fn congruence_upper<T: Real>(
-    q: MatRef<'_, T>,
+fn congruence_upper(
+    q: MatRef<'_, f64>,
     d: &[f64],
-    u: MatRef<'_, T>,
-    mut dst: MatMut<'_, T>,
+    u: MatRef<'_, f64>,
+    mut dst: MatMut<'_, f64>,
     par: Par,
 ) {
-    let zero = T::of(0.0);
     let n = q.nrows();
     let support: Vec<usize> = (0..n)
-        .filter(|&i| (0..n).any(|j| q[(i, j)] != zero))
+        .filter(|&i| (0..n).any(|j| q[(i, j)] != 0.0))
         .collect();
     let r = support.len();
     if r == 0 {
-        dst.fill(zero);
+        dst.fill(0.0);
         return;
     }
     let diagonal = support
         .iter()
-        .all(|&i| support.iter().all(|&j| i == j || q[(i, j)] == zero));
-    let dinv = |i: usize| T::of(if d.is_empty() { 1.0 } else { 1.0 / d[i] });
+        .all(|&i| support.iter().all(|&j| i == j || q[(i, j)] == 0.0));
+    let dinv = |i: usize| if d.is_empty() { 1.0 } else { 1.0 / d[i] };
     let qs = |i: usize, j: usize| q[(i, j)] * dinv(i) * dinv(j);
     let range = support.windows(2).all(|w| w[1] == w[0] + 1);
     let us_copy;
-    let us: MatRef<'_, T> = if range {
+    let us: MatRef<'_, f64> = if range {
         u.subrows(support[0], r)
     } else {
-        us_copy = Mat::<T>::from_fn(r, n, |k, j| u[(support[k], j)]);
+        us_copy = Mat::<f64>::from_fn(r, n, |k, j| u[(support[k], j)]);
         us_copy.as_ref()
     };
     // Q̂_SS as a matrix when it is neither diagonal nor all of Q (then r < n)
     let qss =
-        (!diagonal && r < n).then(|| Mat::<T>::from_fn(r, r, |k, l| qs(support[k], support[l])));
-    let mut wj = Mat::<T>::zeros(r, CONGRUENCE_BLOCK.min(n));
-    let mut tmp = Mat::<T>::zeros(0, 0);
+        (!diagonal && r < n).then(|| Mat::<f64>::from_fn(r, r, |k, l| qs(support[k], support[l])));
+    let mut wj = Mat::<f64>::zeros(r, CONGRUENCE_BLOCK.min(n));
+    let mut tmp = Mat::<f64>::zeros(0, 0);
     for c0 in (0..n).step_by(CONGRUENCE_BLOCK) {
         let c1 = (c0 + CONGRUENCE_BLOCK).min(n);
         let nb = c1 - c0;
@@ -878,18 +875,11 @@ fn congruence_upper<T: Real>(
                 }
             }
         } else if let Some(qss) = qss.as_ref() {
-            matmul(
-                w.rb_mut(),
-                Accum::Replace,
-                qss.as_ref(),
-                ub,
-                T::of(1.0),
-                par,
-            );
+            matmul(w.rb_mut(), Accum::Replace, qss.as_ref(), ub, 1.0, par);
         } else {
             // r = n: Q̂ U_J = D⁻¹ Q (D⁻¹ U_J)
             if tmp.nrows() != n || tmp.ncols() < nb {
-                tmp = Mat::<T>::zeros(n, nb);
+                tmp = Mat::<f64>::zeros(n, nb);
             }
             let mut t = tmp.as_mut().subcols_mut(0, nb);
             for j in 0..nb {
@@ -897,7 +887,7 @@ fn congruence_upper<T: Real>(
                     t[(i, j)] = ub[(i, j)] * dinv(i);
                 }
             }
-            matmul(w.rb_mut(), Accum::Replace, q, t.rb(), T::of(1.0), par);
+            matmul(w.rb_mut(), Accum::Replace, q, t.rb(), 1.0, par);
             for j in 0..nb {
                 for i in 0..n {
                     w[(i, j)] *= dinv(i);
@@ -909,7 +899,7 @@ fn congruence_upper<T: Real>(
             Accum::Replace,
             us.subcols(0, c1).transpose(),
             w.rb(),
-            T::of(-1.0),
+            -1.0,
             par,
         );
     }

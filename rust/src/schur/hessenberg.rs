@@ -538,11 +538,11 @@ fn merge_panels(n: usize, group: &[Panel], par: Par) -> (usize, Mat<f64>, Mat<f6
                 1.0,
                 par,
             );
-            let ta = t.as_ref().submatrix(0, 0, c, c).to_owned();
+            let (ta, mut tb) = t.as_mut().split_at_col_mut(c);
             matmul(
-                t.as_mut().submatrix_mut(0, c, c, nb),
+                tb.rb_mut().submatrix_mut(0, 0, c, nb),
                 Accum::Replace,
-                ta.as_ref(),
+                ta.rb().submatrix(0, 0, c, c),
                 h.as_ref(),
                 -1.0,
                 par,
