@@ -13,6 +13,7 @@ pub mod lyapunov;
 pub mod redesign;
 pub mod riccati;
 pub mod schur;
+mod split;
 pub mod structure;
 pub mod sylvester;
 #[cfg(test)]

@@ -30,9 +30,9 @@
 use crate::check;
 use crate::error::{Error, ErrorKind, Result};
 use crate::schur::real_schur;
+use crate::split::{matmul_halves, upper_product};
 use crate::sylvester::{Ctx, refuse_if_noise, spectral_separation, trlyap};
 use faer::linalg::matmul::matmul;
-use faer::linalg::matmul::triangular::{self, BlockStructure};
 use faer::reborrow::{Reborrow, ReborrowMut};
 use faer::{Accum, Mat, MatMut, MatRef, Par};
 use std::time::Instant;
@@ -799,16 +799,13 @@ fn back_transform<T: Real>(
     if w.nrows() != n || w.ncols() != n {
         w = Mat::<T>::zeros(n, n);
     }
-    matmul(w.as_mut(), Accum::Replace, u, y.as_ref(), T::of(1.0), par);
+    matmul_halves(w.as_mut(), Accum::Replace, u, y.as_ref(), T::of(1.0), par);
     let mut x = y; // reuse the storage
-    triangular::matmul(
+    upper_product(
         x.as_mut(),
-        BlockStructure::TriangularUpper,
         Accum::Replace,
         w.as_ref(),
-        BlockStructure::Rectangular,
         u.transpose(),
-        BlockStructure::Rectangular,
         T::of(1.0),
         par,
     );
@@ -894,7 +891,7 @@ fn congruence_upper(
                 }
             }
         }
-        matmul(
+        matmul_halves(
             dst.rb_mut().submatrix_mut(0, c0, c1, nb),
             Accum::Replace,
             us.subcols(0, c1).transpose(),

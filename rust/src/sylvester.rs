@@ -15,8 +15,8 @@ use crate::check;
 use crate::error::{Error, Result};
 use crate::schur::small::solve_small;
 use crate::schur::{quasi_blocks, real_schur};
+use crate::split::{matmul_halves, upper_product};
 use faer::linalg::matmul::matmul;
-use faer::linalg::matmul::triangular::{self, BlockStructure};
 use faer::{Accum, Mat, MatMut, MatRef, Par};
 
 /// Largest block dimension solved by the unblocked base case.
@@ -25,26 +25,21 @@ pub const BASE: usize = 48;
 /// Settings shared by the recursive kernels.
 #[derive(Clone, Copy)]
 pub(crate) struct Ctx<'a> {
+    /// Parallelism of the solve: with more than one thread, independent blocks and the
+    /// halves of large products run as rayon tasks ([`crate::split`]).
     pub par: Par,
     /// Start of an error message (names the arguments).
     pub what: &'a str,
 }
 
 impl Ctx<'_> {
-    /// The parallelism of a product of about `work` multiply–adds (an upper estimate from the
-    /// block sizes): one thread below [`PAR_MIN_WORK`], where splitting costs more than it
-    /// saves.
-    fn par_for(&self, work: usize) -> Par {
-        if work < PAR_MIN_WORK {
-            Par::Seq
-        } else {
-            self.par
-        }
+    fn tasks(&self) -> bool {
+        self.par.degree() > 1
     }
 }
 
-/// Multiply–adds of a product below which [`Ctx::par_for`] keeps it on one thread.
-const PAR_MIN_WORK: usize = 1 << 21;
+/// Smallest dimension from which [`trsyl`] splits both dimensions over two tasks.
+const TASK_MIN: usize = 2 * BASE;
 
 /// Split point near the middle of a quasi-triangular `t` (n ≥ 2) that does not cut a 2×2 block.
 fn split_point(t: MatRef<'_, f64>) -> usize {
@@ -227,35 +222,80 @@ pub(crate) fn trsyl(
     if m <= BASE && p <= BASE {
         return base_sylv_view(s, t, y, ctx);
     }
+    if ctx.tasks() && m >= TASK_MIN && p >= TASK_MIN && m <= 2 * p && p <= 2 * m {
+        return trsyl_tasks(s, t, y, ctx);
+    }
     if m >= p {
         let k = split_point(s);
         let (s11, s12, _, s22) = s.split_at(k, k);
         let (mut y1, mut y2) = y.rb_mut().split_at_row_mut(k);
         trsyl(s22, t, y2.rb_mut(), ctx)?;
-        matmul(
-            y1.rb_mut(),
-            Accum::Add,
-            s12,
-            y2.rb(),
-            -1.0,
-            ctx.par_for(m * p * k),
-        );
+        matmul_halves(y1.rb_mut(), Accum::Add, s12, y2.rb(), -1.0, ctx.par);
         trsyl(s11, t, y1, ctx)
     } else {
         let k = split_point(t);
         let (t11, t12, _, t22) = t.split_at(k, k);
         let (mut y1, mut y2) = y.rb_mut().split_at_col_mut(k);
         trsyl(s, t22, y2.rb_mut(), ctx)?;
-        matmul(
+        matmul_halves(
             y1.rb_mut(),
             Accum::Add,
             y2.rb(),
             t12.transpose(),
             -1.0,
-            ctx.par_for(m * p * k),
+            ctx.par,
         );
         trsyl(s, t11, y1, ctx)
     }
+}
+
+/// [`trsyl`] split in both dimensions, Y = [Y11 Y12; Y21 Y22] by the blocks of S and T:
+/// Y22 first, then Y12 and Y21, which depend on Y22 only, on two tasks, then Y11. The two
+/// updates of each stage run on the two tasks too, and every product on one thread, so
+/// both threads work also where the blocks are too small for a parallel product.
+fn trsyl_tasks(
+    s: MatRef<'_, f64>,
+    t: MatRef<'_, f64>,
+    y: MatMut<'_, f64>,
+    ctx: &Ctx<'_>,
+) -> Result<()> {
+    let (k, l) = (split_point(s), split_point(t));
+    let (s11, s12, _, s22) = s.split_at(k, k);
+    let (t11, t12, _, t22) = t.split_at(l, l);
+    let (mut y11, mut y12, mut y21, mut y22) = y.split_at_mut(k, l);
+    trsyl(s22, t22, y22.rb_mut(), ctx)?;
+    let y22 = y22.rb();
+    // S11 Y12 + Y12 T22ᵀ = R12 − S12 Y22  and  S22 Y21 + Y21 T11ᵀ = R21 − Y22 T12ᵀ
+    let (r12, r21) = rayon::join(
+        || {
+            matmul_halves(y12.rb_mut(), Accum::Add, s12, y22, -1.0, ctx.par);
+            trsyl(s11, t22, y12.rb_mut(), ctx)
+        },
+        || {
+            matmul_halves(
+                y21.rb_mut(),
+                Accum::Add,
+                y22,
+                t12.transpose(),
+                -1.0,
+                ctx.par,
+            );
+            trsyl(s22, t11, y21.rb_mut(), ctx)
+        },
+    );
+    r12?;
+    r21?;
+    // S11 Y11 + Y11 T11ᵀ = R11 − S12 Y21 − Y12 T12ᵀ
+    matmul_halves(y11.rb_mut(), Accum::Add, s12, y21.rb(), -1.0, ctx.par);
+    matmul_halves(
+        y11.rb_mut(),
+        Accum::Add,
+        y12.rb(),
+        t12.transpose(),
+        -1.0,
+        ctx.par,
+    );
+    trsyl(s11, t11, y11, ctx)
 }
 
 /// Solve `T Y + Y Tᵀ = R` in place of `R` (`y`), `T` upper quasi-triangular, `R` symmetric.
@@ -288,37 +328,24 @@ pub(crate) fn trlyap(t: MatRef<'_, f64>, mut y: MatMut<'_, f64>, ctx: &Ctx<'_>) 
     // (2,2): T22 Y22 + Y22 T22ᵀ = R22
     trlyap(t22, y22.rb_mut(), ctx)?;
     // (1,2): T11 Y12 + Y12 T22ᵀ = R12 − T12 Y22
-    matmul(
-        y12.rb_mut(),
-        Accum::Add,
-        t12,
-        y22.rb(),
-        -1.0,
-        ctx.par_for(n * n * n / 4),
-    );
+    matmul_halves(y12.rb_mut(), Accum::Add, t12, y22.rb(), -1.0, ctx.par);
     trsyl(t11, t22, y12.rb_mut(), ctx)?;
     // (1,1): T11 Y11 + Y11 T11ᵀ = R11 − T12 Y12ᵀ − Y12 T12ᵀ (upper triangle only)
-    triangular::matmul(
+    upper_product(
         y11.rb_mut(),
-        BlockStructure::TriangularUpper,
         Accum::Add,
         t12,
-        BlockStructure::Rectangular,
         y12.rb().transpose(),
-        BlockStructure::Rectangular,
         -1.0,
-        ctx.par_for(n * n * n / 8),
+        ctx.par,
     );
-    triangular::matmul(
+    upper_product(
         y11.rb_mut(),
-        BlockStructure::TriangularUpper,
         Accum::Add,
         y12.rb(),
-        BlockStructure::Rectangular,
         t12.transpose(),
-        BlockStructure::Rectangular,
         -1.0,
-        ctx.par_for(n * n * n / 8),
+        ctx.par,
     );
     trlyap(t11, y11, ctx)?;
     y21.copy_from(y12.rb().transpose());
@@ -552,6 +579,53 @@ mod tests {
             let rel = r.norm_l2() / ((a.norm_l2() + b.norm_l2()) * x.norm_l2() + c.norm_l2());
             assert!(rel < 1e-14 * (m + p) as f64, "m={m} p={p} rel={rel}");
         }
+    }
+
+    #[test]
+    fn two_task_split_agrees_with_one_thread() {
+        // both dimensions ≥ TASK_MIN: the two-task recursion, with products in halves, against
+        // the one-thread recursion, on real Schur forms with 2×2 blocks
+        let mut rng = TestRng::seed_from_u64(5);
+        let (m, p) = (300, 250);
+        let a = rand_mat(m, m, &mut rng) - Mat::<f64>::identity(m, m) * faer::Scale(3.0);
+        let b = rand_mat(p, p, &mut rng) - Mat::<f64>::identity(p, p) * faer::Scale(3.0);
+        let (sa, sb) = (
+            real_schur(a.as_ref(), Par::Seq).unwrap(),
+            real_schur(b.as_ref(), Par::Seq).unwrap(),
+        );
+        let (s, t) = (sa.t.as_ref(), sb.t.as_ref());
+        assert!(sa.blocks.iter().any(|b| b.1 == 2));
+        let c = rand_mat(m, p, &mut rng);
+        let solve = |par: Par| {
+            let mut y = c.clone();
+            trsyl(s, t, y.as_mut(), &Ctx { par, what: "A" }).unwrap();
+            y
+        };
+        let (y1, y2) = (solve(Par::Seq), solve(Par::rayon(2)));
+        let rel = (&y1 - &y2).norm_l2() / y1.norm_l2();
+        assert!(
+            rel < 1e-13,
+            "trsyl: one thread and two tasks differ by {rel:e}"
+        );
+        let r = s * &y2 + &y2 * t.transpose() - &c;
+        let res = r.norm_l2() / ((s.norm_l2() + t.norm_l2()) * y2.norm_l2());
+        assert!(res < 1e-14, "trsyl residual {res:e}");
+        let g = rand_mat(m, m, &mut rng);
+        let q = &g * g.transpose();
+        let lyap = |par: Par| {
+            let mut y = q.clone();
+            trlyap(s, y.as_mut(), &Ctx { par, what: "A" }).unwrap();
+            y
+        };
+        let (x1, x2) = (lyap(Par::Seq), lyap(Par::rayon(2)));
+        let rel = (&x1 - &x2).norm_l2() / x1.norm_l2();
+        assert!(
+            rel < 1e-13,
+            "trlyap: one thread and two tasks differ by {rel:e}"
+        );
+        let r = s * &x2 + &x2 * s.transpose() - &q;
+        let res = r.norm_l2() / (2.0 * s.norm_l2() * x2.norm_l2());
+        assert!(res < 1e-14, "trlyap residual {res:e}");
     }
 
     #[test]
