@@ -1,10 +1,11 @@
 //! Large matrix products split over two rayon tasks, each product on one thread.
 //!
 //! faer splits one product over threads itself; for the large products of the Lyapunov
-//! solve, two halves of the destination computed by two single-threaded products run
-//! faster on this kind of machine (measured: 7–10 % at 6,000 × 6,000, f64 and f32), and
-//! they leave the pool free for other tasks when both halves are busy. The split is fixed
-//! (not timed), so results do not depend on scheduling.
+//! solve, two halves of the destination computed by two single-threaded products ran
+//! faster on a 2-core AMD EPYC (about 7 % in f64 and 10 % in f32 at 6,000 × 6,000), and
+//! inside the task-parallel triangular solves (`sylvester.rs`) a thread whose half is done
+//! takes other tasks. The split is fixed (not timed), so results do not depend on
+//! scheduling.
 
 use faer::linalg::matmul::matmul;
 use faer::linalg::matmul::triangular::{self, BlockStructure};
